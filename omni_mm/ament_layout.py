@@ -4,8 +4,10 @@
 colcon's ``setup.py install --prefix`` puts the executables in ``<prefix>/lib/omni_mm/``; pip
 puts console scripts in ``<prefix>/bin/`` and ignores ``setup.cfg``. This module writes one
 launcher per console script into ``<prefix>/lib/omni_mm/`` (shebang: this interpreter, so it
-works without activating the environment) and checks that the ament index marker and the share
-directory that pip installed from ``data_files`` are present.
+works without activating the environment). A regular ``pip install .`` already installed the
+ament index marker and ``share/omni_mm`` from ``data_files``; an editable install (``pip install
+-e .``, what ``scripts/setup.sh`` does) installs neither, so they are created here, with
+``config/`` and ``msg_schemas/`` linked to the checkout as colcon's ``--symlink-install`` does.
 
 usage: ``python -m omni_mm.ament_layout --prefix PREFIX``
 """
@@ -36,16 +38,37 @@ def console_scripts() -> Dict[str, str]:
     return {ep.name: ep.value for ep in dist.entry_points if ep.group == 'console_scripts'}
 
 
+def _source_tree() -> Optional[Path]:
+    """Return the checkout holding this module when it is imported from one (editable)."""
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / 'package.xml').is_file() and (root / 'setup.py').is_file() else None
+
+
+def _link_share(prefix: Path) -> None:
+    """Create the ament marker and share/omni_mm from the source tree (editable installs)."""
+    source = _source_tree()
+    share = prefix / 'share' / PACKAGE
+    if source is None:
+        raise FileNotFoundError(f'{share}/package.xml is missing and no source tree is found')
+    marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.touch()
+    share.mkdir(parents=True, exist_ok=True)
+    for name in ('package.xml', 'config', 'msg_schemas'):
+        target = share / name
+        if target.is_symlink() or target.is_file():
+            target.unlink()
+        if not target.exists():
+            target.symlink_to(source / name)
+
+
 def write_layout(prefix: Path, python: str = sys.executable) -> List[Path]:
     """Write ``<prefix>/lib/omni_mm/<exe>`` launchers; return the files written.
 
-    :raises FileNotFoundError: when the ament marker or ``share/omni_mm/package.xml`` is absent.
+    :raises FileNotFoundError: when neither an installed share directory nor a source tree exists
     """
-    marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
-    manifest = prefix / 'share' / PACKAGE / 'package.xml'
-    for required in (marker, manifest):
-        if not required.is_file():
-            raise FileNotFoundError(f'{required} is missing: install omni_mm with pip (not -e)')
+    if _source_tree() is not None or not (prefix / 'share' / PACKAGE / 'package.xml').is_file():
+        _link_share(prefix)
     lib = prefix / 'lib' / PACKAGE
     lib.mkdir(parents=True, exist_ok=True)
     scripts = console_scripts()
