@@ -10,6 +10,14 @@ HERE = Path(__file__).resolve().parent
 
 # `ros2 run omni_mm <name>` executables: name -> module:function.
 EXECUTABLES = {
+    'simulator': 'omni_mm.nodes.simulator_node:main',
+    'perception': 'omni_mm.nodes.perception_node:main',
+    'action_selection': 'omni_mm.nodes.action_selection_node:main',
+    'impedance_control': 'omni_mm.nodes.impedance_control_node:main',
+    'watchdog': 'omni_mm.nodes.watchdog_node:main',
+    'negotiation': 'omni_mm.nodes.negotiation_node:main',
+    'agent': 'omni_mm.nodes.agent:main',
+    'mission': 'omni_mm.nodes.mission:main',
 }
 
 

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Validated, frozen parameter dataclasses: one source of names, defaults, units and ranges.
+"""
+Validated, frozen parameter dataclasses: one source of names, defaults, units and ranges.
 
 Every configurable value of the project is a field of a frozen dataclass declared with
 :func:`param`. The same declaration serves the YAML files in ``config/`` (loaded with
@@ -30,7 +31,8 @@ def param(default: Any, description: str, *, unit: str = '',
           low_open: bool = False, high_open: bool = False,
           choices: Optional[Sequence[Any]] = None, length: Optional[int] = None,
           min_length: Optional[int] = None, dynamic: bool = False) -> Any:
-    """Declare a dataclass field with documentation and validation metadata.
+    """
+    Declare a dataclass field with documentation and validation metadata.
 
     :param default: default value (tuples for sequences, so the dataclass stays hashable)
     :param description: one-line meaning, shown by ``ros2 param describe``
@@ -42,9 +44,10 @@ def param(default: Any, description: str, *, unit: str = '',
     :param min_length: minimal length for sequences
     :param dynamic: the value may be changed while a node runs (``ros2 param set``)
     """
-    meta = dict(description=description, unit=unit, low=low, high=high, low_open=low_open,
-                high_open=high_open, choices=tuple(choices) if choices else None,
-                length=length, min_length=min_length, dynamic=dynamic)
+    meta = {'description': description, 'unit': unit, 'low': low, 'high': high,
+            'low_open': low_open, 'high_open': high_open,
+            'choices': tuple(choices) if choices else None, 'length': length,
+            'min_length': min_length, 'dynamic': dynamic}
     if isinstance(default, (list, tuple)):
         value = tuple(default)
         return dataclasses.field(default_factory=lambda: value, metadata=meta)
@@ -128,7 +131,8 @@ def fields(cls: Type[Any]) -> Iterator[Tuple[dataclasses.Field, Any]]:
 
 
 def validate(obj: T, where: str = '') -> T:
-    """Check every field of a parameter dataclass instance; return it, normalised.
+    """
+    Check every field of a parameter dataclass instance; return it, normalised.
 
     Call it from ``__post_init__`` so an instance can never hold an invalid value.
     """
@@ -140,7 +144,8 @@ def validate(obj: T, where: str = '') -> T:
 
 
 def from_mapping(cls: Type[T], data: Optional[Mapping[str, Any]], where: str = '') -> T:
-    """Build a parameter dataclass from a mapping, rejecting unknown keys.
+    """
+    Build a parameter dataclass from a mapping, rejecting unknown keys.
 
     Missing keys take their defaults. Nested dataclass fields take nested mappings.
     :raises ConfigError: naming ``where.key`` for an unknown key or an invalid value
@@ -185,7 +190,8 @@ def describe(cls: Type[Any]) -> Dict[str, Dict[str, Any]]:
 
 
 def load_yaml(path: Path) -> Any:
-    """Load a YAML file; a syntax error becomes a :class:`ConfigError` naming the file and line.
+    """
+    Load a YAML file; a syntax error becomes a :class:`ConfigError` naming the file and line.
 
     :raises ConfigError: when the file is missing or is not valid YAML
     """

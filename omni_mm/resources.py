@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Locate the package's installed data: ``share/omni_mm`` with ``config/`` and ``msg_schemas/``.
+"""
+Locate the package's installed data: ``share/omni_mm`` with ``config/`` and ``msg_schemas/``.
 
 The ament index is asked first (``AMENT_PREFIX_PATH``, as in a sourced workspace); then the
 running environment's prefix (a pip install into a virtual environment that was not activated);
@@ -26,7 +27,8 @@ def _candidates() -> List[Path]:
 
 
 def share_dir() -> Path:
-    """Return the directory holding ``package.xml``, ``config/`` and ``msg_schemas/``.
+    """
+    Return the directory holding ``package.xml``, ``config/`` and ``msg_schemas/``.
 
     :raises FileNotFoundError: when no installed or source copy can be found.
     """

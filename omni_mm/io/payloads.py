@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Encode and decode the JSON payloads carried on ``std_msgs/String`` topics.
+"""
+Encode and decode the JSON payloads carried on ``std_msgs/String`` topics.
 
 One versioned JSON Schema per payload kind lives in ``msg_schemas/<kind>.schema.json``
 (``additionalProperties: false``, a required ``version``). :func:`decode` parses and validates,
@@ -61,7 +62,8 @@ def _finite(value: Any) -> bool:
 
 
 def encode(kind: str, data: Mapping[str, Any]) -> str:
-    """Validate ``data`` against the schema of ``kind`` and return its compact JSON text.
+    """
+    Validate ``data`` against the schema of ``kind`` and return its compact JSON text.
 
     :raises PayloadError: when the data violates the schema or holds NaN/inf
     """
@@ -72,7 +74,8 @@ def encode(kind: str, data: Mapping[str, Any]) -> str:
 
 
 def decode(kind: str, text: str) -> Dict[str, Any]:
-    """Parse JSON text and validate it against the schema of ``kind``.
+    """
+    Parse JSON text and validate it against the schema of ``kind``.
 
     :raises PayloadError: for invalid JSON, NaN/inf, or a schema violation
     """
