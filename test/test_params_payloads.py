@@ -6,11 +6,10 @@ import json
 import math
 from typing import Tuple
 
-import pytest
-
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, from_mapping, load_node_params, load_yaml, param
 from omni_mm.params import to_mapping, validate
+import pytest
 
 
 @dataclasses.dataclass(frozen=True)

@@ -11,11 +11,10 @@ import subprocess
 import sys
 import textwrap
 
+from conftest import spin_until
 import pytest
 
-from conftest import spin_until
-
-TALKER = textwrap.dedent('''
+TALKER = textwrap.dedent("""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import String
@@ -31,7 +30,7 @@ TALKER = textwrap.dedent('''
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-''')
+""")
 
 
 @pytest.mark.ros
