@@ -1,0 +1,417 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+r"""
+The omnidirectional mobile manipulator: ROMNI carrying a planar 2- or 3-link arm.
+
+Generalized coordinates :math:`q = (x, y, \vartheta, q_1, \dots, q_n)` (world position and yaw
+of the platform, arm joint angles); the arm's first joint sits at distance :math:`a` along the
+platform's x axis. End effector in the world (THESIS §1.3):
+
+.. math::
+
+    p_E = (x, y) + a\,u(\vartheta) + \sum_i l_i\,u(\vartheta + q_1 + \dots + q_i),
+    \qquad u(\phi) = (\cos\phi, \sin\phi),
+
+and, for three links, :math:`\phi_E = \vartheta + q_1 + q_2 + q_3`. Dynamics
+
+.. math::
+
+    M(q)\ddot q + n(q, \dot q) + D\dot q = B(\vartheta)\,\tau + f_{ext},
+    \qquad B = \mathrm{blockdiag}(J^T(\vartheta)/r, I_n),
+
+with :math:`\tau` = (3 axle torques, n joint torques), :math:`D = \mathrm{blockdiag}
+((b/r^2) J^T J, F_v)` and :math:`M` from the kinetic energy of the platform (mass, yaw inertia,
+axle inertias) and of the links. The closed form is that of a planar chain whose link 0 is the
+platform mount (length :math:`a`, massless, inertia :math:`I_p + 3 I_w L^2/r^2`) on a translating
+base of mass :math:`m + 3 I_w/(2r^2) + \sum m_i`; see :mod:`omni_mm.models.planar_chain`.
+
+The model is linear in grouped parameters (THESIS §2.5): :math:`B\tau = Y(q,\dot q,\ddot q)\,P_e`
+(see :meth:`MobileManipulator.regressor`).
+"""
+
+import math
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from omni_mm.models.arm import PlanarArm
+from omni_mm.models.omni_base import OmniBase
+from omni_mm.models.planar_chain import chain_constants, cumulative_map
+
+
+class MobileManipulator:
+    """
+    Whole-body kinematics and dynamics of one omnidirectional mobile manipulator.
+
+    :param base: the platform model
+    :param arm: the arm model (2 or 3 links)
+    :param arm_offset: distance a of the arm's first joint from the platform centre along the
+        platform x axis, m
+    """
+
+    def __init__(self, base: OmniBase, arm: PlanarArm, arm_offset: float) -> None:
+        arm_offset = float(arm_offset)
+        if not math.isfinite(arm_offset) or arm_offset < 0.0:
+            raise ValueError(f'arm_offset: must be non-negative and finite, got {arm_offset!r}')
+        self.base = base
+        self.arm = arm
+        self.arm_offset = arm_offset
+        self.n_arm = arm.n
+        self.n_dof = 3 + arm.n
+        self.n_task = 3 if arm.n == 3 else 2
+        r = base.wheel_radius
+        # chain: link 0 = platform mount (massless, length a), then the arm links
+        self._lengths = (arm_offset,) + arm.lengths
+        self._k, self._g = chain_constants(self._lengths, (0.0,) + arm.masses,
+                                           (0.0,) + arm.com)
+        self._inertia = (base.yaw_inertia + 3.0 * base.wheel_inertia * base.base_radius ** 2
+                         / r ** 2,) + arm.inertias
+        self._m_trans = base.mass + 1.5 * base.wheel_inertia / r ** 2 + sum(arm.masses)
+        self._t = cumulative_map(2, arm.n + 1)
+        self._tt = self._t.T.copy()
+        self._d = np.zeros((self.n_dof, self.n_dof))
+        self._d[:3, :3] = base.friction_matrix()
+        self._d[3:, 3:] = np.diag(arm.joint_friction)
+        self._d_diag = np.diag(self._d).copy()
+
+    @classmethod
+    def from_params(cls, robot_params) -> 'MobileManipulator':
+        """Build the model from :class:`omni_mm.models.params.RobotParams`."""
+        return cls(OmniBase.from_params(robot_params.base),
+                   PlanarArm.from_params(robot_params.arm), robot_params.arm_offset_m)
+
+    def _vec(self, v: Sequence[float], name: str, size: Optional[int] = None) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        size = self.n_dof if size is None else size
+        if v.shape != (size,):
+            raise ValueError(f'{name}: expected shape ({size},), got {v.shape}')
+        return v
+
+    def _angles(self, q: np.ndarray) -> np.ndarray:
+        """Return the absolute angles (theta, theta+q1, ...), shape (n+1,)."""
+        return np.cumsum(q[2:])
+
+    # ----------------------------------------------------------------------------- kinematics
+    def end_effector(self, q: Sequence[float]) -> np.ndarray:
+        """Return the end effector in the world: (x_E, y_E), plus phi_E for a 3-link arm."""
+        q = self._vec(q, 'q')
+        x, y = float(q[0]), float(q[1])
+        phi = 0.0
+        for length, qi in zip(self._lengths, q[2:]):
+            phi += qi
+            x += length * math.cos(phi)
+            y += length * math.sin(phi)
+        if self.n_task == 3:
+            return np.array([x, y, phi])
+        return np.array([x, y])
+
+    def arm_base(self, q: Sequence[float]) -> np.ndarray:
+        """Return the world position of the arm's first joint, m, shape (2,)."""
+        q = self._vec(q, 'q')
+        return np.array([q[0] + self.arm_offset * math.cos(q[2]),
+                         q[1] + self.arm_offset * math.sin(q[2])])
+
+    def jacobian(self, q: Sequence[float]) -> np.ndarray:
+        """Return the whole-body Jacobian d p_E / dq, shape (2, 3+n) or (3, 3+n) for 3 links."""
+        q = self._vec(q, 'q')
+        phi = self._angles(q)
+        js = np.zeros((self.n_task, self.n_dof))
+        js[0, 0] = js[1, 1] = 1.0
+        for j, length in enumerate(self._lengths):
+            js[0, 2 + j] = -length * math.sin(phi[j])
+            js[1, 2 + j] = length * math.cos(phi[j])
+        if self.n_task == 3:
+            js[2, -1] = 1.0
+        return js @ self._t
+
+    def jacobian_dot(self, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+        """Return dJ/dt along qd, so that p_E_ddot = J qdd + J_dot qd; same shape as J."""
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        phi = self._angles(q)
+        phid = self._angles(qd)
+        jds = np.zeros((self.n_task, self.n_dof))
+        for j, length in enumerate(self._lengths):
+            jds[0, 2 + j] = -length * math.cos(phi[j]) * phid[j]
+            jds[1, 2 + j] = -length * math.sin(phi[j]) * phid[j]
+        return jds @ self._t
+
+    def ee_force_to_generalized(self, q: Sequence[float],
+                                f_world: Sequence[float]) -> np.ndarray:
+        """
+        Return J^T f: the generalized force of a force (and moment) at the end effector.
+
+        :param f_world: (F_x, F_y) in N in the world; for a 3-link arm (F_x, F_y, M_z) or just
+            (F_x, F_y)
+        """
+        f = np.asarray(f_world, dtype=float)
+        jac = self.jacobian(q)
+        if f.shape == (2,):
+            return jac[:2].T @ f
+        if f.shape == (jac.shape[0],):
+            return jac.T @ f
+        raise ValueError(f'f_world: expected shape (2,) or ({jac.shape[0]},), got {f.shape}')
+
+    # ------------------------------------------------------------------------------- dynamics
+    def _mass_matrix_s(self, phi: np.ndarray) -> np.ndarray:
+        """Return the inertia matrix in absolute coordinates (x, y, phi_0..phi_n)."""
+        m = self.n_dof
+        ms = np.empty((m, m))
+        ms[0, 0] = ms[1, 1] = self._m_trans
+        ms[0, 1] = ms[1, 0] = 0.0
+        k, g, inertia = self._k, self._g, self._inertia
+        na = len(phi)
+        cos_phi = [math.cos(p) for p in phi]
+        sin_phi = [math.sin(p) for p in phi]
+        for j in range(na):
+            ms[0, 2 + j] = ms[2 + j, 0] = -k[j] * sin_phi[j]
+            ms[1, 2 + j] = ms[2 + j, 1] = k[j] * cos_phi[j]
+            ms[2 + j, 2 + j] = g[j, j] + inertia[j]
+            for i in range(j + 1, na):
+                # cos(phi_j - phi_i) from the cached sines and cosines
+                c = cos_phi[j] * cos_phi[i] + sin_phi[j] * sin_phi[i]
+                ms[2 + j, 2 + i] = ms[2 + i, 2 + j] = g[j, i] * c
+        return ms
+
+    def _nonlinear_s(self, phi: np.ndarray, phid: np.ndarray) -> np.ndarray:
+        """Return the velocity terms in absolute coordinates."""
+        k, g = self._k, self._g
+        na = len(phi)
+        ns = np.zeros(self.n_dof)
+        cos_phi = [math.cos(p) for p in phi]
+        sin_phi = [math.sin(p) for p in phi]
+        sq = [w * w for w in phid]
+        fx = fy = 0.0
+        for j in range(na):
+            fx -= k[j] * sq[j] * cos_phi[j]
+            fy -= k[j] * sq[j] * sin_phi[j]
+            acc = 0.0
+            for i in range(na):
+                if i != j:
+                    s = sin_phi[j] * cos_phi[i] - cos_phi[j] * sin_phi[i]
+                    acc += g[j, i] * s * sq[i]
+            ns[2 + j] = acc
+        ns[0] = fx
+        ns[1] = fy
+        return ns
+
+    def mass_matrix(self, q: Sequence[float]) -> np.ndarray:
+        """Return the whole-body inertia matrix M(q), shape (3+n, 3+n), symmetric positive."""
+        q = self._vec(q, 'q')
+        return self._tt @ self._mass_matrix_s(self._angles(q)) @ self._t
+
+    def nonlinear_terms(self, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+        """
+        Return the Coriolis/centrifugal generalized forces n(q, qd), shape (3+n,).
+
+        Friction is not included (see :meth:`friction_matrix`).
+        """
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        return self._tt @ self._nonlinear_s(self._angles(q), self._angles(qd))
+
+    def coriolis_matrix(self, q: Sequence[float], qd: Sequence[float]) -> np.ndarray:
+        """Return C(q, qd) in Christoffel form: C qd = n(q, qd), M_dot - 2C skew-symmetric."""
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        phi = self._angles(q)
+        phid = self._angles(qd)
+        k, g = self._k, self._g
+        na = len(phi)
+        cs = np.zeros((self.n_dof, self.n_dof))
+        for j in range(na):
+            cs[0, 2 + j] = -k[j] * phid[j] * math.cos(phi[j])
+            cs[1, 2 + j] = -k[j] * phid[j] * math.sin(phi[j])
+            for i in range(na):
+                if i != j:
+                    cs[2 + j, 2 + i] = g[j, i] * math.sin(phi[j] - phi[i]) * phid[i]
+        return self._tt @ cs @ self._t
+
+    def friction_matrix(self, q: Optional[Sequence[float]] = None,
+                        contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:
+        """
+        Return the damping D = blockdiag((b/r^2) J^T J, F_v), shape (3+n, 3+n).
+
+        Constant for the nominal platform; with switched ``contact_radii`` the platform block
+        depends on the yaw, taken from ``q``.
+        """
+        if contact_radii is None:
+            return self._d.copy()
+        d = self._d.copy()
+        d[:3, :3] = self.base.friction_matrix(float(self._vec(q, 'q')[2]), contact_radii)
+        return d
+
+    damping_matrix = friction_matrix
+
+    def input_matrix(self, q: Sequence[float],
+                     contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:
+        """Return B(theta) = blockdiag(J^T(theta)/r, I_n), shape (3+n, 3+n)."""
+        q = self._vec(q, 'q')
+        b = np.eye(self.n_dof)
+        b[:3, :3] = self.base.input_matrix(float(q[2]), contact_radii)
+        return b
+
+    def _generalized_input(self, theta: float, tau: np.ndarray,
+                           contact_radii: Optional[Sequence[float]]) -> np.ndarray:
+        out = tau.copy()
+        out[:3] = self.base.jacobian(theta, contact_radii).T @ tau[:3] / self.base.wheel_radius
+        return out
+
+    def _friction_force(self, theta: float, qd: np.ndarray,
+                        contact_radii: Optional[Sequence[float]]) -> np.ndarray:
+        if contact_radii is None:
+            return self._d_diag * qd
+        out = self._d_diag * qd
+        out[:3] = self.base.friction_matrix(theta, contact_radii) @ qd[:3]
+        return out
+
+    def forward_dynamics(self, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
+                         f_ext: Optional[Sequence[float]] = None,
+                         contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:
+        """
+        Return qdd = M^-1 (B tau + f_ext - n - D qd), shape (3+n,).
+
+        :param q: configuration (x, y, theta, q1..qn), m and rad
+        :param qd: its time derivative (world-frame platform velocity, joint rates)
+        :param tau: (3 axle torques, n joint torques), N m
+        :param f_ext: optional generalized external force, shape (3+n,) (see
+            :meth:`ee_force_to_generalized`)
+        :param contact_radii: optional switched axle contact distances
+            (:meth:`OmniBase.contact_radii`)
+        """
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        tau = self._vec(tau, 'tau')
+        phi = self._angles(q)
+        theta = float(q[2])
+        mass = self._tt @ self._mass_matrix_s(phi) @ self._t
+        rhs = (self._generalized_input(theta, tau, contact_radii)
+               - self._tt @ self._nonlinear_s(phi, self._angles(qd))
+               - self._friction_force(theta, qd, contact_radii))
+        if f_ext is not None:
+            rhs = rhs + self._vec(f_ext, 'f_ext')
+        return np.linalg.solve(mass, rhs)
+
+    def inverse_dynamics(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
+                         f_ext: Optional[Sequence[float]] = None,
+                         contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:
+        """Return tau = B^-1 (M qdd + n + D qd - f_ext): (3 axle torques, n joint torques)."""
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        qdd = self._vec(qdd, 'qdd')
+        theta = float(q[2])
+        generalized = (self.mass_matrix(q) @ qdd + self.nonlinear_terms(q, qd)
+                       + self._friction_force(theta, qd, contact_radii))
+        if f_ext is not None:
+            generalized = generalized - self._vec(f_ext, 'f_ext')
+        tau = generalized.copy()
+        jac = self.base.jacobian(theta, contact_radii)
+        tau[:3] = self.base.wheel_radius * np.linalg.solve(jac.T, generalized[:3])
+        return tau
+
+    def kinetic_energy(self, q: Sequence[float], qd: Sequence[float]) -> float:
+        """Return T = 1/2 qd^T M(q) qd (platform, axles and links), J."""
+        qd = self._vec(qd, 'qd')
+        return 0.5 * float(qd @ self.mass_matrix(q) @ qd)
+
+    # ------------------------------------------------------------------------ identification
+    def grouped_parameter_names(self) -> Tuple[Tuple[str, str], ...]:
+        """
+        Return (name, meaning) of every grouped parameter, in the order of the Pe vector.
+
+        For a 2-link arm Pe1..Pe8 are those of THESIS §2.5 and Pe9..Pe11 the friction
+        coefficients (needed because the simulated robot has friction).
+        """
+        n = self.n_arm
+        names = [('m_tot', 'm_p + 3 I_w/(2 r^2) + sum m_i'),
+                 ('I_base', 'I_p + 3 I_w L^2 / r^2')]
+        names += [(f'K{i}', f'm{i} lc{i} + l{i} sum_(j>{i}) m_j') for i in range(1, n + 1)]
+        names += [(f'H{i}', f'I{i} + m{i} lc{i}^2 + l{i}^2 sum_(j>{i}) m_j')
+                  for i in range(1, n + 1)]
+        names += [(f'G{i}{k}', f'l{i} K{k}') for i in range(1, n + 1) for k in range(i + 1, n + 1)]
+        names += [('K0', 'a sum m_i'), ('b_axle', 'b / r^2')]
+        names += [(f'fv{i}', f'viscous friction of joint {i}') for i in range(1, n + 1)]
+        return tuple((f'Pe{idx + 1} ({name})', meaning) for idx, (name, meaning) in
+                     enumerate(names))
+
+    def grouped_parameters(self) -> np.ndarray:
+        """
+        Return the grouped parameters Pe (see :meth:`grouped_parameter_names`).
+
+        For a 2-link arm: Pe1 = m_p + m1 + m2 + 3 I_w/(2 r^2), Pe2 = I_p + 3 I_w L^2/r^2,
+        Pe3 = m1 lc1 + m2 l1, Pe4 = m2 lc2, Pe5 = I1 + m1 lc1^2 + m2 l1^2, Pe6 = I2 + m2 lc2^2,
+        Pe7 = m2 l1 lc2, Pe8 = (m1 + m2) a, Pe9 = b / r^2, Pe10, Pe11 = joint frictions.
+        """
+        n = self.n_arm
+        values = [self._m_trans, self._inertia[0]]
+        values += [self._k[i] for i in range(1, n + 1)]
+        values += [self._g[i, i] + self._inertia[i] for i in range(1, n + 1)]
+        values += [self._g[i, k] for i in range(1, n + 1) for k in range(i + 1, n + 1)]
+        values += [self._k[0], self.base.wheel_friction / self.base.wheel_radius ** 2]
+        values += list(self.arm.joint_friction)
+        return np.array(values)
+
+    def regressor(self, q: Sequence[float], qd: Sequence[float],
+                  qdd: Sequence[float]) -> np.ndarray:
+        """
+        Return Y(q, qd, qdd) with B tau = Y Pe (no external force), shape (3+n, n_Pe).
+
+        Y depends on the kinematic constants (r, L, a, l_i), treated as known.
+        """
+        q = self._vec(q, 'q')
+        qd = self._vec(qd, 'qd')
+        qdd = self._vec(qdd, 'qdd')
+        n = self.n_arm
+        na = n + 1
+        phi = self._angles(q)
+        phid = self._angles(qd)
+        phidd = self._angles(qdd)
+        a = self.arm_offset
+        # column indices
+        c_m, c_ib = 0, 1
+        c_k = [None] + [2 + i for i in range(n)]              # K1..Kn
+        c_h = [None] + [2 + n + i for i in range(n)]          # H1..Hn
+        c_g = {}
+        col = 2 + 2 * n
+        for i in range(1, na):
+            for k in range(i + 1, na):
+                c_g[(i, k)] = c_g[(k, i)] = col
+                col += 1
+        c_k[0] = col
+        c_b = col + 1
+        c_fv = [col + 2 + i for i in range(n)]
+        n_pe = c_fv[-1] + 1 if n else c_b + 1
+        ys = np.zeros((self.n_dof, n_pe))
+        acc_x, acc_y = float(qdd[0]), float(qdd[1])
+        ys[0, c_m] = acc_x
+        ys[1, c_m] = acc_y
+        for j in range(na):
+            cj, sj = math.cos(phi[j]), math.sin(phi[j])
+            # translation rows: K_j (u_perp phi_dd - u phi_d^2)
+            ys[0, c_k[j]] += -sj * phidd[j] - cj * phid[j] ** 2
+            ys[1, c_k[j]] += cj * phidd[j] - sj * phid[j] ** 2
+            row = 2 + j
+            ys[row, c_k[j]] += -sj * acc_x + cj * acc_y
+            if j == 0:
+                ys[row, c_ib] += phidd[0]
+                ys[row, c_k[0]] += a * phidd[0]          # G00 = a K0
+            else:
+                ys[row, c_h[j]] += phidd[j]
+            for k in range(na):
+                if k == j:
+                    continue
+                w = (math.cos(phi[j] - phi[k]) * phidd[k]
+                     + math.sin(phi[j] - phi[k]) * phid[k] ** 2)
+                if j == 0:
+                    ys[row, c_k[k]] += a * w             # G0k = a Kk
+                elif k == 0:
+                    ys[row, c_k[j]] += a * w             # Gj0 = a Kj
+                else:
+                    ys[row, c_g[(j, k)]] += w
+        y = self._tt @ ys
+        big_l = self.base.base_radius
+        y[0, c_b] = 1.5 * qd[0]
+        y[1, c_b] = 1.5 * qd[1]
+        y[2, c_b] = 3.0 * big_l ** 2 * qd[2]
+        for i in range(n):
+            y[3 + i, c_fv[i]] = qd[3 + i]
+        return y
