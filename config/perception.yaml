@@ -1,0 +1,13 @@
+# Parameters of the perception node (omni_mm.agent.perception.PerceptionParams).
+perception:
+  ros__parameters:
+    period_s: 0.05              # sampling period, s
+    odom_max_age_s: 0.5         # inputs older than these are stale, s
+    joint_states_max_age_s: 0.5
+    sonar_max_age_s: 1.0
+    detections_max_age_s: 2.0
+    sectors: 36                 # world-frame sectors of the obstacle picture
+    free_range_m: 1.2           # a sector is free beyond this, m
+    sonar_ring_radius_m: 0.0    # ranges measured from the ring at this radius, m
+    object_memory_s: 30.0       # objects not seen for this long are forgotten, s
+    stale_force_zero: true      # F_obs = 0 when the sonar scan is stale

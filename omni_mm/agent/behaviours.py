@@ -1,0 +1,866 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The behaviour layer (the thesis' *action* module) as an explicit state machine.
+
+States (``behaviour_state.state``)::
+
+    wait_data --ok--> fix_target (a goal is fixed) | search (no goal)
+    search --object with a free end seen--> approach
+    approach --end effector at the end--> at_end (announce) --assignment grasp--> grasp
+    grasp --grasped, transport, leader--> carry   --object at goal--> release
+    grasp --grasped, transport, follower--> comply --phase release--> release
+    release --released--> search (resume)       fix_target --at goal--> done
+    any moving state --no progress--> avoid (reposition -> around -> safe point) --> back
+    any --perception not ok--> wait_data
+
+The machine chooses the control mode and produces the end-effector reference that the
+impedance controller tracks (the controller's impedance bends it around obstacles: that is the
+*reflex*). :meth:`BehaviourMachine.step` is called at a fixed period with the latest perception
+snapshot and assignment; it returns a :class:`Decision` (reference, state, requests for the node:
+grasp service calls and team announcements).
+
+Obstacle avoidance beyond the reflex, used when progress toward the target stalls over
+``progress_window_s`` (e.g. a local minimum in front of a wall, a U-shaped trap):
+
+1. *repositioning*: back away from the closest echo by ``reposition_m``;
+2. *going around*: follow the obstacle boundary on one side at ``follow_range_m`` until the way
+   to the target is free and the target is closer than where the robot got stuck (tangent-bug
+   leave condition);
+3. *safe point*: when going around also stalls or times out, head to a remembered position of
+   the robot's own track where the clearance was large and which is far from where it got
+   stuck, then try again with the other boundary-following side.
+
+Pure Python + numpy: time is an argument, no ROS import, no logging.
+"""
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of
+from omni_mm.agent.search import coverage_waypoints, shrink
+from omni_mm.params import ConfigError, param, validate
+
+STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
+          'carry', 'comply', 'release', 'done', 'stopped')
+MOVING = ('fix_target', 'search', 'approach', 'carry')
+AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
+
+
+@dataclass(frozen=True)
+class ActionSelectionParams:
+    """Parameters of the action_selection node (``config/action_selection.yaml``)."""
+
+    period_s: float = param(0.05, 'behaviour tick period', unit='s', low=0.005, high=1.0)
+    robot_id: str = param('', 'robot id (empty: the node namespace without the slash)')
+    seed: int = param(1, 'seed of the search pattern', low=0)
+    goal_xy: Tuple[float, ...] = param((), 'fixed target of the platform in map (empty: '
+                                       'search for objects)', unit='m', dynamic=True)
+    delivery_goal_xy: Tuple[float, ...] = param((), 'where a lone carrier delivers an object '
+                                                '(empty: no lone carrying)', unit='m',
+                                                dynamic=True)
+    search_area_m: Tuple[float, ...] = param((0.0, 0.0, 10.0, 10.0), 'xmin, ymin, xmax, ymax '
+                                             'of the region to search', unit='m', length=4)
+    search_margin_m: float = param(1.0, 'distance kept from the border of the search area',
+                                   unit='m', low=0.0)
+    lane_spacing_m: float = param(3.0, 'distance between search lanes', unit='m', low=0.1,
+                                  dynamic=True)
+    waypoint_tolerance_m: float = param(0.5, 'a search waypoint is reached within this',
+                                        unit='m', low=0.01, dynamic=True)
+    waypoint_timeout_s: float = param(60.0, 'a search waypoint not reached by then is skipped',
+                                      unit='s', low=1.0, dynamic=True)
+    cruise_speed_mps: float = param(0.4, 'reference speed while searching or going to a '
+                                    'target', unit='m/s', low=0.0, low_open=True, high=3.0,
+                                    dynamic=True)
+    approach_speed_mps: float = param(0.2, 'reference speed near an object end', unit='m/s',
+                                      low=0.0, low_open=True, high=3.0, dynamic=True)
+    carry_speed_mps: float = param(0.15, 'reference speed while carrying', unit='m/s',
+                                   low=0.0, low_open=True, high=3.0, dynamic=True)
+    slow_down_m: float = param(1.0, 'the reference slows down linearly within this of the '
+                               'target', unit='m', low=0.0, low_open=True, dynamic=True)
+    lead_max_m: float = param(0.4, 'largest distance of the reference ahead of the end '
+                              'effector', unit='m', low=0.01, dynamic=True)
+    goal_tolerance_m: float = param(0.25, 'the platform is at its fixed target within this',
+                                    unit='m', low=0.01, dynamic=True)
+    grasp_tolerance_m: float = param(0.08, 'the end effector is at an object end within this',
+                                     unit='m', low=0.001, dynamic=True)
+    approach_radius_m: float = param(1.5, 'below this distance to the end, approach slowly',
+                                     unit='m', low=0.0, dynamic=True)
+    standoff_m: float = param(0.75, 'platform distance from the end it grasps, along the '
+                              'object axis', unit='m', low=0.0, dynamic=True)
+    face_motion: bool = param(True, 'turn the platform (arm ahead) toward the motion',
+                              dynamic=True)
+    control_mode: str = param('kinematic', 'control mode while moving',
+                              choices=('kinematic', 'dynamic'), dynamic=True)
+    progress_window_s: float = param(4.0, 'no progress over this window means blocked',
+                                     unit='s', low=0.1, dynamic=True)
+    min_progress_m: float = param(0.15, 'progress needed over the window', unit='m',
+                                  low=0.0, dynamic=True)
+    reposition_range_m: float = param(0.35, 'back away first when an echo is closer',
+                                      unit='m', low=0.0, dynamic=True)
+    reposition_m: float = param(0.4, 'distance to back away', unit='m', low=0.0, dynamic=True)
+    reposition_timeout_s: float = param(4.0, 'longest repositioning', unit='s', low=0.1,
+                                        dynamic=True)
+    follow_range_m: float = param(0.6, 'sonar range kept while going around an obstacle',
+                                  unit='m', low=0.05, dynamic=True)
+    follow_gain: float = param(1.5, 'correction toward the follow range, per metre of error',
+                               unit='1/m', low=0.0, dynamic=True)
+    around_timeout_s: float = param(60.0, 'longest boundary following before a safe point',
+                                    unit='s', low=1.0, dynamic=True)
+    leave_margin_m: float = param(0.3, 'leave the boundary when this much closer to the target '
+                                  'than where stuck', unit='m', low=0.0, dynamic=True)
+    safe_clearance_m: float = param(1.2, 'a track point is safe when its closest echo was '
+                                    'farther', unit='m', low=0.0, dynamic=True)
+    safe_point_min_m: float = param(1.5, 'a safe point is at least this far from where stuck',
+                                    unit='m', low=0.0, dynamic=True)
+    safe_point_timeout_s: float = param(30.0, 'longest trip to a safe point', unit='s',
+                                        low=1.0, dynamic=True)
+    history_s: float = param(120.0, 'how long the own track is remembered', unit='s',
+                             low=1.0)
+    history_spacing_m: float = param(0.3, 'spacing of the remembered track points', unit='m',
+                                     low=0.01)
+    max_avoid_cycles: int = param(3, 'avoidance cycles before a search waypoint is skipped',
+                                  low=1, dynamic=True)
+    announce: str = param('at_end', 'when to announce an object on the team topic',
+                          choices=('found', 'at_end', 'off'), dynamic=True)
+    grasp_retry_s: float = param(1.0, 'time between grasp service attempts', unit='s',
+                                 low=0.01, dynamic=True)
+
+    def __post_init__(self) -> None:
+        """Validate every field and the lengths of the optional points."""
+        validate(self)
+        for name in ('goal_xy', 'delivery_goal_xy'):
+            if len(getattr(self, name)) not in (0, 2):
+                raise ConfigError(
+                    f'{name}: expected [] or [x, y], got {list(getattr(self, name))}')
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """The team layer's assignment for this robot (``assignment`` payload)."""
+
+    object_id: Optional[str] = None
+    grasp_index: Optional[int] = None
+    grasp_point: Optional[Tuple[float, float]] = None
+    role: str = 'none'
+    partners: Tuple[str, ...] = ()
+    goal: Optional[Tuple[float, float]] = None
+    phase: str = 'idle'
+    stamp_s: float = 0.0
+
+    @classmethod
+    def from_payload(cls, data: Mapping[str, Any]) -> 'Assignment':
+        """Build from a decoded ``assignment`` payload (unknown keys ignored)."""
+        gp = data.get('grasp_point')
+        goal = data.get('goal')
+        return cls(object_id=data.get('object_id'), grasp_index=data.get('grasp_index'),
+                   grasp_point=None if gp is None else (float(gp[0]), float(gp[1])),
+                   role=data.get('role', 'none') or 'none',
+                   partners=tuple(data.get('partners') or ()),
+                   goal=None if goal is None else (float(goal[0]), float(goal[1])),
+                   phase=data.get('phase', 'idle') or 'idle',
+                   stamp_s=float(data.get('stamp_s', 0.0)))
+
+
+@dataclass(frozen=True)
+class ReferenceOut:
+    """What impedance_control tracks: mode and end-effector reference in the world frame."""
+
+    mode: str
+    x_d: Tuple[float, float]
+    xd_d: Tuple[float, float] = (0.0, 0.0)
+    xdd_d: Tuple[float, float] = (0.0, 0.0)
+    theta_d: Optional[float] = None
+    base_offset: Optional[Tuple[float, float]] = None
+    base_target: Optional[Tuple[float, float]] = None
+
+    def to_payload(self, stamp_s: float, behaviour: str) -> Dict[str, Any]:
+        """Return the ``reference`` payload."""
+        def xy(v):
+            return None if v is None else [float(v[0]), float(v[1])]
+        return {'version': 1, 'stamp_s': float(stamp_s), 'mode': self.mode,
+                'x_d': xy(self.x_d), 'xd_d': xy(self.xd_d), 'xdd_d': xy(self.xdd_d),
+                'theta_d': None if self.theta_d is None else float(self.theta_d),
+                'base_offset': xy(self.base_offset), 'base_target': xy(self.base_target),
+                'behaviour': behaviour}
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The machine's output for one tick."""
+
+    reference: ReferenceOut
+    state: Dict[str, Any]
+    grasp_request: Optional[bool] = None
+    announce: Optional[Dict[str, Any]] = None
+
+
+@dataclass
+class _Progress:
+    """Best distance to the current target and when it last improved."""
+
+    best_m: float = math.inf
+    since_s: float = 0.0
+
+    def reset(self, t: float) -> None:
+        self.best_m, self.since_s = math.inf, t
+
+    def update(self, t: float, dist: float, min_progress: float) -> None:
+        if dist < self.best_m - min_progress or math.isinf(self.best_m):
+            self.best_m, self.since_s = dist, t
+
+    def stalled(self, t: float, window: float) -> bool:
+        return t - self.since_s > window
+
+
+@dataclass
+class _Avoid:
+    """The avoidance episode: level, where stuck, side, sub-target."""
+
+    level: str = 'reflex'
+    since_s: float = 0.0
+    hit_xy: Tuple[float, float] = (0.0, 0.0)
+    hit_dist_m: float = math.inf
+    side: int = 1
+    target: Optional[Tuple[float, float]] = None
+    resume: str = 'search'
+    cycles: int = 0
+
+
+@dataclass
+class _Memory:
+    """Mutable state of the machine (kept apart from its parameters)."""
+
+    state: str = 'wait_data'
+    since_s: float = 0.0
+    reason: str = 'start'
+    waypoints: List[Tuple[float, float]] = field(default_factory=list)
+    waypoint: int = 0
+    waypoint_since_s: float = 0.0
+    object_id: Optional[str] = None
+    grasp_index: Optional[int] = None
+    grasp_point: Optional[Tuple[float, float]] = None
+    object_centre: Optional[Tuple[float, float]] = None
+    grasped: bool = False
+    last_grasp_request_s: float = -math.inf
+    announced: set = field(default_factory=set)
+    finished: set = field(default_factory=set)
+    found: List[str] = field(default_factory=list)
+    ref_xy: Optional[np.ndarray] = None
+    ref_t: Optional[float] = None
+    theta_d: Optional[float] = None
+    ee_offset_base: Optional[np.ndarray] = None
+    at_target: bool = False
+    progress: _Progress = field(default_factory=_Progress)
+    avoid: _Avoid = field(default_factory=_Avoid)
+    track: Deque[Tuple[float, float, float, float]] = field(default_factory=deque)
+    carry_offset: Optional[np.ndarray] = None
+    last_bearing: float = 0.0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else np.zeros_like(v)
+
+
+class BehaviourMachine:
+    """The explicit behaviour state machine of one robot."""
+
+    def __init__(self, params: ActionSelectionParams, robot: str) -> None:
+        """Start in ``wait_data``."""
+        self.params = params
+        self.robot = robot
+        self.m = _Memory()
+
+    # ------------------------------------------------------------------ public
+    @property
+    def state(self) -> str:
+        """Return the current state name."""
+        return self.m.state
+
+    def set_params(self, params: ActionSelectionParams) -> None:
+        """Replace the parameters (run-time change); a new goal restarts the task."""
+        old = self.params
+        self.params = params
+        if (old.goal_xy != params.goal_xy or old.lane_spacing_m != params.lane_spacing_m) \
+                and self.m.state not in ('wait_data',):
+            self.m.waypoints = []
+            self._go(self.m.since_s, 'wait_data', 'parameters changed')
+
+    def on_grasp_result(self, t: float, attach: bool, success: bool) -> None:
+        """Record the answer of the ``grasp`` service (attach or release)."""
+        if success:
+            self.m.grasped = attach
+
+    def step(self, t: float, percept: PerceptionSnapshot,
+             assignment: Optional[Assignment] = None) -> Decision:
+        """Advance the machine to time ``t`` (s) and return the decision for this tick."""
+        m, p = self.m, self.params
+        grasp_request = None
+        announce = None
+        if not percept.ok or percept.ee is None:
+            if m.state != 'wait_data':
+                self._go(t, 'wait_data', 'perception not ok: stale ' + ','.join(percept.stale))
+            return self._decide(t, percept, self._hold(percept), None, None)
+        pos = np.array(percept.pose[:2])
+        self._remember(t, percept)
+        if m.ee_offset_base is None:
+            yaw = percept.pose[2]
+            c, s = math.cos(-yaw), math.sin(-yaw)
+            d = np.array(percept.ee) - pos
+            m.ee_offset_base = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+        for obj in percept.objects:
+            if obj.object_id not in m.found:
+                m.found.append(obj.object_id)
+                if p.announce == 'found' and obj.object_id not in m.announced:
+                    announce = self._announcement(t, obj, obj.nearest_free, percept)
+                    m.announced.add(obj.object_id)
+
+        team = assignment is not None and assignment.object_id is not None \
+            and assignment.phase not in ('idle', 'done')
+        if assignment is not None and assignment.phase == 'done' and assignment.object_id:
+            m.finished.add(assignment.object_id)
+
+        # ---------------------------------------------------------- transitions
+        if m.state == 'wait_data':
+            self._start_task(t, 'perception ok')
+        if m.state in ('search', 'fix_target', 'done') and team:
+            self._take(t, assignment.object_id, assignment.grasp_index,
+                       assignment.grasp_point, percept, 'assigned by the team')
+            self._go(t, 'approach', f'assigned {assignment.object_id}')
+        if m.state == 'search':
+            obj = self._object_to_take(percept)
+            if obj is not None:
+                self._take(t, obj.object_id, obj.nearest_free, None, percept, 'object seen')
+                self._go(t, 'approach', f'found {obj.object_id}, going to end {obj.nearest_free}')
+        if m.state in ('approach', 'at_end', 'grasp', 'carry', 'comply') and team:
+            if assignment.object_id != m.object_id or (
+                    assignment.grasp_index is not None
+                    and assignment.grasp_index != m.grasp_index):
+                self._take(t, assignment.object_id, assignment.grasp_index,
+                           assignment.grasp_point, percept, 'reassigned')
+                self._go(t, 'approach', f'reassigned to {assignment.object_id}')
+        self._refresh_object(percept)
+        if m.state == 'approach':
+            if self._ee_at_end(percept):
+                self._go(t, 'at_end', f'at end {m.grasp_index} of {m.object_id}')
+                if p.announce == 'at_end' and m.object_id not in m.announced:
+                    obj = self._object(percept, m.object_id)
+                    if obj is not None:
+                        announce = self._announcement(t, obj, m.grasp_index, percept)
+                        m.announced.add(m.object_id)
+            elif m.object_id is not None and self._end_taken(percept):
+                m.finished.add(m.object_id)
+                self._start_task(t, f'end {m.grasp_index} of {m.object_id} was taken')
+        if m.state == 'at_end':
+            if not self._ee_at_end(percept, slack=3.0):
+                self._go(t, 'approach', 'drifted from the end')
+            elif team and assignment.phase in ('grasp', 'transport'):
+                self._go(t, 'grasp', 'team phase ' + assignment.phase)
+            elif not team and self._lone_carry(percept):
+                self._go(t, 'grasp', 'light object: carrying alone')
+        if m.state == 'grasp':
+            if m.grasped:
+                if team and assignment.phase == 'transport':
+                    self._go(t, 'carry' if assignment.role == 'leader' else 'comply',
+                             f'transport as {assignment.role}')
+                elif not team:
+                    self._go(t, 'carry', 'carrying alone')
+            elif t - m.last_grasp_request_s >= p.grasp_retry_s:
+                grasp_request = True
+                m.last_grasp_request_s = t
+        if m.state in ('carry', 'comply'):
+            if team and assignment.phase == 'transport':
+                want = 'carry' if assignment.role == 'leader' else 'comply'
+                if want != m.state:
+                    self._go(t, want, f'role switched to {assignment.role}')
+            release = (team and assignment.phase == 'release') or (
+                not team and self._delivered(percept))
+            if team and assignment.phase == 'release':
+                release = True
+            if release:
+                self._go(t, 'release', 'deliver: release')
+            elif not m.grasped:
+                self._go(t, 'approach', 'object lost from the gripper')
+        if m.state == 'release':
+            if m.grasped:
+                if t - m.last_grasp_request_s >= p.grasp_retry_s:
+                    grasp_request = False
+                    m.last_grasp_request_s = t
+            elif not team or assignment.phase in ('release', 'done'):
+                if m.object_id:
+                    m.finished.add(m.object_id)
+                self._start_task(t, 'released: resume')
+        if m.state in ('approach', 'at_end', 'grasp') and not team and m.object_id and \
+                assignment is not None and assignment.phase == 'done':
+            self._start_task(t, 'team: done')
+
+        # ---------------------------------------------------------- motion
+        if m.state == 'search':
+            self._advance_waypoint(t, pos)
+        if m.state in MOVING:
+            self._check_progress(t, percept)
+        if m.state == 'avoid':
+            self._avoid_step(t, percept)
+
+        ref = self._reference(t, percept, assignment)
+        return self._decide(t, percept, ref, grasp_request, announce)
+
+    # ------------------------------------------------------------------ transitions
+    def _go(self, t: float, state: str, reason: str) -> None:
+        m = self.m
+        if state not in STATES:
+            raise ValueError(state)
+        m.state, m.since_s, m.reason = state, t, reason
+        m.progress.reset(t)
+        m.at_target = False
+        if state in ('approach', 'fix_target', 'search', 'carry', 'wait_data'):
+            m.ref_xy = None
+        if state == 'carry':
+            m.carry_offset = None
+
+    def _start_task(self, t: float, reason: str) -> None:
+        m, p = self.m, self.params
+        m.object_id = m.grasp_index = m.grasp_point = m.object_centre = None
+        if len(p.goal_xy) == 2:
+            self._go(t, 'fix_target', reason + ': fix the target')
+            return
+        if not m.waypoints:
+            m.waypoints = coverage_waypoints(shrink(p.search_area_m, p.search_margin_m),
+                                             p.lane_spacing_m, p.seed)
+            m.waypoint = self._nearest_waypoint()
+        m.waypoint_since_s = t
+        self._go(t, 'search', reason + ': search')
+
+    def _nearest_waypoint(self) -> int:
+        if not self.m.track:
+            return 0
+        x, y = self.m.track[-1][1:3]
+        d = [math.hypot(w[0] - x, w[1] - y) for w in self.m.waypoints]
+        return int(np.argmin(d))
+
+    def _take(self, t: float, object_id: str, index: Optional[int],
+              point: Optional[Sequence[float]], percept: PerceptionSnapshot,
+              reason: str) -> None:
+        m = self.m
+        m.object_id, m.grasp_index = object_id, index
+        m.grasp_point = None if point is None else (float(point[0]), float(point[1]))
+        obj = self._object(percept, object_id)
+        if obj is not None:
+            m.object_centre = (obj.pose[0], obj.pose[1])
+            if m.grasp_point is None and index is not None and index < len(obj.grasp_points):
+                m.grasp_point = tuple(obj.grasp_points[index])
+
+    def _refresh_object(self, percept: PerceptionSnapshot) -> None:
+        m = self.m
+        if m.object_id is None:
+            return
+        obj = self._object(percept, m.object_id)
+        if obj is None:
+            return
+        m.object_centre = (obj.pose[0], obj.pose[1])
+        if m.grasp_index is not None and m.grasp_index < len(obj.grasp_points):
+            if m.state in ('approach', 'at_end', 'grasp') or m.grasp_point is None:
+                m.grasp_point = tuple(obj.grasp_points[m.grasp_index])
+
+    @staticmethod
+    def _object(percept: PerceptionSnapshot, object_id: Optional[str]) -> Optional[ObjectView]:
+        for obj in percept.objects:
+            if obj.object_id == object_id:
+                return obj
+        return None
+
+    def _object_to_take(self, percept: PerceptionSnapshot) -> Optional[ObjectView]:
+        best = None
+        for obj in percept.objects:
+            if obj.object_id in self.m.finished or obj.nearest_free is None:
+                continue
+            if best is None or obj.distance_m < best.distance_m:
+                best = obj
+        return best
+
+    def _end_taken(self, percept: PerceptionSnapshot) -> bool:
+        obj = self._object(percept, self.m.object_id)
+        i = self.m.grasp_index
+        return (obj is not None and i is not None and i < len(obj.taken) and obj.taken[i]
+                and not self.m.grasped and self.m.state == 'approach')
+
+    def _ee_at_end(self, percept: PerceptionSnapshot, slack: float = 1.0) -> bool:
+        gp = self.m.grasp_point
+        if gp is None or percept.ee is None:
+            return False
+        d = math.hypot(percept.ee[0] - gp[0], percept.ee[1] - gp[1])
+        return d <= self.params.grasp_tolerance_m * slack
+
+    def _lone_carry(self, percept: PerceptionSnapshot) -> bool:
+        obj = self._object(percept, self.m.object_id)
+        return (obj is not None and obj.carriers <= 1
+                and len(self.params.delivery_goal_xy) == 2)
+
+    def _delivery_goal(self, assignment: Optional[Assignment]) -> Optional[np.ndarray]:
+        if assignment is not None and assignment.goal is not None:
+            return np.array(assignment.goal)
+        if len(self.params.delivery_goal_xy) == 2:
+            return np.array(self.params.delivery_goal_xy)
+        return None
+
+    def _delivered(self, percept: PerceptionSnapshot) -> bool:
+        goal = self._delivery_goal(None)
+        c = self.m.object_centre
+        return (goal is not None and c is not None
+                and math.hypot(c[0] - goal[0], c[1] - goal[1]) <= self.params.goal_tolerance_m)
+
+    # ------------------------------------------------------------------ search
+    def _advance_waypoint(self, t: float, pos: np.ndarray) -> None:
+        m, p = self.m, self.params
+        if not m.waypoints:
+            return
+        w = m.waypoints[m.waypoint]
+        reached = math.hypot(w[0] - pos[0], w[1] - pos[1]) <= p.waypoint_tolerance_m
+        timed_out = t - m.waypoint_since_s > p.waypoint_timeout_s
+        if reached or timed_out:
+            self._next_waypoint(t, 'reached' if reached else 'timed out')
+
+    def _next_waypoint(self, t: float, why: str) -> None:
+        m = self.m
+        m.waypoint = (m.waypoint + 1) % len(m.waypoints)
+        m.waypoint_since_s = t
+        m.progress.reset(t)
+        m.avoid.cycles = 0
+        m.reason = f'waypoint {why}: next {m.waypoint}'
+        m.ref_xy = None
+
+    # ------------------------------------------------------------------ targets
+    def _base_target(self, percept: PerceptionSnapshot,
+                     assignment: Optional[Assignment]) -> Optional[np.ndarray]:
+        """Return where the platform should go in the current moving state."""
+        m, p = self.m, self.params
+        state = m.avoid.resume if m.state == 'avoid' else m.state
+        if state == 'fix_target':
+            return np.array(p.goal_xy)
+        if state == 'search' and m.waypoints:
+            return np.array(m.waypoints[m.waypoint])
+        if state == 'approach' and m.grasp_point is not None:
+            return self._standoff()
+        if state == 'carry':
+            goal = self._delivery_goal(assignment)
+            if goal is None or m.object_centre is None:
+                return None
+            if m.carry_offset is None:
+                m.carry_offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
+            return goal + m.carry_offset
+        return None
+
+    def _standoff(self) -> np.ndarray:
+        m, p = self.m, self.params
+        gp = np.array(m.grasp_point)
+        centre = np.array(m.object_centre) if m.object_centre is not None else None
+        out = _unit(gp - centre) if centre is not None else np.zeros(2)
+        if not out.any():
+            out = np.array([-1.0, 0.0])
+        return gp + p.standoff_m * out
+
+    def _target_distance(self, percept: PerceptionSnapshot) -> Optional[float]:
+        target = self._base_target(percept, None)
+        if target is None:
+            return None
+        pos = np.array(percept.pose[:2])
+        if (self.m.avoid.resume if self.m.state == 'avoid' else self.m.state) == 'approach' \
+                and self.m.grasp_point is not None:
+            return float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
+        return float(np.linalg.norm(target - pos))
+
+    # ------------------------------------------------------------------ avoidance
+    def _check_progress(self, t: float, percept: PerceptionSnapshot) -> None:
+        m, p = self.m, self.params
+        if m.state == 'fix_target':
+            pos = np.array(percept.pose[:2])
+            if np.linalg.norm(pos - np.array(p.goal_xy)) <= p.goal_tolerance_m:
+                self._go(t, 'done', 'target reached')
+                m.at_target = True
+                return
+        dist = self._target_distance(percept)
+        if dist is None:
+            return
+        m.progress.update(t, dist, p.min_progress_m)
+        near = dist < 2.0 * p.goal_tolerance_m
+        if near or not m.progress.stalled(t, p.progress_window_s):
+            return
+        a = m.avoid
+        a.resume = m.state
+        a.hit_xy = tuple(percept.pose[:2])
+        a.hit_dist_m = dist
+        a.cycles += 1
+        if m.state == 'search' and a.cycles > p.max_avoid_cycles:
+            self._next_waypoint(t, 'unreachable')
+            return
+        target = self._base_target(percept, None)
+        pos = np.array(percept.pose[:2])
+        a.side = self._choose_side(percept, target - pos) if a.cycles % 2 == 1 else -a.side
+        close = percept.closest_range_m is not None and \
+            percept.closest_range_m < p.reposition_range_m
+        level = 'reposition' if close else 'around'
+        self._go(t, 'avoid', f'no progress toward the target for {p.progress_window_s} s: '
+                 + level)
+        self._set_level(t, level, percept)
+
+    def _choose_side(self, percept: PerceptionSnapshot, to_target: np.ndarray) -> int:
+        """Follow the boundary on the side whose tangent points most toward the target."""
+        b = percept.closest_bearing_rad
+        if b is None:
+            return 1
+        toward = np.array([math.cos(b), math.sin(b)])
+        left = np.array([-toward[1], toward[0]])
+        return 1 if float(left @ to_target) >= 0.0 else -1
+
+    def _set_level(self, t: float, level: str, percept: PerceptionSnapshot) -> None:
+        a, p = self.m.avoid, self.params
+        a.level, a.since_s = level, t
+        self.m.progress.reset(t)
+        self.m.ref_xy = None
+        pos = np.array(percept.pose[:2])
+        if level == 'reposition':
+            b = percept.closest_bearing_rad or 0.0
+            a.target = tuple(pos - p.reposition_m * np.array([math.cos(b), math.sin(b)]))
+        elif level == 'safe_point':
+            a.target = self._safe_point(pos)
+        else:
+            a.target = None
+        self.m.reason = f'avoid: {level}'
+
+    def _safe_point(self, pos: np.ndarray) -> Tuple[float, float]:
+        """Pick a remembered, clear track point far from where the robot got stuck."""
+        m, p = self.m, self.params
+        hit = np.array(m.avoid.hit_xy)
+        best, best_d = None, -1.0
+        for _, x, y, clearance in m.track:
+            if clearance < p.safe_clearance_m:
+                continue
+            d = math.hypot(x - hit[0], y - hit[1])
+            if d >= p.safe_point_min_m and (best is None or d < best_d or best_d < 0):
+                # the nearest safe point beyond the minimal distance: short detour
+                if best is None or d < best_d:
+                    best, best_d = (x, y), d
+        if best is None:
+            # no safe point remembered: the farthest remembered point
+            for _, x, y, _c in m.track:
+                d = math.hypot(x - hit[0], y - hit[1])
+                if d > best_d:
+                    best, best_d = (x, y), d
+        return best if best is not None else (float(pos[0]), float(pos[1]))
+
+    def _avoid_step(self, t: float, percept: PerceptionSnapshot) -> None:
+        m, p = self.m, self.params
+        a = m.avoid
+        pos = np.array(percept.pose[:2])
+        elapsed = t - a.since_s
+        if a.level in ('reposition', 'safe_point'):
+            reached = np.linalg.norm(pos - np.array(a.target)) <= p.goal_tolerance_m
+            limit = p.reposition_timeout_s if a.level == 'reposition' else p.safe_point_timeout_s
+            if reached or elapsed > limit:
+                if a.level == 'reposition':
+                    self._set_level(t, 'around', percept)
+                else:
+                    a.side = -a.side
+                    self._resume(t, 'safe point reached' if reached else 'safe point timed out')
+            return
+        # going around
+        target = self._base_target(percept, None)
+        if target is None:
+            self._resume(t, 'no target')
+            return
+        dist = float(np.linalg.norm(target - pos))
+        if self._way_free(percept, target) and dist < a.hit_dist_m - p.leave_margin_m:
+            self._resume(t, 'way to the target is free')
+            return
+        if elapsed > p.around_timeout_s or self._around_stalled(t, pos):
+            self._set_level(t, 'safe_point', percept)
+
+    def _around_stalled(self, t: float, pos: np.ndarray) -> bool:
+        """Return whether the robot has not moved for a progress window while going around."""
+        p = self.params
+        recent = [(s, x, y) for s, x, y, _ in self.m.track if t - s <= p.progress_window_s]
+        if t - self.m.avoid.since_s < p.progress_window_s or not recent:
+            return False
+        xs = np.array([[x, y] for _, x, y in recent])
+        span = float(np.max(np.linalg.norm(xs - pos, axis=1)))
+        return span < p.min_progress_m
+
+    def _way_free(self, percept: PerceptionSnapshot, target: np.ndarray) -> bool:
+        pos = np.array(percept.pose[:2])
+        d = target - pos
+        dist = float(np.linalg.norm(d))
+        if dist < 1e-6:
+            return True
+        bearing = math.atan2(d[1], d[0])
+        n = len(percept.sector_ranges)
+        k = sector_of(bearing, n)
+        need = min(dist, percept.free_range_m)
+        return all(percept.sector_ranges[(k + j) % n] > need for j in (-1, 0, 1))
+
+    def _resume(self, t: float, reason: str) -> None:
+        a = self.m.avoid
+        state = a.resume
+        a.level, a.target = 'reflex', None
+        self._go(t, state, 'avoid done: ' + reason)
+
+    def _remember(self, t: float, percept: PerceptionSnapshot) -> None:
+        m, p = self.m, self.params
+        x, y = percept.pose[:2]
+        clearance = percept.closest_range_m if percept.closest_range_m is not None else math.inf
+        if not m.track or math.hypot(x - m.track[-1][1], y - m.track[-1][2]) >= \
+                p.history_spacing_m:
+            m.track.append((t, x, y, clearance))
+        while m.track and t - m.track[0][0] > p.history_s:
+            m.track.popleft()
+
+    # ------------------------------------------------------------------ reference
+    def _hold(self, percept: PerceptionSnapshot) -> ReferenceOut:
+        ee = percept.ee if percept.ee is not None else percept.pose[:2]
+        return ReferenceOut(mode='idle', x_d=(float(ee[0]), float(ee[1])))
+
+    def _reference(self, t: float, percept: PerceptionSnapshot,
+                   assignment: Optional[Assignment]) -> ReferenceOut:
+        m, p = self.m, self.params
+        mode = p.control_mode
+        ee = np.array(percept.ee)
+        pos = np.array(percept.pose[:2])
+        if m.state in ('done', 'at_end', 'grasp', 'release', 'idle', 'stopped'):
+            hold = np.array(m.grasp_point) if m.state in ('at_end', 'grasp') and \
+                m.grasp_point is not None else (m.ref_xy if m.ref_xy is not None else ee)
+            if m.state in ('done', 'idle', 'stopped'):
+                hold = m.ref_xy if m.ref_xy is not None else ee
+            m.ref_xy = np.array(hold, dtype=float)
+            return ReferenceOut(mode=mode, x_d=tuple(m.ref_xy), theta_d=m.theta_d)
+        if m.state == 'comply':
+            return ReferenceOut(mode='comply', x_d=(float(ee[0]), float(ee[1])),
+                                theta_d=m.theta_d)
+        # a moving state: where the end effector should go
+        if m.state == 'avoid':
+            ee_target, speed = self._avoid_ee_target(percept)
+        elif m.state == 'approach' and m.grasp_point is not None:
+            ee_target = np.array(m.grasp_point)
+            standoff = self._standoff()
+            dist = float(np.linalg.norm(ee_target - ee))
+            speed = p.approach_speed_mps if dist < p.approach_radius_m else p.cruise_speed_mps
+            heading = math.atan2(ee_target[1] - standoff[1], ee_target[0] - standoff[0])
+            if dist > p.approach_radius_m:
+                ee_target = standoff + self._offset_world(heading)
+            m.theta_d = heading
+            return self._track(t, percept, ee_target, speed, mode, standoff)
+        else:
+            base_target = self._base_target(percept, assignment)
+            if base_target is None:
+                return ReferenceOut(mode=mode, x_d=(float(ee[0]), float(ee[1])),
+                                    theta_d=m.theta_d)
+            speed = p.carry_speed_mps if m.state == 'carry' else p.cruise_speed_mps
+            if m.state == 'carry':
+                ee_target = base_target + (ee - pos)
+                return self._track(t, percept, ee_target, speed, mode, base_target)
+            d = base_target - pos
+            heading = self._heading(percept, d)
+            ee_target = base_target + self._offset_world(heading)
+            return self._track(t, percept, ee_target, speed, mode, base_target)
+        return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _heading(self, percept: PerceptionSnapshot, direction: np.ndarray) -> float:
+        m, p = self.m, self.params
+        if p.face_motion and float(np.linalg.norm(direction)) > 0.5:
+            m.theta_d = math.atan2(direction[1], direction[0])
+        elif m.theta_d is None:
+            m.theta_d = percept.pose[2]
+        return m.theta_d
+
+    def _offset_world(self, heading: float) -> np.ndarray:
+        o = self.m.ee_offset_base
+        c, s = math.cos(heading), math.sin(heading)
+        return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1]])
+
+    def _avoid_ee_target(self, percept: PerceptionSnapshot) -> Tuple[np.ndarray, float]:
+        m, p = self.m, self.params
+        a = m.avoid
+        pos = np.array(percept.pose[:2])
+        if a.level in ('reposition', 'safe_point') and a.target is not None:
+            d = np.array(a.target) - pos
+            if a.level == 'reposition':
+                # back away without turning: keep the heading
+                heading = m.theta_d if m.theta_d is not None else percept.pose[2]
+            else:
+                heading = self._heading(percept, d)
+            return np.array(a.target) + self._offset_world(heading), p.cruise_speed_mps
+        direction = self._follow_direction(percept)
+        heading = self._heading(percept, direction)
+        base_goal = pos + direction * max(p.lead_max_m, 1.0)
+        return base_goal + self._offset_world(heading), p.cruise_speed_mps
+
+    def _follow_direction(self, percept: PerceptionSnapshot) -> np.ndarray:
+        """Return the unit boundary-following direction (world) on side ``avoid.side``."""
+        p, a = self.params, self.m.avoid
+        b = percept.closest_bearing_rad
+        r = percept.closest_range_m
+        if b is None or r is None:
+            # lost the boundary: turn toward the side it was on
+            last = self.m.last_bearing
+            return np.array([math.cos(last + a.side * 0.5 * math.pi),
+                             math.sin(last + a.side * 0.5 * math.pi)])
+        self.m.last_bearing = b
+        toward = np.array([math.cos(b), math.sin(b)])
+        tangent = a.side * np.array([-toward[1], toward[0]])
+        correction = np.clip(p.follow_gain * (r - p.follow_range_m), -1.5, 1.5)
+        return _unit(tangent + correction * toward)
+
+    def _track(self, t: float, percept: PerceptionSnapshot, ee_target: np.ndarray,
+               speed: float, mode: str, base_target: Optional[np.ndarray]) -> ReferenceOut:
+        """Move the reference point toward ``ee_target`` at ``speed``, at most lead ahead."""
+        m, p = self.m, self.params
+        ee = np.array(percept.ee, dtype=float)
+        if m.ref_xy is None or m.ref_t is None:
+            m.ref_xy, m.ref_t = ee.copy(), t
+        dt = max(0.0, min(t - m.ref_t, 0.5))
+        m.ref_t = t
+        to_go = ee_target - m.ref_xy
+        dist = float(np.linalg.norm(to_go))
+        v = speed * min(1.0, dist / p.slow_down_m)
+        step = min(dist, v * dt)
+        new = m.ref_xy + _unit(to_go) * step
+        lead = new - ee
+        if float(np.linalg.norm(lead)) > p.lead_max_m:
+            new = ee + _unit(lead) * p.lead_max_m
+        vel = _unit(to_go) * v if dist > 1e-6 else np.zeros(2)
+        m.ref_xy = new
+        theta = None if m.theta_d is None else float(m.theta_d)
+        bt = None if base_target is None else (float(base_target[0]), float(base_target[1]))
+        return ReferenceOut(mode=mode, x_d=(float(new[0]), float(new[1])),
+                            xd_d=(float(vel[0]), float(vel[1])), theta_d=theta,
+                            base_target=bt)
+
+    # ------------------------------------------------------------------ output
+    def _announcement(self, t: float, obj: ObjectView, index: Optional[int],
+                      percept: PerceptionSnapshot) -> Dict[str, Any]:
+        return {'object_id': obj.object_id, 'pose': [float(v) for v in obj.pose],
+                'carriers': int(obj.carriers),
+                'grasp_points': [[float(a), float(b)] for a, b in obj.grasp_points],
+                'taken': [bool(v) for v in obj.taken], 'grasp_index': index,
+                'finder_pose': [float(v) for v in percept.pose], 'stamp_s': float(t)}
+
+    def _decide(self, t: float, percept: PerceptionSnapshot, ref: ReferenceOut,
+                grasp_request: Optional[bool], announce: Optional[Dict[str, Any]]) -> Decision:
+        m = self.m
+        target = ref.base_target
+        if m.state in ('at_end', 'grasp', 'approach') and m.grasp_point is not None:
+            target = m.grasp_point
+        state = {
+            'version': 1, 'stamp_s': float(t), 'robot': self.robot, 'state': m.state,
+            'since_s': float(m.since_s), 'mode': ref.mode,
+            'target': None if target is None else [float(target[0]), float(target[1])],
+            'object_id': m.object_id, 'grasp_index': m.grasp_index, 'grasped': m.grasped,
+            'at_target': m.state in ('at_end', 'grasp', 'done') or m.at_target,
+            'progress_ok': m.state != 'avoid', 'reason': m.reason,
+            'avoid_level': AVOID_LEVELS[m.avoid.level] if m.state == 'avoid' else 0,
+            'waypoint': m.waypoint if m.state == 'search' else None,
+            'objects_found': list(m.found),
+        }
+        return Decision(reference=ref, state=state, grasp_request=grasp_request,
+                        announce=announce)

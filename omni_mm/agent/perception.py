@@ -1,0 +1,396 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Perception and reaction: the agent's latest data, its ages, and the local picture.
+
+The thesis' *perception* module samples position, velocity and sensors at a fixed period; its
+*reaction* module collects and stores the latest data with their time stamps. Here
+:class:`ReactionStore` keeps the latest sample of every input with its stamp and tells which
+inputs are stale; :func:`perceive` turns one sampling instant into a :class:`PerceptionSnapshot`:
+the pose, the end effector, the sonar echoes and the obstacle force F_obs in the world frame
+(through an injected force law, the control library's in the node), a polar obstacle picture
+(minimum range per world-frame sector, free or not), and the objects seen with their ends.
+
+Pure Python + numpy: time is an argument, no ROS import, no logging.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from omni_mm.params import param, validate
+
+INPUTS = ('odom', 'joint_states', 'sonar', 'detections')
+
+#: force law: (ranges (K,), bearings in base_link (K,)) -> force in base_link (fx, fy), N
+ForceLaw = Callable[[np.ndarray, np.ndarray], Sequence[float]]
+#: polar histogram: (ranges (K,), bearings in base_link (K,), yaw) -> density per world sector
+Histogram = Callable[[np.ndarray, np.ndarray, float], Sequence[float]]
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Parameters of the perception node (``config/perception.yaml``)."""
+
+    period_s: float = param(0.05, 'sampling period of the perception module', unit='s',
+                            low=0.001, high=5.0)
+    odom_max_age_s: float = param(0.5, 'odom older than this is stale', unit='s',
+                                  low=0.0, low_open=True)
+    joint_states_max_age_s: float = param(0.5, 'joint states older than this are stale',
+                                          unit='s', low=0.0, low_open=True)
+    sonar_max_age_s: float = param(1.0, 'a sonar scan older than this is stale', unit='s',
+                                   low=0.0, low_open=True)
+    detections_max_age_s: float = param(2.0, 'detections older than this are stale',
+                                        unit='s', low=0.0, low_open=True)
+    sectors: int = param(36, 'number of world-frame sectors of the obstacle picture',
+                         low=4, high=360)
+    free_range_m: float = param(1.2, 'a sector is free when its closest echo is farther',
+                                unit='m', low=0.0, low_open=True)
+    sonar_ring_radius_m: float = param(0.0, 'radius of the sonar ring (ranges are measured '
+                                       'from it)', unit='m', low=0.0)
+    object_memory_s: float = param(30.0, 'objects not seen for this long are forgotten',
+                                   unit='s', low=0.0)
+    stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate(self)
+
+    def max_age(self, name: str) -> float:
+        """Return the maximal age of input ``name`` (one of :data:`INPUTS`)."""
+        return getattr(self, f'{name}_max_age_s')
+
+
+# --------------------------------------------------------------------------- core types
+@dataclass(frozen=True)
+class Odom:
+    """Platform pose in the world frame and body twist (base_link)."""
+
+    stamp_s: float
+    x: float
+    y: float
+    yaw: float
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+
+@dataclass(frozen=True)
+class Joints:
+    """Arm joint positions and velocities (axles excluded)."""
+
+    stamp_s: float
+    position: Tuple[float, ...]
+    velocity: Tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One scan of the ultrasonic ring; ``inf`` (or beyond ``range_max``) is no echo."""
+
+    stamp_s: float
+    angle_min: float
+    angle_increment: float
+    ranges: Tuple[float, ...]
+    range_min: float
+    range_max: float
+
+    def bearings(self) -> np.ndarray:
+        """Return the sensor bearings in base_link, rad, shape (K,)."""
+        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+
+    def echo_mask(self) -> np.ndarray:
+        """Return which sensors returned an echo within the sensor limits."""
+        r = np.asarray(self.ranges, dtype=float)
+        return np.isfinite(r) & (r <= self.range_max) & (r >= 0.0)
+
+
+@dataclass(frozen=True)
+class ObjectSeen:
+    """An object seen by the detector: pose and grasp points in the world frame."""
+
+    object_id: str
+    pose: Tuple[float, float, float]
+    carriers: int
+    grasp_points: Tuple[Tuple[float, float], ...]
+    taken: Tuple[bool, ...]
+    stamp_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Detections:
+    """One detector message."""
+
+    stamp_s: float
+    objects: Tuple[ObjectSeen, ...]
+
+
+# --------------------------------------------------------------------------- reaction module
+class ReactionStore:
+    """Keep the latest sample of each input with its stamp (the thesis' reaction module)."""
+
+    def __init__(self, params: PerceptionParams) -> None:
+        """Start with no data."""
+        self.params = params
+        self._latest: Dict[str, Any] = {}
+        self._stamp: Dict[str, float] = {}
+        self.objects: Dict[str, ObjectSeen] = {}
+
+    def update(self, name: str, stamp_s: float, value: Any) -> None:
+        """Store ``value`` as the latest ``name`` sample, stamped ``stamp_s`` (s)."""
+        if name not in INPUTS:
+            raise ValueError(f'unknown input {name!r} (known: {", ".join(INPUTS)})')
+        self._latest[name] = value
+        self._stamp[name] = float(stamp_s)
+        if name == 'detections':
+            for obj in value.objects:
+                self.objects[obj.object_id] = dataclasses.replace(obj, stamp_s=float(stamp_s))
+
+    def latest(self, name: str) -> Any:
+        """Return the latest sample of ``name`` or None."""
+        return self._latest.get(name)
+
+    def age(self, name: str, now_s: float) -> Optional[float]:
+        """Return the age of the latest ``name`` sample at ``now_s``, or None if never seen."""
+        if name not in self._stamp:
+            return None
+        return max(0.0, now_s - self._stamp[name])
+
+    def stale(self, now_s: float) -> List[str]:
+        """Return the inputs never seen or older than their maximal age."""
+        out = []
+        for name in INPUTS:
+            age = self.age(name, now_s)
+            if age is None or age > self.params.max_age(name):
+                out.append(name)
+        return out
+
+    def forget(self, now_s: float) -> None:
+        """Drop objects not seen for ``object_memory_s``."""
+        limit = self.params.object_memory_s
+        self.objects = {k: o for k, o in self.objects.items() if now_s - o.stamp_s <= limit}
+
+
+# --------------------------------------------------------------------------- geometry
+def rotation(yaw: float) -> np.ndarray:
+    """Return the 2-D rotation matrix R(yaw), base_link -> world."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def wrap(angle: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def echoes_world(odom: Odom, scan: Scan, ring_radius_m: float = 0.0) -> np.ndarray:
+    """Return the echo points in the world frame, shape (E, 2).
+
+    A range is measured from the sensor on the ring (radius ``ring_radius_m``) along its bearing,
+    so the echo is at ``(ring_radius + range)`` from the platform centre.
+    """
+    mask = scan.echo_mask()
+    r = np.asarray(scan.ranges, dtype=float)[mask] + ring_radius_m
+    b = scan.bearings()[mask] + odom.yaw
+    return np.column_stack([odom.x + r * np.cos(b), odom.y + r * np.sin(b)])
+
+
+def obstacle_force_world(odom: Odom, scan: Scan, law: ForceLaw) -> np.ndarray:
+    """Return F_obs in the world frame, N, shape (2,), from the base-frame force law."""
+    ranges = np.asarray(scan.ranges, dtype=float)
+    ranges = np.where(scan.echo_mask(), ranges, np.inf)
+    f_base = np.asarray(law(ranges, scan.bearings()), dtype=float).reshape(-1)[:2]
+    if not np.all(np.isfinite(f_base)):
+        return np.zeros(2)
+    return rotation(odom.yaw) @ f_base
+
+
+def sector_picture(odom: Odom, scan: Scan, sectors: int,
+                   ring_radius_m: float = 0.0) -> np.ndarray:
+    """Return the closest echo per world-frame sector (from the platform centre), m.
+
+    Sector ``k`` covers world bearings ``[-pi + k*w, -pi + (k+1)*w)``, ``w = 2*pi/sectors``; a
+    sector without an echo holds ``inf``.
+    """
+    out = np.full(sectors, np.inf)
+    mask = scan.echo_mask()
+    r = np.asarray(scan.ranges, dtype=float)[mask] + ring_radius_m
+    b = scan.bearings()[mask] + odom.yaw
+    width = 2.0 * math.pi / sectors
+    idx = (np.floor(((b + math.pi) % (2.0 * math.pi)) / width).astype(int)) % sectors
+    for k, rk in zip(idx, r):
+        out[k] = min(out[k], rk)
+    return out
+
+
+def sector_of(bearing_world: float, sectors: int) -> int:
+    """Return the index of the world-frame sector holding ``bearing_world``."""
+    width = 2.0 * math.pi / sectors
+    return int(math.floor(((bearing_world + math.pi) % (2.0 * math.pi)) / width)) % sectors
+
+
+# --------------------------------------------------------------------------- snapshot
+@dataclass(frozen=True)
+class ObjectView:
+    """An object as the agent knows it, with its ends in the world frame."""
+
+    object_id: str
+    pose: Tuple[float, float, float]
+    carriers: int
+    grasp_points: Tuple[Tuple[float, float], ...]
+    taken: Tuple[bool, ...]
+    age_s: float
+    distance_m: float
+    nearest_free: Optional[int]
+
+
+@dataclass(frozen=True)
+class PerceptionSnapshot:
+    """Everything the agent perceives at one instant (world frame, SI)."""
+
+    stamp_s: float
+    robot: str
+    ok: bool
+    stale: Tuple[str, ...]
+    ages: Dict[str, Optional[float]]
+    pose: Tuple[float, float, float]
+    twist: Tuple[float, float, float]
+    q_arm: Tuple[float, ...]
+    qd_arm: Tuple[float, ...]
+    ee: Optional[Tuple[float, float]]
+    f_obs: Tuple[float, float]
+    closest_range_m: Optional[float]
+    closest_bearing_rad: Optional[float]
+    sector_ranges: Tuple[Optional[float], ...]
+    free_range_m: float
+    objects: Tuple[ObjectView, ...]
+    vfh: Tuple[float, ...] = ()
+
+    def to_payload(self) -> Dict[str, Any]:
+        """Return the JSON-ready ``perception`` payload (msg_schemas/perception.schema.json)."""
+        def num(v: Optional[float]) -> Optional[float]:
+            return None if v is None or not math.isfinite(v) else float(v)
+
+        return {
+            'version': 1,
+            'stamp_s': float(self.stamp_s),
+            'robot': self.robot,
+            'ok': bool(self.ok),
+            'stale': list(self.stale),
+            'ages': {k: num(v) for k, v in self.ages.items()},
+            'pose': [float(v) for v in self.pose],
+            'twist': [float(v) for v in self.twist],
+            'q_arm': [float(v) for v in self.q_arm],
+            'qd_arm': [float(v) for v in self.qd_arm],
+            'ee': None if self.ee is None else [float(v) for v in self.ee],
+            'f_obs': [float(v) for v in self.f_obs],
+            'closest_range_m': num(self.closest_range_m),
+            'closest_bearing_rad': num(self.closest_bearing_rad),
+            'sectors': {'count': len(self.sector_ranges),
+                        'ranges_m': [num(v) for v in self.sector_ranges],
+                        'free_range_m': float(self.free_range_m)},
+            'objects': [{
+                'id': o.object_id, 'pose': [float(v) for v in o.pose], 'carriers': int(o.carriers),
+                'grasp_points': [[float(p[0]), float(p[1])] for p in o.grasp_points],
+                'taken': [bool(t) for t in o.taken], 'age_s': float(o.age_s),
+                'distance_m': float(o.distance_m), 'nearest_free': o.nearest_free,
+            } for o in self.objects],
+            'vfh': [float(v) for v in self.vfh],
+        }
+
+
+def snapshot_from_payload(data: Mapping[str, Any]) -> PerceptionSnapshot:
+    """Rebuild a :class:`PerceptionSnapshot` from a decoded ``perception`` payload."""
+    def num(v: Optional[float]) -> Optional[float]:
+        return None if v is None else float(v)
+
+    sectors = data['sectors']
+    return PerceptionSnapshot(
+        stamp_s=float(data['stamp_s']), robot=data['robot'], ok=bool(data['ok']),
+        stale=tuple(data['stale']), ages={k: num(v) for k, v in data['ages'].items()},
+        pose=tuple(data['pose']), twist=tuple(data['twist']), q_arm=tuple(data['q_arm']),
+        qd_arm=tuple(data['qd_arm']), ee=None if data['ee'] is None else tuple(data['ee']),
+        f_obs=tuple(data['f_obs']), closest_range_m=num(data['closest_range_m']),
+        closest_bearing_rad=num(data['closest_bearing_rad']),
+        sector_ranges=tuple(math.inf if v is None else float(v)
+                            for v in sectors['ranges_m']),
+        free_range_m=float(sectors['free_range_m']),
+        objects=tuple(ObjectView(
+            object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
+            grasp_points=tuple(tuple(p) for p in o['grasp_points']),
+            taken=tuple(bool(t) for t in o['taken']), age_s=float(o['age_s']),
+            distance_m=float(o['distance_m']), nearest_free=o['nearest_free'])
+            for o in data['objects']),
+        vfh=tuple(float(v) for v in data.get('vfh', ())))
+
+
+def nearest_free_end(position: Sequence[float], obj: ObjectSeen) -> Optional[int]:
+    """Return the index of the free grasp point nearest to ``position``, or None."""
+    best, best_d = None, math.inf
+    for i, (point, taken) in enumerate(zip(obj.grasp_points, obj.taken)):
+        if taken:
+            continue
+        d = math.hypot(point[0] - position[0], point[1] - position[1])
+        if d < best_d:
+            best, best_d = i, d
+    return best
+
+
+def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[ForceLaw],
+             ee_of: Optional[Callable[[np.ndarray], Sequence[float]]] = None,
+             histogram: Optional[Histogram] = None) -> PerceptionSnapshot:
+    """Sample the reaction store at ``now_s`` into a snapshot.
+
+    :param store: the latest inputs
+    :param now_s: sampling time, s
+    :param robot: robot id
+    :param law: obstacle force law in base_link (None: F_obs = 0)
+    :param ee_of: end-effector position in the world of the whole-body ``q = (x, y, yaw, q...)``
+    :param histogram: polar obstacle density (the VFH histogram), sector 0 at world heading 0
+    """
+    p = store.params
+    store.forget(now_s)
+    stale = store.stale(now_s)
+    ages = {name: store.age(name, now_s) for name in INPUTS}
+    odom: Optional[Odom] = store.latest('odom')
+    joints: Optional[Joints] = store.latest('joint_states')
+    scan: Optional[Scan] = store.latest('sonar')
+    pose = (odom.x, odom.y, odom.yaw) if odom else (0.0, 0.0, 0.0)
+    twist = (odom.vx, odom.vy, odom.wz) if odom else (0.0, 0.0, 0.0)
+    q_arm = tuple(joints.position) if joints else ()
+    qd_arm = tuple(joints.velocity) if joints else ()
+    ee = None
+    if ee_of is not None and odom is not None and joints is not None:
+        ee = tuple(float(v) for v in ee_of(np.array(pose + q_arm, dtype=float))[:2])
+    f_obs = (0.0, 0.0)
+    closest, closest_bearing = None, None
+    sector_ranges = tuple([math.inf] * p.sectors)
+    vfh: Tuple[float, ...] = ()
+    if odom is not None and scan is not None:
+        scan_fresh = 'sonar' not in stale
+        if law is not None and (scan_fresh or not p.stale_force_zero):
+            f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
+        sector_ranges = tuple(sector_picture(odom, scan, p.sectors, p.sonar_ring_radius_m))
+        if histogram is not None:
+            ranges = np.where(scan.echo_mask(), np.asarray(scan.ranges, dtype=float), np.inf)
+            vfh = tuple(float(v) for v in histogram(ranges, scan.bearings(), odom.yaw))
+        mask = scan.echo_mask()
+        if mask.any():
+            r = np.where(mask, np.asarray(scan.ranges, dtype=float), np.inf)
+            k = int(np.argmin(r))
+            closest = float(r[k])
+            closest_bearing = wrap(float(scan.bearings()[k]) + odom.yaw)
+    objects = []
+    for obj in sorted(store.objects.values(), key=lambda o: o.object_id):
+        d = math.hypot(obj.pose[0] - pose[0], obj.pose[1] - pose[1])
+        objects.append(ObjectView(
+            object_id=obj.object_id, pose=obj.pose, carriers=obj.carriers,
+            grasp_points=obj.grasp_points, taken=obj.taken, age_s=max(0.0, now_s - obj.stamp_s), distance_m=d,
+            nearest_free=nearest_free_end(pose[:2], obj)))
+    ok = odom is not None and joints is not None and not ({'odom', 'joint_states'} & set(stale))
+    return PerceptionSnapshot(
+        stamp_s=now_s, robot=robot, ok=ok, stale=tuple(stale), ages=ages, pose=pose,
+        twist=twist, q_arm=q_arm, qd_arm=qd_arm, ee=ee, f_obs=f_obs, closest_range_m=closest,
+        closest_bearing_rad=closest_bearing, sector_ranges=sector_ranges,
+        free_range_m=p.free_range_m, objects=tuple(objects), vfh=vfh)

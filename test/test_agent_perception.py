@@ -1,0 +1,133 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Perception and reaction module against hand-computed cases (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from omni_mm.agent.perception import (
+    Detections, echoes_world, Joints, nearest_free_end, ObjectSeen, Odom, perceive,
+    PerceptionParams, ReactionStore, Scan, sector_of, sector_picture, snapshot_from_payload)
+from omni_mm.io import payloads
+from omni_mm.params import ConfigError, load_node_params
+from omni_mm.resources import config_path
+
+INF = math.inf
+
+
+def linear_law(d0: float = 0.8, k: float = 10.0):
+    """Return a hand-checkable law: k (d0 - d) pushing away from each echo, base frame."""
+    def law(ranges, bearings):
+        f = np.zeros(2)
+        for d, b in zip(ranges, bearings):
+            if math.isfinite(d) and d < d0:
+                f += k * (d0 - d) * -np.array([math.cos(b), math.sin(b)])
+        return f
+    return law
+
+
+def scan(stamp=0.0, ranges=(1.0, INF, 0.5, 3.0)):
+    """Return a 4-sensor ring at bearings 0, pi/2, pi, 3pi/2 with range_max 2 m."""
+    return Scan(stamp_s=stamp, angle_min=0.0, angle_increment=math.pi / 2, ranges=ranges,
+                range_min=0.05, range_max=2.0)
+
+
+ODOM = Odom(stamp_s=0.0, x=1.0, y=2.0, yaw=math.pi / 2)
+
+
+def test_echoes_in_world_frame():
+    pts = echoes_world(ODOM, scan())
+    # sensor 0 (bearing 0 -> world pi/2) at 1 m, sensor 2 (pi -> world -pi/2) at 0.5 m;
+    # sensor 1 sees nothing, sensor 3 is beyond range_max
+    np.testing.assert_allclose(pts, [[1.0, 3.0], [1.0, 1.5]], atol=1e-12)
+    pts = echoes_world(ODOM, scan(), ring_radius_m=0.2)
+    np.testing.assert_allclose(pts, [[1.0, 3.2], [1.0, 1.3]], atol=1e-12)
+
+
+def test_sector_picture_hand_computed():
+    # 4 sectors of pi/2 from -pi: world pi/2 -> sector 3, world -pi/2 -> sector 1
+    np.testing.assert_allclose(sector_picture(ODOM, scan(), 4), [INF, 0.5, INF, 1.0])
+    np.testing.assert_allclose(sector_picture(ODOM, scan(), 4, 0.2), [INF, 0.7, INF, 1.2])
+    assert sector_of(math.pi / 2, 4) == 3
+    assert sector_of(-math.pi, 4) == 0
+    assert sector_of(math.pi - 1e-9, 4) == 3
+
+
+def _store(now=0.0, odom=ODOM, sonar_stamp=0.0):
+    store = ReactionStore(PerceptionParams())
+    store.update('odom', odom.stamp_s, odom)
+    store.update('joint_states', now, Joints(stamp_s=now, position=(0.1, 0.2),
+                                              velocity=(0.0, 0.0)))
+    store.update('sonar', sonar_stamp, scan(sonar_stamp))
+    return store
+
+
+def test_force_world_frame_and_closest():
+    snap = perceive(_store(), 0.0, 'robot1', linear_law(), ee_of=lambda q: q[:2] + 1.0)
+    # only the 0.5 m echo (base bearing pi) is inside d0 = 0.8: 10 * 0.3 = 3 N along base +x,
+    # i.e. world +y for yaw = pi/2
+    np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)
+    assert snap.closest_range_m == pytest.approx(0.5)
+    assert snap.closest_bearing_rad == pytest.approx(-math.pi / 2)
+    assert snap.ee == pytest.approx((2.0, 3.0))
+    assert snap.ok and snap.stale == ('detections',)
+    assert snap.q_arm == (0.1, 0.2)
+
+
+def test_stale_inputs_and_zero_force():
+    params = PerceptionParams()
+    now = 10.0
+    store = _store(now=now, sonar_stamp=now - params.sonar_max_age_s - 0.1)
+    snap = perceive(store, now, 'robot1', linear_law())
+    assert 'odom' in snap.stale and 'sonar' in snap.stale
+    assert not snap.ok
+    assert snap.f_obs == (0.0, 0.0)
+    assert snap.ages['joint_states'] == pytest.approx(0.0)
+    assert snap.ages['odom'] == pytest.approx(now)
+    assert snap.ages['detections'] is None
+
+
+@pytest.mark.parametrize('position, taken, expected', [
+    ((0.0, 0.0), (False, False), 0),
+    ((0.0, 0.0), (True, False), 1),
+    ((10.0, 0.0), (False, False), 1),
+    ((0.0, 0.0), (True, True), None),
+])
+def test_nearest_free_end(position, taken, expected):
+    obj = ObjectSeen(object_id='bar1', pose=(5.0, 0.0, 0.0), carriers=2,
+                     grasp_points=((4.0, 0.0), (6.0, 0.0)), taken=taken)
+    assert nearest_free_end(position, obj) == expected
+
+
+def test_objects_remembered_then_forgotten_and_payload_roundtrip():
+    store = _store()
+    obj = ObjectSeen(object_id='bar1', pose=(5.0, 2.0, 0.0), carriers=2,
+                     grasp_points=((4.0, 2.0), (6.0, 2.0)), taken=(False, False))
+    store.update('detections', 0.0, Detections(stamp_s=0.0, objects=(obj,)))
+    snap = perceive(store, 0.5, 'robot1', linear_law(),
+                    histogram=lambda r, b, yaw: np.arange(8, dtype=float))
+    assert [o.object_id for o in snap.objects] == ['bar1']
+    view = snap.objects[0]
+    assert view.distance_m == pytest.approx(4.0)
+    assert view.nearest_free == 0
+    assert view.age_s == pytest.approx(0.5)
+    text = payloads.encode('perception', snap.to_payload())
+    back = snapshot_from_payload(payloads.decode('perception', text))
+    assert back.objects == snap.objects
+    assert back.sector_ranges == snap.sector_ranges
+    assert back.vfh == tuple(range(8))
+    later = perceive(store, PerceptionParams().object_memory_s + 1.0, 'robot1', None)
+    assert later.objects == ()
+
+
+def test_unknown_input_rejected():
+    with pytest.raises(ValueError, match='unknown input'):
+        ReactionStore(PerceptionParams()).update('lidar', 0.0, None)
+
+
+def test_yaml_validates_and_bad_values_named():
+    params = load_node_params(PerceptionParams, config_path('perception.yaml'), 'perception')
+    assert params.period_s > 0
+    with pytest.raises(ConfigError, match='sectors'):
+        PerceptionParams(sectors=2)
