@@ -1,0 +1,128 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Contacts between robot bodies (circles) and the world: no interpenetration, events counted.
+
+Each physics sub-step, :func:`resolve` projects every penetrating body out along the contact
+normal and removes the velocity component into the contact (a perfectly inelastic, frictionless
+contact), for all robots at once. A contact pair (robot, shape) that was apart and touches is one
+collision *event* (rising edge), counted per robot by :class:`ContactTracker`.
+"""
+
+from typing import Dict, List, Sequence, Set, Tuple
+
+import numpy as np
+
+from omni_mm.world import geometry
+
+
+def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
+                     ) -> Tuple[np.ndarray, np.ndarray]:
+    """Return signed distances and outward normals from points to every static shape.
+
+    Columns are circles, then boxes, then the four walls (when ``walls``).
+
+    :returns: ``(d (P, S), n (P, S, 2))``
+    """
+    ds, ns = [], []
+    if len(circles[0]):
+        d, n = geometry.circle_distance(points, *circles)
+        ds.append(d)
+        ns.append(n)
+    if len(boxes[0]):
+        d, n = geometry.box_distance(points, *boxes)
+        ds.append(d)
+        ns.append(n)
+    if walls:
+        d, n = geometry.room_distance(points, size)
+        ds.append(d)
+        ns.append(n)
+    if not ds:
+        return np.zeros((len(points), 0)), np.zeros((len(points), 0, 2))
+    return np.concatenate(ds, axis=1), np.concatenate(ns, axis=1)
+
+
+def resolve(pos: np.ndarray, vel: np.ndarray, radii: np.ndarray, circles, boxes, size,
+            walls: bool, iterations: int = 3) -> None:
+    """Project bodies out of static shapes and of each other; remove approaching velocity.
+
+    :param pos: body centres, shape (R, 2), modified in place
+    :param vel: body velocities, shape (R, 2), modified in place
+    :param radii: body radii, shape (R,)
+    """
+    n = len(pos)
+    for _ in range(iterations):
+        moved = False
+        d, normals = static_distances(pos, circles, boxes, size, walls)
+        if d.size:
+            pen = radii[:, None] - d                                   # (R, S)
+            for r, s in zip(*np.nonzero(pen > 0.0)):
+                nrm = normals[r, s]
+                pos[r] += pen[r, s] * nrm
+                vn = vel[r] @ nrm
+                if vn < 0.0:
+                    vel[r] -= vn * nrm
+                moved = True
+        if n > 1:
+            rel = pos[:, None, :] - pos[None, :, :]
+            dist = np.linalg.norm(rel, axis=2)
+            pen = radii[:, None] + radii[None, :] - dist
+            iu = np.triu_indices(n, 1)
+            for i, j in zip(iu[0][pen[iu] > 0.0], iu[1][pen[iu] > 0.0]):
+                nrm = rel[i, j] / dist[i, j] if dist[i, j] > 1e-12 else np.array([1.0, 0.0])
+                pos[i] += 0.5 * pen[i, j] * nrm
+                pos[j] -= 0.5 * pen[i, j] * nrm
+                vn = (vel[i] - vel[j]) @ nrm
+                if vn < 0.0:
+                    vel[i] -= 0.5 * vn * nrm
+                    vel[j] += 0.5 * vn * nrm
+                moved = True
+        if not moved:
+            break
+
+
+class ContactTracker:
+    """Count collision events (rising edges per pair) and track clearance per robot."""
+
+    def __init__(self, robot_ids: Sequence[str]) -> None:
+        """Start with no contacts, zero counts and infinite clearance."""
+        self.ids = list(robot_ids)
+        self.collisions: Dict[str, int] = {r: 0 for r in self.ids}
+        self.min_clearance: Dict[str, float] = {r: float('inf') for r in self.ids}
+        self._touching: Set[Tuple[str, str]] = set()
+
+    def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
+               size, walls: bool, slop: float, clearance_mask: np.ndarray) -> None:
+        """Register the contacts of one instant.
+
+        :param shapes: a key per static column of :func:`static_distances` (``obstacle:id``,
+            ``object:id``, ``wall:left`` ...)
+        :param clearance_mask: bool per static column: counts for the clearance (obstacles,
+            walls) or not (objects lying on the floor)
+        """
+        touching = set()
+        d, _ = static_distances(pos, circles, boxes, size, walls)
+        gap = d - radii[:, None] if d.size else d
+        for r, rid in enumerate(self.ids):
+            if d.size:
+                for s in np.nonzero(gap[r] <= slop)[0]:
+                    touching.add((rid, shapes[s]))
+                if clearance_mask.any():
+                    self.min_clearance[rid] = min(self.min_clearance[rid],
+                                                  float(gap[r][clearance_mask].min()))
+        n = len(pos)
+        if n > 1:
+            dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+            gap_rr = dist - radii[:, None] - radii[None, :]
+            np.fill_diagonal(gap_rr, np.inf)
+            for r, rid in enumerate(self.ids):
+                self.min_clearance[rid] = min(self.min_clearance[rid], float(gap_rr[r].min()))
+            iu = np.triu_indices(n, 1)
+            for i, j in zip(iu[0][gap_rr[iu] <= slop], iu[1][gap_rr[iu] <= slop]):
+                touching.add((self.ids[i], 'robot:' + self.ids[j]))
+                touching.add((self.ids[j], 'robot:' + self.ids[i]))
+        for rid, _ in touching - self._touching:
+            self.collisions[rid] += 1
+        self._touching = touching
+
+    def touching(self, robot_id: str) -> List[str]:
+        """Return the shapes a robot touches now, sorted."""
+        return sorted(s for r, s in self._touching if r == robot_id)

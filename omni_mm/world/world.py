@@ -1,0 +1,625 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The simulated world and its fixed step: robots, obstacles, bars, sensors, contacts.
+
+:class:`World` is the whole ground truth. :meth:`World.step` advances it by ``step_s`` in
+``step_s / physics_dt_s`` sub-steps; in each sub-step, for every robot, a hardware-like actuator
+layer turns the active command into joint torques (a velocity servo in kinematic mode, the
+commanded efforts in effort mode, a controlled stop on time-out, rejection or e-stop), saturates
+them to the actuator limits, and the whole-body dynamics of :mod:`omni_mm.models` integrate them
+together with the wrist force of a carried bar (``f_ext = J^T F``). Then lifted bars move,
+contacts are resolved and counted. Time is the world's own simulated time; nothing here reads a
+clock, logs, or imports ROS, so two worlds built from one scenario and fed the same commands
+produce the same trajectory.
+"""
+
+import dataclasses
+import math
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from omni_mm.world import contacts, geometry, sensors
+from omni_mm.world.carrying import Bar
+from omni_mm.world.params import WorldParams
+from omni_mm.world.scenario import Event, Obstacle, Scenario, ScenarioError
+
+WORLD_STATE_VERSION = 1
+DETECTIONS_VERSION = 1
+MODES = ('kinematic', 'effort')
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """Actuator and command limits of one robot (from ``RobotParams.limits``)."""
+
+    max_platform_speed_mps: float
+    max_yaw_rate_radps: float
+    max_joint_speed_radps: float
+    max_axle_torque_nm: float
+    max_joint_torque_nm: float
+
+
+def load_default_robot_params(arm: str):
+    """Return the project's :class:`omni_mm.models.params.RobotParams` for an arm variant.
+
+    :raises ScenarioError: when the variant has no parameters
+    """
+    from omni_mm.models import params as model_params
+    from omni_mm.resources import config_path
+    try:
+        if arm == 'two_link':
+            return model_params.load_robot_params()
+        return model_params.load_robot_params(config_path('robot_3link.yaml'))
+    except ValueError as error:
+        raise ScenarioError(f'robot parameters for arm {arm!r}: {error}') from None
+
+
+class Robot:
+    """One mobile manipulator: model, state, active command and counters."""
+
+    def __init__(self, rid: str, model, rp, pose: Sequence[float],
+                 q_arm: Optional[Sequence[float]]) -> None:
+        """Place the robot at rest at ``pose`` with its arm at ``q_arm`` (default: bent)."""
+        self.id = rid
+        self.model = model
+        self.params = rp
+        lim = rp.limits
+        self.limits = Limits(lim.max_platform_speed_mps, lim.max_yaw_rate_radps,
+                             lim.max_joint_speed_radps, lim.max_axle_torque_nm,
+                             lim.max_joint_torque_nm)
+        self.n_arm = model.n_arm
+        self.n_dof = model.n_dof
+        self.radius = float(rp.body_radius_m)
+        if q_arm is None:
+            q_arm = (0.0, math.pi / 2.0, -math.pi / 2.0)[:self.n_arm] if self.n_arm == 3 \
+                else (-math.pi / 4.0, math.pi / 2.0)
+        self.q = np.concatenate([np.asarray(pose, dtype=float), np.asarray(q_arm, dtype=float)])
+        self.qd = np.zeros(self.n_dof)
+        self.axles = np.zeros(3)
+        self.axle_rates = np.zeros(3)
+        self.tau = np.zeros(self.n_dof)
+        self.f_ee = np.zeros(2)
+        # commands (receipt times in simulated seconds; None = never received)
+        self.mode = 'kinematic'
+        self.twist_cmd = np.zeros(3)
+        self.twist_time: Optional[float] = None
+        self.arm_cmd = np.zeros(self.n_arm)
+        self.effort_cmd = np.zeros(self.n_dof)
+        self.joint_time: Optional[float] = None
+        self.ref = np.zeros(self.n_dof)
+        self.estop = False
+        self.timed_out = False
+        self.stopping = False
+        # counters
+        self.commands_rejected = 0
+        self.last_rejection = ''
+        self.command_timeouts = 0
+        self.lockstep_timeouts = 0
+        self.distance_m = 0.0
+        self.grasp: Optional[Tuple[str, int]] = None
+        self.grasps_lost = 0
+
+    def twist_body(self) -> np.ndarray:
+        """Return the platform twist (vx, vy, wz) in ``base_link``."""
+        c, s = math.cos(self.q[2]), math.sin(self.q[2])
+        return np.array([c * self.qd[0] + s * self.qd[1], -s * self.qd[0] + c * self.qd[1],
+                         self.qd[2]])
+
+    def ee(self) -> np.ndarray:
+        """Return the end-effector position in ``map``, shape (2,)."""
+        return self.model.end_effector(self.q)[:2]
+
+    def ee_velocity(self) -> np.ndarray:
+        """Return the end-effector velocity in ``map``, shape (2,)."""
+        return self.model.jacobian(self.q)[:2] @ self.qd
+
+
+class World:
+    """The ground truth of one scenario and its fixed step.
+
+    :param scenario: a validated scenario
+    :param params: physics, actuation and sensing parameters
+    :param robot_params: ``RobotParams`` per arm variant (``'two_link'``, ``'three_link'``);
+        missing variants are loaded with :func:`load_default_robot_params`
+    """
+
+    def __init__(self, scenario: Scenario, params: WorldParams,
+                 robot_params: Optional[Mapping[str, object]] = None) -> None:
+        """Build the world at time 0 (see :meth:`reset`)."""
+        self.scenario = scenario
+        self.params = params
+        self._robot_params = dict(robot_params or {})
+        self._models: Dict[str, object] = {}
+        self.n_sub = int(round(params.step_s / params.physics_dt_s))
+        self.reset()
+
+    # ------------------------------------------------------------------ construction / reset
+    def _variant(self, arm: str):
+        if arm not in self._robot_params:
+            self._robot_params[arm] = load_default_robot_params(arm)
+        if arm not in self._models:
+            from omni_mm.models.mobile_manipulator import MobileManipulator
+            self._models[arm] = MobileManipulator.from_params(self._robot_params[arm])
+        return self._robot_params[arm], self._models[arm]
+
+    def reset(self) -> None:
+        """Return to the scenario's initial state: time 0, counters 0, generator re-seeded."""
+        sc = self.scenario
+        self.time_s = 0.0
+        self.step_count = 0
+        self.rng = np.random.default_rng(sc.seed)
+        self.robots: List[Robot] = []
+        for spec in sc.robots:
+            rp, model = self._variant(spec.arm)
+            self.robots.append(Robot(spec.id, model, rp, spec.pose, spec.q_arm))
+        self.index = {r.id: i for i, r in enumerate(self.robots)}
+        self.bars = [Bar(o) for o in sc.objects]
+        self.bar_index = {b.id: i for i, b in enumerate(self.bars)}
+        self.obstacles: List[Obstacle] = list(sc.obstacles)
+        self.events_fired: List[str] = []
+        self._lift_times: Dict[str, float] = {}
+        self.tracker = contacts.ContactTracker([r.id for r in self.robots])
+        rp0 = self.robots[0].params
+        son = {f: getattr(rp0.sonar, f) for f in ('count', 'fov_rad', 'min_range_m',
+                                                  'max_range_m', 'noise_std_m')}
+        son.update(sc.sonar)
+        self.sonar_model = sensors.SonarModel(
+            count=int(son['count']), fov_rad=float(son['fov_rad']),
+            min_range_m=float(son['min_range_m']), max_range_m=float(son['max_range_m']),
+            noise_std_m=float(son['noise_std_m']),
+            mount_radius_m=float(rp0.sonar.mount_radius_m),
+            rays_per_sensor=self.params.sonar_rays_per_sensor)
+        det = {'range_m': rp0.detector.range_m, 'fov_rad': rp0.detector.fov_rad}
+        det.update(sc.detector)
+        self.detector_model = sensors.DetectorModel(float(det['range_m']), float(det['fov_rad']))
+        self._rebuild_static()
+        self._contacts_update()
+
+    @property
+    def robot_ids(self) -> List[str]:
+        """Return the robot ids in scenario order."""
+        return [r.id for r in self.robots]
+
+    def robot(self, rid: str) -> Robot:
+        """Return a robot by id.
+
+        :raises KeyError: for an unknown id
+        """
+        return self.robots[self.index[rid]]
+
+    # ------------------------------------------------------------------------------ shapes
+    def _rebuild_static(self) -> None:
+        """Stack obstacles and floor bars into the arrays used by contacts and sensors."""
+        circ = [o for o in self.obstacles if o.kind == 'circle']
+        box = [o for o in self.obstacles if o.kind == 'box']
+        self._circles = (np.array([o.center for o in circ], dtype=float).reshape(-1, 2),
+                         np.array([o.radius for o in circ], dtype=float))
+        self._obstacle_boxes = (np.array([o.center for o in box], dtype=float).reshape(-1, 2),
+                                np.array([o.size for o in box], dtype=float).reshape(-1, 2) / 2,
+                                np.array([o.yaw for o in box], dtype=float))
+        self._shape_keys_base = ([f'obstacle:{o.id}' for o in circ]
+                                 + [f'obstacle:{o.id}' for o in box])
+        self._update_bar_boxes()
+
+    def _update_bar_boxes(self) -> None:
+        floor = [b for b in self.bars if not b.lifted]
+        t = self.params.bar_thickness_m
+        bc = np.array([b.pose[:2] for b in floor], dtype=float).reshape(-1, 2)
+        bh = np.array([[b.spec.length_m / 2.0, t / 2.0] for b in floor]).reshape(-1, 2)
+        by = np.array([b.pose[2] for b in floor], dtype=float)
+        ob = self._obstacle_boxes
+        self._boxes = (np.vstack([ob[0], bc]), np.vstack([ob[1], bh]), np.concatenate([ob[2], by]))
+        self._shape_keys = (self._shape_keys_base + [f'object:{b.id}' for b in floor]
+                            + (['wall:left', 'wall:right', 'wall:bottom', 'wall:top']
+                               if self.scenario.walls else []))
+        self._clearance_mask = np.array([not k.startswith('object:') for k in self._shape_keys],
+                                        dtype=bool)
+
+    def scene(self) -> sensors.Scene:
+        """Return the shapes the sensors see now."""
+        return sensors.Scene(
+            size=self.scenario.size_m, walls=self.scenario.walls, circles=self._circles,
+            boxes=self._boxes, occluder_boxes=self._obstacle_boxes,
+            robot_centers=np.array([r.q[:2] for r in self.robots]),
+            robot_radii=np.array([r.radius for r in self.robots]))
+
+    # ---------------------------------------------------------------------------- commands
+    def _over(self, value: float, limit: float) -> bool:
+        return abs(value) > limit * (1.0 + self.params.limit_tolerance)
+
+    def _reject(self, robot: Robot, reason: str) -> str:
+        robot.commands_rejected += 1
+        robot.last_rejection = reason
+        # The robot holds: a rejected command replaces the active one by a stop.
+        if robot.mode == 'effort':
+            robot.ref = robot.qd.copy()
+        robot.mode = 'kinematic'
+        robot.twist_cmd = np.zeros(3)
+        robot.arm_cmd = np.zeros(robot.n_arm)
+        robot.twist_time = robot.joint_time = self.time_s
+        return reason
+
+    def set_cmd_vel(self, rid: str, twist: Sequence[float]) -> Optional[str]:
+        """Take a platform velocity command (vx, vy, wz) in ``base_link``, received now.
+
+        :returns: ``None`` when accepted, else why it was rejected (the robot then holds)
+        """
+        robot = self.robot(rid)
+        v = np.asarray(twist, dtype=float)
+        lim = robot.limits
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            return self._reject(robot, f'cmd_vel: not finite: {v.tolist()}')
+        if self._over(math.hypot(v[0], v[1]), lim.max_platform_speed_mps):
+            return self._reject(robot, f'cmd_vel: speed {math.hypot(v[0], v[1]):.3f} m/s '
+                                       f'> {lim.max_platform_speed_mps}')
+        if self._over(v[2], lim.max_yaw_rate_radps):
+            return self._reject(robot, f'cmd_vel: yaw rate {v[2]:.3f} rad/s '
+                                       f'> {lim.max_yaw_rate_radps}')
+        if robot.mode == 'effort':
+            robot.ref = robot.qd.copy()
+            robot.mode = 'kinematic'
+        robot.twist_cmd = v
+        robot.twist_time = self.time_s
+        return None
+
+    def set_joint_command(self, rid: str, velocity: Optional[Sequence[float]] = None,
+                          effort: Optional[Sequence[float]] = None) -> Optional[str]:
+        """Take a joint command received now: arm joint rates (kinematic) or all efforts.
+
+        :param velocity: ``joint_1..n`` rates, rad/s (kinematic mode)
+        :param effort: ``axle_1..3, joint_1..n`` torques, N m (effort mode)
+        :returns: ``None`` when accepted, else why it was rejected (the robot then holds)
+        """
+        robot = self.robot(rid)
+        lim = robot.limits
+        if effort is not None and len(effort):
+            e = np.asarray(effort, dtype=float)
+            if e.shape != (robot.n_dof,):
+                return self._reject(robot, f'joint_commands: {e.size} efforts, expected '
+                                           f'{robot.n_dof}')
+            if not np.all(np.isfinite(e)):
+                return self._reject(robot, f'joint_commands: effort not finite: {e.tolist()}')
+            for k, val in enumerate(e):
+                limit = lim.max_axle_torque_nm if k < 3 else lim.max_joint_torque_nm
+                if self._over(val, limit):
+                    return self._reject(robot, f'joint_commands: effort[{k}] {val:.3f} N m '
+                                               f'> {limit}')
+            robot.mode = 'effort'
+            robot.effort_cmd = e
+            robot.joint_time = self.time_s
+            return None
+        v = np.zeros(robot.n_arm) if velocity is None else np.asarray(velocity, dtype=float)
+        if v.shape != (robot.n_arm,):
+            return self._reject(robot, f'joint_commands: {v.size} velocities, expected '
+                                       f'{robot.n_arm}')
+        if not np.all(np.isfinite(v)):
+            return self._reject(robot, f'joint_commands: velocity not finite: {v.tolist()}')
+        for k, val in enumerate(v):
+            if self._over(val, lim.max_joint_speed_radps):
+                return self._reject(robot, f'joint_commands: velocity[{k}] {val:.3f} rad/s '
+                                           f'> {lim.max_joint_speed_radps}')
+        if robot.mode == 'effort':
+            robot.ref = robot.qd.copy()
+            robot.mode = 'kinematic'
+        robot.arm_cmd = v
+        robot.joint_time = self.time_s
+        return None
+
+    def set_estop(self, rid: str, active: bool) -> None:
+        """Set a robot's e-stop: while true it is brought to a stop whatever it is commanded."""
+        robot = self.robot(rid)
+        if active and not robot.estop and robot.mode == 'effort':
+            robot.ref = robot.qd.copy()
+        robot.estop = bool(active)
+
+    def count_lockstep_timeout(self, rid: str) -> None:
+        """Count a lockstep round that went ahead without this robot's answer (node layer)."""
+        self.robot(rid).lockstep_timeouts += 1
+
+    # ----------------------------------------------------------------------------- grasping
+    def grasp(self, rid: str, attach: bool) -> Tuple[bool, str]:
+        """Attach the end effector to the nearest free grasp point in reach, or release.
+
+        :returns: ``(success, message)``; the message says why a request is refused
+        """
+        robot = self.robot(rid)
+        if not attach:
+            if robot.grasp is None:
+                return False, f'{rid} is not grasping anything'
+            bar_id, k = robot.grasp
+            self._release(robot)
+            return True, f'{rid} released {bar_id} point {k}'
+        if robot.grasp is not None:
+            return False, f'{rid} already grasps {robot.grasp[0]} point {robot.grasp[1]}'
+        if robot.estop:
+            return False, f'{rid} is e-stopped'
+        ee = robot.ee()
+        best, best_d, nearest_taken = None, math.inf, math.inf
+        for bar in self.bars:
+            for k, p in enumerate(bar.grasp_points()):
+                d = float(np.linalg.norm(p - ee))
+                if bar.holders[k] is not None:
+                    nearest_taken = min(nearest_taken, d)
+                elif d < best_d:
+                    best, best_d = (bar, k), d
+        tol = self.params.grasp_tolerance_m
+        if best is None or best_d > tol:
+            why = (f'nearest free grasp point is {best_d:.3f} m from the end effector '
+                   f'(tolerance {tol} m)') if best is not None else 'no free grasp point'
+            if nearest_taken <= tol:
+                why += '; the point in reach is taken'
+            return False, why
+        bar, k = best
+        bar.holders[k] = rid
+        robot.grasp = (bar.id, k)
+        was = bar.lifted
+        bar.update_lift()
+        if bar.lifted and not was:
+            self._lift_times[bar.id] = self.time_s
+            self._update_bar_boxes()
+        return True, (f'{rid} grasped {bar.id} point {k} ({bar.holder_count()}/'
+                      f'{len(bar.holders)} carriers{", lifted" if bar.lifted else ""})')
+
+    def _release(self, robot: Robot) -> None:
+        bar = self.bars[self.bar_index[robot.grasp[0]]]
+        bar.holders[robot.grasp[1]] = None
+        robot.grasp = None
+        robot.f_ee = np.zeros(2)
+        was = bar.lifted
+        bar.update_lift()
+        if was and not bar.lifted:
+            self._update_bar_boxes()
+
+    # ---------------------------------------------------------------------------- actuation
+    def _targets(self, robot: Robot) -> Tuple[Optional[np.ndarray], bool]:
+        """Return (desired generalized velocity or None for effort mode, stopping)."""
+        p = self.params
+        now = self.time_s
+        stale_twist = robot.twist_time is not None and now - robot.twist_time > p.cmd_timeout_s
+        stale_joint = robot.joint_time is not None and now - robot.joint_time > p.cmd_timeout_s
+        effort = robot.mode == 'effort'
+        timed_out = stale_joint if effort else (stale_twist or stale_joint)
+        if timed_out and not robot.timed_out:
+            robot.command_timeouts += 1
+            if effort:
+                robot.ref = robot.qd.copy()
+        robot.timed_out = timed_out
+        if robot.estop or (effort and timed_out):
+            return np.zeros(robot.n_dof), True
+        if effort:
+            return None, False
+        des = np.zeros(robot.n_dof)
+        if not stale_twist:
+            c, s = math.cos(robot.q[2]), math.sin(robot.q[2])
+            vx, vy, wz = robot.twist_cmd
+            des[:3] = (c * vx - s * vy, s * vx + c * vy, wz)
+        if not stale_joint:
+            des[3:] = robot.arm_cmd
+        return des, stale_twist or stale_joint
+
+    def _ramp(self, robot: Robot, des: np.ndarray, dt: float) -> np.ndarray:
+        """Rate-limit the servo reference toward ``des``; return the reference acceleration."""
+        p = self.params
+        delta = des - robot.ref
+        step = np.empty_like(delta)
+        lin = math.hypot(delta[0], delta[1])
+        cap = p.max_linear_accel_mps2 * dt
+        step[:2] = delta[:2] * (min(1.0, cap / lin) if lin > 0 else 0.0)
+        step[2] = np.clip(delta[2], -p.max_angular_accel_radps2 * dt,
+                          p.max_angular_accel_radps2 * dt)
+        step[3:] = np.clip(delta[3:], -p.max_joint_accel_radps2 * dt,
+                           p.max_joint_accel_radps2 * dt)
+        robot.ref = robot.ref + step
+        return step / dt
+
+    def _servo(self, robot: Robot, ref_acc: np.ndarray) -> np.ndarray:
+        """Computed-torque velocity servo: tau = B^-1 (M (K e + a_ref) + n + D qd)."""
+        p, m = self.params, robot.model
+        gain = np.full(robot.n_dof, p.servo_gain_arm_per_s)
+        gain[:3] = p.servo_gain_platform_per_s
+        qdd = gain * (robot.ref - robot.qd) + ref_acc
+        gen = (m.mass_matrix(robot.q) @ qdd + m.nonlinear_terms(robot.q, robot.qd)
+               + m.friction_matrix() @ robot.qd)
+        return np.linalg.solve(m.input_matrix(robot.q), gen)
+
+    def _saturate(self, robot: Robot, tau: np.ndarray) -> np.ndarray:
+        lim = robot.limits
+        out = tau.copy()
+        out[:3] = np.clip(out[:3], -lim.max_axle_torque_nm, lim.max_axle_torque_nm)
+        out[3:] = np.clip(out[3:], -lim.max_joint_torque_nm, lim.max_joint_torque_nm)
+        return out
+
+    # --------------------------------------------------------------------------------- step
+    def step(self) -> None:
+        """Advance the world by ``step_s`` (``n_sub`` physics sub-steps)."""
+        self._fire_events()
+        p = self.params
+        dt = p.physics_dt_s
+        targets = [self._targets(r) for r in self.robots]
+        start = np.array([r.q[:2] for r in self.robots])
+        for _ in range(self.n_sub):
+            self._substep(targets, dt)
+        end = np.array([r.q[:2] for r in self.robots])
+        for r, d in zip(self.robots, np.linalg.norm(end - start, axis=1)):
+            r.distance_m += float(d)
+            r.q[2] = float(geometry.wrap_angle(r.q[2]))
+        self.time_s = (self.step_count + 1) * p.step_s
+        self.step_count += 1
+        self._contacts_update()
+        self._check_grasps()
+        self._check_delivery()
+
+    def _substep(self, targets, dt: float) -> None:
+        p = self.params
+        ee = {r.id: r.ee() for r in self.robots if r.grasp is not None}
+        ee_vel = {r.id: r.ee_velocity() for r in self.robots if r.grasp is not None}
+        forces: Dict[str, np.ndarray] = {}
+        for bar in self.bars:
+            if bar.holder_count():
+                f = bar.spring_forces(ee, ee_vel, p.grasp_stiffness_npm, p.grasp_damping_nspm)
+                forces.update(f)
+                bar.integrate(f, dt, p.object_damping_nspm)
+        for robot, (des, _) in zip(self.robots, targets):
+            if des is None:
+                tau = robot.effort_cmd
+            else:
+                tau = self._servo(robot, self._ramp(robot, des, dt))
+            robot.tau = self._saturate(robot, tau)
+            robot.f_ee = forces.get(robot.id, np.zeros(2))
+            f_ext = (robot.model.ee_force_to_generalized(robot.q, robot.f_ee)
+                     if robot.id in forces else None)
+            robot.q, robot.qd = _integrate(robot, dt, f_ext, p.integrator)
+            robot.axle_rates = robot.model.base.wheel_speeds(robot.q[2], robot.qd[:3])
+            robot.axles = robot.axles + dt * robot.axle_rates
+        if any(b.lifted for b in self.bars):
+            self._update_bar_boxes()
+        pos = np.array([r.q[:2] for r in self.robots])
+        vel = np.array([r.qd[:2] for r in self.robots])
+        radii = np.array([r.radius for r in self.robots])
+        contacts.resolve(pos, vel, radii, self._circles, self._boxes, self.scenario.size_m,
+                         self.scenario.walls)
+        for r, pp, vv in zip(self.robots, pos, vel):
+            r.q[:2] = pp
+            r.qd[:2] = vv
+
+    def _contacts_update(self) -> None:
+        pos = np.array([r.q[:2] for r in self.robots])
+        radii = np.array([r.radius for r in self.robots])
+        self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
+                            self.scenario.size_m, self.scenario.walls,
+                            self.params.contact_slop_m, self._clearance_mask)
+
+    def _check_grasps(self) -> None:
+        for robot in self.robots:
+            if robot.grasp is None:
+                continue
+            bar = self.bars[self.bar_index[robot.grasp[0]]]
+            gap = float(np.linalg.norm(bar.grasp_points()[robot.grasp[1]] - robot.ee()))
+            if gap > self.params.grasp_break_m:
+                robot.grasps_lost += 1
+                self._release(robot)
+
+    def _check_delivery(self) -> None:
+        goal = np.asarray(self.scenario.goal.position)
+        for bar in self.bars:
+            if not bar.delivered and \
+                    np.linalg.norm(bar.pose[:2] - goal) <= self.scenario.goal.tolerance_m:
+                bar.delivered = True
+                bar.delivery_time_s = self.time_s
+
+    # ------------------------------------------------------------------------------- events
+    def _fire_events(self) -> None:
+        for ev in self.scenario.events:
+            if ev.id in self.events_fired:
+                continue
+            if ev.time_s is not None:
+                due = self.time_s >= ev.time_s - 1e-9
+            else:
+                lifted = self._lift_times.get(ev.object_lifted)
+                due = lifted is not None and self.time_s >= lifted + ev.delay_s - 1e-9
+            if due:
+                self._apply_event(ev)
+                self.events_fired.append(ev.id)
+
+    def _apply_event(self, ev: Event) -> None:
+        if ev.action == 'remove_obstacle':
+            self.obstacles = [o for o in self.obstacles if o.id != ev.target]
+        else:
+            ob = ev.obstacle
+            center = np.asarray(ob.center, dtype=float)
+            if ev.relative_to_object is not None:
+                bar = self.bars[self.bar_index[ev.relative_to_object]]
+                to_goal = np.asarray(self.scenario.goal.position) - bar.pose[:2]
+                norm = float(np.linalg.norm(to_goal))
+                u = to_goal / norm if norm > 1e-9 else np.array([1.0, 0.0])
+                v = np.array([-u[1], u[0]])
+                center = bar.pose[:2] + ev.ahead_m * u + ev.lateral_m * v + center
+            self.obstacles.append(dataclasses.replace(ob, id=ev.id,
+                                                      center=(float(center[0]),
+                                                              float(center[1]))))
+        self._rebuild_static()
+
+    # ------------------------------------------------------------------------------ sensors
+    def sonar(self) -> np.ndarray:
+        """Return the noisy sonar ring of every robot, shape (R, count), advancing the noise."""
+        poses = np.array([r.q[:3] for r in self.robots])
+        true = sensors.sonar_true_ranges(self.scene(), poses, self.sonar_model)
+        return sensors.sonar_readings(true, self.sonar_model, self.rng)
+
+    def detections(self, rid: str) -> dict:
+        """Return the ``detections`` payload of one robot (objects its detector sees)."""
+        robot = self.robot(rid)
+        cands = []
+        for bar in self.bars:
+            pts = bar.grasp_points()
+            cands.append({'center': bar.pose[:2], 'grasp_points': pts, 'bar': bar})
+        seen = sensors.detect_objects(self.scene(), robot.q[:3], cands, self.detector_model)
+        objects = []
+        for c in seen:
+            bar = c['bar']
+            objects.append({
+                'id': bar.id, 'pose': [float(v) for v in bar.pose],
+                'length_m': bar.spec.length_m, 'carriers': bar.spec.carriers,
+                'lifted': bar.lifted,
+                'grasp_points': [{'index': k, 'position': [float(p[0]), float(p[1])],
+                                  'taken': h is not None, 'mine': h == rid}
+                                 for k, (p, h) in enumerate(zip(c['grasp_points'],
+                                                                bar.holders))]})
+        return {'version': DETECTIONS_VERSION, 'stamp_s': self.time_s, 'robot': rid,
+                'frame_id': 'map', 'objects': objects}
+
+    # -------------------------------------------------------------------------- world state
+    def world_state(self) -> dict:
+        """Return the ground truth as the ``world_state`` payload (msg_schemas)."""
+        robots = []
+        for r in self.robots:
+            robots.append({
+                'id': r.id, 'pose': [float(v) for v in r.q[:3]],
+                'twist': [float(v) for v in r.twist_body()],
+                'q_arm': [float(v) for v in r.q[3:]], 'qd_arm': [float(v) for v in r.qd[3:]],
+                'ee': [float(v) for v in r.ee()], 'mode': r.mode,
+                'wrist_force': [float(v) for v in r.f_ee],
+                'collisions': self.tracker.collisions[r.id],
+                'touching': self.tracker.touching(r.id),
+                'min_clearance_m': _finite_or_none(self.tracker.min_clearance[r.id]),
+                'distance_m': r.distance_m,
+                'grasping': None if r.grasp is None else {'object': r.grasp[0],
+                                                          'point': r.grasp[1]},
+                'grasps_lost': r.grasps_lost, 'estop': r.estop,
+                'commands_rejected': r.commands_rejected, 'last_rejection': r.last_rejection,
+                'command_timeouts': r.command_timeouts, 'timed_out': r.timed_out,
+                'lockstep_timeouts': r.lockstep_timeouts})
+        sm = self.sonar_model
+        return {
+            'version': WORLD_STATE_VERSION, 'scenario': self.scenario.name,
+            'stamp_s': self.time_s, 'step': self.step_count,
+            'time_limit_s': self.scenario.time_limit_s,
+            'goal': {'position': list(self.scenario.goal.position),
+                     'tolerance_m': self.scenario.goal.tolerance_m},
+            'robots': robots, 'objects': [b.to_dict() for b in self.bars],
+            'all_delivered': bool(self.bars) and all(b.delivered for b in self.bars),
+            'obstacles': [_obstacle_dict(o) for o in self.obstacles],
+            'events_fired': list(self.events_fired),
+            'sonar': {'count': sm.count, 'fov_rad': sm.fov_rad, 'min_range_m': sm.min_range_m,
+                      'max_range_m': sm.max_range_m, 'noise_std_m': sm.noise_std_m,
+                      'mount_radius_m': sm.mount_radius_m},
+            'detector': {'range_m': self.detector_model.range_m,
+                         'fov_rad': self.detector_model.fov_rad},
+        }
+
+
+def _integrate(robot: Robot, dt: float, f_ext, method: str):
+    from omni_mm.models import integrator
+    return integrator.step(robot.model, robot.q, robot.qd, robot.tau, dt, f_ext=f_ext,
+                           method=method)
+
+
+def _finite_or_none(v: float) -> Optional[float]:
+    return float(v) if math.isfinite(v) else None
+
+
+def _obstacle_dict(o: Obstacle) -> dict:
+    if o.kind == 'circle':
+        return {'id': o.id, 'kind': 'circle', 'center': list(o.center), 'radius': o.radius}
+    return {'id': o.id, 'kind': 'box', 'center': list(o.center), 'size': list(o.size),
+            'yaw': o.yaw}
