@@ -682,8 +682,10 @@ class BehaviourMachine:
         """Return whether the robot has not moved for a progress window while going around."""
         p = self.params
         recent = [(s, x, y) for s, x, y, _ in self.m.track if t - s <= p.progress_window_s]
-        if t - self.m.avoid.since_s < p.progress_window_s or not recent:
+        if t - self.m.avoid.since_s < p.progress_window_s:
             return False
+        if not recent:
+            return True   # no track point added: moved less than the spacing
         xs = np.array([[x, y] for _, x, y in recent])
         span = float(np.max(np.linalg.norm(xs - pos, axis=1)))
         return span < p.min_progress_m

@@ -1,0 +1,42 @@
+# Parameters of the action_selection node (omni_mm.agent.behaviours.ActionSelectionParams).
+# Fields marked dynamic in the dataclass can be changed at run time (ros2 param set).
+action_selection:
+  ros__parameters:
+    period_s: 0.05              # behaviour tick, s
+    robot_id: ''                # empty: the namespace without its slash
+    seed: 1                     # seed of the search pattern
+    goal_xy: []                 # [x, y]: fix a target (empty: search for objects), m
+    delivery_goal_xy: []        # [x, y]: where a lone carrier delivers a light object, m
+    search_area_m: [0.0, 0.0, 10.0, 10.0]   # xmin, ymin, xmax, ymax, m
+    search_margin_m: 1.0
+    lane_spacing_m: 3.0
+    waypoint_tolerance_m: 0.5
+    waypoint_timeout_s: 60.0
+    cruise_speed_mps: 0.4
+    approach_speed_mps: 0.2
+    carry_speed_mps: 0.15
+    slow_down_m: 1.0
+    lead_max_m: 0.4
+    goal_tolerance_m: 0.25
+    grasp_tolerance_m: 0.08
+    approach_radius_m: 1.5
+    standoff_m: 0.75
+    face_motion: true
+    control_mode: kinematic     # kinematic | dynamic
+    progress_window_s: 4.0      # no progress over this window = blocked
+    min_progress_m: 0.15
+    reposition_range_m: 0.35
+    reposition_m: 0.4
+    reposition_timeout_s: 4.0
+    follow_range_m: 0.6
+    follow_gain: 1.5
+    around_timeout_s: 60.0
+    leave_margin_m: 0.3
+    safe_clearance_m: 1.2
+    safe_point_min_m: 1.5
+    safe_point_timeout_s: 30.0
+    history_s: 120.0
+    history_spacing_m: 0.3
+    max_avoid_cycles: 3
+    announce: at_end            # found | at_end | off
+    grasp_retry_s: 1.0

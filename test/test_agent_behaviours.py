@@ -1,0 +1,266 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The behaviour state machine: transitions as a table, avoidance, search coverage (no ROS)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from omni_mm.agent.behaviours import (
+    ActionSelectionParams, Assignment, BehaviourMachine, STATES)
+from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
+from omni_mm.agent.search import coverage_waypoints, shrink
+from omni_mm.io import payloads
+from omni_mm.params import ConfigError, load_node_params
+from omni_mm.resources import config_path
+
+INF = math.inf
+SECTORS = 36
+REACH = 0.6   # end effector ahead of the platform centre in these synthetic snapshots
+
+
+def snap(t=0.0, pose=(1.0, 1.0, 0.0), ee=None, ok=True, objects=(), closest=None,
+         bearing=None, sectors=None):
+    """Return a synthetic perception snapshot (end effector REACH ahead of the platform)."""
+    if ee is None:
+        ee = (pose[0] + REACH * math.cos(pose[2]), pose[1] + REACH * math.sin(pose[2]))
+    return PerceptionSnapshot(
+        stamp_s=t, robot='robot1', ok=ok, stale=() if ok else ('odom',),
+        ages={'odom': 0.0, 'joint_states': 0.0, 'sonar': 0.0, 'detections': 0.0},
+        pose=pose, twist=(0.0, 0.0, 0.0), q_arm=(0.0, 0.0), qd_arm=(0.0, 0.0), ee=ee,
+        f_obs=(0.0, 0.0), closest_range_m=closest, closest_bearing_rad=bearing,
+        sector_ranges=tuple(sectors) if sectors else (INF,) * SECTORS, free_range_m=1.2,
+        objects=tuple(objects))
+
+
+def bar(taken=(False, False), carriers=2, centre=(5.0, 1.0)):
+    """Return a 1.6 m bar along x with its ends as grasp points."""
+    ends = ((centre[0] - 0.8, centre[1]), (centre[0] + 0.8, centre[1]))
+    return ObjectView(object_id='bar1', pose=(centre[0], centre[1], 0.0), carriers=carriers,
+                      grasp_points=ends, taken=taken, age_s=0.0, distance_m=4.0,
+                      nearest_free=next((i for i, tk in enumerate(taken) if not tk), None))
+
+
+END0 = (4.2, 1.0)
+
+
+def machine(**overrides):
+    params = ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0), **overrides)
+    return BehaviourMachine(params, 'robot1')
+
+
+def at(m, state, **fields):
+    """Force the machine into ``state`` (test set-up), then return it."""
+    m.step(0.0, snap())
+    for key, value in fields.items():
+        setattr(m.m, key, value)
+    m.m.state = state
+    return m
+
+
+LEADER = Assignment(object_id='bar1', grasp_index=0, grasp_point=END0, role='leader',
+                    partners=('robot2',), goal=(9.0, 9.0), phase='transport')
+FOLLOWER = dataclasses.replace(LEADER, role='follower')
+GRASP = dataclasses.replace(LEADER, phase='grasp')
+RELEASE = dataclasses.replace(LEADER, phase='release')
+DONE = dataclasses.replace(LEADER, phase='done')
+TAKEN_END = dict(object_id='bar1', grasp_index=0, grasp_point=END0, object_centre=(5.0, 1.0))
+
+# (case, overrides, start state, memory fields, snapshot kwargs, assignment, expected state,
+#  expected mode, grasp request)
+TABLE = [
+    ('no data waits', {}, 'wait_data', {}, dict(ok=False), None, 'wait_data', 'idle', None),
+    ('data -> search', {}, 'wait_data', {}, {}, None, 'search', 'kinematic', None),
+    ('goal -> fix target', dict(goal_xy=(8.0, 8.0)), 'wait_data', {}, {}, None,
+     'fix_target', 'kinematic', None),
+    ('at goal -> done', dict(goal_xy=(1.1, 1.0)), 'fix_target', {}, {}, None, 'done',
+     'kinematic', None),
+    ('object seen -> approach', {}, 'search', {}, dict(objects=[bar()]), None, 'approach',
+     'kinematic', None),
+    ('all ends taken: keep searching', {}, 'search', {},
+     dict(objects=[bar(taken=(True, True))]), None, 'search', 'kinematic', None),
+    ('end reached -> at_end', {}, 'approach', TAKEN_END,
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), None, 'at_end', 'kinematic', None),
+    ('end taken by another -> search', {}, 'approach', TAKEN_END,
+     dict(objects=[bar(taken=(True, False))]), None, 'search', 'kinematic', None),
+    ('team grasp -> grasp (request)', {}, 'at_end', TAKEN_END,
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), GRASP, 'grasp', 'kinematic', True),
+    ('grasped, leader -> carry', {}, 'grasp', dict(TAKEN_END, grasped=True),
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), LEADER, 'carry', 'kinematic', None),
+    ('grasped, follower -> comply', {}, 'grasp', dict(TAKEN_END, grasped=True),
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), FOLLOWER, 'comply', 'comply', None),
+    ('role switch follower -> leader', {}, 'comply', dict(TAKEN_END, grasped=True),
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), LEADER, 'carry', 'kinematic', None),
+    ('team release -> release (request)', {}, 'carry', dict(TAKEN_END, grasped=True),
+     dict(pose=(3.6, 1.0, 0.0)), RELEASE, 'release', 'kinematic', False),
+    ('released -> resume search', {}, 'release', dict(TAKEN_END, grasped=False), {}, DONE,
+     'search', 'kinematic', None),
+    ('assigned while searching -> approach', {}, 'search', {}, dict(objects=[bar()]),
+     dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0)),
+     'approach', 'kinematic', None),
+    ('light object alone -> grasp', dict(delivery_goal_xy=(9.0, 9.0)), 'at_end', TAKEN_END,
+     dict(pose=(3.6, 1.0, 0.0), objects=[bar(carriers=1)]), None, 'grasp', 'kinematic', True),
+    ('lone carry delivered -> release', dict(delivery_goal_xy=(5.0, 1.0)), 'carry',
+     dict(TAKEN_END, grasped=True), dict(objects=[bar(carriers=1)]), None, 'release',
+     'kinematic', False),
+    ('stale while carrying -> wait_data', {}, 'carry', dict(TAKEN_END, grasped=True),
+     dict(ok=False), LEADER, 'wait_data', 'idle', None),
+    ('dynamic mode selected', dict(control_mode='dynamic'), 'wait_data', {}, {}, None,
+     'search', 'dynamic', None),
+]
+
+
+@pytest.mark.parametrize('case, overrides, start, memory, view, assignment, state, mode, grasp',
+                         TABLE, ids=[row[0] for row in TABLE])
+def test_transition_table(case, overrides, start, memory, view, assignment, state, mode,
+                          grasp):
+    m = at(machine(**overrides), start, **memory)
+    decision = m.step(0.1, snap(t=0.1, **view), assignment)
+    assert m.state == state, m.m.reason
+    assert decision.reference.mode == mode
+    assert decision.grasp_request == grasp
+    payloads.encode('behaviour_state', decision.state)
+    payloads.encode('reference', decision.reference.to_payload(0.1, m.state))
+
+
+def test_every_state_is_in_the_schema():
+    assert set(STATES) == set(payloads.schema('behaviour_state')['properties']['state']['enum'])
+
+
+def test_announces_once_at_the_end():
+    m = machine()
+    first = m.step(0.0, snap(objects=[bar()]))
+    assert m.state == 'approach' and first.announce is None
+    d = m.step(0.1, snap(t=0.1, pose=(3.6, 1.0, 0.0), objects=[bar()]))
+    assert m.state == 'at_end'
+    assert d.announce['object_id'] == 'bar1' and d.announce['grasp_index'] == 0
+    d = m.step(0.2, snap(t=0.2, pose=(3.6, 1.0, 0.0), objects=[bar()]))
+    assert d.announce is None
+
+
+def test_grasp_request_retried_then_result_recorded():
+    m = at(machine(grasp_retry_s=1.0), 'grasp', **TAKEN_END)
+    view = dict(pose=(3.6, 1.0, 0.0), objects=[bar()])
+    assert m.step(0.1, snap(t=0.1, **view), GRASP).grasp_request is True
+    assert m.step(0.5, snap(t=0.5, **view), GRASP).grasp_request is None
+    assert m.step(1.2, snap(t=1.2, **view), GRASP).grasp_request is True
+    m.on_grasp_result(1.3, True, True)
+    m.step(1.4, snap(t=1.4, **view), LEADER)
+    assert m.state == 'carry'
+
+
+def test_reference_moves_toward_target_and_stays_near_the_end_effector():
+    m = machine(goal_xy=(9.0, 1.0), cruise_speed_mps=0.5, lead_max_m=0.3)
+    m.step(0.0, snap())
+    ref = m.step(1.0, snap(t=1.0)).reference
+    ee = np.array(snap().ee)
+    lead = np.array(ref.x_d) - ee
+    assert lead[0] > 0.0 and abs(lead[1]) < 1e-9
+    assert np.linalg.norm(lead) <= 0.3 + 1e-9
+    np.testing.assert_allclose(ref.xd_d, (0.5, 0.0), atol=1e-9)
+
+
+def _stuck(m, t_end, view, assignment=None, dt=0.5):
+    t = 0.0
+    while t <= t_end:
+        m.step(t, snap(t=t, **view), assignment)
+        t += dt
+    return m
+
+
+def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
+    p = dict(goal_xy=(8.0, 1.0), progress_window_s=2.0)
+    wall_ahead = dict(closest=0.6, bearing=0.0,
+                      sectors=[0.6 if k in (17, 18, 19) else INF for k in range(SECTORS)])
+    m = _stuck(machine(**p), 3.0, wall_ahead)
+    assert m.state == 'avoid' and m.m.avoid.level == 'around'
+    # the follow direction is tangent to the wall (perpendicular to the echo bearing)
+    direction = m._follow_direction(snap(**wall_ahead))
+    assert abs(direction[0]) < 1e-9 and abs(abs(direction[1]) - 1.0) < 1e-9
+    # beside the wall, closer to the goal, the way free: resume
+    m.step(4.0, snap(t=4.0, pose=(2.0, 3.0, 0.0)))
+    assert m.state == 'fix_target', m.m.reason
+
+
+def test_too_close_repositions_first():
+    wall = dict(closest=0.2, bearing=0.0)
+    m = _stuck(machine(goal_xy=(8.0, 1.0), progress_window_s=2.0), 3.0, wall)
+    assert m.state == 'avoid' and m.m.avoid.level == 'reposition'
+    target = np.array(m.m.avoid.target)
+    np.testing.assert_allclose(target, (1.0 - m.params.reposition_m, 1.0), atol=1e-9)
+
+
+def test_local_minimum_ends_at_a_safe_point():
+    """Inside a U: going around stalls, so the robot heads to a clear point of its track."""
+    m = machine(goal_xy=(8.0, 1.0), progress_window_s=2.0, safe_point_min_m=1.0)
+    # the track: open space at x = -2 .. 0 (clearance 3 m), then into the trap at x = 1
+    for i, x in enumerate(np.linspace(-2.0, 1.0, 11)):
+        m.step(0.1 * i, snap(t=0.1 * i, pose=(float(x), 1.0, 0.0), closest=3.0, bearing=0.0))
+    trap = dict(closest=0.6, bearing=0.0,
+                sectors=[0.6 if k in range(12, 25) else INF for k in range(SECTORS)])
+    t = 1.1
+    while m.m.avoid.level != 'safe_point' and t < 30.0:
+        m.step(t, snap(t=t, **trap))
+        t += 0.5
+    assert m.m.avoid.level == 'safe_point', m.m.reason
+    safe = np.array(m.m.avoid.target)
+    assert np.linalg.norm(safe - (1.0, 1.0)) >= 1.0 and safe[0] < 0.1
+    m.step(t, snap(t=t, pose=(float(safe[0]), float(safe[1]), 0.0)))
+    assert m.state == 'fix_target'
+
+
+def test_unreachable_search_waypoint_is_skipped():
+    m = machine(progress_window_s=1.0, max_avoid_cycles=1, around_timeout_s=1.0,
+                safe_point_timeout_s=1.0)
+    m.step(0.0, snap())
+    first = m.m.waypoint
+    t = 0.0
+    while m.m.waypoint == first and t < 60.0:
+        t += 0.5
+        m.step(t, snap(t=t, closest=0.6, bearing=0.0))
+    assert m.m.waypoint != first
+
+
+def test_runtime_goal_change_restarts_the_task():
+    m = machine()
+    m.step(0.0, snap())
+    assert m.state == 'search'
+    m.set_params(dataclasses.replace(m.params, goal_xy=(3.0, 3.0)))
+    m.step(0.1, snap(t=0.1))
+    assert m.state == 'fix_target'
+
+
+@pytest.mark.parametrize('seed', range(8))
+def test_coverage_visits_every_lane(seed):
+    area = shrink((0.0, 0.0, 10.0, 8.0), 1.0)
+    points = np.array(coverage_waypoints(area, 2.0, seed))
+    assert points[:, 0].min() == pytest.approx(1.0) and points[:, 0].max() == pytest.approx(9.0)
+    assert points[:, 1].min() == pytest.approx(1.0) and points[:, 1].max() == pytest.approx(7.0)
+    # every point of the area is within one lane spacing of the sweep path
+    rng = np.random.default_rng(seed)
+    probes = rng.uniform((1.0, 1.0), (9.0, 7.0), size=(200, 2))
+    seg_a, seg_b = points[:-1], points[1:]
+    d = seg_b - seg_a
+    tt = np.clip(np.einsum('ijk,jk->ij', probes[:, None] - seg_a, d)
+                 / np.einsum('jk,jk->j', d, d), 0.0, 1.0)
+    closest = seg_a + tt[..., None] * d
+    dist = np.linalg.norm(probes[:, None] - closest, axis=2).min(axis=1)
+    assert dist.max() <= 2.0 / 2 + 1e-9
+
+
+def test_coverage_differs_by_seed_and_rejects_bad_area():
+    patterns = {tuple(map(tuple, coverage_waypoints((0, 0, 10, 10), 2.0, s))) for s in range(8)}
+    assert len(patterns) > 2
+    with pytest.raises(ValueError, match='empty'):
+        coverage_waypoints((0, 0, 0, 10), 2.0, 1)
+
+
+def test_yaml_validates_and_bad_values_named():
+    params = load_node_params(ActionSelectionParams, config_path('action_selection.yaml'),
+                              'action_selection')
+    assert params.period_s > 0
+    with pytest.raises(ConfigError, match='goal_xy'):
+        ActionSelectionParams(goal_xy=(1.0,))
+    with pytest.raises(ConfigError, match='control_mode'):
+        ActionSelectionParams(control_mode='fast')
