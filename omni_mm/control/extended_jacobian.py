@@ -1,0 +1,298 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+r"""Whole-body inverse kinematics with additional tasks (thesis §III.3.2, appendix A).
+
+Main task: the end-effector position :math:`p_E` (2-D; with a 3-link arm also the orientation
+:math:`\phi_E`). Additional tasks (``IkParams.additional_tasks``):
+
+============================  =====================================  ======================
+task                          value                                  reference
+============================  =====================================  ======================
+``platform_yaw``              :math:`\vartheta`                      :math:`\vartheta_d(t)`
+``platform_offset``           :math:`(x, y) - p_E` (world frame)     desired placement
+``manipulability_q2``         :math:`q_2`                            :math:`\pm\pi/2` (max w)
+``joint_q1``                  :math:`q_1`                            ``joint_q1_rad``
+============================  =====================================  ======================
+
+**Extended Jacobian** (Baillieul; Seraji's configuration control): stack the task Jacobians into a
+square :math:`J_e(q)` and solve, at velocity level (closed-loop IK, drift-free),
+
+.. math::  J_e \dot q = \dot x_d + K (x_d - x(q))
+
+and at acceleration level :math:`J_e \ddot q = \ddot x_d + K_v(\dot x_d - J_e\dot q) +
+K_p(x_d - x) - \dot J_e \dot q`.
+
+**Pseudo-inverse + null space** (Liégeois): :math:`\dot q = J^+ \dot x_E + (I - J^+ J)\dot q_0`
+with :math:`\dot q_0 = k_n w_m \nabla w(q) + w_t J_a^+(\dot x_a + K e_a)`: the gradient of the arm
+manipulability plus the additional tasks, both only inside the null space of the main task.
+
+Both use the SVD: when the smallest singular value :math:`\sigma_{min}` drops below
+``singular_threshold`` :math:`\epsilon` the inverse is damped (damped least squares with
+:math:`\lambda^2 = \lambda_{max}^2 (1 - (\sigma_{min}/\epsilon)^2)`), the solution stays bounded
+and the result reports ``singular``.
+"""
+
+import math
+from typing import NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+
+from omni_mm.control.params import IkParams, TASK_DIMENSIONS
+
+
+class TaskReference(NamedTuple):
+    """Stacked reference of every task (main first, then additional tasks in order)."""
+
+    x: np.ndarray      #: task values, shape (m,)
+    xd: np.ndarray     #: task rates, shape (m,)
+    xdd: np.ndarray    #: task accelerations, shape (m,)
+
+
+class IkResult(NamedTuple):
+    """Result of a velocity- or acceleration-level solve."""
+
+    value: np.ndarray      #: q_dot (velocity level) or q_ddot (acceleration level), (3+n,)
+    singular: bool         #: the solved Jacobian's sigma_min is below the threshold
+    sigma_min: float       #: smallest singular value of the solved Jacobian
+    error: np.ndarray      #: task error x_d - x(q) (angles wrapped), shape (m,)
+
+
+def wrap(angle):
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def damped_solve(u: np.ndarray, s: np.ndarray, vt: np.ndarray, rhs: np.ndarray,
+                 threshold: float, damping_max: float) -> np.ndarray:
+    """Return the (damped) least-squares solution V S^+ U^T rhs of a factored Jacobian."""
+    smin = s[-1] if s.size else 0.0
+    if smin >= threshold:
+        inv = 1.0 / s
+    else:
+        lam2 = damping_max ** 2 * (1.0 - (smin / threshold) ** 2)
+        if lam2 > 0.0:
+            inv = s / (s * s + lam2)
+        else:
+            # no damping allowed: truncated pseudo-inverse (directions with s = 0 dropped)
+            safe = np.where(s > 1e-12, s, 1.0)
+            inv = np.where(s > 1e-12, 1.0 / safe, 0.0)
+    w = u.T @ rhs
+    return vt.T @ (inv * w.T).T
+
+
+class WholeBodyIK:
+    """Inverse kinematics of a :class:`~omni_mm.models.mobile_manipulator.MobileManipulator`.
+
+    :param model: whole-body model (``end_effector``, ``jacobian``, ``jacobian_dot``, ``arm``)
+    :param params: method, additional tasks, gains, singularity handling
+    :raises ValueError: when the extended method's Jacobian would not be square
+    """
+
+    def __init__(self, model, params: IkParams):
+        self.model = model
+        self.params = params
+        self.n = model.n_dof
+        self.n_main = model.n_task
+        self.tasks = tuple(params.additional_tasks)
+        self.m = self.n_main + sum(TASK_DIMENSIONS[t] for t in self.tasks)
+        if params.method == 'extended' and self.m != self.n:
+            raise ValueError(
+                f'ik.additional_tasks: the extended Jacobian needs {self.n - self.n_main} '
+                f'additional task rows for {self.n} joints, got {self.m - self.n_main} '
+                f'({list(self.tasks)})')
+        for t in self.tasks:
+            if t == 'manipulability_q2' and model.n_arm < 2:
+                raise ValueError('ik.additional_tasks: manipulability_q2 needs two joints')
+        # which stacked rows are angles (errors wrapped)
+        angle = [False, False] + ([True] if self.n_main == 3 else [])
+        for t in self.tasks:
+            angle += [t != 'platform_offset'] * TASK_DIMENSIONS[t]
+        self._angle_rows = np.array(angle)
+        self._constant_rows = self._constant_jacobian_rows()
+
+    # ------------------------------------------------------------------------ task functions
+    def _constant_jacobian_rows(self) -> np.ndarray:
+        rows = np.zeros((self.m - self.n_main, self.n))
+        r = 0
+        for t in self.tasks:
+            if t == 'platform_yaw':
+                rows[r, 2] = 1.0
+            elif t == 'platform_offset':
+                rows[r, 0] = rows[r + 1, 1] = 1.0
+            elif t == 'manipulability_q2':
+                rows[r, 4] = 1.0
+            elif t == 'joint_q1':
+                rows[r, 3] = 1.0
+            r += TASK_DIMENSIONS[t]
+        return rows
+
+    def task_value(self, q: np.ndarray, p_ee: Optional[np.ndarray] = None) -> np.ndarray:
+        """Return the stacked task values x(q), shape (m,)."""
+        p = self.model.end_effector(q) if p_ee is None else p_ee
+        parts = [p]
+        for t in self.tasks:
+            if t == 'platform_yaw':
+                parts.append(q[2:3])
+            elif t == 'platform_offset':
+                parts.append(q[0:2] - p[:2])
+            elif t == 'manipulability_q2':
+                parts.append(q[4:5])
+            else:
+                parts.append(q[3:4])
+        return np.concatenate(parts)
+
+    def task_jacobian(self, q: np.ndarray, j_ee: Optional[np.ndarray] = None) -> np.ndarray:
+        """Return the stacked task Jacobian, shape (m, 3+n)."""
+        j = self.model.jacobian(q) if j_ee is None else j_ee
+        if not self.tasks:
+            return j
+        out = np.vstack([j, self._constant_rows])
+        r = self.n_main
+        for t in self.tasks:
+            if t == 'platform_offset':
+                out[r:r + 2] -= j[:2]
+            r += TASK_DIMENSIONS[t]
+        return out
+
+    def task_jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Return the time derivative of the stacked task Jacobian along qd, shape (m, 3+n)."""
+        jd = self.model.jacobian_dot(q, qd)
+        out = np.zeros((self.m, self.n))
+        out[:self.n_main] = jd
+        r = self.n_main
+        for t in self.tasks:
+            if t == 'platform_offset':
+                out[r:r + 2] = -jd[:2]
+            r += TASK_DIMENSIONS[t]
+        return out
+
+    def reference(self, x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
+                  q_hold: np.ndarray, theta_d: Optional[Sequence[float]] = None,
+                  base_offset: Optional[Sequence[float]] = None) -> TaskReference:
+        """Stack the main-task reference with the additional tasks' references.
+
+        :param x_ee: end-effector position (and orientation), shape (n_task,)
+        :param xd_ee: its rate; :param xdd_ee: its acceleration
+        :param q_hold: configuration whose yaw / offset / joints are held when no reference
+            is given (typically the configuration at reset)
+        :param theta_d: platform yaw reference: a number, or (theta, rate, acceleration)
+        :param base_offset: desired (x, y) - p_E in the world: (2,), or (3, 2) rows of value,
+            rate and acceleration
+        """
+        x, xd, xdd = [np.asarray(x_ee, float)], [np.asarray(xd_ee, float)], [
+            np.asarray(xdd_ee, float)]
+        for t in self.tasks:
+            if t == 'platform_yaw':
+                if theta_d is None:
+                    v = (q_hold[2], 0.0, 0.0)
+                else:
+                    v = tuple(np.atleast_1d(np.asarray(theta_d, float))) + (0.0, 0.0)
+                x.append(np.array(v[:1]))
+                xd.append(np.array(v[1:2]))
+                xdd.append(np.array(v[2:3]))
+            elif t == 'platform_offset':
+                if base_offset is None:
+                    off = np.vstack([q_hold[0:2] - self.model.end_effector(q_hold)[:2],
+                                     np.zeros(2), np.zeros(2)])
+                else:
+                    off = np.asarray(base_offset, float)
+                    off = (np.vstack([off, np.zeros(2), np.zeros(2)]) if off.shape == (2,)
+                           else off.reshape(3, 2))
+                x.append(off[0])
+                xd.append(off[1])
+                xdd.append(off[2])
+            elif t == 'manipulability_q2':
+                sign = 1.0 if q_hold[4] >= 0.0 else -1.0
+                x.append(np.array([sign * self.params.manipulability_q2_rad]))
+                xd.append(np.zeros(1))
+                xdd.append(np.zeros(1))
+            else:
+                x.append(np.array([self.params.joint_q1_rad]))
+                xd.append(np.zeros(1))
+                xdd.append(np.zeros(1))
+        return TaskReference(np.concatenate(x), np.concatenate(xd), np.concatenate(xdd))
+
+    def task_error(self, ref: TaskReference, x: np.ndarray) -> np.ndarray:
+        """Return x_d - x with the angle rows wrapped."""
+        e = ref.x - x
+        e[self._angle_rows] = wrap(e[self._angle_rows])
+        return e
+
+    # -------------------------------------------------------------------------------- solves
+    def _factor(self, j: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.linalg.svd(j, full_matrices=False)
+
+    def manipulability_gradient(self, q: np.ndarray, step: float = 1e-6) -> np.ndarray:
+        """Return the gradient of the arm manipulability w over q (arm rows only), (3+n,)."""
+        grad = np.zeros(self.n)
+        qa = np.array(q[3:], dtype=float)
+        arm = self.model.arm
+        for i in range(qa.size):
+            hi, lo = qa.copy(), qa.copy()
+            hi[i] += step
+            lo[i] -= step
+            grad[3 + i] = (arm.manipulability(hi) - arm.manipulability(lo)) / (2.0 * step)
+        return grad
+
+    def solve(self, q: np.ndarray, qd: np.ndarray, ref: TaskReference,
+              level: str = 'velocity') -> Tuple[IkResult, IkResult]:
+        """Solve the velocity level and, if asked, the acceleration level with one factoring.
+
+        :param q: configuration, shape (3+n,)
+        :param qd: joint rates (used at acceleration level), shape (3+n,)
+        :param ref: stacked task reference (:meth:`reference`)
+        :param level: 'velocity' or 'both'
+        :returns: (velocity result, acceleration result or None)
+        """
+        p = self.params
+        q = np.asarray(q, dtype=float)
+        x = self.task_value(q)
+        j_ext = self.task_jacobian(q)
+        err = self.task_error(ref, x)
+        rhs_v = ref.xd + p.position_gain_per_s * err
+        rhs_a = None
+        if level == 'both':
+            qd = np.asarray(qd, dtype=float)
+            rhs_a = (ref.xdd + p.kv_per_s * (ref.xd - j_ext @ qd) + p.kp_per_s2 * err
+                     - self.task_jacobian_dot(q, qd) @ qd)
+        if p.method == 'extended':
+            u, s, vt = self._factor(j_ext)
+            smin = float(s[-1])
+            sing = smin < p.singular_threshold
+            vel = damped_solve(u, s, vt, rhs_v, p.singular_threshold, p.damping_max)
+            res_v = IkResult(vel, sing, smin, err)
+            if rhs_a is None:
+                return res_v, None
+            acc = damped_solve(u, s, vt, rhs_a, p.singular_threshold, p.damping_max)
+            return res_v, IkResult(acc, sing, smin, err)
+        return self._solve_nullspace(q, qd, j_ext, err, rhs_v, rhs_a)
+
+    def _solve_nullspace(self, q, qd, j_ext, err, rhs_v, rhs_a):
+        p = self.params
+        k = self.n_main
+        j_main, j_add = j_ext[:k], j_ext[k:]
+        u, s, vt = self._factor(j_main)
+        smin = float(s[-1])
+        sing = smin < p.singular_threshold
+        pinv = damped_solve(u, s, vt, np.eye(k), p.singular_threshold, p.damping_max)
+        proj = np.eye(self.n) - pinv @ j_main
+        grad = p.manipulability_weight * self.manipulability_gradient(q)
+        q0 = p.nullspace_gain * grad
+        if j_add.shape[0]:
+            q0 = q0 + p.task_weight * (np.linalg.pinv(j_add) @ rhs_v[k:])
+        vel = pinv @ rhs_v[:k] + proj @ q0
+        res_v = IkResult(vel, sing, smin, err)
+        if rhs_a is None:
+            return res_v, None
+        qdd0 = p.nullspace_gain * grad - p.kv_per_s * (proj @ qd)
+        if j_add.shape[0]:
+            qdd0 = qdd0 + p.task_weight * (np.linalg.pinv(j_add) @ rhs_a[k:])
+        acc = pinv @ rhs_a[:k] + proj @ qdd0
+        return res_v, IkResult(acc, sing, smin, err)
+
+    def velocity(self, q: np.ndarray, ref: TaskReference) -> IkResult:
+        """Return the joint rates solving the velocity-level closed-loop IK."""
+        return self.solve(q, np.zeros(self.n), ref, 'velocity')[0]
+
+    def acceleration(self, q: np.ndarray, qd: np.ndarray, ref: TaskReference) -> IkResult:
+        """Return the joint accelerations solving the acceleration-level IK with task PD."""
+        return self.solve(q, qd, ref, 'both')[1]

@@ -1,0 +1,150 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+r"""Impedance filter: bends the desired trajectory X_d into the reference X_r under a force.
+
+.. math::  M_d (\ddot X_r - \ddot X_d) + B_d (\dot X_r - \dot X_d) + K_d (X_r - X_d) = F
+
+The state is the deviation e = X_r - X_d and its rate, per axis (the same scalar impedance on
+every axis). Each step holds F constant over dt (zero-order hold) and advances the deviation
+either exactly (matrix exponential of the 2x2 system, any dt) or by backward Euler
+(unconditionally stable, also for K_d = 0). The impedance may change from step to step (fuzzy
+scheduling); the deviation stays continuous.
+"""
+
+import cmath
+import math
+from typing import Tuple
+
+import numpy as np
+
+
+def zoh_matrices(mass: float, damping: float, stiffness: float,
+                 dt: float) -> Tuple[np.ndarray, np.ndarray]:
+    r"""Return the exact discretisation (Phi, Gamma) of the deviation dynamics.
+
+    x = (e, ė), x_{k+1} = Phi x_k + Gamma F_k for F constant over dt, with
+    :math:`A = [[0, 1], [-K/M, -B/M]]`, :math:`\Phi = e^{A dt}`, :math:`\Gamma = \int_0^{dt}
+    e^{A s} ds\,[0, 1/M]^T`. Closed form through the eigenvalues s ± q of A (q may be
+    imaginary or zero), so no general matrix exponential is needed.
+
+    :param mass: M_d > 0, kg
+    :param damping: B_d >= 0, N s/m
+    :param stiffness: K_d >= 0, N/m
+    :param dt: step, s
+    :returns: Phi (2, 2) and Gamma (2,)
+    """
+    a = stiffness / mass
+    b = damping / mass
+    s = -0.5 * b
+    q = cmath.sqrt(s * s - a)
+    es = math.exp(s * dt)
+    if abs(q) * dt < 1e-6:
+        ch, shq = 1.0, dt          # cosh(q dt) -> 1, sinh(q dt)/q -> dt
+    else:
+        ch = cmath.cosh(q * dt).real
+        shq = (cmath.sinh(q * dt) / q).real
+    # e^{A t} = e^{s t} [cosh(q t) I + sinh(q t)/q (A - s I)]
+    phi = es * np.array([[ch - s * shq, shq],
+                         [-a * shq, ch + (-b - s) * shq]])
+    if a > 0.0:
+        # Gamma = A^{-1} (Phi - I) [0, 1/M]: second column of A^{-1}(Phi - I), A^{-1} closed form
+        ainv = np.array([[-b / a, -1.0 / a], [1.0, 0.0]])
+        gamma = (ainv @ (phi - np.eye(2)))[:, 1] / mass
+    elif b > 0.0:
+        eb = math.exp(-b * dt)
+        gamma = np.array([(dt - (1.0 - eb) / b) / b, (1.0 - eb) / b]) / mass
+    else:
+        gamma = np.array([0.5 * dt * dt, dt]) / mass
+    return phi, gamma
+
+
+class ImpedanceFilter:
+    """Stateful impedance filter over ``dim`` axes (2 for a planar end-effector position).
+
+    :param mass: M_d, kg
+    :param damping: B_d, N s/m
+    :param stiffness: K_d, N/m
+    :param dim: number of axes
+    :param method: 'exact' or 'implicit'
+    :param max_offset: bound on |e| (m); the deviation is projected back onto this ball
+    """
+
+    def __init__(self, mass: float, damping: float, stiffness: float, dim: int = 2,
+                 method: str = 'exact', max_offset: float = float('inf')):
+        if method not in ('exact', 'implicit'):
+            raise ValueError(f'method: {method!r} is not one of exact, implicit')
+        self.dim = int(dim)
+        self.method = method
+        self.max_offset = float(max_offset)
+        self.set_impedance(mass, damping, stiffness)
+        self.reset()
+
+    def set_impedance(self, mass: float, damping: float, stiffness: float) -> None:
+        """Change (M_d, B_d, K_d); the deviation state is kept."""
+        if not (mass > 0.0 and damping >= 0.0 and stiffness >= 0.0):
+            raise ValueError(f'impedance: need M_d > 0, B_d >= 0, K_d >= 0, got '
+                             f'({mass}, {damping}, {stiffness})')
+        self.mass, self.damping, self.stiffness = float(mass), float(damping), float(stiffness)
+        self._cache_key = None
+
+    @property
+    def impedance(self) -> Tuple[float, float, float]:
+        """Return the current (M_d, B_d, K_d)."""
+        return self.mass, self.damping, self.stiffness
+
+    def reset(self, e: np.ndarray = None, ed: np.ndarray = None) -> None:
+        """Set the deviation e = X_r - X_d and its rate (default zero)."""
+        self.e = np.zeros(self.dim) if e is None else np.array(e, dtype=float).reshape(self.dim)
+        self.ed = (np.zeros(self.dim) if ed is None
+                   else np.array(ed, dtype=float).reshape(self.dim))
+        self.edd = np.zeros(self.dim)
+
+    def _matrices(self, dt: float) -> Tuple[np.ndarray, np.ndarray]:
+        key = (self.mass, self.damping, self.stiffness, dt, self.method)
+        if key != self._cache_key:
+            if self.method == 'exact':
+                self._phi, self._gamma = zoh_matrices(self.mass, self.damping,
+                                                      self.stiffness, dt)
+            else:
+                # backward Euler: [[1, -dt], [dt K/M, 1 + dt B/M]] x_{k+1} = x_k + [0, dt/M] F
+                m, b, k = self.mass, self.damping, self.stiffness
+                lhs = np.array([[1.0, -dt], [dt * k / m, 1.0 + dt * b / m]])
+                inv = np.linalg.inv(lhs)
+                self._phi = inv
+                self._gamma = inv[:, 1] * dt / m
+            self._cache_key = key
+        return self._phi, self._gamma
+
+    def step(self, force: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance the deviation by dt under ``force`` held constant; return (e, ė, ë).
+
+        :param force: force on the reference, shape (dim,), N (world frame)
+        :param dt: step, s (> 0)
+        """
+        if not dt > 0.0:
+            raise ValueError(f'dt: must be > 0, got {dt}')
+        force = np.asarray(force, dtype=float).reshape(self.dim)
+        phi, gamma = self._matrices(dt)
+        e = phi[0, 0] * self.e + phi[0, 1] * self.ed + gamma[0] * force
+        ed = phi[1, 0] * self.e + phi[1, 1] * self.ed + gamma[1] * force
+        norm = float(np.sqrt(e @ e))
+        if norm > self.max_offset:
+            # project back and stop the outward motion: the bound never winds up
+            e = e * (self.max_offset / norm)
+            radial = e / self.max_offset
+            outward = float(ed @ radial)
+            if outward > 0.0:
+                ed = ed - outward * radial
+        self.e, self.ed = e, ed
+        self.edd = (force - self.damping * ed - self.stiffness * e) / self.mass
+        return self.e, self.ed, self.edd
+
+    def reference(self, x_d: np.ndarray, xd_d: np.ndarray,
+                  xdd_d: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (X_r, Ẋ_r, Ẍ_r) = desired + current deviation."""
+        return (np.asarray(x_d, dtype=float) + self.e, np.asarray(xd_d, dtype=float) + self.ed,
+                np.asarray(xdd_d, dtype=float) + self.edd)
+
+
+def critical_damping(mass: float, stiffness: float, ratio: float = 1.0) -> float:
+    """Return B = 2 ratio sqrt(M K) (ratio 1: critically damped)."""
+    return 2.0 * ratio * math.sqrt(mass * stiffness)
