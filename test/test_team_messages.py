@@ -1,0 +1,118 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Team message envelope and bodies: round trips, schema rejections, duplicate detection."""
+
+import json
+
+import pytest
+
+from omni_mm.agent import team_messages as tm
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+
+CARRIERS = (tm.Carrier('robot1', 0, 1.5), tm.Carrier('robot2', 1, 2.0))
+BODIES = [
+    tm.ObjectFound('bar1', (1.0, 2.0, 0.5), ((0.2, 1.6), (1.8, 2.4)), 2),
+    tm.CallForProposals('robot1/bar1/1', 1, 'bar1', (1.0, 2.0, 0.5), ((0.2, 1.6), (1.8, 2.4)),
+                        2, (9.0, 9.0), 3.5),
+    tm.CallForProposals('robot1/bar1/2', 2, 'bar1', (1.0, 2.0, 0.5), ((0.2, 1.6),), 1, None,
+                        3.5),
+    tm.Bid('robot1/bar1/1', 'bar1', (1.25, None)),
+    tm.Award('robot1/bar1/1', 'bar1', 0, 1, (1.8, 2.4), 'follower', 'robot1', CARRIERS,
+             (9.0, 9.0)),
+    tm.Accept('robot1/bar1/1', 'bar1', 0, 1),
+    tm.Reject('robot1/bar1/1', 'bar1', 'busy', 'bar2'),
+    tm.Reject(None, 'bar1', 'declined', None),
+    tm.Ready('robot1/bar1/1', 'bar1', 1),
+    tm.StartTransport('robot1/bar1/1', 'bar1', 'robot1', ('robot1', 'robot2'), (9.0, 9.0)),
+    tm.Blocked('robot1/bar1/1', 'bar1', 'no_progress', True),
+    tm.Blocked(None, None, 'cleared', False),
+    tm.RoleSwitch('robot1/bar1/1', 'bar1', 'robot1', 'robot2', 'blocked'),
+    tm.Done('robot1/bar1/1', 'bar1'),
+    tm.Heartbeat(None, 'idle', None, 'none', False, False),
+    tm.Heartbeat('robot1/bar1/1', 'transport', 'bar1', 'leader', True, False),
+]
+
+
+def _message(body, receiver='*', seq=7):
+    return tm.TeamMessage(sender='robot1', receiver=receiver, seq=seq, stamp_s=12.5, body=body)
+
+
+@pytest.mark.parametrize('body', BODIES, ids=lambda b: type(b).__name__)
+def test_every_kind_round_trips_through_the_schema(body):
+    message = _message(body)
+    text = tm.encode(message)
+    data = json.loads(text)
+    assert data['version'] == 1 and data['kind'] == message.kind
+    assert tm.decode(text) == message
+
+
+def test_every_kind_has_a_body_and_a_schema_definition():
+    schema = payloads.schema('team_message')
+    assert set(schema['$defs']) == set(tm.KINDS)
+    assert set(schema['properties']['kind']['enum']) == set(tm.KINDS)
+    for kind, definition in schema['$defs'].items():
+        assert definition['additionalProperties'] is False, kind
+    assert {type(b) for b in BODIES} == set(tm.BODY_TYPES.values())
+
+
+def _valid():
+    return json.loads(tm.encode(_message(BODIES[5])))
+
+
+@pytest.mark.parametrize('change, where', [
+    (lambda d: d.update(kind='gossip'), 'kind'),
+    (lambda d: d.update(version=2), 'version'),
+    (lambda d: d.update(extra=1), 'extra'),
+    (lambda d: d.pop('seq'), 'seq'),
+    (lambda d: d.update(seq=0), 'seq'),
+    (lambda d: d.update(sender=''), 'sender'),
+    (lambda d: d['body'].update(extra=1), 'extra'),
+    (lambda d: d['body'].pop('revision'), 'revision'),
+    (lambda d: d['body'].update(grasp_index=-1), 'grasp_index'),
+    (lambda d: d.update(kind='bid'), 'body'),  # accept body under the bid kind
+])
+def test_invalid_messages_raise_payload_error(change, where):
+    data = _valid()
+    change(data)
+    with pytest.raises(PayloadError):
+        tm.decode(json.dumps(data))
+
+
+@pytest.mark.parametrize('text', ['', 'not json', '[]', '{"version": 1}', 'NaN',
+                                  '{"version": 1, "kind": "done", "sender": "a", "receiver": "*",'
+                                  ' "seq": 1, "stamp_s": NaN, "body": {}}'])
+def test_garbage_raises_payload_error(text):
+    with pytest.raises(PayloadError):
+        tm.decode(text)
+
+
+def test_encode_refuses_a_bad_body():
+    with pytest.raises(PayloadError):
+        tm.encode(_message(tm.Reject('c', 'bar1', 'because', None)))
+    with pytest.raises(PayloadError):
+        tm.encode(_message(tm.Bid('c', 'bar1', (float('nan'),))))
+
+
+def test_addressing():
+    assert _message(BODIES[0]).is_for('robot9')
+    assert _message(BODIES[0], receiver='robot2').is_for('robot2')
+    assert not _message(BODIES[0], receiver='robot2').is_for('robot3')
+
+
+def test_sequence_counter_counts_from_one():
+    counter = tm.SequenceCounter()
+    assert [counter.take() for _ in range(3)] == [1, 2, 3]
+
+
+def test_duplicate_filter_sees_copies_but_not_restarts():
+    dedup = tm.DuplicateFilter(window=4)
+    assert not dedup.is_duplicate('robot1', 1, 0.1)
+    assert dedup.is_duplicate('robot1', 1, 0.1)
+    assert not dedup.is_duplicate('robot2', 1, 0.1)   # another sender
+    assert not dedup.is_duplicate('robot1', 1, 5.0)   # restarted sender: counter began again
+    assert dedup.is_duplicate('robot1', 1, 5.0)
+    assert not dedup.is_duplicate('robot1', 3, 5.2)   # reordered: 3 before 2
+    assert not dedup.is_duplicate('robot1', 2, 5.1)
+    for seq in range(4, 10):
+        dedup.is_duplicate('robot1', seq, 6.0 + seq)
+    assert not dedup.is_duplicate('robot1', 2, 5.1)   # beyond the window: forgotten
