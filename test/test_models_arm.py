@@ -9,11 +9,10 @@ Tolerances: analytic vs central differences (step 1e-6) agree to 1e-8; algebraic
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.models.arm import PlanarArm, UnreachableError
 from omni_mm.models.params import load_robot_params
 from omni_mm.resources import config_path
+import pytest
 
 H = 1e-6
 FD_TOL = 1e-8

@@ -12,12 +12,11 @@ finite differences (steps 1e-6 for derivatives, 0.5 for the Hessian of a quadrat
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.models.arm import PlanarArm
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.resources import config_path
+import pytest
 
 H = 1e-6
 FD_TOL = 1e-6
@@ -122,7 +121,8 @@ def test_mass_matrix_is_the_hessian_of_the_kinetic_energy(mm):
                 hessian[i, j] = (_reference_kinetic_energy(mm, q, qd + ei + ej)
                                  - _reference_kinetic_energy(mm, q, qd + ei - ej)
                                  - _reference_kinetic_energy(mm, q, qd - ei + ej)
-                                 + _reference_kinetic_energy(mm, q, qd - ei - ej)) / (4 * step ** 2)
+                                 + _reference_kinetic_energy(mm, q, qd - ei - ej)
+                                 ) / (4 * step ** 2)
         np.testing.assert_allclose(mm.mass_matrix(q), hessian, atol=1e-8)
         assert mm.kinetic_energy(q, qd) == pytest.approx(_reference_kinetic_energy(mm, q, qd),
                                                          rel=1e-8)

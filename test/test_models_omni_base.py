@@ -9,10 +9,9 @@ against central differences of the contact geometry (step 1e-6) to 1e-8.
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.models.omni_base import AXLE_ANGLES, OmniBase
 from omni_mm.models.params import load_robot_params
+import pytest
 
 TOL = 1e-10
 
@@ -95,7 +94,7 @@ def test_forward_of_inverse_dynamics_is_identity(base):
 
 
 def test_feedback_linearisation_of_the_thesis(base):
-    """tau = r J^-T (M_p v + (b/r^2) J^T J xi_dot) gives xi_ddot = v (THESIS §2.3)."""
+    """Check that tau = r J^-T (M_p v + (b/r^2) J^T J xi_dot) gives xi_ddot = v."""
     rng = np.random.default_rng(6)
     for _ in range(10):
         xi, xi_dot, v = (rng.normal(size=3) for _ in range(3))
