@@ -1,0 +1,26 @@
+# Parameters of the mission runner (`mission --scenario FILE`): omni_mm.mission.config.MissionParams.
+mission:
+  ros__parameters:
+    # composed (one `agent` process per robot, measured faster) or processes (one per node).
+    mode: composed
+    simulator_executable: simulator
+    agent_executable: agent
+    agent_nodes: [perception, action_selection, impedance_control, watchdog, negotiation]
+    start_agents: true
+    lockstep: true
+    fast_real_time_factor: 0.0
+    startup_timeout_s: 60.0
+    stall_timeout_s: 30.0
+    collision_policy: record
+    reach_tolerance_m: 0.15
+    trace_period_s: 0.1
+    sigint_wait_s: 5.0
+    sigterm_wait_s: 3.0
+    sigkill_wait_s: 2.0
+    spin_period_s: 0.05
+    progress_period_s: 0.25
+    log_period_s: 5.0
+    shm_scan_period_s: 2.0
+    discovery_period_s: 0.5
+    record_depth: 1000
+    log_tail_lines: 20

@@ -1,0 +1,349 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Start, watch and stop the mission's node processes, leaving nothing behind.
+
+Every child runs in its own session (so its own process group): a Ctrl-C typed in the terminal
+reaches only the runner, which then stops the children in order: SIGINT to each group (what
+``ros2 run`` users expect; rclpy shuts down cleanly), then SIGTERM, then SIGKILL, each with a
+bounded wait. A process killed with SIGKILL cannot release its Fast DDS shared-memory files, so
+just before that signal the supervisor notes the ``/dev/shm`` files the child holds open (the
+``*_el`` lock files of the segments and ports it owns, and its ``fast_datasharing_*`` segments)
+and removes them afterwards when no other process still holds their lock. Files of processes that
+are not its children are never touched.
+"""
+
+import dataclasses
+import fcntl
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+from typing import Dict, IO, List, Mapping, Optional, Sequence
+
+SHM_DIR = Path('/dev/shm')
+
+
+@dataclasses.dataclass(frozen=True)
+class ChildSpec:
+    """
+    How to start one child process.
+
+    :param name: label used in logs and the report, e.g. ``simulator`` or ``robot1/agent``
+    :param argv: the command line, executable first
+    :param env: the complete environment of the child (``None``: inherit the runner's)
+    """
+
+    name: str
+    argv: Sequence[str]
+    env: Optional[Mapping[str, str]] = None
+
+
+@dataclasses.dataclass
+class Child:
+    """A started child and what happened to it."""
+
+    spec: ChildSpec
+    process: subprocess.Popen
+    log_path: Optional[Path]
+    started_s: float
+    returncode: Optional[int] = None
+    signals: List[str] = dataclasses.field(default_factory=list)
+    expected_exit: bool = False
+    shm_files: List[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def pid(self) -> int:
+        """Return the child's process id (also its process group id)."""
+        return self.process.pid
+
+    @property
+    def name(self) -> str:
+        """Return the child's label."""
+        return self.spec.name
+
+    def summary(self) -> Dict[str, object]:
+        """Return the plain-data record of this child for the report."""
+        return {'name': self.name, 'pid': self.pid, 'argv': list(self.spec.argv),
+                'exit_code': self.returncode, 'signals': list(self.signals),
+                'crashed': self.returncode is not None and not self.expected_exit,
+                'log': str(self.log_path) if self.log_path else None}
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return str(signum)
+
+
+def owned_shm_files(pid: int, shm_dir: Path = SHM_DIR) -> List[str]:
+    """
+    Return the Fast DDS shared-memory file names that process ``pid`` owns.
+
+    A Fast DDS participant keeps the ``_el`` lock file of each segment and port it created open
+    for its whole life; data-sharing writers keep their ``fast_datasharing_*`` segment open or
+    mapped. Reading ``/proc/<pid>/fd`` and ``/proc/<pid>/maps`` finds exactly those.
+
+    :returns: base names in ``shm_dir`` (empty when the process is gone or not readable)
+    """
+    names = set()
+    fd_dir = Path(f'/proc/{pid}/fd')
+    try:
+        entries = list(fd_dir.iterdir())
+    except OSError:
+        entries = []
+    for entry in entries:
+        try:
+            target = Path(os.readlink(entry))
+        except OSError:
+            continue
+        if target.parent == shm_dir and target.name.startswith(('fastdds_', 'fast_datasharing_')):
+            names.add(target.name)
+    try:
+        maps = Path(f'/proc/{pid}/maps').read_text()
+    except OSError:
+        maps = ''
+    for line in maps.splitlines():
+        path = line.split(maxsplit=5)[-1] if line.count(' ') >= 5 else ''
+        target = Path(path.strip())
+        if target.parent == shm_dir and target.name.startswith('fast_datasharing_'):
+            names.add(target.name)
+    return sorted(names)
+
+
+def _is_locked(path: Path) -> bool:
+    """Return whether some live process holds the lock of ``path`` (as ``fastdds shm clean``)."""
+    try:
+        with open(path, 'ab') as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            return False
+    except OSError:
+        return False
+
+
+def remove_shm_files(names: Sequence[str], shm_dir: Path = SHM_DIR) -> List[str]:
+    """
+    Remove the segments, ports and data-sharing files behind ``names`` when no longer in use.
+
+    For a lock file ``X_el`` (or ``X_sl``) the segment ``X``, both lock files and, for a port, its
+    semaphore ``sem.X_mutex`` are removed, but only when no live process holds the lock, so a
+    port shared with a process that is still running survives.
+
+    :param names: base names as returned by :func:`owned_shm_files`
+    :returns: the base names removed
+    """
+    removed = []
+    for name in names:
+        if name.endswith(('_el', '_sl')):
+            base = name[:-3]
+            lock = shm_dir / name
+            if lock.exists() and _is_locked(lock):
+                continue
+            group = [base, base + '_el', base + '_sl']
+            if base.startswith('fastdds_port'):
+                group.append(f'sem.{base}_mutex')
+        elif name.startswith('fast_datasharing_'):
+            group = [name]
+        else:
+            continue
+        for item in group:
+            try:
+                (shm_dir / item).unlink()
+                removed.append(item)
+            except FileNotFoundError:
+                pass
+            except OSError:
+                pass
+    return removed
+
+
+class Supervisor:
+    """
+    Own a set of child processes: start them, report exits, stop them all.
+
+    Use as a context manager so that the children are stopped whatever happens::
+
+        with Supervisor(log_dir=folder) as supervisor:
+            supervisor.start(ChildSpec('simulator', [exe, '--ros-args']))
+            ...
+
+    :param log_dir: folder for one ``<name>.log`` per child (stdout and stderr); ``None`` lets
+        the children write to the runner's stdout/stderr
+    :param sigint_wait_s: how long the children get to exit after SIGINT
+    :param sigterm_wait_s: how long after SIGTERM
+    :param sigkill_wait_s: how long after SIGKILL (the kernel needs a moment to reap)
+    :param poll_s: polling period while waiting for exits
+    :param shm_dir: where Fast DDS keeps its shared memory
+    """
+
+    def __init__(self, *, log_dir: Optional[Path] = None, sigint_wait_s: float = 5.0,
+                 sigterm_wait_s: float = 3.0, sigkill_wait_s: float = 2.0,
+                 poll_s: float = 0.02, shm_dir: Path = SHM_DIR) -> None:
+        self.log_dir = Path(log_dir) if log_dir else None
+        self.sigint_wait_s = sigint_wait_s
+        self.sigterm_wait_s = sigterm_wait_s
+        self.sigkill_wait_s = sigkill_wait_s
+        self.poll_s = poll_s
+        self.shm_dir = shm_dir
+        self.children: List[Child] = []
+        self.removed_shm: List[str] = []
+        self._logs: List[IO[bytes]] = []
+        self._reported: set = set()
+        self.hurry = False
+
+    def __enter__(self) -> 'Supervisor':
+        """Return the supervisor."""
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Stop every child, whatever brought us here."""
+        self.stop_all()
+
+    def start(self, spec: ChildSpec) -> Child:
+        """
+        Start one child in its own session and process group.
+
+        :raises OSError: when the executable cannot be started
+        """
+        log_path = None
+        out = None
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            log_path = self.log_dir / (spec.name.strip('/').replace('/', '.') + '.log')
+            out = open(log_path, 'wb')
+            self._logs.append(out)
+        process = subprocess.Popen(
+            list(spec.argv), env=dict(spec.env) if spec.env is not None else None,
+            stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT if out else None,
+            start_new_session=True)
+        child = Child(spec=spec, process=process, log_path=log_path, started_s=time.monotonic())
+        self.children.append(child)
+        return child
+
+    def poll(self) -> List[Child]:
+        """Return the children that exited since the last call (each reported once)."""
+        exited = []
+        for child in self.children:
+            if child.returncode is None:
+                child.returncode = child.process.poll()
+            if child.returncode is not None and child.pid not in self._reported:
+                self._reported.add(child.pid)
+                exited.append(child)
+        return exited
+
+    def running(self) -> List[Child]:
+        """Return the children still running."""
+        self.poll()
+        return [c for c in self.children if c.returncode is None]
+
+    def _signal(self, children: Sequence[Child], signum: int) -> None:
+        for child in children:
+            child.signals.append(_signal_name(signum))
+            try:
+                os.killpg(child.pid, signum)
+            except ProcessLookupError:
+                pass
+            except PermissionError:
+                pass
+
+    def _wait(self, children: Sequence[Child], timeout_s: float) -> List[Child]:
+        """Wait up to ``timeout_s`` for ``children`` to exit; return those still running."""
+        deadline = time.monotonic() + timeout_s
+        pending = list(children)
+        while pending:
+            pending = [c for c in pending if c.process.poll() is None]
+            if not pending or time.monotonic() >= deadline or self.hurry:
+                break
+            time.sleep(self.poll_s)
+        for child in children:
+            if child.returncode is None:
+                child.returncode = child.process.poll()
+        return [c for c in pending if c.returncode is None]
+
+    def stop_all(self, *, fast: bool = False) -> None:
+        """
+        Stop every running child: SIGINT, then SIGTERM, then SIGKILL, each waited for.
+
+        Also sends SIGKILL to each child's process group at the end, so that grandchildren of a
+        child that exited cannot outlive the runner.
+
+        :param fast: skip the SIGINT stage (a second Ctrl-C); setting :attr:`hurry` while this
+            runs (from a signal handler) cuts every remaining wait short
+        """
+        pending = self.running()
+        for child in pending:
+            child.expected_exit = True
+        stages = [(signal.SIGTERM, self.sigterm_wait_s)]
+        if not fast:
+            stages.insert(0, (signal.SIGINT, self.sigint_wait_s))
+        for signum, wait_s in stages:
+            if not pending:
+                break
+            self._signal(pending, signum)
+            pending = self._wait(pending, wait_s)
+        if pending:
+            for child in pending:
+                child.shm_files = owned_shm_files(child.pid, self.shm_dir)
+            self._signal(pending, signal.SIGKILL)
+            pending = self._wait(pending, self.sigkill_wait_s)
+        for child in self.children:
+            try:
+                os.killpg(child.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            if child.returncode is None:
+                try:
+                    child.returncode = child.process.wait(timeout=self.sigkill_wait_s)
+                except subprocess.TimeoutExpired:
+                    pass
+        self.clean_dead()
+        for handle in self._logs:
+            handle.close()
+        self._logs = []
+
+    def note_shm(self) -> None:
+        """
+        Refresh the list of shared-memory files each running child owns.
+
+        Called now and then while the mission runs, so that the files of a child that dies from
+        SIGKILL sent by someone else (the OOM killer) can be removed too.
+        """
+        for child in self.children:
+            if child.returncode is None:
+                names = owned_shm_files(child.pid, self.shm_dir)
+                if names:
+                    child.shm_files = names
+
+    def clean_dead(self) -> List[str]:
+        """
+        Remove the shared-memory files of children that died from a signal they could not catch.
+
+        :returns: the base names removed
+        """
+        removed = []
+        for child in self.children:
+            if child.returncode is not None and child.returncode < 0 and child.shm_files:
+                removed += remove_shm_files(child.shm_files, self.shm_dir)
+                child.shm_files = []
+        self.removed_shm += removed
+        return removed
+
+    def log_tail(self, child: Child, lines: int = 20) -> List[str]:
+        """Return the last ``lines`` lines a child wrote (empty without a log file)."""
+        if child.log_path is None:
+            return []
+        for handle in self._logs:
+            try:
+                handle.flush()
+            except ValueError:
+                pass
+        try:
+            text = child.log_path.read_bytes()[-64 * 1024:].decode('utf-8', 'replace')
+        except OSError:
+            return []
+        return text.splitlines()[-lines:]

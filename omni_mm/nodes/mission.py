@@ -1,0 +1,398 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+``mission``: run a scenario end to end and show what happened.
+
+usage: ``mission --scenario FILE [--processes] [--realtime] [--seed N] [--report FILE.json]
+[--record FILE.mcap] [--plot FILE.png] [--quiet] [--time-limit S] [--domain-id N]``
+
+It checks every input first (a bad one is one ``error: ...`` line and exit code 2, before any
+process starts), then starts the simulator and every robot's agent nodes as child processes the
+way ``ros2 run`` starts them (``<prefix>/lib/omni_mm/<exe> --ros-args ...``), watches
+``/sim/world_state`` and the team until the scenario's success criterion holds, its time limit
+passes, a node exits, or the user presses Ctrl-C; then it stops every child (SIGINT, SIGTERM,
+SIGKILL, bounded waits), writes the report, the recording and the picture, and exits 0 (success)
+or 1 (mission failure). See docs/mission.md.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import signal
+import sys
+import tempfile
+import time
+from typing import Dict, List, Optional, Sequence
+
+from omni_mm.mission import config as mission_config
+from omni_mm.mission.progress import Progress, status_text
+from omni_mm.mission.report import (
+    build_report, CRITERIA, default_criterion, MissionTrace, ScenarioFacts, summary_line)
+from omni_mm.mission.supervisor import ChildSpec, Supervisor
+from omni_mm.params import ConfigError
+
+PACKAGE = 'omni_mm'
+EXIT_SUCCESS, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+PLOT_FORMATS = ('.png', '.pdf', '.svg')
+
+
+class UsageError(Exception):
+    """Bad input: reported as one ``error: ...`` line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # noqa: D102 (argparse API)
+        raise UsageError(message)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') from None
+    if not value > 0.0 or value == float('inf'):
+        raise argparse.ArgumentTypeError(f'must be a positive number of seconds, got {text!r}')
+    return value
+
+
+def _natural(high: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+        if not 0 <= value <= high:
+            raise argparse.ArgumentTypeError(f'{value} is out of range [0, {high}]')
+        return value
+    return parse
+
+
+def make_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser (errors raise :class:`UsageError`)."""
+    parser = _Parser(prog='mission', description='Run an omni_mm scenario end to end: the '
+                     "simulator and every robot's agent nodes; report, picture, recording.",
+                     allow_abbrev=False)
+    parser.add_argument('--scenario', required=True, metavar='FILE',
+                        help='scenario YAML file, or the name of one in config/scenarios/')
+    layout = parser.add_mutually_exclusive_group()
+    layout.add_argument('--processes', action='store_const', const='processes', dest='mode',
+                        help='every node in its own OS process')
+    layout.add_argument('--composed', action='store_const', const='composed', dest='mode',
+                        help='one process per robot (the `agent` executable)')
+    parser.add_argument('--nodes', metavar='LIST',
+                        help='comma-separated agent executables to start per robot (implies '
+                        '--processes); "none" runs the simulator alone')
+    parser.add_argument('--realtime', action='store_true',
+                        help='run at wall-clock pace (default: as fast as possible)')
+    parser.add_argument('--seed', type=_natural(2 ** 31 - 1), metavar='N',
+                        help="seed of every random choice (default: the scenario's)")
+    parser.add_argument('--report', type=Path, metavar='FILE.json', help='write the report')
+    parser.add_argument('--record', type=Path, metavar='FILE.mcap',
+                        help='record every topic to a ROS 2 MCAP file')
+    parser.add_argument('--plot', type=Path, metavar='FILE.png', help='draw the picture')
+    parser.add_argument('--quiet', action='store_true', help='no progress, no summary line')
+    parser.add_argument('--time-limit', type=_positive, metavar='S',
+                        help="simulated time limit, s (default: the scenario's time_limit_s)")
+    parser.add_argument('--domain-id', type=_natural(232), metavar='N',
+                        help='ROS_DOMAIN_ID of every process (default: $ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--success', choices=CRITERIA,
+                        help='success criterion (default: all_delivered when the scenario has '
+                        'objects, else goal_reached)')
+    parser.add_argument('--config', type=Path, metavar='FILE',
+                        help='mission parameters (default: the installed config/mission.yaml)')
+    parser.add_argument('--log-dir', type=Path, metavar='DIR',
+                        help="folder for the nodes' output (default: a new temporary folder)")
+    parser.add_argument('--exe-dir', type=Path, metavar='DIR', help=argparse.SUPPRESS)
+    return parser
+
+
+def _check_output(path: Optional[Path], what: str, suffixes: Sequence[str] = ()) -> None:
+    if path is None:
+        return
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise UsageError(f'--{what} {path}: expected a file ending in {" or ".join(suffixes)}')
+    if path.is_dir():
+        raise UsageError(f'--{what} {path}: is a directory')
+    parent = path.parent if str(path.parent) else Path('.')
+    if not parent.is_dir():
+        raise UsageError(f'--{what} {path}: folder {parent} does not exist')
+    if not os.access(parent, os.W_OK | os.X_OK) or \
+            (path.exists() and not os.access(path, os.W_OK)):
+        raise UsageError(f'--{what} {path}: not writable')
+
+
+def _executable_dir(exe_dir: Optional[Path]) -> Path:
+    if exe_dir is not None:
+        return exe_dir
+    try:
+        from ament_index_python.packages import get_package_prefix, PackageNotFoundError
+    except ImportError:
+        raise UsageError('ament_index_python is not installed: run scripts/setup.sh') from None
+    try:
+        return Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE
+    except PackageNotFoundError:
+        raise UsageError(f'package {PACKAGE} is not on AMENT_PREFIX_PATH: source your '
+                         'workspace or run scripts/setup.sh') from None
+
+
+def _resolve(folder: Path, exe: str) -> str:
+    path = folder / exe
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise UsageError(f'executable {exe!r} not found in {folder} '
+                         '(run scripts/setup.sh, or colcon build)')
+    return str(path)
+
+
+def _facts(path: str, criterion: Optional[str]) -> ScenarioFacts:
+    from omni_mm.world.scenario import load_scenario, ScenarioError
+    try:
+        sc = load_scenario(path)
+    except ScenarioError as error:
+        raise UsageError(str(error)) from None
+    chosen = criterion or getattr(sc, 'success', None) or default_criterion(len(sc.objects))
+    if chosen == 'all_delivered' and not sc.objects:
+        raise UsageError(f'{sc.source}: success criterion all_delivered needs objects')
+    obstacles = tuple({'kind': o.kind, 'center': list(o.center), 'radius': o.radius,
+                       'size': list(o.size), 'yaw': o.yaw} for o in sc.obstacles)
+    return ScenarioFacts(
+        name=sc.name, source=str(Path(sc.source).resolve()), seed=sc.seed,
+        time_limit_s=sc.time_limit_s, robots=tuple(r.id for r in sc.robots),
+        objects=tuple((o.id, o.carriers) for o in sc.objects), goal=tuple(sc.goal.position),
+        goal_tolerance_m=sc.goal.tolerance_m, criterion=chosen, world_size_m=tuple(sc.size_m),
+        obstacles=obstacles, object_poses=tuple(o.pose for o in sc.objects),
+        object_lengths_m=tuple(o.length_m for o in sc.objects),
+        robot_poses=tuple(r.pose for r in sc.robots))
+
+
+class Plan:
+    """Everything checked and decided before the first process starts."""
+
+    def __init__(self, opts: argparse.Namespace) -> None:
+        try:
+            self.params = mission_config.load(opts.config)
+        except ConfigError as error:
+            raise UsageError(str(error)) from None
+        self.opts = opts
+        self.facts = _facts(opts.scenario, opts.success)
+        for path, what, suffixes in ((opts.report, 'report', ('.json',)),
+                                     (opts.record, 'record', ('.mcap',)),
+                                     (opts.plot, 'plot', PLOT_FORMATS)):
+            _check_output(path, what, suffixes)
+        if opts.log_dir is not None and opts.log_dir.exists() and not opts.log_dir.is_dir():
+            raise UsageError(f'--log-dir {opts.log_dir}: is not a directory')
+        if opts.nodes is not None:
+            nodes = [] if opts.nodes.strip() == 'none' else \
+                [n.strip() for n in opts.nodes.split(',') if n.strip()]
+            self.mode = 'processes'
+        else:
+            self.mode = opts.mode or self.params.mode
+            nodes = list(self.params.agent_nodes) if self.params.start_agents else []
+        if self.mode == 'composed' and (opts.nodes is None and self.params.start_agents):
+            nodes = [self.params.agent_executable]
+        self.domain_id = opts.domain_id if opts.domain_id is not None else \
+            int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+        if not 0 <= self.domain_id <= 232:
+            raise UsageError(f'ROS_DOMAIN_ID {self.domain_id} is out of range [0, 232]')
+        folder = _executable_dir(opts.exe_dir)
+        self.simulator = _resolve(folder, self.params.simulator_executable)
+        self.agent_exes = [(n, _resolve(folder, n)) for n in nodes]
+        self.time_limit_s = opts.time_limit or self.facts.time_limit_s
+        self.seed = opts.seed if opts.seed is not None else self.facts.seed
+
+    def env(self) -> Dict[str, str]:
+        """Return the children's environment: isolated domain, this host only."""
+        env = dict(os.environ)
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+        env['PYTHONUNBUFFERED'] = '1'
+        return env
+
+    def children(self, log_dir: Path) -> List[ChildSpec]:
+        """Return the simulator's and every agent's command line."""
+        env = self.env()
+        env['ROS_LOG_DIR'] = str(log_dir / 'ros')
+        scenario = self.facts.source
+        lockstep = self.params.lockstep and bool(self.agent_exes)
+        rtf = 1.0 if self.opts.realtime else self.params.fast_real_time_factor
+        sim = [self.simulator, '--ros-args', '-p', f'scenario:={scenario}',
+               '-p', f'lockstep:={str(lockstep).lower()}', '-p', f'real_time_factor:={rtf}',
+               '-p', f'seed:={self.seed}']
+        specs = [ChildSpec('simulator', sim, env)]
+        for rid in self.facts.robots:
+            for name, exe in self.agent_exes:
+                argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', '-p', 'use_sim_time:=true',
+                        '-p', f'scenario:={scenario}', '-p', f'seed:={self.seed}']
+                specs.append(ChildSpec(f'{rid}/{name}', argv, env))
+        return specs
+
+
+class _Signals:
+    """Turn SIGINT/SIGTERM/SIGHUP into flags; a second one hurries the shutdown."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.name = ''
+        self.supervisor: Optional[Supervisor] = None
+        self._old = {}
+
+    def __enter__(self) -> '_Signals':
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            self._old[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for signum, handler in self._old.items():
+            signal.signal(signum, handler)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.count += 1
+        self.name = self.name or signal.Signals(signum).name
+        if self.count > 1 and self.supervisor is not None:
+            self.supervisor.hurry = True
+
+
+def _write_json(path: Path, data: dict) -> None:
+    import json
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + '\n', encoding='utf-8')
+    tmp.replace(path)
+
+
+def run(plan: Plan) -> int:
+    """Run the planned mission; return the exit code (0 success, 1 failure)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from omni_mm.mission.recorder import McapRecorder
+    from omni_mm.nodes.mission_monitor import MissionMonitorNode, share_dirs
+
+    p, opts = plan.params, plan.opts
+    log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix='omni_mm_mission_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    trace = MissionTrace(plan.facts, trace_period_s=p.trace_period_s,
+                         reach_tolerance_m=p.reach_tolerance_m)
+    progress = Progress(plan.time_limit_s, enabled=not opts.quiet,
+                        bar_period_s=p.progress_period_s, log_period_s=p.log_period_s)
+    recorder = McapRecorder(opts.record, share_dirs()) if opts.record else None
+    os.environ['ROS_DOMAIN_ID'] = str(plan.domain_id)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    context = Context()
+    outcome, reason, failure = 'error', 'the runner stopped unexpectedly', None
+    record_counts: Dict[str, int] = {}
+    wall0 = time.monotonic()
+    wall_end = None
+    with _Signals() as signals:
+        rclpy.init(context=context, domain_id=plan.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        node = MissionMonitorNode(trace, recorder=recorder, context=context,
+                                  discovery_period_s=p.discovery_period_s,
+                                  record_depth=p.record_depth)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        supervisor = Supervisor(log_dir=log_dir, sigint_wait_s=p.sigint_wait_s,
+                                sigterm_wait_s=p.sigterm_wait_s, sigkill_wait_s=p.sigkill_wait_s)
+        signals.supervisor = supervisor
+        try:
+            with supervisor:
+                wall0 = time.monotonic()
+                for spec in plan.children(log_dir):
+                    supervisor.start(spec)
+                progress.message(f'mission {plan.facts.name}: {len(supervisor.children)} '
+                                 f'processes ({plan.mode}), domain {plan.domain_id}, '
+                                 f'logs in {log_dir}')
+                last_sim, last_advance = -1.0, time.monotonic()
+                next_shm = time.monotonic()
+                while True:
+                    executor.spin_once(timeout_sec=p.spin_period_s)
+                    now = time.monotonic()
+                    if signals.count:
+                        outcome, reason = 'interrupted', f'interrupted by {signals.name}'
+                        break
+                    exited = supervisor.poll()
+                    if exited:
+                        child = exited[0]
+                        outcome = 'node_exited'
+                        reason = (f'node {child.name} (pid {child.pid}) exited with code '
+                                  f'{child.returncode}')
+                        failure = {'node': child.name, 'pid': child.pid,
+                                   'exit_code': child.returncode,
+                                   'log_tail': supervisor.log_tail(child, p.log_tail_lines)}
+                        break
+                    verdict = trace.verdict(plan.time_limit_s, p.collision_policy)
+                    if verdict is not None:
+                        outcome, reason = verdict
+                        break
+                    if trace.sim_time_s > last_sim:
+                        last_sim, last_advance = trace.sim_time_s, now
+                    if trace.world_states == 0 and now - wall0 > p.startup_timeout_s:
+                        outcome = 'startup_timeout'
+                        reason = (f'no /sim/world_state within {p.startup_timeout_s:g} s of '
+                                  'wall time')
+                        break
+                    if trace.world_states and now - last_advance > p.stall_timeout_s:
+                        outcome = 'stalled'
+                        reason = (f'simulated time stuck at {trace.sim_time_s:.2f} s for '
+                                  f'{p.stall_timeout_s:g} s of wall time')
+                        break
+                    if now >= next_shm:
+                        supervisor.note_shm()
+                        next_shm = now + p.shm_scan_period_s
+                    progress.update(now, trace.sim_time_s, status_text(
+                        trace.phase(), trace.delivered(), len(trace.objects), trace.roles()))
+                wall_end = time.monotonic()
+                progress.update(wall_end, trace.sim_time_s, status_text(
+                    trace.phase(), trace.delivered(), len(trace.objects), trace.roles()),
+                    force=True)
+                progress.close()
+                record_counts = node.stop_recording()
+                supervisor.stop_all(fast=signals.count > 1)
+        finally:
+            progress.close()
+            if recorder is not None and node.recording:
+                record_counts = node.stop_recording()
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+            if context.ok():
+                rclpy.shutdown(context=context)
+    wall_time_s = (wall_end or time.monotonic()) - wall0
+    extra = {'mode': plan.mode, 'realtime': bool(opts.realtime), 'domain_id': plan.domain_id,
+             'nodes': [c.summary() for c in supervisor.children], 'logs_dir': str(log_dir),
+             'removed_shm_files': list(supervisor.removed_shm)}
+    if failure is not None:
+        extra['failure'] = failure
+    if opts.record:
+        extra['recording'] = {'file': str(opts.record), 'topics': record_counts,
+                              'unrecordable': dict(node.unrecordable)}
+    if opts.plot:
+        extra['plot'] = str(opts.plot)
+    report = build_report(trace, outcome=outcome, reason=reason, wall_time_s=wall_time_s,
+                          time_limit_s=plan.time_limit_s, extra=extra)
+    if opts.report:
+        _write_json(opts.report, report)
+    if opts.plot:
+        from omni_mm.mission.plot import draw
+        draw(trace, report, opts.plot)
+    if not opts.quiet:
+        print(summary_line(report), flush=True)
+        if failure is not None and failure['log_tail']:
+            print(f'last lines of {failure["node"]}:', file=sys.stderr)
+            for line in failure['log_tail']:
+                print(f'  {line}', file=sys.stderr)
+    return EXIT_SUCCESS if report['success'] else EXIT_FAILURE
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run the ``mission`` command; return its exit code (0 success, 1 failure, 2 bad input)."""
+    try:
+        opts = make_parser().parse_args(argv)
+        plan = Plan(opts)
+    except UsageError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return EXIT_USAGE
+    return run(plan)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,173 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The mission runner's ROS node: watch the mission and, on request, record every topic.
+
+It subscribes to ``/sim/world_state``, ``/team/messages`` and each robot's ``assignment``,
+``behaviour_state``, ``impedance`` and ``e_stop``, and feeds the decoded payloads to a
+:class:`omni_mm.mission.report.MissionTrace`. With a recorder it also looks for new topics every
+``discovery_period_s`` and subscribes to each one *raw* (serialized CDR, exactly as received),
+with a QoS compatible with its publishers, writing every message to the MCAP file.
+"""
+
+import importlib
+import json
+import os
+from pathlib import Path
+import time
+from typing import Dict, List, Optional
+
+from omni_mm.io.payloads import decode, PayloadError
+from omni_mm.mission.recorder import McapRecorder, RecorderError
+from omni_mm.mission.report import MissionTrace
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, Float64MultiArray, String
+
+
+def share_dirs() -> List[Path]:
+    """Return the ``share`` folders of every ament prefix (where ``.msg`` files live)."""
+    dirs = []
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix and (Path(prefix) / 'share').is_dir():
+            dirs.append(Path(prefix) / 'share')
+    try:
+        import rclpy
+        venv_share = Path(rclpy.__file__).resolve().parents[4] / 'share'
+        if venv_share.is_dir() and venv_share not in dirs:
+            dirs.append(venv_share)
+    except (ImportError, IndexError):
+        pass
+    return dirs
+
+
+def message_class(type_name: str):
+    """
+    Return the Python class of ``pkg/msg/Name``.
+
+    :raises RecorderError: when the type's package is not importable
+    """
+    parts = type_name.split('/')
+    if len(parts) != 3:
+        raise RecorderError(f'not a message type name: {type_name!r}')
+    try:
+        return getattr(importlib.import_module(f'{parts[0]}.{parts[1]}'), parts[2])
+    except (ImportError, AttributeError) as error:
+        raise RecorderError(f'cannot import {type_name}: {error}') from None
+
+
+class MissionMonitorNode(Node):
+    """
+    Watch a mission (and record it).
+
+    :param trace: where the decoded payloads go
+    :param recorder: MCAP writer, ``None`` for no recording
+    :param discovery_period_s: wall time between two looks for new topics
+    :param record_depth: history depth of the recording subscriptions
+    """
+
+    def __init__(self, trace: MissionTrace, *, recorder: Optional[McapRecorder] = None,
+                 discovery_period_s: float = 0.5, record_depth: int = 1000,
+                 **kwargs) -> None:
+        super().__init__('mission', **kwargs)
+        self.trace = trace
+        self.recorder = recorder
+        self.record_depth = record_depth
+        self.recording = recorder is not None
+        self.unrecordable: Dict[str, str] = {}
+        self._raw_subs: Dict[str, object] = {}
+        self.wall_last_world_state: Optional[float] = None
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, '/sim/world_state', self._on_world_state, reliable)
+        self.create_subscription(String, '/team/messages', self._on_team, reliable)
+        for rid in trace.facts.robots:
+            self.create_subscription(String, f'/{rid}/assignment',
+                                     lambda m, r=rid: self._on_payload(r, 'assignment', m),
+                                     reliable)
+            self.create_subscription(String, f'/{rid}/behaviour_state',
+                                     lambda m, r=rid: self._on_payload(r, 'behaviour_state', m),
+                                     reliable)
+            self.create_subscription(Float64MultiArray, f'/{rid}/impedance',
+                                     lambda m, r=rid: trace.impedance(r, list(m.data)), reliable)
+            self.create_subscription(Bool, f'/{rid}/e_stop',
+                                     lambda m, r=rid: trace.e_stop(r, bool(m.data)), latched)
+        if recorder is not None:
+            self.create_timer(discovery_period_s, self.discover)
+
+    def _on_world_state(self, msg: String) -> None:
+        # Ground truth from the simulator at every step: parsed, not schema-checked (the
+        # simulator checks what it publishes; validating here would cost more than the step).
+        try:
+            data = json.loads(msg.data)
+        except ValueError:
+            data = None
+        if not isinstance(data, dict):
+            self.trace.count_bad('/sim/world_state')
+            return
+        self.wall_last_world_state = time.monotonic()
+        self.trace.world_state(data)
+
+    def _on_team(self, msg: String) -> None:
+        try:
+            data = decode('team_message', msg.data)
+        except PayloadError as error:
+            self.trace.count_bad('/team/messages')
+            self.get_logger().warning(f'bad team message: {error}', throttle_duration_sec=5.0)
+            return
+        self.trace.team_message(data)
+
+    def _on_payload(self, robot_id: str, kind: str, msg: String) -> None:
+        try:
+            data = decode(kind, msg.data)
+        except PayloadError as error:
+            self.trace.count_bad(f'/{robot_id}/{kind}')
+            self.get_logger().warning(f'bad {kind} of {robot_id}: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        getattr(self.trace, kind)(robot_id, data)
+
+    def _record_qos(self, topic: str) -> QoSProfile:
+        infos = self.get_publishers_info_by_topic(topic)
+        best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                          for i in infos)
+        latched = bool(infos) and all(
+            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+        return QoSProfile(
+            depth=self.record_depth,
+            reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else
+            ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else
+            DurabilityPolicy.VOLATILE)
+
+    def discover(self) -> None:
+        """Subscribe (raw) to every topic not yet recorded."""
+        if not self.recording or self.recorder is None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._raw_subs or topic in self.unrecordable or not types:
+                continue
+            if not self.get_publishers_info_by_topic(topic):
+                continue  # only subscribers so far: QoS unknown, look again later
+            type_name = types[0]
+            try:
+                cls = message_class(type_name)
+                self.recorder.add_topic(topic, type_name)
+            except RecorderError as error:
+                self.unrecordable[topic] = str(error)
+                self.get_logger().warning(f'not recording {topic}: {error}')
+                continue
+            self._raw_subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._on_raw(t, data),
+                self._record_qos(topic), raw=True)
+
+    def _on_raw(self, topic: str, data: bytes) -> None:
+        if self.recording and self.recorder is not None:
+            self.recorder.write(topic, data, time.time_ns())
+
+    def stop_recording(self) -> Dict[str, int]:
+        """Stop writing, finish the file; return the message count per topic."""
+        self.recording = False
+        if self.recorder is None:
+            return {}
+        return self.recorder.close()
