@@ -108,8 +108,9 @@ class Bar:
             'carriers': self.spec.carriers, 'lifted': self.lifted,
             'delivered': self.delivered, 'delivery_time_s': self.delivery_time_s,
             'internal_force_n': float(self.internal_force_n),
-            'grasp_points': [{'index': k, 'position': [float(p[0]), float(p[1])],
-                              'holder': h} for k, (p, h) in enumerate(zip(pts, self.holders))],
+            'grasp_points': [[float(p[0]), float(p[1])] for p in pts],
+            'holders': list(self.holders),
+            'carried_by': [h for h in self.holders if h is not None],
         }
 
 

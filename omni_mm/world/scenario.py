@@ -229,9 +229,6 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
             if min(obstacle_distance(s, obst) for s in samples) < 0.0:
                 problems.append(f'objects[{i}].pose: object {ob.id!r} lies inside obstacle '
                                 f'world.obstacles[{j}]')
-        if ob.carriers > len(sc.robots):
-            problems.append(f'objects[{i}].carriers: needs {ob.carriers} carriers but the '
-                            f'scenario has {len(sc.robots)} robots')
     gx, gy = sc.goal.position
     if not (0.0 <= gx <= w and 0.0 <= gy <= h):
         problems.append(f'goal.position: {[gx, gy]} is outside the world [0, {w}] x [0, {h}]')

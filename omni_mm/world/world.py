@@ -539,6 +539,14 @@ class World:
                                                               float(center[1]))))
         self._rebuild_static()
 
+    def arm_points(self, rid: str) -> np.ndarray:
+        """Return the platform centre, the arm joints and the end effector, shape (n+2, 2)."""
+        robot = self.robot(rid)
+        lengths = (robot.model.arm_offset,) + tuple(robot.model.arm.lengths)
+        angles = np.cumsum(robot.q[2:])
+        steps = np.array(lengths)[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        return np.vstack([robot.q[:2], robot.q[:2] + np.cumsum(steps, axis=0)])
+
     # ------------------------------------------------------------------------------ sensors
     def sonar(self) -> np.ndarray:
         """Return the noisy sonar ring of every robot, shape (R, count), advancing the noise."""
@@ -561,16 +569,18 @@ class World:
                 'id': bar.id, 'pose': [float(v) for v in bar.pose],
                 'length_m': bar.spec.length_m, 'carriers': bar.spec.carriers,
                 'lifted': bar.lifted,
-                'grasp_points': [{'index': k, 'position': [float(p[0]), float(p[1])],
-                                  'taken': h is not None, 'mine': h == rid}
-                                 for k, (p, h) in enumerate(zip(c['grasp_points'],
-                                                                bar.holders))]})
+                'grasp_points': [[float(p[0]), float(p[1])] for p in c['grasp_points']],
+                'taken': [h is not None for h in bar.holders],
+                'mine': [h == rid for h in bar.holders]})
         return {'version': DETECTIONS_VERSION, 'stamp_s': self.time_s, 'robot': rid,
                 'frame_id': 'map', 'objects': objects}
 
     # -------------------------------------------------------------------------- world state
-    def world_state(self) -> dict:
-        """Return the ground truth as the ``world_state`` payload (msg_schemas)."""
+    def world_state(self, paused: bool = False) -> dict:
+        """Return the ground truth as the ``world_state`` payload (msg_schemas).
+
+        :param paused: whether the simulator (node layer) is paused, reported as is
+        """
         robots = []
         for r in self.robots:
             robots.append({
@@ -592,7 +602,7 @@ class World:
         sm = self.sonar_model
         return {
             'version': WORLD_STATE_VERSION, 'scenario': self.scenario.name,
-            'stamp_s': self.time_s, 'step': self.step_count,
+            'stamp_s': self.time_s, 'step': self.step_count, 'paused': paused,
             'time_limit_s': self.scenario.time_limit_s,
             'goal': {'position': list(self.scenario.goal.position),
                      'tolerance_m': self.scenario.goal.tolerance_m},

@@ -1,0 +1,228 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Message <-> core conversions shared by the nodes (the only place they are written).
+
+Small, stable functions: yaw <-> quaternion, time stamps, and the hardware-interface messages
+of docs/interfaces.md (``Odometry``, ``JointState``, ``LaserScan``, ``Twist``,
+``WrenchStamped``), plus :func:`declare_parameters`, which declares one ROS parameter per field
+of a frozen parameter dataclass and returns the validated instance. Core types are plain tuples
+and numpy arrays in SI units and radians; frames follow REP 105.
+"""
+
+import dataclasses
+import math
+from typing import List, Optional, Sequence, Tuple, Type, TypeVar
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion, Twist, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from sensor_msgs.msg import JointState, LaserScan
+
+from omni_mm import params as omni_params
+
+T = TypeVar('T')
+AXLE_NAMES = ('axle_1', 'axle_2', 'axle_3')
+
+
+# ------------------------------------------------------------------------------- time
+def to_time(seconds: float) -> Time:
+    """Return a ``builtin_interfaces/Time`` for a time in seconds (rounded to 1 ns)."""
+    ns = int(round(seconds * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def to_seconds(stamp: Time) -> float:
+    """Return the seconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_key(stamp: Time) -> int:
+    """Return a stamp as integer nanoseconds: the exact key the lockstep compares."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+# -------------------------------------------------------------------------- rotations
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    """Return the quaternion of a rotation by ``yaw`` about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(q) -> float:
+    """Return the yaw (rotation about z) of a quaternion with fields ``x, y, z, w``."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+# ---------------------------------------------------------------------------- odometry
+def odometry_msg(stamp: Time, pose: Sequence[float], twist_body: Sequence[float],
+                 frame_id: str = 'map', child_frame_id: str = 'base_link') -> Odometry:
+    """Return an ``Odometry``: pose ``(x, y, yaw)`` in ``frame_id``, twist in the child frame.
+
+    :param twist_body: ``(vx, vy, wz)`` in ``base_link``
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(pose[0])
+    msg.pose.pose.position.y = float(pose[1])
+    msg.pose.pose.orientation = yaw_to_quaternion(float(pose[2]))
+    msg.twist.twist.linear.x = float(twist_body[0])
+    msg.twist.twist.linear.y = float(twist_body[1])
+    msg.twist.twist.angular.z = float(twist_body[2])
+    return msg
+
+
+def odometry_to_pose_twist(msg: Odometry) -> Tuple[np.ndarray, np.ndarray]:
+    """Return ``(pose (x, y, yaw), twist (vx, vy, wz) in base_link)`` of an ``Odometry``."""
+    p = msg.pose.pose
+    t = msg.twist.twist
+    return (np.array([p.position.x, p.position.y, quaternion_to_yaw(p.orientation)]),
+            np.array([t.linear.x, t.linear.y, t.angular.z]))
+
+
+# ------------------------------------------------------------------------------ joints
+def joint_names(n_arm: int) -> List[str]:
+    """Return the joint names of the interface: ``axle_1..3`` then ``joint_1..n``."""
+    return list(AXLE_NAMES) + [f'joint_{i + 1}' for i in range(n_arm)]
+
+
+def joint_state_msg(stamp: Time, names: Sequence[str], position: Sequence[float] = (),
+                    velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> JointState:
+    """Return a ``JointState`` (also the type of ``joint_commands``)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def joint_values(msg: JointState, field: str, names: Sequence[str]) -> Optional[np.ndarray]:
+    """Return ``msg.<field>`` ordered as ``names``, or ``None`` when the field is empty.
+
+    With empty ``msg.name`` the values are taken in interface order.
+
+    :raises ValueError: when a name is missing or the lengths disagree
+    """
+    values = list(getattr(msg, field))
+    if not values:
+        return None
+    if not msg.name:
+        if len(values) != len(names):
+            raise ValueError(f'{field}: {len(values)} values, expected {len(names)}')
+        return np.array(values, dtype=float)
+    if len(msg.name) != len(values):
+        raise ValueError(f'{field}: {len(values)} values for {len(msg.name)} names')
+    lookup = dict(zip(msg.name, values))
+    missing = [n for n in names if n not in lookup]
+    if missing:
+        raise ValueError(f'{field}: missing joint {missing[0]!r}')
+    return np.array([lookup[n] for n in names], dtype=float)
+
+
+# -------------------------------------------------------------------------------- sonar
+def laser_scan_msg(stamp: Time, frame_id: str, ranges: Sequence[float], range_min: float,
+                   range_max: float, scan_time_s: float = 0.0) -> LaserScan:
+    """Return the sonar ring as a ``LaserScan``: sensor k at bearing ``2 pi k / N``."""
+    n = len(ranges)
+    msg = LaserScan()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.angle_min = 0.0
+    msg.angle_increment = 2.0 * math.pi / n if n else 0.0
+    msg.angle_max = msg.angle_increment * (n - 1) if n else 0.0
+    msg.scan_time = float(scan_time_s)
+    msg.range_min = float(range_min)
+    msg.range_max = float(range_max)
+    msg.ranges = [float(r) for r in ranges]
+    return msg
+
+
+def laser_scan_to_arrays(msg: LaserScan) -> Tuple[np.ndarray, np.ndarray]:
+    """Return ``(bearings in base_link, ranges)`` of a ``LaserScan`` (``inf`` = no echo)."""
+    ranges = np.array(msg.ranges, dtype=float)
+    return msg.angle_min + msg.angle_increment * np.arange(len(ranges)), ranges
+
+
+# ------------------------------------------------------------------------ twist, wrench
+def twist_msg(twist_body: Sequence[float]) -> Twist:
+    """Return a ``Twist`` from ``(vx, vy, wz)``."""
+    msg = Twist()
+    msg.linear.x, msg.linear.y, msg.angular.z = (float(v) for v in twist_body)
+    return msg
+
+
+def twist_to_array(msg: Twist) -> np.ndarray:
+    """Return ``(vx, vy, wz)`` of a ``Twist`` (the other components are ignored)."""
+    return np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=float)
+
+
+def wrench_msg(stamp: Time, frame_id: str, force: Sequence[float],
+               torque_z: float = 0.0) -> WrenchStamped:
+    """Return a ``WrenchStamped`` with a planar force ``(fx, fy)`` and a moment about z."""
+    msg = WrenchStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.wrench.force.x = float(force[0])
+    msg.wrench.force.y = float(force[1])
+    msg.wrench.torque.z = float(torque_z)
+    return msg
+
+
+# --------------------------------------------------------------------------- parameters
+def _descriptor(meta, hint) -> ParameterDescriptor:
+    text = meta.get('description', '')
+    if meta.get('unit'):
+        text += f' [{meta["unit"]}]'
+    desc = ParameterDescriptor(description=text, read_only=not meta.get('dynamic', False))
+    low, high = meta.get('low'), meta.get('high')
+    if low is not None and high is not None:
+        if hint is int:
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        elif hint is float:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                            to_value=float(high), step=0.0)]
+    return desc
+
+
+def declare_parameters(node, cls: Type[T], overrides: Optional[dict] = None) -> T:
+    """Declare one ROS parameter per field of a parameter dataclass; return it validated.
+
+    Sequence fields are declared as lists (an empty default is declared as a float array).
+
+    :raises omni_mm.params.ConfigError: naming the parameter, the value and the allowed range
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    from rclpy.parameter import Parameter
+    values = {}
+    defaults = cls()
+    for f, hint in omni_params.fields(cls):
+        default = getattr(defaults, f.name)
+        if overrides and f.name in overrides:
+            default = overrides[f.name]
+        if isinstance(default, tuple):
+            default = list(default)
+        try:
+            if isinstance(default, list) and not default:
+                value = node.declare_parameter(f.name, Parameter.Type.DOUBLE_ARRAY,
+                                               _descriptor(f.metadata, hint)).value
+            else:
+                value = node.declare_parameter(f.name, default,
+                                               _descriptor(f.metadata, hint)).value
+        except InvalidParameterValueException as error:
+            raise omni_params.ConfigError(f'{f.name}: {error}') from None
+        except InvalidParameterTypeException:
+            raise omni_params.ConfigError(
+                f'{f.name}: expected a {type(default).__name__} like {default!r} '
+                f'(write 1.0, not 1, for a float)') from None
+        if hint is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        values[f.name] = list(value) if isinstance(value, (list, tuple)) else value
+    return omni_params.from_mapping(cls, values, where='')
+
+
+def dataclass_fields(cls: Type[T]) -> List[str]:
+    """Return the field names of a parameter dataclass (the ROS parameter names)."""
+    return [f.name for f in dataclasses.fields(cls)]

@@ -1,0 +1,318 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The ``simulator`` node: the world and the hardware the agents talk to (docs/interfaces.md).
+
+A thin shell around :class:`omni_mm.world.world.World`: it converts commands to core calls,
+steps the world (wall-clock paced by ``real_time_factor``, or in lockstep with the agents), and
+publishes per robot ``odom``, ``joint_states``, ``wrist_wrench`` (every step), ``sonar`` and
+``detections`` (at their rates), plus ``/clock``, ``/sim/world_state`` and ``/sim/markers``.
+
+Run alone: ``ros2 run omni_mm simulator --ros-args -p scenario:=carry_bar_2robots``.
+"""
+
+import math
+import sys
+import time
+from typing import Dict, List, Optional
+
+from geometry_msgs.msg import Point, Twist, WrenchStamped
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Bool, String
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from omni_mm.io import payloads
+from omni_mm.nodes import conversions as cv
+from omni_mm.params import ConfigError
+from omni_mm.world.params import SimulatorParams
+from omni_mm.world.scenario import load_scenario, ScenarioError
+from omni_mm.world.world import load_default_robot_params, World
+
+
+def _every(rate_hz: float, step_s: float) -> int:
+    """Return the publish period in steps for a rate (0 = every step)."""
+    if rate_hz <= 0.0:
+        return 1
+    return max(1, int(round(1.0 / (rate_hz * step_s))))
+
+
+class SimulatorNode(Node):
+    """ROS 2 shell of the simulated world."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters, load the scenario, wire topics, services and the step timer.
+
+        :raises ConfigError: for an invalid parameter
+        :raises ScenarioError: for an invalid scenario file
+        """
+        super().__init__('simulator', **kwargs)
+        self.p = cv.declare_parameters(self, SimulatorParams)
+        radius = load_default_robot_params('two_link').body_radius_m
+        scenario = load_scenario(self.p.scenario, body_radius_m=radius)
+        self.world = World(scenario, self.p)
+        self.ids = self.world.robot_ids
+        self._names = {r.id: cv.joint_names(r.n_arm) for r in self.world.robots}
+        self._arm_names = {rid: n[3:] for rid, n in self._names.items()}
+        self._every = {k: _every(getattr(self.p, f'{k}_rate_hz'), self.p.step_s)
+                       for k in ('sonar', 'detections', 'world_state', 'markers')}
+        depth10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        depth5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub: Dict[str, Dict[str, object]] = {}
+        for rid in self.ids:
+            ns = f'/{rid}/'
+            self.pub[rid] = {
+                'odom': self.create_publisher(Odometry, ns + 'odom', depth10),
+                'joint_states': self.create_publisher(JointState, ns + 'joint_states', depth10),
+                'wrist_wrench': self.create_publisher(WrenchStamped, ns + 'wrist_wrench',
+                                                      depth10),
+                'sonar': self.create_publisher(LaserScan, ns + 'sonar', depth5),
+                'detections': self.create_publisher(String, ns + 'detections', depth5),
+            }
+            self.create_subscription(Twist, ns + 'cmd_vel',
+                                     lambda m, r=rid: self._on_cmd_vel(r, m), depth10)
+            self.create_subscription(JointState, ns + 'joint_commands',
+                                     lambda m, r=rid: self._on_joint_commands(r, m), depth10)
+            self.create_subscription(Bool, ns + 'e_stop',
+                                     lambda m, r=rid: self.world.set_estop(r, m.data), latched)
+            self.create_service(SetBool, ns + 'grasp',
+                                lambda req, res, r=rid: self._on_grasp(r, req, res))
+        self.clock_pub = self.create_publisher(Clock, '/clock', depth10)
+        self.state_pub = self.create_publisher(String, '/sim/world_state', depth10)
+        self.marker_pub = self.create_publisher(MarkerArray, '/sim/markers', depth5)
+        self.create_service(Trigger, '/sim/reset', self._on_reset)
+        self.create_service(Trigger, '/sim/pause', self._on_pause)
+        self.create_service(Trigger, '/sim/resume', self._on_resume)
+        self.paused = self.p.start_paused
+        self._rejected_logged: Dict[str, int] = {rid: 0 for rid in self.ids}
+        self._open_round()
+        self._publish(force_all=True)
+        self.timer = self.create_timer(self.p.poll_period_s, self._tick)
+        self.get_logger().info(
+            f'scenario {scenario.name!r}: {len(self.ids)} robots, {len(scenario.objects)} '
+            f'objects; step {self.p.step_s} s, rtf {self.p.real_time_factor}, '
+            f'lockstep {self.p.lockstep}')
+
+    # ----------------------------------------------------------------------- lockstep round
+    def _open_round(self) -> None:
+        self._stamp = cv.to_time(self.world.time_s)
+        self._stamp_key = cv.stamp_key(self._stamp)
+        self._joint_answered = {rid: False for rid in self.ids}
+        self._twist_answered = {rid: False for rid in self.ids}
+        self._round_start = time.monotonic()
+        if not hasattr(self, '_next_due'):
+            self._next_due = self._round_start
+
+    def _answered(self, rid: str) -> bool:
+        if not self._joint_answered[rid]:
+            return False
+        return self.world.robot(rid).mode == 'effort' or self._twist_answered[rid]
+
+    def _tick(self) -> None:
+        """Step when due: not paused, wall clock allows it, every robot answered (lockstep)."""
+        if self.paused:
+            return
+        now = time.monotonic()
+        rtf = self.p.real_time_factor
+        if rtf > 0.0 and now < self._next_due:
+            return
+        if self.p.lockstep:
+            missing = [rid for rid in self.ids if not self._answered(rid)]
+            if missing:
+                if now - self._round_start < self.p.lockstep_timeout_s:
+                    return
+                for rid in missing:
+                    self.world.count_lockstep_timeout(rid)
+                self.get_logger().warn(f'lockstep: no answer from {", ".join(missing)} '
+                                       f'within {self.p.lockstep_timeout_s} s',
+                                       throttle_duration_sec=5.0)
+        self.world.step()
+        if rtf > 0.0:
+            # Keep pace with the wall clock, but never try to catch up more than one step.
+            self._next_due = max(self._next_due + self.p.step_s / rtf, now)
+        self._open_round()
+        self._publish()
+
+    # ------------------------------------------------------------------------ commands
+    def _log_rejection(self, rid: str, reason: Optional[str]) -> None:
+        if reason is None:
+            return
+        self.get_logger().error(f'{rid}: command rejected, robot holds: {reason}',
+                                throttle_duration_sec=2.0)
+
+    def _on_cmd_vel(self, rid: str, msg: Twist) -> None:
+        self._log_rejection(rid, self.world.set_cmd_vel(rid, cv.twist_to_array(msg)))
+        self._twist_answered[rid] = True
+        self._maybe_step()
+
+    def _on_joint_commands(self, rid: str, msg: JointState) -> None:
+        try:
+            effort = cv.joint_values(msg, 'effort', self._names[rid])
+            velocity = None if effort is not None else \
+                cv.joint_values(msg, 'velocity', self._arm_names[rid])
+        except ValueError as error:
+            robot = self.world.robot(rid)
+            robot.commands_rejected += 1
+            robot.last_rejection = f'joint_commands: {error}'
+            self._log_rejection(rid, str(error))
+            reason = None
+        else:
+            reason = self.world.set_joint_command(rid, velocity=velocity, effort=effort)
+            self._log_rejection(rid, reason)
+        if cv.stamp_key(msg.header.stamp) == self._stamp_key:
+            self._joint_answered[rid] = True
+        self._maybe_step()
+
+    def _maybe_step(self) -> None:
+        if self.p.lockstep and self.p.real_time_factor == 0.0 and \
+                all(self._answered(r) for r in self.ids):
+            self._tick()
+
+    def _on_grasp(self, rid: str, request, response):
+        response.success, response.message = self.world.grasp(rid, bool(request.data))
+        self.get_logger().info(f'grasp {rid} {request.data}: {response.message}')
+        return response
+
+    def _on_reset(self, request, response):
+        self.world.reset()
+        self._open_round()
+        self._publish(force_all=True)
+        response.success, response.message = True, 'world reset to the scenario start'
+        return response
+
+    def _on_pause(self, request, response):
+        self.paused = True
+        response.success, response.message = True, f'paused at {self.world.time_s:.3f} s'
+        return response
+
+    def _on_resume(self, request, response):
+        self.paused = False
+        self._next_due = time.monotonic()
+        self._round_start = time.monotonic()
+        response.success, response.message = True, f'resumed at {self.world.time_s:.3f} s'
+        return response
+
+    # ------------------------------------------------------------------------- publishing
+    def _publish(self, force_all: bool = False) -> None:
+        w, stamp, frame = self.world, self._stamp, self.p.frame_id
+        k = w.step_count
+        self.clock_pub.publish(Clock(clock=stamp))
+        for robot in w.robots:
+            pub = self.pub[robot.id]
+            pub['odom'].publish(cv.odometry_msg(stamp, robot.q[:3], robot.twist_body(), frame,
+                                                f'{robot.id}/base_link'))
+            pub['joint_states'].publish(cv.joint_state_msg(
+                stamp, self._names[robot.id],
+                list(robot.axles) + list(robot.q[3:]),
+                list(robot.axle_rates) + list(robot.qd[3:]), list(robot.tau)))
+            pub['wrist_wrench'].publish(cv.wrench_msg(stamp, frame, robot.f_ee))
+        due = {name: force_all or k % n == 0 for name, n in self._every.items()}
+        if due['sonar']:
+            ranges = w.sonar()
+            sm = w.sonar_model
+            for robot, row in zip(w.robots, ranges):
+                self.pub[robot.id]['sonar'].publish(cv.laser_scan_msg(
+                    stamp, f'{robot.id}/base_link', row, sm.min_range_m, sm.max_range_m,
+                    self._every['sonar'] * self.p.step_s))
+            self._last_sonar = ranges
+        if due['detections']:
+            for rid in self.ids:
+                self.pub[rid]['detections'].publish(String(
+                    data=payloads.encode('detections', w.detections(rid))))
+        if due['world_state']:
+            self.state_pub.publish(String(data=payloads.encode(
+                'world_state', w.world_state(paused=self.paused))))
+        if due['markers'] and self.p.markers_rate_hz > 0.0:
+            self.marker_pub.publish(self._markers(stamp))
+
+    def _markers(self, stamp) -> MarkerArray:
+        w, frame = self.world, self.p.frame_id
+        out = MarkerArray()
+        clear = Marker()
+        clear.action = Marker.DELETEALL
+        out.markers.append(clear)
+
+        def marker(ns, mid, kind, x, y, yaw, sx, sy, sz, rgba):
+            m = Marker()
+            m.header.stamp = stamp
+            m.header.frame_id = frame
+            m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+            m.pose.position.x, m.pose.position.y = float(x), float(y)
+            m.pose.position.z = sz / 2.0
+            m.pose.orientation = cv.yaw_to_quaternion(float(yaw))
+            m.scale.x, m.scale.y, m.scale.z = float(sx), float(sy), float(sz)
+            m.color.r, m.color.g, m.color.b, m.color.a = rgba
+            out.markers.append(m)
+            return m
+
+        for i, o in enumerate(w.obstacles):
+            if o.kind == 'circle':
+                marker('obstacles', i, Marker.CYLINDER, *o.center, 0.0, 2 * o.radius,
+                       2 * o.radius, 0.5, (0.5, 0.5, 0.5, 1.0))
+            else:
+                marker('obstacles', i, Marker.CUBE, *o.center, o.yaw, *o.size, 0.5,
+                       (0.5, 0.5, 0.5, 1.0))
+        g = w.scenario.goal
+        marker('goal', 0, Marker.CYLINDER, *g.position, 0.0, 2 * g.tolerance_m,
+               2 * g.tolerance_m, 0.01, (0.1, 0.8, 0.1, 0.5))
+        for i, b in enumerate(w.bars):
+            color = (0.9, 0.6, 0.1, 1.0) if b.lifted else (0.6, 0.4, 0.1, 1.0)
+            m = marker('objects', i, Marker.CUBE, b.pose[0], b.pose[1], b.pose[2],
+                       b.spec.length_m, self.p.bar_thickness_m, 0.05, color)
+            m.pose.position.z = 0.6 if b.lifted else 0.03
+        for i, r in enumerate(w.robots):
+            marker('robots', i, Marker.CYLINDER, r.q[0], r.q[1], 0.0, 2 * r.radius,
+                   2 * r.radius, 0.3, (0.2, 0.4, 0.9, 1.0) if not r.estop else
+                   (0.9, 0.1, 0.1, 1.0))
+            arm = marker('arms', i, Marker.LINE_STRIP, 0.0, 0.0, 0.0, 0.04, 0.0, 0.0,
+                         (0.1, 0.1, 0.1, 1.0))
+            arm.pose.position.z = 0.0
+            arm.points = [Point(x=float(p[0]), y=float(p[1]), z=0.5) for p in w.arm_points(r.id)]
+        ranges = getattr(self, '_last_sonar', None)
+        if ranges is not None:
+            sm = w.sonar_model
+            cones = marker('sonar', 0, Marker.LINE_LIST, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0,
+                           (0.9, 0.9, 0.2, 0.6))
+            cones.pose.position.z = 0.0
+            for r, row in zip(w.robots, ranges):
+                for bearing, rng in zip(sm.bearings(), row):
+                    d = sm.max_range_m if not math.isfinite(rng) else float(rng)
+                    a = r.q[2] + bearing
+                    ox = r.q[0] + sm.mount_radius_m * math.cos(a)
+                    oy = r.q[1] + sm.mount_radius_m * math.sin(a)
+                    for side in (-0.5, 0.5):
+                        e = a + side * sm.fov_rad
+                        cones.points += [Point(x=ox, y=oy, z=0.2),
+                                         Point(x=ox + d * math.cos(e), y=oy + d * math.sin(e),
+                                               z=0.2)]
+        return out
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the simulator node; exit code 2 with one ``error:`` line on a bad scenario."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+    except (ScenarioError, ConfigError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
