@@ -34,7 +34,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from omni_mm.models.arm import PlanarArm
-from omni_mm.models.omni_base import OmniBase
+from omni_mm.models.omni_base import AXLE_ANGLES, OmniBase
 from omni_mm.models.planar_chain import chain_constants, cumulative_map
 
 
@@ -72,6 +72,11 @@ class MobileManipulator:
         self._d[:3, :3] = base.friction_matrix()
         self._d[3:, 3:] = np.diag(arm.joint_friction)
         self._d_diag = np.diag(self._d).copy()
+        # plain-float copies for the scalar fast path of forward_dynamics
+        self._k_list = [float(v) for v in self._k]
+        self._g_list = [[float(v) for v in row] for row in self._g]
+        self._d_list = [float(v) for v in self._d_diag]
+        self._axle_cs = [(math.cos(a), math.sin(a)) for a in AXLE_ANGLES]
 
     @classmethod
     def from_params(cls, robot_params) -> 'MobileManipulator':
@@ -270,6 +275,9 @@ class MobileManipulator:
         """
         Return qdd = M^-1 (B tau + f_ext - n - D qd), shape (3+n,).
 
+        Scalar closed form (the simulator calls this at every integration stage); the
+        tests check it against :meth:`mass_matrix`, :meth:`nonlinear_terms` and friends.
+
         :param q: configuration (x, y, theta, q1..qn), m and rad
         :param qd: its time derivative (world-frame platform velocity, joint rates)
         :param tau: (3 axle torques, n joint torques), N m
@@ -278,18 +286,67 @@ class MobileManipulator:
         :param contact_radii: optional switched axle contact distances
             (:meth:`OmniBase.contact_radii`)
         """
-        q = self._vec(q, 'q')
-        qd = self._vec(qd, 'qd')
-        tau = self._vec(tau, 'tau')
-        phi = self._angles(q)
-        theta = float(q[2])
-        mass = self._tt @ self._mass_matrix_s(phi) @ self._t
-        rhs = (self._generalized_input(theta, tau, contact_radii)
-               - self._tt @ self._nonlinear_s(phi, self._angles(qd))
-               - self._friction_force(theta, qd, contact_radii))
+        size = self.n_dof
+        ql = self._vec(q, 'q').tolist()
+        vl = self._vec(qd, 'qd').tolist()
+        tl = self._vec(tau, 'tau').tolist()
+        k, g, inertia = self._k_list, self._g_list, self._inertia
+        na = size - 2
+        # absolute angles and rates
+        phi = [ql[2]] * na
+        phid = [vl[2]] * na
+        for j in range(1, na):
+            phi[j] = phi[j - 1] + ql[2 + j]
+            phid[j] = phid[j - 1] + vl[2 + j]
+        cos_phi = [math.cos(p) for p in phi]
+        sin_phi = [math.sin(p) for p in phi]
+        sq = [w * w for w in phid]
+        # inertia matrix in absolute coordinates
+        ms = [[0.0] * size for _ in range(size)]
+        ms[0][0] = ms[1][1] = self._m_trans
+        fx = fy = 0.0
+        ns = [0.0] * size
+        for j in range(na):
+            kj = k[j]
+            ms[0][2 + j] = ms[2 + j][0] = -kj * sin_phi[j]
+            ms[1][2 + j] = ms[2 + j][1] = kj * cos_phi[j]
+            ms[2 + j][2 + j] = g[j][j] + inertia[j]
+            fx -= kj * sq[j] * cos_phi[j]
+            fy -= kj * sq[j] * sin_phi[j]
+            acc = 0.0
+            for i in range(na):
+                if i == j:
+                    continue
+                gji = g[j][i]
+                if i > j:
+                    c = cos_phi[j] * cos_phi[i] + sin_phi[j] * sin_phi[i]
+                    ms[2 + j][2 + i] = ms[2 + i][2 + j] = gji * c
+                acc += gji * (sin_phi[j] * cos_phi[i] - cos_phi[j] * sin_phi[i]) * sq[i]
+            ns[2 + j] = acc
+        ns[0], ns[1] = fx, fy
+        # n_q = T^T n_s: suffix sums over the angle block
+        for j in range(size - 2, 1, -1):
+            ns[j] += ns[j + 1]
+        # generalized input B tau and friction
+        c_th, s_th = cos_phi[0], sin_phi[0]
+        radii = (self.base.base_radius,) * 3 if contact_radii is None else contact_radii
+        gx = gy = gth = 0.0
+        for (ca, sa), radius, t in zip(self._axle_cs, radii, tl[:3]):
+            gx -= (s_th * ca + c_th * sa) * t
+            gy += (c_th * ca - s_th * sa) * t
+            gth += radius * t
+        inv_r = 1.0 / self.base.wheel_radius
+        d = self._d_list
+        rhs = [gx * inv_r, gy * inv_r, gth * inv_r] + tl[3:]
+        for j in range(size):
+            rhs[j] -= ns[j] + d[j] * vl[j]
+        rhs = np.array(rhs)
+        if contact_radii is not None:
+            rhs[:3] += self._d_diag[:3] * qd[:3] - self.base.friction_matrix(
+                ql[2], contact_radii) @ np.asarray(qd[:3], dtype=float)
         if f_ext is not None:
-            rhs = rhs + self._vec(f_ext, 'f_ext')
-        return np.linalg.solve(mass, rhs)
+            rhs += self._vec(f_ext, 'f_ext')
+        return np.linalg.solve(self._tt @ np.array(ms) @ self._t, rhs)
 
     def inverse_dynamics(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
                          f_ext: Optional[Sequence[float]] = None,
