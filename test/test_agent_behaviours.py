@@ -5,8 +5,6 @@ import dataclasses
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
@@ -14,6 +12,7 @@ from omni_mm.agent.search import coverage_waypoints, shrink
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
+import pytest
 
 INF = math.inf
 SECTORS = 36
@@ -65,48 +64,49 @@ FOLLOWER = dataclasses.replace(LEADER, role='follower')
 GRASP = dataclasses.replace(LEADER, phase='grasp')
 RELEASE = dataclasses.replace(LEADER, phase='release')
 DONE = dataclasses.replace(LEADER, phase='done')
-TAKEN_END = dict(object_id='bar1', grasp_index=0, grasp_point=END0, object_centre=(5.0, 1.0))
+TAKEN_END = {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': END0,
+             'object_centre': (5.0, 1.0)}
 
 # (case, overrides, start state, memory fields, snapshot kwargs, assignment, expected state,
 #  expected mode, grasp request)
 TABLE = [
-    ('no data waits', {}, 'wait_data', {}, dict(ok=False), None, 'wait_data', 'idle', None),
+    ('no data waits', {}, 'wait_data', {}, {'ok': False}, None, 'wait_data', 'idle', None),
     ('data -> search', {}, 'wait_data', {}, {}, None, 'search', 'kinematic', None),
-    ('goal -> fix target', dict(goal_xy=(8.0, 8.0)), 'wait_data', {}, {}, None,
+    ('goal -> fix target', {'goal_xy': (8.0, 8.0)}, 'wait_data', {}, {}, None,
      'fix_target', 'kinematic', None),
-    ('at goal -> done', dict(goal_xy=(1.1, 1.0)), 'fix_target', {}, {}, None, 'done',
+    ('at goal -> done', {'goal_xy': (1.1, 1.0)}, 'fix_target', {}, {}, None, 'done',
      'kinematic', None),
-    ('object seen -> approach', {}, 'search', {}, dict(objects=[bar()]), None, 'approach',
+    ('object seen -> approach', {}, 'search', {}, {'objects': [bar()]}, None, 'approach',
      'kinematic', None),
     ('all ends taken: keep searching', {}, 'search', {},
-     dict(objects=[bar(taken=(True, True))]), None, 'search', 'kinematic', None),
+     {'objects': [bar(taken=(True, True))]}, None, 'search', 'kinematic', None),
     ('end reached -> at_end', {}, 'approach', TAKEN_END,
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), None, 'at_end', 'kinematic', None),
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}, None, 'at_end', 'kinematic', None),
     ('end taken by another -> search', {}, 'approach', TAKEN_END,
-     dict(objects=[bar(taken=(True, False))]), None, 'search', 'kinematic', None),
+     {'objects': [bar(taken=(True, False))]}, None, 'search', 'kinematic', None),
     ('team grasp -> grasp (request)', {}, 'at_end', TAKEN_END,
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), GRASP, 'grasp', 'kinematic', True),
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}, GRASP, 'grasp', 'kinematic', True),
     ('grasped, leader -> carry', {}, 'grasp', dict(TAKEN_END, grasped=True),
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), LEADER, 'carry', 'kinematic', None),
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}, LEADER, 'carry', 'kinematic', None),
     ('grasped, follower -> comply', {}, 'grasp', dict(TAKEN_END, grasped=True),
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), FOLLOWER, 'comply', 'comply', None),
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}, FOLLOWER, 'comply', 'comply', None),
     ('role switch follower -> leader', {}, 'comply', dict(TAKEN_END, grasped=True),
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar()]), LEADER, 'carry', 'kinematic', None),
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}, LEADER, 'carry', 'kinematic', None),
     ('team release -> release (request)', {}, 'carry', dict(TAKEN_END, grasped=True),
-     dict(pose=(3.6, 1.0, 0.0)), RELEASE, 'release', 'kinematic', False),
+     {'pose': (3.6, 1.0, 0.0)}, RELEASE, 'release', 'kinematic', False),
     ('released -> resume search', {}, 'release', dict(TAKEN_END, grasped=False), {}, DONE,
      'search', 'kinematic', None),
-    ('assigned while searching -> approach', {}, 'search', {}, dict(objects=[bar()]),
+    ('assigned while searching -> approach', {}, 'search', {}, {'objects': [bar()]},
      dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0)),
      'approach', 'kinematic', None),
-    ('light object alone -> grasp', dict(delivery_goal_xy=(9.0, 9.0)), 'at_end', TAKEN_END,
-     dict(pose=(3.6, 1.0, 0.0), objects=[bar(carriers=1)]), None, 'grasp', 'kinematic', True),
-    ('lone carry delivered -> release', dict(delivery_goal_xy=(5.0, 1.0)), 'carry',
-     dict(TAKEN_END, grasped=True), dict(objects=[bar(carriers=1)]), None, 'release',
+    ('light object alone -> grasp', {'delivery_goal_xy': (9.0, 9.0)}, 'at_end', TAKEN_END,
+     {'pose': (3.6, 1.0, 0.0), 'objects': [bar(carriers=1)]}, None, 'grasp', 'kinematic', True),
+    ('lone carry delivered -> release', {'delivery_goal_xy': (5.0, 1.0)}, 'carry',
+     dict(TAKEN_END, grasped=True), {'objects': [bar(carriers=1)]}, None, 'release',
      'kinematic', False),
     ('stale while carrying -> wait_data', {}, 'carry', dict(TAKEN_END, grasped=True),
-     dict(ok=False), LEADER, 'wait_data', 'idle', None),
-    ('dynamic mode selected', dict(control_mode='dynamic'), 'wait_data', {}, {}, None,
+     {'ok': False}, LEADER, 'wait_data', 'idle', None),
+    ('dynamic mode selected', {'control_mode': 'dynamic'}, 'wait_data', {}, {}, None,
      'search', 'dynamic', None),
 ]
 
@@ -141,7 +141,7 @@ def test_announces_once_at_the_end():
 
 def test_grasp_request_retried_then_result_recorded():
     m = at(machine(grasp_retry_s=1.0), 'grasp', **TAKEN_END)
-    view = dict(pose=(3.6, 1.0, 0.0), objects=[bar()])
+    view = {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}
     assert m.step(0.1, snap(t=0.1, **view), GRASP).grasp_request is True
     assert m.step(0.5, snap(t=0.5, **view), GRASP).grasp_request is None
     assert m.step(1.2, snap(t=1.2, **view), GRASP).grasp_request is True
@@ -170,9 +170,9 @@ def _stuck(m, t_end, view, assignment=None, dt=0.5):
 
 
 def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
-    p = dict(goal_xy=(8.0, 1.0), progress_window_s=2.0)
-    wall_ahead = dict(closest=0.6, bearing=0.0,
-                      sectors=[0.6 if k in (17, 18, 19) else INF for k in range(SECTORS)])
+    p = {'goal_xy': (8.0, 1.0), 'progress_window_s': 2.0}
+    wall_ahead = {'closest': 0.6, 'bearing': 0.0,
+                  'sectors': [0.6 if k in (17, 18, 19) else INF for k in range(SECTORS)]}
     m = _stuck(machine(**p), 3.0, wall_ahead)
     assert m.state == 'avoid' and m.m.avoid.level == 'around'
     # the follow direction is tangent to the wall (perpendicular to the echo bearing)
@@ -184,7 +184,7 @@ def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
 
 
 def test_too_close_repositions_first():
-    wall = dict(closest=0.2, bearing=0.0)
+    wall = {'closest': 0.2, 'bearing': 0.0}
     m = _stuck(machine(goal_xy=(8.0, 1.0), progress_window_s=2.0), 3.0, wall)
     assert m.state == 'avoid' and m.m.avoid.level == 'reposition'
     target = np.array(m.m.avoid.target)
@@ -197,8 +197,8 @@ def test_local_minimum_ends_at_a_safe_point():
     # the track: open space at x = -2 .. 0 (clearance 3 m), then into the trap at x = 1
     for i, x in enumerate(np.linspace(-2.0, 1.0, 11)):
         m.step(0.1 * i, snap(t=0.1 * i, pose=(float(x), 1.0, 0.0), closest=3.0, bearing=0.0))
-    trap = dict(closest=0.6, bearing=0.0,
-                sectors=[0.6 if k in range(12, 25) else INF for k in range(SECTORS)])
+    trap = {'closest': 0.6, 'bearing': 0.0,
+            'sectors': [0.6 if k in range(12, 25) else INF for k in range(SECTORS)]}
     t = 1.1
     while m.m.avoid.level != 'safe_point' and t < 30.0:
         m.step(t, snap(t=t, **trap))

@@ -4,14 +4,13 @@
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.agent.perception import (
     Detections, echoes_world, Joints, nearest_free_end, ObjectSeen, Odom, perceive,
     PerceptionParams, ReactionStore, Scan, sector_of, sector_picture, snapshot_from_payload)
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
+import pytest
 
 INF = math.inf
 
@@ -57,8 +56,8 @@ def test_sector_picture_hand_computed():
 def _store(now=0.0, odom=ODOM, sonar_stamp=0.0):
     store = ReactionStore(PerceptionParams())
     store.update('odom', odom.stamp_s, odom)
-    store.update('joint_states', now, Joints(stamp_s=now, position=(0.1, 0.2),
-                                              velocity=(0.0, 0.0)))
+    joints = Joints(stamp_s=now, position=(0.1, 0.2), velocity=(0.0, 0.0))
+    store.update('joint_states', now, joints)
     store.update('sonar', sonar_stamp, scan(sonar_stamp))
     return store
 

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The behaviour layer (the thesis' *action* module) as an explicit state machine.
+"""
+The behaviour layer (the thesis' *action* module) as an explicit state machine.
 
 States (``behaviour_state.state``)::
 
@@ -39,7 +40,7 @@ from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of
+from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, shrink
 from omni_mm.params import ConfigError, param, validate
 
@@ -88,8 +89,9 @@ class ActionSelectionParams:
                                      unit='m', low=0.001, dynamic=True)
     approach_radius_m: float = param(1.5, 'below this distance to the end, approach slowly',
                                      unit='m', low=0.0, dynamic=True)
-    standoff_m: float = param(0.75, 'platform distance from the end it grasps, along the '
-                              'object axis', unit='m', low=0.0, dynamic=True)
+    standoff_m: float = param(0.0, 'platform distance from the end it grasps, along the '
+                              'object axis (0: the arm reach at start)', unit='m', low=0.0,
+                              dynamic=True)
     face_motion: bool = param(True, 'turn the platform (arm ahead) toward the motion',
                               dynamic=True)
     control_mode: str = param('kinematic', 'control mode while moving',
@@ -560,7 +562,8 @@ class BehaviourMachine:
         out = _unit(gp - centre) if centre is not None else np.zeros(2)
         if not out.any():
             out = np.array([-1.0, 0.0])
-        return gp + p.standoff_m * out
+        standoff = p.standoff_m or float(np.linalg.norm(m.ee_offset_base))
+        return gp + standoff * out
 
     def _target_distance(self, percept: PerceptionSnapshot) -> Optional[float]:
         target = self._base_target(percept, None)
@@ -832,11 +835,18 @@ class BehaviourMachine:
             new = ee + _unit(lead) * p.lead_max_m
         vel = _unit(to_go) * v if dist > 1e-6 else np.zeros(2)
         m.ref_xy = new
-        theta = None if m.theta_d is None else float(m.theta_d)
+        yaw = percept.pose[2]
+        # the same heading, unwrapped next to the current yaw (no turn the long way round)
+        theta = None if m.theta_d is None else float(yaw + wrap(m.theta_d - yaw))
         bt = None if base_target is None else (float(base_target[0]), float(base_target[1]))
+        offset = None
+        if m.ee_offset_base is not None:
+            heading = theta if theta is not None else percept.pose[2]
+            o = -self._offset_world(heading)
+            offset = (float(o[0]), float(o[1]))
         return ReferenceOut(mode=mode, x_d=(float(new[0]), float(new[1])),
                             xd_d=(float(vel[0]), float(vel[1])), theta_d=theta,
-                            base_target=bt)
+                            base_offset=offset, base_target=bt)
 
     # ------------------------------------------------------------------ output
     def _announcement(self, t: float, obj: ObjectView, index: Optional[int],

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Perception and reaction: the agent's latest data, its ages, and the local picture.
+"""
+Perception and reaction: the agent's latest data, its ages, and the local picture.
 
 The thesis' *perception* module samples position, velocity and sensors at a fixed period; its
 *reaction* module collects and stores the latest data with their time stamps. Here
@@ -47,8 +48,6 @@ class PerceptionParams:
                          low=4, high=360)
     free_range_m: float = param(1.2, 'a sector is free when its closest echo is farther',
                                 unit='m', low=0.0, low_open=True)
-    sonar_ring_radius_m: float = param(0.0, 'radius of the sonar ring (ranges are measured '
-                                       'from it)', unit='m', low=0.0)
     object_memory_s: float = param(30.0, 'objects not seen for this long are forgotten',
                                    unit='s', low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
@@ -185,7 +184,8 @@ def wrap(angle: float) -> float:
 
 
 def echoes_world(odom: Odom, scan: Scan, ring_radius_m: float = 0.0) -> np.ndarray:
-    """Return the echo points in the world frame, shape (E, 2).
+    """
+    Return the echo points in the world frame, shape (E, 2).
 
     A range is measured from the sensor on the ring (radius ``ring_radius_m``) along its bearing,
     so the echo is at ``(ring_radius + range)`` from the platform centre.
@@ -208,7 +208,8 @@ def obstacle_force_world(odom: Odom, scan: Scan, law: ForceLaw) -> np.ndarray:
 
 def sector_picture(odom: Odom, scan: Scan, sectors: int,
                    ring_radius_m: float = 0.0) -> np.ndarray:
-    """Return the closest echo per world-frame sector (from the platform centre), m.
+    """
+    Return the closest echo per world-frame sector (from the platform centre), m.
 
     Sector ``k`` covers world bearings ``[-pi + k*w, -pi + (k+1)*w)``, ``w = 2*pi/sectors``; a
     sector without an echo holds ``inf``.
@@ -339,8 +340,10 @@ def nearest_free_end(position: Sequence[float], obj: ObjectSeen) -> Optional[int
 
 def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[ForceLaw],
              ee_of: Optional[Callable[[np.ndarray], Sequence[float]]] = None,
-             histogram: Optional[Histogram] = None) -> PerceptionSnapshot:
-    """Sample the reaction store at ``now_s`` into a snapshot.
+             histogram: Optional[Histogram] = None,
+             ring_radius_m: float = 0.0) -> PerceptionSnapshot:
+    """
+    Sample the reaction store at ``now_s`` into a snapshot.
 
     :param store: the latest inputs
     :param now_s: sampling time, s
@@ -348,6 +351,7 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     :param law: obstacle force law in base_link (None: F_obs = 0)
     :param ee_of: end-effector position in the world of the whole-body ``q = (x, y, yaw, q...)``
     :param histogram: polar obstacle density (the VFH histogram), sector 0 at world heading 0
+    :param ring_radius_m: radius of the sonar ring (ranges are measured from it), m
     """
     p = store.params
     store.forget(now_s)
@@ -371,7 +375,7 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
             f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
-        sector_ranges = tuple(sector_picture(odom, scan, p.sectors, p.sonar_ring_radius_m))
+        sector_ranges = tuple(sector_picture(odom, scan, p.sectors, ring_radius_m))
         if histogram is not None:
             ranges = np.where(scan.echo_mask(), np.asarray(scan.ranges, dtype=float), np.inf)
             vfh = tuple(float(v) for v in histogram(ranges, scan.bearings(), odom.yaw))
@@ -386,7 +390,8 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
         d = math.hypot(obj.pose[0] - pose[0], obj.pose[1] - pose[1])
         objects.append(ObjectView(
             object_id=obj.object_id, pose=obj.pose, carriers=obj.carriers,
-            grasp_points=obj.grasp_points, taken=obj.taken, age_s=max(0.0, now_s - obj.stamp_s), distance_m=d,
+            grasp_points=obj.grasp_points, taken=obj.taken,
+            age_s=max(0.0, now_s - obj.stamp_s), distance_m=d,
             nearest_free=nearest_free_end(pose[:2], obj)))
     ok = odom is not None and joints is not None and not ({'odom', 'joint_states'} & set(stale))
     return PerceptionSnapshot(

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Random search for objects: a seeded boustrophedon coverage of the world.
+"""
+Random search for objects: a seeded boustrophedon coverage of the world.
 
 A *random search* that wanders in circles misses most of the world; a coverage pattern whose
 lanes are one detector footprint apart sees all of it. The seed chooses the starting corner and
@@ -17,7 +18,8 @@ import numpy as np
 
 def coverage_waypoints(area: Sequence[float], spacing_m: float, seed: int,
                        start: Sequence[float] = None) -> List[Tuple[float, float]]:
-    """Return the lane end points of a boustrophedon sweep of ``area``.
+    """
+    Return the lane end points of a boustrophedon sweep of ``area``.
 
     :param area: (xmin, ymin, xmax, ymax) of the region to cover, m
     :param spacing_m: distance between lanes (about twice the detector range), m

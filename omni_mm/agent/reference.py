@@ -1,0 +1,86 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The reference impedance_control tracks, and the parameters of that node.
+
+:func:`reference_from_payload` turns a decoded ``reference`` payload into plain numbers;
+:func:`select_reference` decides, from the ages of the inputs and the e-stop, what the
+controller does this tick (hold still or track). Pure Python.
+"""
+
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional, Tuple
+
+from omni_mm.params import param, validate
+
+
+@dataclass(frozen=True)
+class ImpedanceControlParams:
+    """Parameters of the impedance_control node (``config/impedance_control.yaml``)."""
+
+    period_s: float = param(0.02, 'control period when trigger is timer', unit='s',
+                            low=0.001, high=1.0)
+    trigger: str = param('joint_states', 'answer every joint_states (lockstep) or tick on a '
+                         'timer', choices=('joint_states', 'timer'))
+    reference_timeout_s: float = param(1.0, 'an older reference stops the robot', unit='s',
+                                       low=0.0, low_open=True, dynamic=True)
+    force_timeout_s: float = param(0.5, 'an older F_obs counts as zero', unit='s', low=0.0,
+                                   low_open=True, dynamic=True)
+    wrench_timeout_s: float = param(0.5, 'an older wrist wrench counts as zero', unit='s',
+                                    low=0.0, low_open=True, dynamic=True)
+    impedance_period_s: float = param(0.1, 'period of the impedance publication', unit='s',
+                                      low=0.0)
+    max_dt_s: float = param(0.1, 'largest control step handed to the controller', unit='s',
+                            low=0.001)
+    fuzzy_enabled: bool = param(True, 'schedule the impedance with the fuzzy system',
+                                dynamic=True)
+    impedance_mass_kg: float = param(2.0, 'M_d of the obstacle impedance (fuzzy disabled)',
+                                     unit='kg', low=0.0, low_open=True, high=1e4, dynamic=True)
+    impedance_damping_ns_per_m: float = param(17.9, 'B_d (fuzzy disabled)', unit='N s/m',
+                                              low=0.0, high=1e5, dynamic=True)
+    impedance_stiffness_n_per_m: float = param(40.0, 'K_d (fuzzy disabled)', unit='N/m',
+                                               low=0.0, high=1e6, dynamic=True)
+
+    def __post_init__(self) -> None:
+        """Validate every field."""
+        validate(self)
+
+
+@dataclass(frozen=True)
+class TrackedReference:
+    """A decoded reference (world frame, SI)."""
+
+    stamp_s: float
+    mode: str
+    x_d: Tuple[float, float]
+    xd_d: Tuple[float, float]
+    xdd_d: Tuple[float, float]
+    theta_d: Optional[float]
+    base_offset: Optional[Tuple[float, float]]
+
+
+def reference_from_payload(data: Mapping[str, Any]) -> TrackedReference:
+    """Build a :class:`TrackedReference` from a decoded ``reference`` payload."""
+    offset = data.get('base_offset')
+    return TrackedReference(
+        stamp_s=float(data['stamp_s']), mode=data['mode'], x_d=tuple(data['x_d']),
+        xd_d=tuple(data['xd_d']), xdd_d=tuple(data['xdd_d']), theta_d=data.get('theta_d'),
+        base_offset=None if offset is None else tuple(offset))
+
+
+def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: bool,
+                params: ImpedanceControlParams) -> Tuple[str, str]:
+    """
+    Return (mode, why): ``'stop'`` or the reference's mode.
+
+    Stop when the e-stop is set, no reference arrived yet, it is older than
+    ``reference_timeout_s`` or its mode is ``idle``.
+    """
+    if e_stop:
+        return 'stop', 'e-stop'
+    if reference is None:
+        return 'stop', 'no reference'
+    if now_s - reference.stamp_s > params.reference_timeout_s:
+        return 'stop', f'reference is {now_s - reference.stamp_s:.2f} s old'
+    if reference.mode == 'idle':
+        return 'stop', 'idle'
+    return reference.mode, 'tracking'

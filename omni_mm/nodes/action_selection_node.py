@@ -1,0 +1,171 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The action_selection node: the behaviour layer of one robot.
+
+Subscribes ``perception`` (JSON), ``assignment`` (JSON, transient local, from negotiation);
+publishes ``reference`` (JSON, to impedance_control) and ``behaviour_state`` (JSON) every
+``period_s``; calls the ``grasp`` service (std_srvs/SetBool) when the machine asks; announces
+objects on ``/team/messages`` (``object_found``). The logic is
+:class:`omni_mm.agent.behaviours.BehaviourMachine`; every parameter marked dynamic can be
+changed at run time (``ros2 param set``), validated against
+:class:`~omni_mm.agent.behaviours.ActionSelectionParams`.
+"""
+
+import sys
+from typing import Any, Dict, Optional
+
+from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.perception import snapshot_from_payload
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.perception_node import robot_id_of
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from std_srvs.srv import SetBool
+
+TEAM_TOPIC = '/team/messages'
+
+
+def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, Any]) -> str:
+    """
+    Return the ``object_found`` team message text for an announcement of the machine.
+
+    Isolated here: the envelope and body belong to the team layer's codec
+    (:mod:`omni_mm.agent.team_messages`).
+    :raises PayloadError: when the message violates the ``team_message`` schema
+    """
+    from omni_mm.agent import team_messages as tm
+    body = tm.ObjectFound(object_id=found['object_id'], pose=tuple(found['pose']),
+                          grasp_points=tuple(tuple(p) for p in found['grasp_points']),
+                          carriers=int(found['carriers']))
+    return tm.encode(tm.TeamMessage(sender=sender, receiver=tm.BROADCAST, seq=seq,
+                                    stamp_s=float(stamp_s), body=body))
+
+
+class ActionSelectionNode(Node):
+    """Behaviour layer (the thesis' action module) of one robot."""
+
+    def __init__(self, **kwargs) -> None:
+        """Wire subscriptions, publishers, the grasp client and the behaviour timer."""
+        super().__init__('action_selection', **kwargs)
+        self.params: ActionSelectionParams = declare_dataclass(self, ActionSelectionParams)
+        self.robot = robot_id_of(self, self.params.robot_id)
+        self.machine = BehaviourMachine(self.params, self.robot)
+        on_change(self, ActionSelectionParams, lambda: self.params, self._apply)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, 'perception', self._on_perception, qos)
+        self.create_subscription(String, 'assignment', self._on_assignment, latched)
+        self.pub_reference = self.create_publisher(String, 'reference', qos)
+        self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
+        self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
+        self.grasp_client = self.create_client(SetBool, 'grasp')
+        self.timer = self.create_timer(self.params.period_s, self._tick)
+        self.percept = None
+        self.assignment: Optional[Assignment] = None
+        self.dropped = 0
+        self.seq = 0
+        self.state: Optional[Dict[str, Any]] = None
+        self._pending = None
+
+    def _apply(self, params: ActionSelectionParams) -> None:
+        self.params = params
+        self.machine.set_params(params)
+        self.get_logger().info('parameters changed')
+
+    def _drop(self, what: str, error: Exception) -> None:
+        self.dropped += 1
+        self.get_logger().warning(f'dropped {what} ({self.dropped}): {error}',
+                                  throttle_duration_sec=5.0)
+
+    def _on_perception(self, msg: String) -> None:
+        try:
+            self.percept = snapshot_from_payload(payloads.decode('perception', msg.data))
+        except PayloadError as error:
+            self._drop('perception', error)
+
+    def _on_assignment(self, msg: String) -> None:
+        try:
+            self.assignment = Assignment.from_payload(payloads.decode('assignment', msg.data))
+        except PayloadError as error:
+            self._drop('assignment', error)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _tick(self) -> None:
+        if self.percept is None:
+            return
+        now = self._now()
+        before = self.machine.state
+        decision = self.machine.step(now, self.percept, self.assignment)
+        if self.machine.state != before:
+            self.get_logger().info(f'{before} -> {self.machine.state}: {self.machine.m.reason}')
+        try:
+            self.pub_reference.publish(String(data=payloads.encode(
+                'reference', decision.reference.to_payload(now, self.machine.state))))
+            self.pub_state.publish(String(data=payloads.encode('behaviour_state',
+                                                               decision.state)))
+        except PayloadError as error:
+            self.get_logger().error(f'invalid output payload: {error}',
+                                    throttle_duration_sec=5.0)
+        self.state = decision.state
+        if decision.grasp_request is not None:
+            self._call_grasp(decision.grasp_request)
+        if decision.announce is not None:
+            self._announce(now, decision.announce)
+
+    def _call_grasp(self, attach: bool) -> None:
+        if self._pending is not None and not self._pending.done():
+            return
+        if not self.grasp_client.service_is_ready():
+            self.get_logger().warning('grasp service not available', throttle_duration_sec=5.0)
+            return
+        future = self.grasp_client.call_async(SetBool.Request(data=attach))
+
+        def done(fut) -> None:
+            result = fut.result()
+            ok = bool(result is not None and result.success)
+            self.machine.on_grasp_result(self._now(), attach, ok)
+            self.get_logger().info(f'grasp({attach}): {"ok" if ok else "refused"} '
+                                   f'{result.message if result is not None else ""}')
+        future.add_done_callback(done)
+        self._pending = future
+
+    def _announce(self, now: float, found: Dict[str, Any]) -> None:
+        self.seq += 1
+        try:
+            text = team_announcement(self.robot, self.seq, now, found)
+        except (PayloadError, ImportError, KeyError, TypeError) as error:
+            self.get_logger().error(f'cannot announce {found.get("object_id")}: {error}')
+            return
+        self.pub_team.publish(String(data=text))
+        self.get_logger().info(f'announced {found["object_id"]} on {TEAM_TOPIC}')
+
+
+def main(args=None) -> int:
+    """Run the action_selection node alone."""
+    rclpy.init(args=args)
+    try:
+        node = ActionSelectionNode()
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

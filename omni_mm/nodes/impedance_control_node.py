@@ -1,0 +1,262 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Impedance control node of one robot (fuzzy adaptive impedance, actuator controller).
+
+Subscribes ``joint_states``, ``odom``, ``reference`` (JSON), ``obstacle_force``,
+``wrist_wrench`` and ``e_stop`` (latched); publishes ``cmd_vel``, ``joint_commands`` and
+``impedance`` (Float64MultiArray [M_d, B_d, K_d]). With ``trigger: joint_states`` it answers
+every joint_states message with exactly one cmd_vel and one joint_commands stamped like it
+(lockstep); with ``trigger: timer`` it ticks every ``period_s``. The control law is
+:class:`omni_mm.control.pipeline.WholeBodyController`. While the e-stop is true, the reference
+is stale or idle, it sends zero velocities.
+"""
+
+import dataclasses
+import math
+import sys
+from typing import Optional
+
+from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from omni_mm.agent.reference import (
+    ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference)
+from omni_mm.control.params import ControlParams, ImpedanceParams
+from omni_mm.control.pipeline import Reference, WholeBodyController
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+from omni_mm.models.mobile_manipulator import MobileManipulator
+from omni_mm.models.params import load_robot_params
+from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.perception_node import stamp_s, yaw_of
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
+
+AXLES = ('axle_1', 'axle_2', 'axle_3')
+
+
+class ImpedanceControlNode(Node):
+    """Whole-body impedance controller and actuator interface of one robot."""
+
+    def __init__(self, **kwargs) -> None:
+        """Wire the inputs, the command publishers and the trigger."""
+        super().__init__('impedance_control', **kwargs)
+        self.params: ImpedanceControlParams = declare_dataclass(self, ImpedanceControlParams)
+        self.declare_parameter('robot_params_file', '')
+        self.declare_parameter('control_params_file', '')
+        robot_file = self.get_parameter('robot_params_file').value or None
+        control_file = self.get_parameter('control_params_file').value or None
+        self.model = MobileManipulator.from_params(load_robot_params(robot_file))
+        self.n_arm = self.model.n_dof - 3
+        self.joint_names = tuple(f'joint_{i + 1}' for i in range(self.n_arm))
+        self.base_control = ControlParams.load(control_file)
+        self.controller = self._make_controller(self.params)
+        on_change(self, ImpedanceControlParams, lambda: self.params, self._apply)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, qos)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos)
+        self.create_subscription(String, 'reference', self._on_reference, qos)
+        self.create_subscription(Vector3Stamped, 'obstacle_force', self._on_force, qos)
+        self.create_subscription(WrenchStamped, 'wrist_wrench', self._on_wrench, qos)
+        self.create_subscription(Bool, 'e_stop', self._on_e_stop, latched)
+        self.pub_cmd_vel = self.create_publisher(Twist, 'cmd_vel', qos)
+        self.pub_joints = self.create_publisher(JointState, 'joint_commands', qos)
+        self.pub_impedance = self.create_publisher(Float64MultiArray, 'impedance', qos)
+        self.e_stop = False
+        self.reference: Optional[TrackedReference] = None
+        self.odom: Optional[Odometry] = None
+        self.joints: Optional[JointState] = None
+        self.pending: Optional[JointState] = None
+        self.f_obs = (0.0, 0.0, -math.inf)
+        self.f_wrist = (0.0, 0.0, -math.inf)
+        self.need_reset = True
+        self.last_stamp: Optional[float] = None
+        self.last_impedance_s = -math.inf
+        self.mode = 'stop'
+        self.answered = 0
+        self.dropped = 0
+        self.errors = 0
+        self.timer = None
+        if self.params.trigger == 'timer':
+            self.timer = self.create_timer(self.params.period_s, self._on_timer)
+
+    # ------------------------------------------------------------------ parameters
+    def _make_controller(self, p: ImpedanceControlParams) -> WholeBodyController:
+        imp = dataclasses.replace(self.base_control.impedance, mass_kg=p.impedance_mass_kg,
+                                  damping_ns_per_m=p.impedance_damping_ns_per_m,
+                                  stiffness_n_per_m=p.impedance_stiffness_n_per_m)
+        control = self.base_control.replace(impedance=ImpedanceParams(**{
+            f.name: getattr(imp, f.name) for f in dataclasses.fields(imp)}))
+        control = dataclasses.replace(control, fuzzy_enabled=p.fuzzy_enabled)
+        return WholeBodyController(self.model, control)
+
+    def _apply(self, params: ImpedanceControlParams) -> None:
+        self.params = params
+        self.controller = self._make_controller(params)
+        self.need_reset = True
+        self.get_logger().info('parameters changed: controller rebuilt')
+
+    # ------------------------------------------------------------------ inputs
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_reference(self, msg: String) -> None:
+        try:
+            ref = reference_from_payload(payloads.decode('reference', msg.data))
+        except PayloadError as error:
+            self.dropped += 1
+            self.get_logger().warning(f'dropped reference ({self.dropped}): {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        if self.reference is None or ref.mode != self.reference.mode:
+            self.need_reset = self.need_reset or self.reference is None
+        self.reference = ref
+
+    def _on_force(self, msg: Vector3Stamped) -> None:
+        self.f_obs = (msg.vector.x, msg.vector.y, self._now())
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self.f_wrist = (msg.wrench.force.x, msg.wrench.force.y, self._now())
+
+    def _on_e_stop(self, msg: Bool) -> None:
+        if bool(msg.data) != self.e_stop:
+            self.get_logger().warning(f'e-stop {"set" if msg.data else "cleared"}')
+        self.e_stop = bool(msg.data)
+        if self.e_stop:
+            self.need_reset = True
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom = msg
+        if self.pending is not None and stamp_s(msg.header.stamp) >= \
+                stamp_s(self.pending.header.stamp):
+            pending, self.pending = self.pending, None
+            self._answer(pending)
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.joints = msg
+        if self.params.trigger != 'joint_states':
+            return
+        if self.pending is not None:
+            # the matching odom never came: answer the older step with the latest odom
+            pending, self.pending = self.pending, None
+            self._answer(pending)
+        if self.odom is not None and stamp_s(self.odom.header.stamp) >= \
+                stamp_s(msg.header.stamp):
+            self._answer(msg)
+        else:
+            self.pending = msg
+
+    def _on_timer(self) -> None:
+        if self.joints is not None:
+            self._answer(self.joints, stamp=self.get_clock().now().to_msg())
+
+    # ------------------------------------------------------------------ control
+    def _state(self, joints: JointState):
+        p, t = self.odom.pose.pose, self.odom.twist.twist
+        yaw = yaw_of(p.orientation)
+        index = {name: i for i, name in enumerate(joints.name)}
+        q_arm = [joints.position[index[n]] for n in self.joint_names]
+        qd_arm = [joints.velocity[index[n]] if len(joints.velocity) == len(joints.name)
+                  else 0.0 for n in self.joint_names]
+        c, s = math.cos(yaw), math.sin(yaw)
+        q = np.array([p.position.x, p.position.y, yaw, *q_arm])
+        qd = np.array([c * t.linear.x - s * t.linear.y, s * t.linear.x + c * t.linear.y,
+                       t.angular.z, *qd_arm])
+        return q, qd
+
+    def _answer(self, joints: JointState, stamp=None) -> None:
+        stamp = joints.header.stamp if stamp is None else stamp
+        now = self._now()
+        mode, why = select_mode(now, self.reference, self.e_stop, self.params)
+        twist = np.zeros(3)
+        joint_velocities = np.zeros(self.n_arm)
+        tau = None
+        if mode != 'stop' and self.odom is not None:
+            try:
+                twist, joint_velocities, tau = self._control(joints, stamp_s(stamp), mode, now)
+            except (ValueError, KeyError, IndexError, np.linalg.LinAlgError) as error:
+                self.errors += 1
+                self.get_logger().error(f'control step failed ({self.errors}): {error}',
+                                        throttle_duration_sec=2.0)
+                twist, joint_velocities, tau = np.zeros(3), np.zeros(self.n_arm), None
+                self.need_reset = True
+        elif mode == 'stop':
+            self.need_reset = True
+        if mode != self.mode:
+            self.get_logger().info(f'mode {self.mode} -> {mode} ({why})')
+            self.mode = mode
+        self._publish(stamp, twist, joint_velocities, tau)
+        self.answered += 1
+
+    def _control(self, joints: JointState, t: float, mode: str, now: float):
+        q, qd = self._state(joints)
+        if self.need_reset:
+            self.controller.reset(q)
+            self.need_reset = False
+            self.last_stamp = None
+        dt = self.params.max_dt_s if self.last_stamp is None else t - self.last_stamp
+        if not dt > 0.0:
+            dt = min(self.params.period_s, self.params.max_dt_s)
+        dt = min(dt, self.params.max_dt_s)
+        self.last_stamp = t
+        r = self.reference
+        f_obs = np.array(self.f_obs[:2]) if now - self.f_obs[2] <= self.params.force_timeout_s \
+            else np.zeros(2)
+        f_wrist = np.array(self.f_wrist[:2]) \
+            if now - self.f_wrist[2] <= self.params.wrench_timeout_s else np.zeros(2)
+        ref = Reference(x_d=np.array(r.x_d), xd_d=np.array(r.xd_d), xdd_d=np.array(r.xdd_d),
+                        theta_d=r.theta_d,
+                        base_offset=None if r.base_offset is None else np.array(r.base_offset))
+        out = self.controller.step(t, q, qd, ref, f_obs, dt, mode=mode, f_wrist=f_wrist)
+        if now - self.last_impedance_s >= self.params.impedance_period_s:
+            self.last_impedance_s = now
+            msg = Float64MultiArray()
+            msg.layout.dim = [MultiArrayDimension(label='M_d_B_d_K_d', size=3, stride=3)]
+            msg.data = [float(v) for v in out.impedance]
+            self.pub_impedance.publish(msg)
+        tau = out.tau if mode == 'dynamic' else None
+        return np.asarray(out.twist_base), np.asarray(out.joint_velocities), tau
+
+    def _publish(self, stamp, twist: np.ndarray, joint_velocities: np.ndarray,
+                 tau: Optional[np.ndarray]) -> None:
+        cmd = Twist()
+        cmd.linear.x, cmd.linear.y, cmd.angular.z = (float(v) for v in twist)
+        self.pub_cmd_vel.publish(cmd)
+        js = JointState()
+        js.header.stamp = stamp
+        if tau is not None:
+            js.name = list(AXLES + self.joint_names)
+            js.effort = [float(v) for v in tau]
+        else:
+            js.name = list(self.joint_names)
+            js.velocity = [float(v) for v in joint_velocities]
+        self.pub_joints.publish(js)
+
+
+def main(args=None) -> int:
+    """Run the impedance_control node alone."""
+    rclpy.init(args=args)
+    try:
+        node = ImpedanceControlNode()
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

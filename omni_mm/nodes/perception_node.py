@@ -1,0 +1,167 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Perception node of one robot, sampling odom, joints, sonar and detections periodically.
+
+Subscribes ``odom``, ``joint_states``, ``sonar``, ``detections``; publishes ``obstacle_force``
+(geometry_msgs/Vector3Stamped, map frame, N) and ``perception`` (JSON ``perception``) every
+``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control library's law
+(:mod:`omni_mm.control.obstacle_force`), the VFH histogram its :mod:`omni_mm.control.vfh`.
+"""
+
+import math
+import sys
+from typing import Optional
+
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from omni_mm.agent.perception import (
+    Detections, Joints, ObjectSeen, Odom, perceive, PerceptionParams, ReactionStore, Scan)
+from omni_mm.control.obstacle_force import obstacle_force
+from omni_mm.control.params import ControlParams
+from omni_mm.control.vfh import polar_histogram
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+from omni_mm.models.mobile_manipulator import MobileManipulator
+from omni_mm.models.params import load_robot_params
+from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import String
+
+
+def stamp_s(stamp) -> float:
+    """Return a builtin_interfaces/Time as seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def yaw_of(q) -> float:
+    """Return the yaw of a geometry_msgs/Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def robot_id_of(node: Node, configured: str) -> str:
+    """Return the configured robot id, or the node namespace without its leading slash."""
+    return configured or node.get_namespace().strip('/').split('/')[-1] or 'robot'
+
+
+class PerceptionNode(Node):
+    """Perception and reaction module of one robot."""
+
+    def __init__(self, **kwargs) -> None:
+        """Wire subscriptions, publishers and the sampling timer."""
+        super().__init__('perception', **kwargs)
+        self.params: PerceptionParams = declare_dataclass(self, PerceptionParams)
+        self.declare_parameter('robot_id', '')
+        self.declare_parameter('robot_params_file', '')
+        self.declare_parameter('control_params_file', '')
+        self.robot = robot_id_of(self, self.get_parameter('robot_id').value)
+        robot_file = self.get_parameter('robot_params_file').value or None
+        control_file = self.get_parameter('control_params_file').value or None
+        robot_params = load_robot_params(robot_file)
+        control = ControlParams.load(control_file)
+        self.model = MobileManipulator.from_params(robot_params)
+        self.ring_radius_m = robot_params.sonar.mount_radius_m
+        obstacle, vfh = control.obstacle, control.vfh
+        self._law = lambda r, b: obstacle_force(r, b, 0.0, obstacle).force_base
+        self._histogram = lambda r, b, yaw: polar_histogram(r, b, yaw, vfh)
+        self.store = ReactionStore(self.params)
+        self.dropped = 0
+        qos10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos10)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, qos10)
+        self.create_subscription(LaserScan, 'sonar', self._on_sonar, qos5)
+        self.create_subscription(String, 'detections', self._on_detections, qos5)
+        self.pub_force = self.create_publisher(Vector3Stamped, 'obstacle_force', qos10)
+        self.pub_perception = self.create_publisher(String, 'perception', qos10)
+        self.timer = self.create_timer(self.params.period_s, self._tick)
+        self.last: Optional[object] = None
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ------------------------------------------------------------------ inputs
+    def _on_odom(self, msg: Odometry) -> None:
+        p, t = msg.pose.pose, msg.twist.twist
+        self.store.update('odom', stamp_s(msg.header.stamp), Odom(
+            stamp_s=stamp_s(msg.header.stamp), x=p.position.x, y=p.position.y,
+            yaw=yaw_of(p.orientation), vx=t.linear.x, vy=t.linear.y, wz=t.angular.z))
+
+    def _on_joints(self, msg: JointState) -> None:
+        idx = [i for i, name in enumerate(msg.name) if name.startswith('joint_')]
+        pos = tuple(float(msg.position[i]) for i in idx) if msg.position else ()
+        vel = tuple(float(msg.velocity[i]) for i in idx) if len(msg.velocity) == len(msg.name) \
+            else (0.0,) * len(idx)
+        self.store.update('joint_states', stamp_s(msg.header.stamp),
+                          Joints(stamp_s=stamp_s(msg.header.stamp), position=pos, velocity=vel))
+
+    def _on_sonar(self, msg: LaserScan) -> None:
+        self.store.update('sonar', stamp_s(msg.header.stamp), Scan(
+            stamp_s=stamp_s(msg.header.stamp), angle_min=msg.angle_min,
+            angle_increment=msg.angle_increment, ranges=tuple(float(r) for r in msg.ranges),
+            range_min=msg.range_min, range_max=msg.range_max))
+
+    def _on_detections(self, msg: String) -> None:
+        try:
+            data = payloads.decode('detections', msg.data)
+        except PayloadError as error:
+            self.dropped += 1
+            self.get_logger().warning(f'dropped detections ({self.dropped}): {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        objects = tuple(ObjectSeen(
+            object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
+            grasp_points=tuple(tuple(p) for p in o['grasp_points']),
+            taken=tuple(bool(t) and not bool(m) for t, m in zip(o['taken'], o['mine'])))
+            for o in data['objects'])
+        self.store.update('detections', float(data['stamp_s']),
+                          Detections(stamp_s=float(data['stamp_s']), objects=objects))
+
+    # ------------------------------------------------------------------ sampling
+    def _tick(self) -> None:
+        now = self._now()
+        snap = perceive(self.store, now, self.robot, self._law,
+                        ee_of=lambda q: self.model.end_effector(q),
+                        histogram=self._histogram, ring_radius_m=self.ring_radius_m)
+        self.last = snap
+        force = Vector3Stamped()
+        force.header.stamp = self.get_clock().now().to_msg()
+        force.header.frame_id = 'map'
+        force.vector.x, force.vector.y = float(snap.f_obs[0]), float(snap.f_obs[1])
+        self.pub_force.publish(force)
+        try:
+            text = payloads.encode('perception', snap.to_payload())
+        except PayloadError as error:
+            self.get_logger().error(f'perception payload invalid: {error}',
+                                    throttle_duration_sec=5.0)
+            return
+        self.pub_perception.publish(String(data=text))
+        if snap.stale:
+            self.get_logger().debug(f'stale inputs: {", ".join(snap.stale)}',
+                                    throttle_duration_sec=5.0)
+
+
+def main(args=None) -> int:
+    """Run the perception node alone."""
+    rclpy.init(args=args)
+    try:
+        node = PerceptionNode()
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
