@@ -34,5 +34,5 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 echo "omni_mm: installing the omni_mm package" >&2
-pip install --no-deps --no-build-isolation -e "$here"
+pip install --no-deps --no-build-isolation --use-pep517 -e "$here"
 "$venv/bin/python" -m omni_mm.ament_layout --prefix "$venv"
