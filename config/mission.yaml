@@ -14,6 +14,7 @@ mission:
     collision_policy: record
     reach_tolerance_m: 0.15
     trace_period_s: 0.1
+    drain_s: 0.5
     sigint_wait_s: 5.0
     sigterm_wait_s: 3.0
     sigkill_wait_s: 2.0

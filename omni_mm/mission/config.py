@@ -38,6 +38,9 @@ class MissionParams:
         '(success criterion object_reached)', unit='m', low=0.0, low_open=True)
     trace_period_s: float = param(
         0.1, 'simulated time between two samples kept for the picture', unit='s', low=0.0)
+    drain_s: float = param(
+        0.5, 'wall time the runner keeps receiving (and recording) after the verdict, so that '
+        'messages in flight are counted', unit='s', low=0.0)
     sigint_wait_s: float = param(5.0, 'wait after SIGINT before SIGTERM', unit='s', low=0.0)
     sigterm_wait_s: float = param(3.0, 'wait after SIGTERM before SIGKILL', unit='s', low=0.0)
     sigkill_wait_s: float = param(2.0, 'wait after SIGKILL', unit='s', low=0.0)

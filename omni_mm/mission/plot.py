@@ -148,20 +148,20 @@ def draw(trace: MissionTrace, report: Mapping[str, Any], path: Path) -> Path:
     ax_f.set_ylabel('internal\nforce (N)')
 
     ax_i = fig.add_subplot(grid[2, 1], sharex=ax_d)
-    for rid, series in sorted(trace.impedance.items()):
+    for rid, series in sorted(trace.impedance_series.items()):
         for k, (name, ls) in enumerate((('M_d', '-'), ('B_d', '--'), ('K_d', ':'))):
-            values = [v[k + 1] for v in series]
+            values = [v[k + 1] for v in series] + [series[-1][k + 1]]
+            times = [v[0] for v in series] + [max(trace.sim_time_s, series[-1][0])]
             if any(v > 0 for v in values):
-                ax_i.step([v[0] for v in series], values, where='post', ls=ls,
-                          label=f'{rid} {name}')
-    if trace.impedance:
+                ax_i.step(times, values, where='post', ls=ls, label=f'{rid} {name}')
+    if trace.impedance_series:
         ax_i.set_yscale('symlog', linthresh=1.0)
     ax_i.set_ylabel('impedance\nM, B, K')
 
     ax_w = fig.add_subplot(grid[3, 1], sharex=ax_d)
     for rid in sorted(trace.robots):
         times = sorted(t for t, r in trace.trips if r == rid)
-        if times:
+        if times or trace.samples:
             ax_w.step([0.0] + times + [trace.sim_time_s],
                       [0] + list(range(1, len(times) + 1)) + [len(times)], where='post',
                       label=rid)

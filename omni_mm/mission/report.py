@@ -48,9 +48,19 @@ class ScenarioFacts:
     robot_poses: Tuple[Tuple[float, float, float], ...] = ()
 
 
-def default_criterion(n_objects: int) -> str:
-    """Return the criterion a scenario implies: deliver its objects, else reach the goal."""
-    return 'all_delivered' if n_objects > 0 else 'goal_reached'
+def default_criterion(carriers: Sequence[int], n_robots: int) -> str:
+    """
+    Return the success criterion a scenario implies.
+
+    Deliver every object; when an object needs more carriers than the scenario has robots (the
+    find-object scenario), reach an object end; without objects, every robot reaches the goal.
+
+    :param carriers: the carriers each object needs
+    :param n_robots: how many robots the scenario has
+    """
+    if not carriers:
+        return 'goal_reached'
+    return 'all_delivered' if max(carriers) <= n_robots else 'object_reached'
 
 
 # --- tolerant accessors of the world state (lists of {id: ...} or mappings id -> {...}) ---
@@ -131,7 +141,7 @@ class RobotTrack:
     pose: Optional[Tuple[float, float]] = None
     ee: Optional[Tuple[float, float]] = None
     lockstep_timeouts: Optional[int] = None
-    rejected_commands: Optional[int] = None
+    commands_rejected: Optional[int] = None
 
 
 @dataclasses.dataclass
@@ -179,7 +189,7 @@ class MissionTrace:
         self._last_seq: Dict[str, int] = {}
         self.dropped = 0
         self.samples: List[Dict[str, Any]] = []
-        self.impedance: Dict[str, List[Tuple[float, float, float, float]]] = {}
+        self.impedance_series: Dict[str, List[Tuple[float, float, float, float]]] = {}
         self.trips: List[Tuple[float, str]] = []
         self._next_sample_s = 0.0
         self._extra_ws: Dict[str, Any] = {}
@@ -211,7 +221,7 @@ class MissionTrace:
             self._world_robot(rid, r)
         for oid, o in _by_id(ws.get('objects')).items():
             self._world_object(oid, o)
-        for key in ('lockstep_timeouts', 'rejected_commands', 'step', 'steps'):
+        for key in ('step', 'events_fired'):
             if key in ws:
                 self._extra_ws[key] = ws[key]
         if self.sim_time_s + 1e-9 >= self._next_sample_s:
@@ -235,7 +245,7 @@ class MissionTrace:
         clearance = _number(r.get('min_clearance_m'))
         if clearance is not None:
             track.min_clearance_m = clearance
-        for key in ('lockstep_timeouts', 'rejected_commands'):
+        for key in ('lockstep_timeouts', 'commands_rejected'):
             value = _number(r.get(key))
             if value is not None:
                 setattr(track, key, int(value))
@@ -271,7 +281,8 @@ class MissionTrace:
         parsed = [p for p in (_xy(p) for p in points) if p is not None]
         if parsed:
             track.grasp_points = parsed
-        for rid in _robot_ids(o.get('carriers', o.get('carried_by', o.get('grasped_by')))):
+        holders = _robot_ids(o.get('carried_by')) + _robot_ids(o.get('holders'))
+        for rid in holders:
             if rid not in track.carriers:
                 track.carriers.append(rid)
         force = _norm(o.get('internal_force_n'))
@@ -362,7 +373,7 @@ class MissionTrace:
         """Take one ``<robot>/impedance`` message: ``[M_d, B_d, K_d]`` (first three values)."""
         if len(values) < 3:
             return
-        series = self.impedance.setdefault(robot_id, [])
+        series = self.impedance_series.setdefault(robot_id, [])
         sample = (self.sim_time_s, float(values[0]), float(values[1]), float(values[2]))
         if not series or series[-1][1:] != sample[1:] or \
                 sample[0] - series[-1][0] >= self.trace_period_s:
@@ -517,7 +528,7 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
         'watchdog_trips': sum(v['watchdog_trips'] for v in robots.values()),
         'world_states': trace.world_states,
         'bad_payloads': dict(trace.bad_payloads),
-        'events': list(trace.events),
+        'events': sorted(trace.events, key=lambda e: e['t_s']),
     }
     if extra:
         report.update(extra)

@@ -134,6 +134,23 @@ def _executable_dir(exe_dir: Optional[Path]) -> Path:
                          'workspace or run scripts/setup.sh') from None
 
 
+def _available(launcher: str) -> bool:
+    """Return whether the module a generated launcher imports exists (node not written yet)."""
+    import importlib.util
+    import re
+    try:
+        text = Path(launcher).read_text(encoding='utf-8', errors='replace')[:4096]
+    except OSError:
+        return False
+    match = re.search(r'^from ([\w.]+) import', text, re.MULTILINE)
+    if match is None:
+        return True
+    try:
+        return importlib.util.find_spec(match.group(1)) is not None
+    except (ImportError, ValueError):
+        return False
+
+
 def _resolve(folder: Path, exe: str) -> str:
     path = folder / exe
     if not (path.is_file() and os.access(path, os.X_OK)):
@@ -143,12 +160,17 @@ def _resolve(folder: Path, exe: str) -> str:
 
 
 def _facts(path: str, criterion: Optional[str]) -> ScenarioFacts:
+    # The simulator's own validation (schema and geometry, with its robots' body radius), so
+    # that what the runner accepts is what the simulator accepts.
     from omni_mm.world.scenario import load_scenario, ScenarioError
+    from omni_mm.world.world import load_default_robot_params
     try:
-        sc = load_scenario(path)
-    except ScenarioError as error:
+        radius = load_default_robot_params('two_link').body_radius_m
+        sc = load_scenario(path, body_radius_m=radius)
+    except (ScenarioError, ConfigError) as error:
         raise UsageError(str(error)) from None
-    chosen = criterion or getattr(sc, 'success', None) or default_criterion(len(sc.objects))
+    chosen = criterion or getattr(sc, 'success', None) or default_criterion(
+        [o.carriers for o in sc.objects], len(sc.robots))
     if chosen == 'all_delivered' and not sc.objects:
         raise UsageError(f'{sc.source}: success criterion all_delivered needs objects')
     obstacles = tuple({'kind': o.kind, 'center': list(o.center), 'radius': o.radius,
@@ -195,6 +217,11 @@ class Plan:
         folder = _executable_dir(opts.exe_dir)
         self.simulator = _resolve(folder, self.params.simulator_executable)
         self.agent_exes = [(n, _resolve(folder, n)) for n in nodes]
+        self.skipped: List[str] = []
+        if opts.nodes is None and self.mode == 'processes':
+            # The default list names every agent node; start those that are installed.
+            self.skipped = [n for n, exe in self.agent_exes if not _available(exe)]
+            self.agent_exes = [(n, exe) for n, exe in self.agent_exes if n not in self.skipped]
         self.time_limit_s = opts.time_limit or self.facts.time_limit_s
         self.seed = opts.seed if opts.seed is not None else self.facts.seed
 
@@ -258,6 +285,42 @@ def _write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
+def _watch(plan: Plan, executor, trace: MissionTrace, supervisor: Supervisor,
+           signals: _Signals, progress: Progress, wall0: float):
+    """Spin until the mission is decided; return ``(outcome, reason, failure or None)``."""
+    p = plan.params
+    last_sim, last_advance = -1.0, time.monotonic()
+    next_shm = time.monotonic()
+    while True:
+        executor.spin_once(timeout_sec=p.spin_period_s)
+        now = time.monotonic()
+        if signals.count:
+            return 'interrupted', f'interrupted by {signals.name}', None
+        exited = supervisor.poll()
+        if exited:
+            child = exited[0]
+            reason = f'node {child.name} (pid {child.pid}) exited with code {child.returncode}'
+            return 'node_exited', reason, {
+                'node': child.name, 'pid': child.pid, 'exit_code': child.returncode,
+                'log_tail': supervisor.log_tail(child, p.log_tail_lines)}
+        verdict = trace.verdict(plan.time_limit_s, p.collision_policy)
+        if verdict is not None:
+            return verdict[0], verdict[1], None
+        if trace.sim_time_s > last_sim:
+            last_sim, last_advance = trace.sim_time_s, now
+        if trace.world_states == 0 and now - wall0 > p.startup_timeout_s:
+            return 'startup_timeout', (f'no /sim/world_state within {p.startup_timeout_s:g} s '
+                                       'of wall time'), None
+        if trace.world_states and now - last_advance > p.stall_timeout_s:
+            return 'stalled', (f'simulated time stuck at {trace.sim_time_s:.2f} s for '
+                               f'{p.stall_timeout_s:g} s of wall time'), None
+        if now >= next_shm:
+            supervisor.note_shm()
+            next_shm = now + p.shm_scan_period_s
+        progress.update(now, trace.sim_time_s, status_text(
+            trace.phase(), trace.delivered(), len(trace.objects), trace.roles()))
+
+
 def run(plan: Plan) -> int:
     """Run the planned mission; return the exit code (0 success, 1 failure)."""
     import rclpy
@@ -302,46 +365,19 @@ def run(plan: Plan) -> int:
                 progress.message(f'mission {plan.facts.name}: {len(supervisor.children)} '
                                  f'processes ({plan.mode}), domain {plan.domain_id}, '
                                  f'logs in {log_dir}')
-                last_sim, last_advance = -1.0, time.monotonic()
-                next_shm = time.monotonic()
-                while True:
-                    executor.spin_once(timeout_sec=p.spin_period_s)
-                    now = time.monotonic()
-                    if signals.count:
-                        outcome, reason = 'interrupted', f'interrupted by {signals.name}'
-                        break
-                    exited = supervisor.poll()
-                    if exited:
-                        child = exited[0]
-                        outcome = 'node_exited'
-                        reason = (f'node {child.name} (pid {child.pid}) exited with code '
-                                  f'{child.returncode}')
-                        failure = {'node': child.name, 'pid': child.pid,
-                                   'exit_code': child.returncode,
-                                   'log_tail': supervisor.log_tail(child, p.log_tail_lines)}
-                        break
-                    verdict = trace.verdict(plan.time_limit_s, p.collision_policy)
-                    if verdict is not None:
-                        outcome, reason = verdict
-                        break
-                    if trace.sim_time_s > last_sim:
-                        last_sim, last_advance = trace.sim_time_s, now
-                    if trace.world_states == 0 and now - wall0 > p.startup_timeout_s:
-                        outcome = 'startup_timeout'
-                        reason = (f'no /sim/world_state within {p.startup_timeout_s:g} s of '
-                                  'wall time')
-                        break
-                    if trace.world_states and now - last_advance > p.stall_timeout_s:
-                        outcome = 'stalled'
-                        reason = (f'simulated time stuck at {trace.sim_time_s:.2f} s for '
-                                  f'{p.stall_timeout_s:g} s of wall time')
-                        break
-                    if now >= next_shm:
-                        supervisor.note_shm()
-                        next_shm = now + p.shm_scan_period_s
-                    progress.update(now, trace.sim_time_s, status_text(
-                        trace.phase(), trace.delivered(), len(trace.objects), trace.roles()))
+                if plan.skipped:
+                    progress.message(f'not installed, not started: {", ".join(plan.skipped)}')
+                try:
+                    outcome, reason, failure = _watch(plan, executor, trace, supervisor,
+                                                      signals, progress, wall0)
+                except Exception as error:  # noqa: B902 - any bug still ends in a report
+                    import traceback
+                    traceback.print_exc()
+                    outcome, reason = 'error', f'internal error of the runner: {error!r}'
                 wall_end = time.monotonic()
+                drain_until = wall_end + p.drain_s
+                while time.monotonic() < drain_until:
+                    executor.spin_once(timeout_sec=min(p.spin_period_s, p.drain_s))
                 progress.update(wall_end, trace.sim_time_s, status_text(
                     trace.phase(), trace.delivered(), len(trace.objects), trace.roles()),
                     force=True)
