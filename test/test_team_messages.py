@@ -3,11 +3,10 @@
 
 import json
 
-import pytest
-
 from omni_mm.agent import team_messages as tm
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
+import pytest
 
 CARRIERS = (tm.Carrier('robot1', 0, 1.5), tm.Carrier('robot2', 1, 2.0))
 BODIES = [

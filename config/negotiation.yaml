@@ -1,0 +1,25 @@
+# Negotiation (team protocol) parameters: mirrors omni_mm.agent.negotiation.NegotiationParams.
+negotiation:
+  ros__parameters:
+    robot_id: robot1            # usually set from the namespace by the node
+    goal_xy: [0.0, 0.0]         # m, map; used when goal_set
+    goal_set: false
+    heartbeat_period_s: 0.2
+    peer_timeout_s: 1.0
+    bid_window_s: 0.5
+    cfp_retry_s: 1.0
+    cfp_max_rounds: 5
+    abandon_cooldown_s: 5.0
+    award_timeout_s: 0.4
+    award_retries: 3
+    bid_hold_s: 2.0
+    claim_timeout_s: 2.0
+    ready_repeat_s: 0.5
+    repeats: 3
+    blocked_switch_s: 2.0
+    release_s: 1.0
+    release_timeout_s: 5.0
+    max_message_age_s: 5.0
+    dedup_window: 256
+    cost_detour_factor: 1.0
+    default_carriers: 2
