@@ -69,4 +69,4 @@ control:
       robot_radius_m: 0.3
       safety_m: 0.1
       speed_m_s: 0.4
-      min_speed_ratio: 0.2
+      min_speed_ratio: 0.5

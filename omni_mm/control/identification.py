@@ -12,8 +12,10 @@ The model is linear in the grouped parameters: :math:`B(q)\tau = Y(q, \dot q, \d
 
 * :func:`batch_least_squares` (offline over a recorded trajectory).
 
-Both report the excitation: the condition number of the column-scaled stacked regressor (each
-column divided by its norm, so parameters of different units compare). Above
+Both report the excitation: the condition number of the stacked regressor with every column
+weighted by a typical magnitude of its parameter (a prior estimate, so the check measures how
+well every parameter's contribution to the torques is excited; unit-norm columns without a
+prior). Above
 ``max_condition_number`` the data do not determine every parameter and neither estimator claims
 convergence.
 """
@@ -25,26 +27,33 @@ import numpy as np
 from omni_mm.control.params import IdentificationParams
 
 
-def scaled_condition_number(y: np.ndarray) -> float:
-    """Return cond(Y S) with S scaling every column of Y to unit norm (inf for a zero column).
+def scaled_condition_number(y: np.ndarray, scale: Optional[np.ndarray] = None) -> float:
+    """Return cond(Y S) of a stacked regressor, inf when some parameter is not seen at all.
 
     :param y: stacked regressor, shape (rows, n_p)
+    :param scale: typical magnitude of every parameter (e.g. a prior estimate): columns are
+        weighted by it, so cond measures how well each parameter's *contribution* to the torques
+        is excited; default: every column scaled to unit norm
     """
     y = np.asarray(y, dtype=float)
     norms = np.linalg.norm(y, axis=0)
     if y.shape[0] < y.shape[1] or np.any(norms <= 1e-12 * max(norms.max(), 1e-300)):
         return float('inf')
-    s = np.linalg.svd(y / norms, compute_uv=False)
+    weights = 1.0 / norms if scale is None else np.abs(np.asarray(scale, dtype=float))
+    if np.any(weights <= 0.0):
+        return float('inf')
+    s = np.linalg.svd(y * weights, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0.0 else float('inf')
 
 
-def _information_condition(info: np.ndarray) -> float:
-    """Return the scaled condition number sqrt(cond(D^-1/2 I D^-1/2)) of an information matrix."""
+def _information_condition(info: np.ndarray, scale: Optional[np.ndarray]) -> float:
+    """Return cond(S Y) from the information matrix Y^T Y (the square root of cond(S I S))."""
     d = np.diag(info)
     if np.any(d <= 0.0):
         return float('inf')
-    w = np.linalg.eigvalsh(info / np.sqrt(np.outer(d, d)))
-    return float(np.sqrt(w[-1] / w[0])) if w[0] > 0.0 else float('inf')
+    w = 1.0 / np.sqrt(d) if scale is None else np.abs(np.asarray(scale, dtype=float))
+    ev = np.linalg.eigvalsh(info * np.outer(w, w))
+    return float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 0.0 else float('inf')
 
 
 class BatchResult(NamedTuple):
@@ -57,11 +66,14 @@ class BatchResult(NamedTuple):
 
 
 def batch_least_squares(y_stack: np.ndarray, b_stack: np.ndarray,
-                        params: IdentificationParams) -> BatchResult:
+                        params: IdentificationParams,
+                        scale: Optional[np.ndarray] = None) -> BatchResult:
     """Solve min ||Y P - b|| over a stacked trajectory.
 
     :param y_stack: regressors stacked, shape (rows, n_p) (or (samples, dof, n_p))
     :param b_stack: generalized inputs B tau stacked, shape (rows,) (or (samples, dof))
+    :param scale: typical parameter magnitudes for the excitation check
+        (:func:`scaled_condition_number`)
     :returns: estimate, condition number, excitation flag, residual
     """
     y = np.asarray(y_stack, dtype=float)
@@ -69,7 +81,7 @@ def batch_least_squares(y_stack: np.ndarray, b_stack: np.ndarray,
     y = y.reshape(-1, y.shape[-1])
     if y.shape[0] != b.shape[0]:
         raise ValueError(f'regressor rows {y.shape[0]} and inputs {b.shape[0]} differ')
-    cond = scaled_condition_number(y)
+    cond = scaled_condition_number(y, scale)
     est, *_ = np.linalg.lstsq(y, b, rcond=None)
     res = float(np.sqrt(np.mean((y @ est - b) ** 2))) if b.size else 0.0
     return BatchResult(est, cond, bool(cond <= params.max_condition_number), res)
@@ -81,12 +93,17 @@ class RecursiveLeastSquares:
     :param n_params: number of grouped parameters
     :param params: forgetting factor, initial covariance, excitation and convergence thresholds
     :param initial: initial estimate (default zero)
+    :param scale: typical parameter magnitudes for the excitation check (default: the
+        initial estimate when given and nonzero, else unit-norm columns)
     """
 
     def __init__(self, n_params: int, params: IdentificationParams,
-                 initial: Optional[np.ndarray] = None):
+                 initial: Optional[np.ndarray] = None, scale: Optional[np.ndarray] = None):
         self.params = params
         self.n = int(n_params)
+        if scale is None and initial is not None and np.all(np.asarray(initial) != 0.0):
+            scale = np.abs(np.asarray(initial, dtype=float))
+        self.scale = None if scale is None else np.asarray(scale, dtype=float)
         self.reset(initial)
 
     def reset(self, initial: Optional[np.ndarray] = None) -> None:
@@ -119,7 +136,7 @@ class RecursiveLeastSquares:
     @property
     def condition_number(self) -> float:
         """Return the column-scaled condition number of the (forgetting-weighted) data so far."""
-        return _information_condition(self.information)
+        return _information_condition(self.information, self.scale)
 
     @property
     def excited(self) -> bool:

@@ -224,7 +224,7 @@ class VfhParams:
     safety_m: float = param(0.1, 'extra enlargement margin', unit='m', low=0.0, high=5.0)
     speed_m_s: float = param(0.4, 'cruise speed of the baseline', unit='m/s', low=0.0,
                              high=20.0, low_open=True)
-    min_speed_ratio: float = param(0.2, 'speed fraction kept in a dense chosen sector',
+    min_speed_ratio: float = param(0.5, 'speed fraction kept in a dense chosen sector',
                                    low=0.0, high=1.0)
 
     def __post_init__(self):

@@ -1,0 +1,346 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Unit tests of the control laws: configuration, filter, forces, fuzzy, identification, IK."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omni_mm.control.closed_loop import Circle, ring_ranges, Ring
+from omni_mm.control.extended_jacobian import WholeBodyIK
+from omni_mm.control.feedback_linearization import saturate_affine
+from omni_mm.control.fuzzy import FuzzyImpedance, FuzzyParams, MembershipFunction
+from omni_mm.control.identification import (batch_least_squares, RecursiveLeastSquares,
+                                            scaled_condition_number)
+from omni_mm.control.impedance import critical_damping, ImpedanceFilter, zoh_matrices
+from omni_mm.control.obstacle_force import obstacle_force
+from omni_mm.control.params import (ConfigError, ControlParams, IkParams,
+                                    ObstacleForceParams)
+from omni_mm.control.pipeline import Reference, WholeBodyController
+from omni_mm.control.potential_field import potential_field_velocity
+from omni_mm.control.vfh import vfh_velocity
+from omni_mm.models.mobile_manipulator import MobileManipulator
+from omni_mm.models.params import load_robot_params
+from omni_mm.params import from_mapping, load_yaml
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+
+
+@pytest.fixture(scope='module')
+def model():
+    return MobileManipulator.from_params(load_robot_params(CONFIG / 'robot.yaml'))
+
+
+@pytest.fixture(scope='module')
+def model3():
+    return MobileManipulator.from_params(load_robot_params(CONFIG / 'robot_3link.yaml'))
+
+
+@pytest.fixture(scope='module')
+def params():
+    return ControlParams.load(CONFIG / 'control.yaml')
+
+
+# ------------------------------------------------------------------------------- configuration
+def test_yaml_keys_validate_and_mirror_defaults():
+    section = load_yaml(CONFIG / 'control.yaml')['control']['ros__parameters']
+    loaded = from_mapping(ControlParams, section)
+    for group, values in section.items():
+        if isinstance(values, dict):
+            assert set(values) == {f for f in getattr(loaded, group).__dataclass_fields__}, group
+    fuzzy = FuzzyParams.load(CONFIG / 'fuzzy.yaml')
+    assert len(fuzzy.rules) >= 3
+
+
+@pytest.mark.parametrize('section, key, value, message', [
+    ('impedance', 'mass_kg', 0.0, 'impedance.mass_kg'),
+    ('ik', 'method', 'magic', 'ik.method'),
+    ('obstacle', 'influence_m', -1.0, 'obstacle.influence_m'),
+    ('ik', 'typo_gain', 1.0, 'unknown parameter'),
+])
+def test_bad_values_name_the_parameter(section, key, value, message):
+    with pytest.raises(ConfigError, match=message.replace('.', r'\.')):
+        from_mapping(ControlParams, {section: {key: value}})
+
+
+def test_fuzzy_config_errors_are_clear(tmp_path):
+    bad = tmp_path / 'fuzzy.yaml'
+    bad.write_text('fuzzy:\n  inputs: [{name: force, sets: [{label: weak, shape: left, '
+                   'points: [0.5, 3.0]}]}]\n  rules: [{when: [force is huge]}]\n')
+    with pytest.raises(ConfigError, match='no set .huge.'):
+        FuzzyParams.load(bad)
+    with pytest.raises(ConfigError, match='increasing'):
+        MembershipFunction('x', 'triangle', (3.0, 1.0, 2.0))
+
+
+def test_extended_method_needs_a_square_jacobian(model):
+    with pytest.raises(ValueError, match='additional task rows'):
+        WholeBodyIK(model, IkParams(additional_tasks=('platform_yaw',)))
+
+
+# ---------------------------------------------------------------------------- impedance filter
+def test_exact_discretisation_matches_the_analytic_step_response():
+    m, k = 2.0, 50.0
+    b = critical_damping(m, k)
+    filt = ImpedanceFilter(m, b, k, dim=1)
+    f, dt = 10.0, 0.05
+    w = math.sqrt(k / m)
+    for i in range(1, 41):
+        e, _, _ = filt.step([f], dt)
+        t = i * dt
+        exact = f / k * (1.0 - (1.0 + w * t) * math.exp(-w * t))
+        assert e[0] == pytest.approx(exact, abs=1e-12)
+
+
+@pytest.mark.parametrize('m, b, k', [(1.0, 0.0, 10.0), (1.0, 3.0, 0.0), (1.0, 0.0, 0.0),
+                                     (0.5, 40.0, 2.0)])
+def test_zoh_matrices_match_fine_integration(m, b, k):
+    dt = 0.1
+    phi, gamma = zoh_matrices(m, b, k, dt)
+    x = np.array([0.3, -0.2])
+    f = 1.5
+    y = x.copy()
+    h = dt / 20000
+    for _ in range(20000):   # midpoint rule, error O(h^2)
+        acc = (f - b * y[1] - k * y[0]) / m
+        mid = y + 0.5 * h * np.array([y[1], acc])
+        y = y + h * np.array([mid[1], (f - b * mid[1] - k * mid[0]) / m])
+    np.testing.assert_allclose(phi @ x + gamma * f, y, atol=1e-8)
+
+
+def test_implicit_filter_is_stable_for_a_large_step_and_converges_to_f_over_k():
+    filt = ImpedanceFilter(0.1, 0.0, 1e4, dim=2, method='implicit')
+    for _ in range(2000):
+        e, _, _ = filt.step([5.0, -5.0], 0.1)
+    np.testing.assert_allclose(e, [5e-4, -5e-4], rtol=1e-6)
+
+
+def test_critically_damped_filter_does_not_overshoot_and_offset_is_bounded():
+    filt = ImpedanceFilter(1.0, critical_damping(1.0, 10.0), 10.0, max_offset=0.5)
+    history = [filt.step([3.0, 0.0], 0.01)[0][0] for _ in range(1000)]
+    assert max(history) <= 0.3 + 1e-9
+    assert history[-1] == pytest.approx(0.3, abs=1e-6)
+    for _ in range(500):
+        e, _, _ = filt.step([100.0, 0.0], 0.01)
+    assert np.linalg.norm(e) <= 0.5 + 1e-12
+
+
+# ----------------------------------------------------------------------------- obstacle force
+def test_force_points_away_from_the_echo_and_rotates_into_the_world():
+    p = ObstacleForceParams(law='linear', influence_m=1.0, spring_n_per_m=10.0)
+    bearings = np.array([0.0, math.pi / 2, math.pi, -math.pi / 2])
+    ranges = np.array([0.4, np.inf, 2.0, np.inf])   # echo ahead only
+    out = obstacle_force(ranges, bearings, math.pi / 2, p)
+    np.testing.assert_allclose(out.force_base, [-6.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out.force_world, [0.0, -6.0], atol=1e-12)
+    assert out.closest_m == 0.4 and out.active == 1
+    none = obstacle_force(np.array([1.0, 1.5, np.inf, 3.0]), bearings, 0.0, p)
+    np.testing.assert_allclose(none.force_world, 0.0)
+
+
+def test_potential_law_grows_without_bound_until_the_clip():
+    p = ObstacleForceParams(law='potential', influence_m=1.0, potential_gain_n_m2=1.0,
+                            max_force_n=50.0)
+    mags = [np.linalg.norm(obstacle_force([d], [0.0], 0.0, p).force_base)
+            for d in (0.9, 0.5, 0.3, 0.2, 0.01)]
+    assert all(a < b for a, b in zip(mags[:3], mags[1:4]))
+    assert mags[1] == pytest.approx((1 / 0.5 - 1) / 0.25)
+    assert mags[-1] == pytest.approx(50.0)
+
+
+def test_ring_ray_cast_hits_a_circle_ahead():
+    ranges = ring_ranges((0.0, 0.0, 0.0), [Circle(2.0, 0.0, 0.5)], Ring(4, 0.3, 3.0))
+    assert ranges[0] == pytest.approx(1.2)
+    assert np.all(np.isinf(ranges[1:]))
+
+
+# ------------------------------------------------------------------------------ fuzzy system
+def _simpful_system(fp):
+    simpful = pytest.importorskip('simpful')
+    fs = simpful.FuzzySystem(show_banner=False, verbose=False,
+                             operators=['AND_PRODUCT'] if fp.t_norm == 'product' else None)
+    for var in fp.inputs:
+        terms = []
+        for mf in var.sets:
+            p = mf.points
+            if mf.shape == 'triangle':
+                f = simpful.Triangular_MF(*p)
+            elif mf.shape == 'trapezoid':
+                f = simpful.Trapezoidal_MF(*p)
+            elif mf.shape == 'gaussian':
+                f = simpful.Gaussian_MF(*p)
+            elif mf.shape == 'left':
+                f = simpful.Trapezoidal_MF(-1e6, -1e6, p[0], p[1])
+            else:
+                f = simpful.Trapezoidal_MF(p[0], p[1], 1e6, 1e6)
+            terms.append(simpful.FuzzySet(function=f, term=mf.label))
+        fs.add_linguistic_variable(var.name, simpful.LinguisticVariable(
+            terms, universe_of_discourse=[-1e3, 1e3]))
+    rules = []
+    for i, rule in enumerate(fp.rules):
+        fs.set_crisp_output_value(f'm{i}', rule.then.mass_kg)
+        fs.set_crisp_output_value(f'k{i}', rule.then.stiffness_n_per_m)
+        cond = ' AND '.join(f'({a.split()[0]} IS {a.split()[2]})' for a in rule.when)
+        rules += [f'IF {cond} THEN (M IS m{i})', f'IF {cond} THEN (K IS k{i})']
+    fs.add_rules(rules)
+    return fs
+
+
+def test_fuzzy_evaluator_matches_simpful():
+    fp = FuzzyParams.load(CONFIG / 'fuzzy.yaml')
+    ours = FuzzyImpedance(fp)
+    fs = _simpful_system(fp)
+    rng = np.random.default_rng(3)
+    for force in np.concatenate([[0.0, 0.5, 3.0, 8.0], rng.uniform(0.0, 12.0, 20)]):
+        fs.set_variable('force', float(force))
+        out = fs.Sugeno_inference(['M', 'K'])
+        m, b, k = ours.evaluate(force=float(force))
+        assert m == pytest.approx(out['M'], rel=1e-9)
+        assert k == pytest.approx(out['K'], rel=1e-9)
+        assert b == pytest.approx(critical_damping(m, k), rel=1e-12)
+
+
+def test_fuzzy_weak_force_is_stiff_strong_force_is_soft():
+    ours = FuzzyImpedance(FuzzyParams.load(CONFIG / 'fuzzy.yaml'))
+    m0, _, k0 = ours.evaluate(force=0.0)
+    m1, _, k1 = ours.evaluate(force=50.0)
+    assert k0 > 5 * k1 and m0 > m1
+    ks = [ours.evaluate(force=f)[2] for f in np.linspace(0.0, 10.0, 41)]
+    assert all(a >= b - 1e-12 for a, b in zip(ks, ks[1:]))   # monotone schedule
+
+
+# ---------------------------------------------------------------------------- identification
+def test_rls_and_batch_recover_synthetic_parameters_and_refuse_without_excitation(params):
+    rng = np.random.default_rng(7)
+    truth = np.array([3.0, -1.0, 0.5, 2.0])
+    rls = RecursiveLeastSquares(4, params.identification, initial=np.ones(4))
+    ys, bs = [], []
+    for _ in range(400):
+        y = rng.normal(size=(2, 4))
+        b = y @ truth + rng.normal(scale=1e-3, size=2)
+        rls.update(y, b)
+        ys.append(y)
+        bs.append(b)
+    np.testing.assert_allclose(rls.estimate, truth, atol=1e-3)
+    assert rls.converged and rls.condition_number < 10.0
+    batch = batch_least_squares(np.array(ys), np.array(bs), params.identification)
+    np.testing.assert_allclose(batch.estimate, truth, atol=1e-3)
+    assert batch.excited
+    # columns 2 and 3 always equal: not identifiable, so never "converged"
+    rls = RecursiveLeastSquares(4, params.identification, initial=np.ones(4))
+    for _ in range(400):
+        y = rng.normal(size=(2, 4))
+        y[:, 3] = y[:, 2]
+        rls.update(y, y @ truth)
+    assert not rls.excited and not rls.converged
+    assert scaled_condition_number(np.array([[1.0, 1.0], [2.0, 2.0]])) > 1e12
+
+
+# ------------------------------------------------------------------------------- baselines
+@pytest.mark.parametrize('method', ['potential_field', 'vfh'])
+def test_baselines_reach_the_goal_around_an_obstacle(params, method):
+    ring = Ring(16, 0.3, 3.0)
+    circles = [Circle(2.5, 0.25, 0.4)]
+    p, goal, dt = np.array([0.0, 0.0]), np.array([5.0, 0.0]), 0.05
+    worst = np.inf
+    for _ in range(1000):
+        ranges = ring_ranges((p[0], p[1], 0.0), circles, ring)
+        if method == 'vfh':
+            v = vfh_velocity(p, goal, ranges, ring.bearings, 0.0, params.vfh).velocity
+        else:
+            v = potential_field_velocity(p, goal, ranges, ring.bearings, 0.0,
+                                         params.potential_field)
+        p = p + v * dt
+        worst = min(worst, math.hypot(p[0] - 2.5, p[1] - 0.25) - 0.4 - 0.3)
+    assert np.linalg.norm(p - goal) < 0.1
+    assert worst > 0.0
+
+
+# ---------------------------------------------------------------------------------- IK, DLS
+@pytest.mark.parametrize('method', ['extended', 'pseudoinverse'])
+def test_velocity_ik_reproduces_the_task_rates(model, method):
+    tasks = ('platform_yaw', 'platform_offset')
+    ik = WholeBodyIK(model, IkParams(method=method, additional_tasks=tasks,
+                                     position_gain_per_s=0.0, nullspace_gain=0.0))
+    rng = np.random.default_rng(1)
+    q = np.array([0.5, -0.2, 0.3, -0.6, 1.2])
+    xd_ee = rng.normal(size=2)
+    ref = ik.reference(model.end_effector(q), xd_ee, np.zeros(2), q, (q[2], 0.2, 0.0),
+                       np.vstack([q[:2] - model.end_effector(q), np.zeros(2), np.zeros(2)]))
+    res = ik.velocity(q, ref)
+    np.testing.assert_allclose(model.jacobian(q) @ res.value, xd_ee, atol=1e-10)
+    if method == 'extended':
+        assert res.value[2] == pytest.approx(0.2)
+    assert not res.singular
+
+
+def test_acceleration_ik_matches_the_task_acceleration(model3):
+    ik = WholeBodyIK(model3, IkParams(kp_per_s2=0.0, kv_per_s=0.0))
+    q = np.array([0.1, 0.2, 0.3, -0.5, 1.0, 0.4])
+    qd = np.array([0.2, -0.1, 0.3, 0.5, -0.4, 0.2])
+    rng = np.random.default_rng(2)
+    xdd = rng.normal(size=6)
+    ref = ik.reference(model3.end_effector(q), np.zeros(3), xdd[:3], q,
+                       (q[2], 0.0, xdd[3]), np.vstack([np.zeros(2), np.zeros(2), xdd[4:]]))
+    ref = ref._replace(x=ik.task_value(q), xd=ik.task_jacobian(q) @ qd)
+    res = ik.acceleration(q, qd, ref)
+    lhs = ik.task_jacobian(q) @ res.value + ik.task_jacobian_dot(q, qd) @ qd
+    np.testing.assert_allclose(lhs, xdd, atol=1e-9)
+
+
+def test_damped_least_squares_stays_bounded_at_a_singularity(model, params):
+    # placement that needs the arm fully stretched: q2 = 0, the extended Jacobian is singular
+    ik = WholeBodyIK(model, params.ik)
+    q = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    ref = ik.reference(model.end_effector(q) + np.array([0.05, 0.0]), np.array([0.5, 0.0]),
+                       np.zeros(2), q)
+    res = ik.velocity(q, ref)
+    assert res.singular and res.sigma_min < params.ik.singular_threshold
+    assert np.all(np.isfinite(res.value)) and np.linalg.norm(res.value) < 50.0
+
+
+def test_affine_saturation_keeps_the_direction():
+    a, b, lim = np.array([10.0, -4.0]), np.array([1.0, 0.0]), np.array([3.0, 3.0])
+    tau, sat, alpha = saturate_affine(a, b, lim)
+    assert sat and alpha == pytest.approx(0.2)
+    np.testing.assert_allclose(tau, alpha * a + b)
+    tau, sat, alpha = saturate_affine(a * 0.1, b, lim)
+    assert not sat and alpha == 1.0
+
+
+# ------------------------------------------------------------------------------ pipeline API
+def test_pipeline_step_outputs_and_errors(model, params):
+    ctl = WholeBodyController(model, params)
+    q = np.array([1.0, 2.0, math.pi / 2, -0.6, 1.2])
+    ctl.reset(q)
+    ee = model.end_effector(q)
+    ref = Reference(ee, np.array([0.2, 0.0]), np.zeros(2))
+    out = ctl.step(0.0, q, np.zeros(5), ref, np.zeros(2), 0.02)
+    assert out.qd_cmd.shape == (5,) and out.joint_velocities.shape == (2,)
+    c, s = math.cos(q[2]), math.sin(q[2])
+    np.testing.assert_allclose(out.twist_base[:2], [c * out.qd_cmd[0] + s * out.qd_cmd[1],
+                                                    -s * out.qd_cmd[0] + c * out.qd_cmd[1]])
+    assert out.tau is None and not out.singular
+    np.testing.assert_allclose(model.jacobian(q) @ out.qd_cmd, [0.2, 0.0], atol=1e-9)
+    dyn = ctl.step(0.02, q, np.zeros(5), ref, np.zeros(2), 0.02, mode='dynamic')
+    assert dyn.tau.shape == (5,)
+    with pytest.raises(ValueError, match='mode'):
+        ctl.step(0.0, q, np.zeros(5), ref, np.zeros(2), 0.02, mode='fly')
+    with pytest.raises(ValueError, match='f_obs'):
+        ctl.step(0.0, q, np.zeros(5), ref, np.array([np.nan, 0.0]), 0.02)
+
+
+def test_comply_mode_yields_to_the_wrist_force(model, params):
+    ctl = WholeBodyController(model, params)
+    q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
+    ctl.reset(q)
+    ee = model.end_effector(q)
+    ref = Reference(ee, np.zeros(2), np.zeros(2))
+    for k in range(100):
+        out = ctl.step(k * 0.02, q, np.zeros(5), ref, np.zeros(2), 0.02, 'comply',
+                       f_wrist=np.array([10.0, 0.0]))
+        q = q + out.qd_cmd * 0.02
+    moved = model.end_effector(q) - ee
+    assert moved[0] > 0.2 and abs(moved[1]) < 0.02
+    assert out.qd_cmd[0] > 0.1      # the platform follows the pull, not only the arm
