@@ -93,7 +93,8 @@ class Bar:
         if not self.lifted:
             return
         f = np.sum(f_obj, axis=0) - damping * self.vel[:2]
-        torque = sum(float(np.cross(p - self.pose[:2], fk)) for p, fk in zip(pts, f_obj))
+        rel = pts - self.pose[None, :2]
+        torque = sum(float(r[0] * fk[1] - r[1] * fk[0]) for r, fk in zip(rel, f_obj))
         torque -= damping * self.spec.length_m ** 2 / 12.0 * self.vel[2]
         self.vel[:2] += dt * f / self.spec.mass_kg
         self.vel[2] += dt * torque / self.inertia

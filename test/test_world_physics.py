@@ -1,0 +1,272 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""World step: servo, energy and momentum, collisions, actuator safety, carrying, determinism."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from omni_mm.io import payloads
+from omni_mm.world.params import WorldParams
+from omni_mm.world.scenario import parse_scenario
+from omni_mm.world.world import load_default_robot_params, World
+
+RP = load_default_robot_params('two_link')
+
+
+def scenario(robots, objects=(), obstacles=(), size=(10.0, 10.0), walls=True, seed=1,
+             goal=(9.0, 9.0), tol=0.5, events=(), sensors=None):
+    data = dict(name='test', seed=seed, time_limit_s=100.0,
+                world={'size_m': list(size), 'walls': walls, 'obstacles': list(obstacles)},
+                robots=[{'id': f'robot{i + 1}', 'pose': list(p)} for i, p in enumerate(robots)],
+                objects=list(objects), goal={'position': list(goal), 'tolerance_m': tol},
+                events=list(events))
+    if sensors:
+        data['sensors'] = sensors
+    return parse_scenario(data, 'test', body_radius_m=RP.body_radius_m)
+
+
+def run(world, steps, cmds=None):
+    for _ in range(steps):
+        for rid, twist in (cmds or {}).items():
+            world.set_cmd_vel(rid, twist)
+            world.set_joint_command(rid, velocity=np.zeros(2))
+        world.step()
+
+
+def speed(world, rid='robot1'):
+    return float(np.linalg.norm(world.robot(rid).qd[:2]))
+
+
+def test_velocity_servo_tracks_cmd_vel_in_base_link():
+    w = World(scenario([(2.0, 2.0, math.pi / 2)]), WorldParams())
+    run(w, 100, {'robot1': (0.5, 0.0, 0.0)})
+    r = w.robot('robot1')
+    np.testing.assert_allclose(r.twist_body(), [0.5, 0.0, 0.0], atol=1e-3)
+    # facing +y: body x is world y; ramp 1.5 m/s^2 then 0.5 m/s for the rest of 2 s
+    assert r.q[1] - 2.0 == pytest.approx(0.5 * 2.0 - 0.5 * 0.5 ** 2 / 1.5, abs=0.02)
+    assert abs(r.q[0] - 2.0) < 1e-3
+    assert np.all(np.abs(r.tau[:3]) <= RP.limits.max_axle_torque_nm + 1e-12)
+    assert w.world_state()['robots'][0]['distance_m'] == pytest.approx(r.q[1] - 2.0, abs=1e-3)
+
+
+def _frictionless():
+    base = dataclasses.replace(RP.base, wheel_friction_nms=0.0)
+    arm = dataclasses.replace(RP.arm, joint_friction_nms=(0.0, 0.0))
+    return dataclasses.replace(RP, base=base, arm=arm)
+
+
+def test_zero_torque_conserves_energy_without_friction():
+    w = World(scenario([(5.0, 5.0, 0.0)]), WorldParams(), {'two_link': _frictionless()})
+    r = w.robot('robot1')
+    w.set_joint_command('robot1', effort=np.zeros(5))
+    r.qd[:] = [0.1, -0.05, 0.3, 0.8, -0.6]
+    e0 = r.model.kinetic_energy(r.q, r.qd)
+    for _ in range(50):
+        w.set_joint_command('robot1', effort=np.zeros(5))
+        w.step()
+    assert r.model.kinetic_energy(r.q, r.qd) == pytest.approx(e0, rel=1e-6)
+
+
+def test_robot_robot_contact_conserves_momentum_and_counts_both():
+    w = World(scenario([(3.0, 5.0, 0.0), (4.0, 5.0, 0.0)]), WorldParams(),
+              {'two_link': _frictionless()})
+    a, b = w.robot('robot1'), w.robot('robot2')
+    a.qd[0], b.qd[0] = 0.6, -0.2
+    p0 = a.qd[0] + b.qd[0]
+    for _ in range(40):
+        for rid in ('robot1', 'robot2'):
+            w.set_joint_command(rid, effort=np.zeros(5))
+        w.step()
+        assert np.linalg.norm(a.q[:2] - b.q[:2]) >= 2 * RP.body_radius_m - 1e-9
+    assert a.qd[0] + b.qd[0] == pytest.approx(p0, abs=1e-9)
+    assert w.tracker.collisions == {'robot1': 1, 'robot2': 1}
+
+
+def test_obstacle_collision_counted_once_per_contact_no_interpenetration():
+    obstacles = [{'id': 'pillar', 'circle': {'center': [4.0, 2.0], 'radius': 0.5}}]
+    w = World(scenario([(2.0, 2.0, 0.0)], obstacles=obstacles), WorldParams())
+    run(w, 150, {'robot1': (0.5, 0.0, 0.0)})                # drive in, keep pushing
+    r = w.robot('robot1')
+    assert np.linalg.norm(r.q[:2] - [4.0, 2.0]) >= 0.8 - 1e-9
+    assert w.tracker.collisions['robot1'] == 1
+    assert w.tracker.touching('robot1') == ['obstacle:pillar']
+    assert np.all(np.abs(r.tau[:3]) <= RP.limits.max_axle_torque_nm + 1e-12)
+    run(w, 60, {'robot1': (-0.5, 0.0, 0.0)})                # back off
+    run(w, 100, {'robot1': (0.5, 0.0, 0.0)})                # and again
+    state = w.world_state()['robots'][0]
+    assert state['collisions'] == 2
+    assert state['min_clearance_m'] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_command_timeout_stops_within_one_step():
+    p = WorldParams(cmd_timeout_s=0.5)
+    w = World(scenario([(2.0, 5.0, 0.0)]), p)
+    run(w, 50, {'robot1': (0.6, 0.0, 0.0)})
+    t_last = w.time_s - p.step_s                            # receipt of the last command
+    v_before = speed(w)
+    while w.time_s - t_last <= p.cmd_timeout_s + 1e-9:
+        w.step()
+        assert not w.robot('robot1').timed_out
+    speeds = []
+    for _ in range(40):
+        w.step()
+        speeds.append(speed(w))
+    r = w.robot('robot1')
+    assert r.timed_out and r.command_timeouts == 1
+    assert speeds[0] < v_before - 0.5 * p.max_linear_accel_mps2 * p.step_s  # braking at once
+    assert np.all(np.diff(speeds) <= 1e-9)
+    assert speeds[-1] < 1e-3                                # stopped at the ramp's rate
+
+
+@pytest.mark.parametrize('kind, value, reason', [
+    ('twist', (math.nan, 0.0, 0.0), 'not finite'),
+    ('twist', (0.0, math.inf, 0.0), 'not finite'),
+    ('twist', (1.2, 0.0, 0.0), 'speed'),
+    ('twist', (0.0, 0.0, 2.5), 'yaw rate'),
+    ('velocity', (0.0, 3.0), 'velocity[1]'),
+    ('velocity', (0.0,), '1 velocities'),
+    ('effort', (0.0, 0.0, 6.0, 0.0, 0.0), 'effort[2]'),
+    ('effort', (0.0, 0.0, 0.0, math.nan, 0.0), 'not finite'),
+])
+def test_bad_commands_are_rejected_and_robot_holds(kind, value, reason):
+    w = World(scenario([(2.0, 5.0, 0.0)]), WorldParams())
+    run(w, 40, {'robot1': (0.5, 0.0, 0.0)})
+    if kind == 'twist':
+        why = w.set_cmd_vel('robot1', value)
+    else:
+        why = w.set_joint_command('robot1', **{kind: value})
+    assert why is not None and reason in why
+    for _ in range(40):
+        w.step()
+    state = w.world_state()['robots'][0]
+    assert state['commands_rejected'] == 1 and reason in state['last_rejection']
+    assert speed(w) < 1e-3                                  # held still
+    assert w.set_cmd_vel('robot1', (0.3, 0.0, 0.0)) is None
+
+
+def test_estop_stops_whatever_is_commanded():
+    w = World(scenario([(2.0, 5.0, 0.0)]), WorldParams())
+    run(w, 40, {'robot1': (0.5, 0.0, 0.0)})
+    w.set_estop('robot1', True)
+    run(w, 40, {'robot1': (0.5, 0.0, 0.0)})
+    assert speed(w) < 1e-3
+    assert w.grasp('robot1', True) == (False, 'robot1 is e-stopped')
+    w.set_estop('robot1', False)
+    run(w, 60, {'robot1': (0.5, 0.0, 0.0)})
+    assert speed(w) == pytest.approx(0.5, abs=1e-3)
+
+
+def _pair(goal=(9.0, 9.0), tol=0.5):
+    """Two robots facing each other, a two-carrier bar lying between their end effectors."""
+    robots = [(3.0, 5.0, 0.0), (5.3, 5.0, math.pi)]
+    probe = World(scenario(robots), WorldParams())
+    e1, e2 = probe.robot('robot1').ee(), probe.robot('robot2').ee()
+    c, d = (e1 + e2) / 2.0, e2 - e1
+    bar = {'id': 'bar1', 'pose': [float(c[0]), float(c[1]), math.atan2(d[1], d[0])],
+           'length_m': float(np.linalg.norm(d)), 'mass_kg': 6.0, 'carriers': 2}
+    return World(scenario(robots, objects=[bar], goal=goal, tol=tol), WorldParams())
+
+
+def test_one_robot_cannot_drag_a_two_carrier_bar():
+    w = _pair()
+    ok, msg = w.grasp('robot1', True)
+    assert ok and '1/2' in msg
+    bar0 = w.bars[0].pose.copy()
+    run(w, 100, {'robot1': (-0.3, 0.0, 0.0)})               # pull away for 2 s
+    np.testing.assert_array_equal(w.bars[0].pose, bar0)
+    r = w.robot('robot1')
+    # held back: the arm straightens (about 0.2 m) and the spring stretches, then it stalls
+    assert abs(r.q[0] - 3.0) < 0.4 and speed(w) < 0.01
+    assert np.linalg.norm(r.f_ee) > 50.0 and r.f_ee[0] > 0.0
+    assert not w.bars[0].lifted
+
+
+def test_carried_bar_internal_force_rest_and_opposing_pulls():
+    w = _pair()
+    assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0]
+    assert w.bars[0].lifted
+    run(w, 100, {'robot1': (0.0, 0.0, 0.0), 'robot2': (0.0, 0.0, 0.0)})
+    assert w.bars[0].internal_force_n < 1.0
+    # both back away (body -x): they pull apart; the velocity-servoed arms yield until they
+    # straighten, then the tension builds
+    run(w, 80, {'robot1': (-0.2, 0.0, 0.0), 'robot2': (-0.2, 0.0, 0.0)})
+    assert w.bars[0].internal_force_n > 30.0
+    state = payloads.decode('world_state', json.dumps(w.world_state()))
+    assert state['objects'][0]['internal_force_n'] > 30.0
+    assert state['objects'][0]['carried_by'] == ['robot1', 'robot2']
+
+
+def test_carried_bar_moves_with_both_and_is_delivered():
+    w = _pair(goal=(4.15 + 0.8, 5.0), tol=0.3)
+    w.grasp('robot1', True)
+    w.grasp('robot2', True)
+    x0 = w.bars[0].pose[0]
+    run(w, 100, {'robot1': (0.4, 0.0, 0.0), 'robot2': (-0.4, 0.0, 0.0)})   # both toward +x
+    bar = w.bars[0]
+    # the bar follows the platforms, lagging by the compliance of the velocity-servoed arms
+    assert bar.pose[0] - x0 > 0.5
+    assert bar.pose[0] - x0 == pytest.approx(w.robot('robot1').q[0] - 3.0, abs=0.15)
+    assert bar.internal_force_n < 10.0
+    assert bar.delivered and 0.0 < bar.delivery_time_s <= w.time_s
+    assert w.grasp('robot1', False)[0] and not bar.lifted
+
+
+def test_grasp_refused_out_of_reach_and_taken():
+    w = _pair()
+    w.robot('robot1').q[0] -= 0.5
+    ok, msg = w.grasp('robot1', True)
+    assert not ok and 'tolerance' in msg
+    assert w.grasp('robot2', True)[0]
+    ok, msg = w.grasp('robot2', True)
+    assert not ok and 'already grasps' in msg
+    assert w.grasp('robot1', False) == (False, 'robot1 is not grasping anything')
+
+
+def test_scripted_event_adds_and_removes_obstacle():
+    events = [{'id': 'wall', 'trigger': {'time_s': 0.5}, 'action': 'add_obstacle',
+               'obstacle': {'circle': {'center': [0.0, 0.0], 'radius': 0.3}},
+               'relative_to': {'object': 'bar1', 'ahead_m': 1.0}},
+              {'id': 'gone', 'trigger': {'time_s': 1.0}, 'action': 'remove_obstacle',
+               'target': 'wall'}]
+    bar = {'id': 'bar1', 'pose': [5.0, 2.0, 0.0], 'length_m': 1.0, 'mass_kg': 3.0,
+           'carriers': 2}
+    w = World(scenario([(1.0, 1.0, 0.0)], objects=[bar], goal=(9.0, 2.0), events=events),
+              WorldParams())
+    run(w, 26)
+    assert w.events_fired == ['wall']
+    assert w.world_state()['obstacles'][-1]['center'] == pytest.approx([6.0, 2.0])
+    run(w, 25)
+    assert w.events_fired == ['wall', 'gone'] and w.obstacles == []
+
+
+def _sonar_driven_run(seed, steps=60):
+    """Run a trivial sonar-reactive controller; return the world_state JSON sequence."""
+    obstacles = [{'id': 'pillar', 'circle': {'center': [4.5, 5.0], 'radius': 0.4}}]
+    w = World(scenario([(2.0, 5.0, 0.0), (2.0, 7.0, 0.0)], obstacles=obstacles, seed=seed,
+                       sensors={'sonar': {'noise_std_m': 0.05}}), WorldParams())
+    out = []
+    for _ in range(steps):
+        ranges = w.sonar()
+        for i, rid in enumerate(w.robot_ids):
+            front = ranges[i, 0] if math.isfinite(ranges[i, 0]) else 3.0
+            w.set_cmd_vel(rid, (min(0.5, 0.2 * front), 0.0, 0.0))
+        w.step()
+        out.append(json.dumps(w.world_state(), sort_keys=True))
+    return out
+
+
+def test_determinism_same_seed_identical_different_seed_differs():
+    a, b, c = _sonar_driven_run(1), _sonar_driven_run(1), _sonar_driven_run(2)
+    assert a == b
+    assert a != c
+
+
+def test_reset_restores_initial_state():
+    w = World(scenario([(2.0, 5.0, 0.0)]), WorldParams())
+    first = json.dumps(w.world_state())
+    run(w, 20, {'robot1': (0.5, 0.0, 0.0)})
+    w.reset()
+    assert json.dumps(w.world_state()) == first
