@@ -1,0 +1,14 @@
+# Watchdog parameters: mirrors omni_mm.agent.watchdog.WatchdogParams.
+# Worst detection latency = largest time-out + check period = 0.25 s with these values.
+watchdog:
+  ros__parameters:
+    robot_id: robot1            # usually set from the namespace by the node
+    check_period_s: 0.05
+    streams: [odom, joint_states, sonar, perception, behaviour_state, joint_commands]
+    stream_timeouts_s: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
+    partner_timeout_s: 0.2
+    trip_on_partner_fault: true
+    no_progress_s: 2.0
+    min_progress_m: 0.05
+    trip_on_blocked: false
+    auto_reset_s: 0.0
