@@ -1,0 +1,116 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Closed-loop reproductions of the thesis' chapters III–V with the robot models (no ROS)."""
+
+import numpy as np
+import pytest
+
+from omni_mm.control import scenarios as sc
+from omni_mm.control.closed_loop import tracking_error
+from omni_mm.control.feedback_linearization import RegressorDynamics
+
+MARGIN_M = 0.1        # clearance required beyond the robot's footprint radius
+
+
+# ---------------------------------------------------------------------------- chapter III
+@pytest.mark.parametrize('n_links', [2, 3])
+def test_free_motion_tracking_error_below_1mm_after_the_transient(n_links):
+    run, _ = sc.chapter3(n_links, None, duration_s=12.0, amplitude=0.5, initial_error=0.03)
+    err = tracking_error(run)
+    assert err[0] > 0.02                       # starts off the path
+    assert err[run.t > 2.0].max() < 1e-3       # < 1 mm after the transient
+    if n_links == 3:
+        orient = np.abs(np.angle(np.exp(1j * (run.ee[:, 2] - run.x_d[:, 2]))))
+        assert orient[run.t > 2.0].max() < 1e-3
+    assert not run.singular.any() and not run.saturated.any()
+
+
+@pytest.mark.parametrize('n_links', [2, 3])
+@pytest.mark.parametrize('course', ['one_left', 'two'])
+def test_obstacles_no_contact_deviation_only_under_force_and_return(n_links, course):
+    run, circles = sc.chapter3(n_links, course, duration_s=30.0)
+    _, rp = sc.robot(n_links)
+    # the nominal path would hit the obstacle: avoidance is needed
+    nominal = min(abs(c.y - run.q[0, 1]) - c.radius - rp.body_radius_m for c in circles)
+    assert nominal < MARGIN_M
+    assert run.clearance.min() > MARGIN_M
+    force = np.linalg.norm(run.f_obs, axis=1)
+    dev = np.linalg.norm(run.x_r - run.x_d, axis=1)
+    first = int(np.argmax(force > 0.0))
+    assert first > 0 and dev[:first].max() == 0.0         # no deviation before any force
+    assert dev.max() > 0.05                               # it did bend the reference
+    last = len(force) - 1 - int(np.argmax(force[::-1] > 0.0))
+    settle = run.t[last] + 5.0
+    assert run.t[-1] > settle
+    assert dev[run.t > settle].max() < 1e-3               # back on the desired path
+    assert tracking_error(run)[-1] < 1e-3
+
+
+# ----------------------------------------------------------------------------- chapter IV
+def test_romni_linearised_exact_tracks_to_integrator_level_and_avoids():
+    free = sc.chapter4_base(None, duration_s=8.0, dt=0.005)
+    err = np.linalg.norm(free['xi'][:, :2] - free['xi_r'][:, :2], axis=1)
+    assert err[free['t'] > 1.0].max() < 1e-4
+    course = sc.chapter4_base('two', duration_s=22.0, dt=0.01)
+    assert course['clearance'].min() > MARGIN_M
+    wrong = sc.chapter4_base('two', duration_s=22.0, dt=0.01, grouped_error=0.3)
+    assert np.linalg.norm(wrong['xi'][:, :2] - wrong['xi_r'][:, :2], axis=1).max() < 0.02
+
+
+def test_manipulator_linearised_exact_wrong_and_identified():
+    model, _ = sc.robot(2)
+    exact, _ = sc.chapter4_manipulator(None, duration_s=6.0, dt=0.005)
+    e_exact = tracking_error(exact)[exact.t > 1.0].max()
+    assert e_exact < 1e-4                                  # ZOH/integrator level
+    wrong_pe = sc.perturbed(model, 0.3)
+    wrong, _ = sc.chapter4_manipulator(RegressorDynamics(model, wrong_pe), duration_s=6.0,
+                                       dt=0.005)
+    e_wrong = tracking_error(wrong)[wrong.t > 1.0].max()
+    assert e_exact < e_wrong < 0.02                        # bounded, but visibly worse
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    rls, batch = sc.identify(model, wrong_pe, params, exciting=True)
+    truth = model.grouped_parameters()
+    assert rls.converged and batch.excited
+    np.testing.assert_allclose(batch.estimate, truth, rtol=0.02)
+    np.testing.assert_allclose(rls.estimate, truth, rtol=0.02)
+    ident, _ = sc.chapter4_manipulator(RegressorDynamics(model, rls.estimate), duration_s=6.0,
+                                       dt=0.005)
+    e_ident = tracking_error(ident)[ident.t > 1.0].max()
+    assert e_ident * 5.0 < e_wrong
+
+
+def test_identification_refuses_without_excitation():
+    model, _ = sc.robot(2)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    rls, batch = sc.identify(model, sc.perturbed(model, 0.3), params, exciting=False,
+                             duration_s=3.0)
+    assert not batch.excited and batch.condition_number > params.identification \
+        .max_condition_number
+    assert not rls.converged
+
+
+def test_torque_saturation_holds_the_limits_without_wind_up():
+    model, _ = sc.robot(2)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    lin = sc.dataclasses.replace(params.linearization, ki_per_s3=50.0,
+                                 max_axle_torque_nm=0.2, max_joint_torque_nm=0.2)
+    p = params.replace(fuzzy_enabled=False, linearization=lin)
+    run, _ = sc.chapter4_manipulator(None, duration_s=8.0, dt=0.005, params=p)
+    assert run.saturated.mean() > 0.05
+    assert np.abs(run.tau).max() <= 0.2 + 1e-12
+    err = tracking_error(run)
+    assert err[run.t > 6.0].max() < 5e-3                   # recovers, no wind-up overshoot
+
+
+# ------------------------------------------------------------------------------ chapter V
+def test_fuzzy_is_never_dominated_by_a_fixed_impedance():
+    table = sc.chapter5_table()
+    for course, row in table.items():
+        fz_err, fz_clear = row['fuzzy']
+        assert fz_clear > MARGIN_M, course
+        for name in sc.FIXED_SETTINGS:
+            err, clear = row[name]
+            # no fixed setting is better on both free-space tracking and clearance
+            assert not (err < fz_err and clear > fz_clear), (course, name, row)
+        # the fuzzy scheduler keeps more clearance than the stiff (best-tracking) setting
+        # and tracks better in free space than the soft (best-clearance) setting
+        assert fz_clear > row['stiff'][1] and fz_err < row['soft'][0], (course, row)
