@@ -115,9 +115,15 @@ def _check_output(path: Optional[Path], what: str, suffixes: Sequence[str] = ())
     parent = path.parent if str(path.parent) else Path('.')
     if not parent.is_dir():
         raise UsageError(f'--{what} {path}: folder {parent} does not exist')
-    if not os.access(parent, os.W_OK | os.X_OK) or \
-            (path.exists() and not os.access(path, os.W_OK)):
-        raise UsageError(f'--{what} {path}: not writable')
+    try:
+        if path.exists():
+            with open(path, 'ab'):
+                pass
+        else:
+            with tempfile.NamedTemporaryFile(dir=parent, prefix=f'.{path.name}.'):
+                pass
+    except OSError as error:
+        raise UsageError(f'--{what} {path}: not writable ({error.strerror})') from None
 
 
 def _executable_dir(exe_dir: Optional[Path]) -> Path:

@@ -1,0 +1,271 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The mission runner end to end over DDS, with fake simulator and agent processes.
+
+The fakes are tiny rclpy programs started through ``--exe-dir`` exactly as the real executables
+are (``<dir>/<exe> --ros-args ...``): a simulator that publishes ``/sim/world_state`` and
+``/clock`` and delivers the object when the agent sends ``done``, and an agent that publishes a
+known number of messages once the runner's subscriptions are matched, and that can crash or
+ignore SIGINT/SIGTERM on request.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import jsonschema
+from mcap.reader import make_reader
+from omni_mm.nodes import mission
+from omni_mm.resources import schema_dir
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.e2e]
+
+SCENARIO = """name: fake_carry
+seed: 1
+time_limit_s: 60
+world: {size_m: [10.0, 10.0], obstacles: [{circle: {center: [5.0, 5.0], radius: 0.5}}]}
+robots: [{id: robot1, pose: [1.0, 1.0, 0.0]}]
+objects: [{id: bar1, pose: [3.0, 3.0, 0.0], length_m: 1.6, mass_kg: 6.0, carriers: 1}]
+goal: {position: [8.0, 8.0], tolerance_m: 0.5}
+"""
+
+CONFIG = """mission:
+  ros__parameters:
+    sigint_wait_s: 2.0
+    sigterm_wait_s: 1.0
+    sigkill_wait_s: 2.0
+    startup_timeout_s: 40.0
+    stall_timeout_s: 30.0
+"""
+
+FAKE_SIM = textwrap.dedent("""
+    import json, os, sys
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    rclpy.init(args=sys.argv)
+    node = rclpy.create_node('simulator')
+    node.declare_parameter('scenario', '')
+    pid_dir = os.environ.get('FAKE_PID_DIR')
+    if pid_dir:
+        open(os.path.join(pid_dir, f'simulator.{os.getpid()}'), 'w').close()
+    world = node.create_publisher(String, '/sim/world_state', 10)
+    clock = node.create_publisher(Clock, '/clock', 10)
+    state = {'t': 0.0, 'done': False}
+
+    def on_team(msg):
+        if json.loads(msg.data).get('kind') == 'done':
+            state['done'] = True
+
+    def tick():
+        state['t'] += 0.1
+        t = state['t']
+        done = state['done']
+        robot = {'id': 'robot1', 'pose': [1.0 + 0.1 * t, 1.0, 0.0], 'ee': [1.5, 1.0],
+                 'collisions': 0, 'min_clearance_m': 0.8, 'distance_m': 0.1 * t,
+                 'grasping': {'object': 'bar1', 'point': 0} if t > 1.0 else None,
+                 'estop': False}
+        bar = {'id': 'bar1', 'pose': [3.0, 3.0, 0.0], 'lifted': t > 1.5, 'delivered': done,
+               'delivery_time_s': t if done else None, 'internal_force_n': 2.0,
+               'carried_by': ['robot1'] if t > 1.0 else []}
+        world.publish(String(data=json.dumps({'stamp_s': t, 'robots': [robot],
+                                              'objects': [bar]})))
+        stamp = Clock()
+        stamp.clock.sec = int(t)
+        clock.publish(stamp)
+
+    node.create_subscription(String, '/team/messages', on_team, 10)
+    node.create_timer(0.01, tick)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+""")
+
+FAKE_AGENT = textwrap.dedent("""
+    import json, os, signal, sys, time
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Bool, Float64MultiArray, Int32, String
+
+    rclpy.init(args=sys.argv)
+    if os.environ.get('FAKE_IGNORE_SIGNALS'):  # after rclpy.init, which installs its own
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    node = rclpy.create_node('agent')
+    pid_dir = os.environ.get('FAKE_PID_DIR')
+    if pid_dir:
+        open(os.path.join(pid_dir, f'agent.{os.getpid()}'), 'w').close()
+    rid = node.get_namespace().strip('/')
+    team = node.create_publisher(String, '/team/messages', 10)
+    counter = node.create_publisher(Int32, 'fake_counter', 100)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_publisher(Bool, 'e_stop', latched).publish(Bool(data=False))
+    impedance = node.create_publisher(Float64MultiArray, 'impedance', 10)
+    assignment = node.create_publisher(String, 'assignment', 10)
+    started = time.monotonic()
+    crash_after = float(os.environ.get('FAKE_CRASH_AFTER_S', 'inf'))
+    state = {'sent': False}
+
+    def envelope(kind, seq, body):
+        return String(data=json.dumps({'version': 1, 'kind': kind, 'sender': rid,
+                                       'receiver': '*', 'seq': seq, 'stamp_s': 1.0,
+                                       'body': body}))
+
+    def tick():
+        if time.monotonic() - started > crash_after:
+            print('fake agent: crashing on purpose', flush=True)
+            os._exit(3)
+        # Wait for the runner's two subscriptions (monitor and recorder) on each topic.
+        if state['sent'] or team.get_subscription_count() < 2 or \\
+                counter.get_subscription_count() < 1:
+            return
+        state['sent'] = True
+        for i in range(25):
+            counter.publish(Int32(data=i))
+        impedance.publish(Float64MultiArray(data=[2.0, 20.0, 50.0]))
+        assignment.publish(String(data=json.dumps({
+            'version': 1, 'stamp_s': 1.0, 'robot': rid, 'object_id': 'bar1',
+            'grasp_index': 0, 'grasp_point': [2.2, 3.0], 'role': 'leader', 'leader': rid,
+            'partners': [], 'goal': [8.0, 8.0], 'phase': 'approach'})))
+        team.publish(envelope('object_found', 1, {
+            'object_id': 'bar1', 'pose': [3.0, 3.0, 0.0],
+            'grasp_points': [[2.2, 3.0], [3.8, 3.0]], 'carriers': 1}))
+        if not os.environ.get('FAKE_NO_DONE'):
+            # seq 2 is never sent: the report counts one dropped message
+            team.publish(envelope('done', 3, {'cfp_id': 'c1', 'object_id': 'bar1'}))
+
+    node.create_timer(0.05, tick)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+""")
+
+
+@pytest.fixture
+def setup(tmp_path, monkeypatch):
+    """Write the fakes, the scenario and a config with short shutdown waits."""
+    exe = tmp_path / 'exe'
+    exe.mkdir()
+    for name, source in (('simulator', FAKE_SIM), ('agent', FAKE_AGENT)):
+        path = exe / name
+        path.write_text(f'#!{sys.executable}\n' + source)
+        path.chmod(0o755)
+    (tmp_path / 'scenario.yaml').write_text(SCENARIO)
+    (tmp_path / 'mission.yaml').write_text(CONFIG)
+    pids = tmp_path / 'pids'
+    pids.mkdir()
+    monkeypatch.setenv('FAKE_PID_DIR', str(pids))
+    for var in ('FAKE_NO_DONE', 'FAKE_IGNORE_SIGNALS', 'FAKE_CRASH_AFTER_S'):
+        monkeypatch.delenv(var, raising=False)
+    return tmp_path
+
+
+def _argv(folder, *extra):
+    return ['--scenario', str(folder / 'scenario.yaml'), '--exe-dir', str(folder / 'exe'),
+            '--config', str(folder / 'mission.yaml'), '--log-dir', str(folder / 'logs'),
+            '--report', str(folder / 'report.json'), *extra]
+
+
+def _schema():
+    return json.loads((schema_dir() / 'mission_report.schema.json').read_text())
+
+
+def _alive(pid):
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().split(')')[-1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def test_a_mission_succeeds_and_leaves_report_recording_and_picture(setup):
+    rc = mission.main(_argv(setup, '--record', str(setup / 'run.mcap'),
+                            '--plot', str(setup / 'run.png'), '--quiet'))
+    report = json.loads((setup / 'report.json').read_text())
+    assert rc == 0, report['reason']
+    jsonschema.validate(report, _schema())
+    assert report['success'] and report['outcome'] == 'success'
+    assert report['objects']['bar1']['delivered'] is True
+    assert report['objects']['bar1']['carriers'] == ['robot1']
+    assert report['robots']['robot1']['role'] == 'leader'
+    assert report['messages'] == {'sent': 2, 'dropped': 1,
+                                  'by_kind': {'done': 1, 'object_found': 1},
+                                  'by_sender': {'robot1': 2}}
+    assert [n['name'] for n in report['nodes']] == ['simulator', 'robot1/agent']
+    assert all(not _alive(n['pid']) for n in report['nodes'])
+    # The MCAP, read back with the mcap library: topics and message counts.
+    with open(setup / 'run.mcap', 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[cid].topic: n
+              for cid, n in summary.statistics.channel_message_counts.items()}
+    assert counts['/robot1/fake_counter'] == 25
+    assert counts['/team/messages'] == report['messages']['sent'] == 2
+    assert counts['/robot1/e_stop'] == 1
+    assert counts['/robot1/impedance'] == 1 and counts['/robot1/assignment'] == 1
+    assert counts['/sim/world_state'] > 0 and counts['/clock'] > 0
+    assert {t: n for t, n in report['recording']['topics'].items() if n} == counts
+    types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert types['/robot1/fake_counter'] == 'std_msgs/msg/Int32'
+    assert (setup / 'run.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_a_crashing_node_fails_the_mission_and_is_named(setup, monkeypatch):
+    monkeypatch.setenv('FAKE_CRASH_AFTER_S', '1.0')
+    monkeypatch.setenv('FAKE_NO_DONE', '1')
+    rc = mission.main(_argv(setup, '--quiet'))
+    report = json.loads((setup / 'report.json').read_text())
+    jsonschema.validate(report, _schema())
+    assert rc == 1
+    assert report['outcome'] == 'node_exited' and not report['success']
+    assert report['failure']['node'] == 'robot1/agent'
+    assert report['failure']['exit_code'] == 3
+    assert 'robot1/agent' in report['reason']
+    assert any('crashing on purpose' in line for line in report['failure']['log_tail'])
+    crashed = {n['name']: n['crashed'] for n in report['nodes']}
+    assert crashed == {'simulator': False, 'robot1/agent': True}
+    assert all(not _alive(n['pid']) for n in report['nodes'])
+
+
+def test_ctrl_c_mid_run_leaves_no_process_behind(setup, monkeypatch, ros_env):
+    monkeypatch.setenv('FAKE_NO_DONE', '1')
+    monkeypatch.setenv('FAKE_IGNORE_SIGNALS', '1')  # the agent needs SIGKILL
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    runner = subprocess.Popen([sys.executable, '-m', 'omni_mm.nodes.mission',
+                               *_argv(setup)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        pids = []
+        while time.monotonic() < deadline and len(pids) < 2:
+            pids = [int(p.name.split('.')[1]) for p in (setup / 'pids').iterdir()]
+            time.sleep(0.05)
+        assert len(pids) == 2, 'the fakes did not start'
+        assert all(_alive(pid) for pid in pids)
+        runner.send_signal(signal.SIGINT)
+        out, _ = runner.communicate(timeout=60.0)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.wait()
+    assert runner.returncode == 1, out
+    assert not [pid for pid in pids if _alive(pid)], 'a child outlived the runner'
+    report = json.loads((setup / 'report.json').read_text())
+    jsonschema.validate(report, _schema())
+    assert report['outcome'] == 'interrupted' and 'SIGINT' in report['reason']
+    agent = next(n for n in report['nodes'] if n['name'] == 'robot1/agent')
+    assert agent['signals'] == ['SIGINT', 'SIGTERM', 'SIGKILL']
+    assert agent['exit_code'] == -9
+    assert report['removed_shm_files'], 'the SIGKILLed agent left shared memory behind'
+    assert not [f for f in report['removed_shm_files'] if (Path('/dev/shm') / f).exists()]

@@ -1,0 +1,165 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The mission's process supervisor against plain fake children (no ROS needed)."""
+
+import fcntl
+import os
+from pathlib import Path
+import subprocess
+import sys
+import textwrap
+import time
+
+from omni_mm.mission.supervisor import ChildSpec, owned_shm_files, Supervisor
+import pytest
+
+SLEEPER = textwrap.dedent("""
+    import os, signal, subprocess, sys, time
+    mode = sys.argv[1]
+    if mode in ('ignore_int', 'ignore_all'):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if mode == 'ignore_all':
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if mode == 'grandchild':
+        child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+        print('grandchild', child.pid, flush=True)
+    if mode == 'crash':
+        sys.exit(3)
+    print('ready', flush=True)
+    try:
+        time.sleep(60)
+    except KeyboardInterrupt:
+        sys.exit(0)
+""")
+
+SHM_HOLDER = textwrap.dedent("""
+    import fcntl, os, signal, sys, time
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    shm = sys.argv[1]
+    held = []
+    for name in ('fastdds_0123456789abcdef', 'fastdds_port7777', 'fastdds_port8888'):
+        open(os.path.join(shm, name), 'w').close()
+        lock = open(os.path.join(shm, name + '_el'), 'a')
+        fcntl.flock(lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        held.append(lock)
+    open(os.path.join(shm, 'sem.fastdds_port7777_mutex'), 'w').close()
+    held.append(open(os.path.join(shm, 'fast_datasharing_01.0f.aa.bb_0.0.1.2'), 'w'))
+    print('ready', flush=True)
+    time.sleep(60)
+""")
+
+
+def _wait_for(predicate, timeout_s=15.0):
+    """Wait (bounded) for a child process to reach a state; return whether it did."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def _alive(pid):
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().split(')')[-1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def _ready(child):
+    return 'ready' in child.log_path.read_text()
+
+
+def _spec(tmp_path, name, mode):
+    script = tmp_path / 'sleeper.py'
+    script.write_text(SLEEPER)
+    return ChildSpec(name, [sys.executable, str(script), mode])
+
+
+def test_a_crash_is_reported_once_with_its_exit_code(tmp_path):
+    with Supervisor(log_dir=tmp_path / 'logs') as sup:
+        child = sup.start(_spec(tmp_path, 'robot1/agent', 'crash'))
+        assert _wait_for(lambda: child.process.poll() is not None)
+        exited = sup.poll()
+        assert [c.name for c in exited] == ['robot1/agent'] and exited[0].returncode == 3
+        assert sup.poll() == []
+        assert child.summary()['crashed'] is True
+        assert child.log_path.name == 'robot1.agent.log'
+
+
+def test_stop_escalates_sigint_sigterm_sigkill_and_leaves_no_process(tmp_path):
+    sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=1.0, sigterm_wait_s=1.0,
+                     sigkill_wait_s=2.0)
+    with sup:
+        polite = sup.start(_spec(tmp_path, 'polite', 'normal'))
+        stubborn = sup.start(_spec(tmp_path, 'stubborn', 'ignore_int'))
+        deaf = sup.start(_spec(tmp_path, 'deaf', 'ignore_all'))
+        parent = sup.start(_spec(tmp_path, 'parent', 'grandchild'))
+        for child in (polite, stubborn, deaf, parent):
+            assert _wait_for(lambda c=child: _ready(c)), child.name
+        grandchild = int(parent.log_path.read_text().split()[1])
+        assert _alive(grandchild)
+        started = time.monotonic()
+        sup.stop_all()
+        elapsed = time.monotonic() - started
+    assert polite.signals == ['SIGINT'] and polite.returncode == 0
+    assert stubborn.signals == ['SIGINT', 'SIGTERM'] and stubborn.returncode == -15
+    assert deaf.signals == ['SIGINT', 'SIGTERM', 'SIGKILL'] and deaf.returncode == -9
+    for child in (polite, stubborn, deaf, parent):
+        assert not _alive(child.pid), child.name
+        assert child.summary()['crashed'] is False
+    assert _wait_for(lambda: not _alive(grandchild), 5.0), 'grandchild outlived the runner'
+    assert elapsed < 1.0 + 1.0 + 2.0 + 3.0  # bounded by the configured waits (plus slack)
+
+
+def test_sigkilled_child_leaves_no_shared_memory_but_shared_ports_survive(tmp_path):
+    shm = tmp_path / 'shm'
+    shm.mkdir()
+    script = tmp_path / 'holder.py'
+    script.write_text(SHM_HOLDER)
+    stranger_lock = None
+    stranger_file = shm / 'fastdds_fedcba9876543210_el'
+    stranger_file.write_text('')
+    sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=0.2, sigterm_wait_s=0.2,
+                     shm_dir=shm)
+    with sup:
+        child = sup.start(ChildSpec('holder', [sys.executable, str(script), str(shm)]))
+        assert _wait_for(lambda: _ready(child))
+        # Another live process (here: this test) also holds port 8888, as a second
+        # participant on the same port would.
+        stranger_lock = open(shm / 'fastdds_port8888_el', 'a')
+        fcntl.flock(stranger_lock, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        owned = owned_shm_files(child.pid, shm)
+        assert 'fastdds_0123456789abcdef_el' in owned
+        assert 'fast_datasharing_01.0f.aa.bb_0.0.1.2' in owned
+        assert 'fastdds_fedcba9876543210_el' not in owned
+        sup.stop_all()
+    try:
+        assert child.returncode == -9
+        left = sorted(p.name for p in shm.iterdir())
+        assert left == ['fastdds_fedcba9876543210_el', 'fastdds_port8888', 'fastdds_port8888_el']
+        assert 'sem.fastdds_port7777_mutex' in sup.removed_shm
+    finally:
+        stranger_lock.close()
+
+
+def test_owned_shm_files_of_a_dead_process_is_empty():
+    proc = subprocess.Popen([sys.executable, '-c', 'pass'])
+    proc.wait()
+    assert owned_shm_files(proc.pid) == []
+    assert os.path.isdir('/proc/self/fd')
+
+
+@pytest.mark.parametrize('fast', [False, True])
+def test_hurry_cuts_the_waits_short(tmp_path, fast):
+    sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=30.0, sigterm_wait_s=30.0)
+    with sup:
+        deaf = sup.start(_spec(tmp_path, 'deaf', 'ignore_all'))
+        assert _wait_for(lambda: _ready(deaf))
+        sup.hurry = True
+        started = time.monotonic()
+        sup.stop_all(fast=fast)
+        assert time.monotonic() - started < 10.0
+    assert deaf.returncode == -9
+    assert ('SIGINT' in deaf.signals) is (not fast)

@@ -1,0 +1,277 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Mission runner, without ROS: bad input, trace and verdict, report schema, picture, MCAP."""
+
+import json
+from pathlib import Path
+import sys
+
+import jsonschema
+from mcap.reader import make_reader
+from omni_mm.mission import config as mission_config
+from omni_mm.mission.plot import draw
+from omni_mm.mission.progress import Progress, status_text
+from omni_mm.mission.recorder import McapRecorder, message_definition
+from omni_mm.mission.report import build_report, default_criterion, MissionTrace, ScenarioFacts
+from omni_mm.nodes import mission
+from omni_mm.params import to_mapping
+from omni_mm.resources import config_path, schema_dir
+import pytest
+
+SCENARIO = """name: tiny
+seed: 3
+time_limit_s: 20
+world: {size_m: [10.0, 10.0], obstacles: [{circle: {center: [5.0, 5.0], radius: 0.5}}]}
+robots: [{id: robot1, pose: [1.0, 1.0, 0.0]}]
+objects: [{id: bar1, pose: [3.0, 3.0, 0.0], length_m: 1.6, mass_kg: 6.0, carriers: 1}]
+goal: {position: [8.0, 8.0], tolerance_m: 0.5}
+"""
+
+
+def _schema():
+    return json.loads((schema_dir() / 'mission_report.schema.json').read_text())
+
+
+def _facts(criterion='all_delivered', objects=(('bar1', 1),)):
+    return ScenarioFacts(name='tiny', source='tiny.yaml', seed=3, time_limit_s=20.0,
+                         robots=('robot1', 'robot2'), objects=tuple(objects), goal=(8.0, 8.0),
+                         goal_tolerance_m=0.5, criterion=criterion, world_size_m=(10.0, 10.0),
+                         obstacles=({'kind': 'circle', 'center': [5.0, 5.0], 'radius': 0.5,
+                                     'size': [0.0, 0.0], 'yaw': 0.0},),
+                         object_poses=((3.0, 3.0, 0.0),)[:len(objects)],
+                         object_lengths_m=(1.6,)[:len(objects)])
+
+
+def _world_state(t, *, delivered=False, grasp=None, collisions=0, estop=False, pose1=None):
+    x = 1.0 + 0.3 * t
+    return {
+        'version': 1, 'stamp_s': t, 'step': int(t / 0.02),
+        'robots': [
+            {'id': 'robot1', 'pose': list(pose1 or [x, 1.0, 0.0]), 'ee': [x + 0.5, 1.0],
+             'collisions': collisions, 'min_clearance_m': 0.7, 'distance_m': 0.3 * t,
+             'grasping': {'object': 'bar1', 'point': 0} if grasp else None, 'estop': estop},
+            {'id': 'robot2', 'pose': [1.0, 3.0, 0.0], 'ee': [1.5, 3.0], 'collisions': 0,
+             'min_clearance_m': None, 'distance_m': 0.0, 'grasping': None, 'estop': False}],
+        'objects': [{'id': 'bar1', 'pose': [3.0 + 0.1 * t, 3.0, 0.0], 'carriers': 1,
+                     'lifted': bool(grasp), 'delivered': delivered,
+                     'delivery_time_s': t if delivered else None, 'internal_force_n': 1.5,
+                     'grasp_points': [[2.2, 3.0], [3.8, 3.0]], 'holders': [None, None],
+                     'carried_by': ['robot1'] if grasp else []}]}
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    path = tmp_path / 'tiny.yaml'
+    path.write_text(SCENARIO)
+    return path
+
+
+@pytest.fixture
+def fake_exe_dir(tmp_path):
+    folder = tmp_path / 'exe'
+    folder.mkdir()
+    marker = tmp_path / 'started'
+    for name in ('simulator', 'agent'):
+        exe = folder / name
+        exe.write_text(f'#!{sys.executable}\nopen({str(marker)!r}, "a").write("{name}")\n')
+        exe.chmod(0o755)
+    return folder
+
+
+BAD_INPUT = [
+    ('no scenario', [], 'the following arguments are required: --scenario'),
+    ('unknown option', ['--scenario', '{scn}', '--bogus'], 'unrecognized arguments: --bogus'),
+    ('missing file', ['--scenario', '{tmp}/nope.yaml'], 'no such file'),
+    ('invalid scenario', ['--scenario', '{bad}'], 'robots'),
+    ('invalid yaml', ['--scenario', '{broken}'], 'invalid YAML'),
+    ('report folder missing', ['--scenario', '{scn}', '--report', '{tmp}/no/r.json'],
+     'does not exist'),
+    ('report is a folder', ['--scenario', '{scn}', '--report', '{tmp}'], 'expected a file'),
+    ('plot suffix', ['--scenario', '{scn}', '--plot', '{tmp}/p.txt'], '.png'),
+    ('record suffix', ['--scenario', '{scn}', '--record', '{tmp}/r.bag'], '.mcap'),
+    ('unwritable report', ['--scenario', '{scn}', '--report', '/proc/r.json'], 'not writable'),
+    ('negative time limit', ['--scenario', '{scn}', '--time-limit', '-1'], 'positive'),
+    ('seed not a number', ['--scenario', '{scn}', '--seed', 'abc'], 'integer'),
+    ('domain out of range', ['--scenario', '{scn}', '--domain-id', '999'], 'out of range'),
+    ('both layouts', ['--scenario', '{scn}', '--processes', '--composed'], 'not allowed'),
+    ('unknown node', ['--scenario', '{scn}', '--nodes', 'nonesuch'], "'nonesuch' not found"),
+    ('bad config', ['--scenario', '{scn}', '--config', '{badcfg}'], 'sigint_wait_s'),
+]
+
+
+@pytest.mark.parametrize('case, argv, expected', BAD_INPUT, ids=[c[0] for c in BAD_INPUT])
+def test_bad_input_is_one_error_line_exit_2_and_starts_nothing(
+        case, argv, expected, tmp_path, scenario_file, fake_exe_dir, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(SCENARIO.replace('robots:', 'robbots:'))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('name: [unclosed\n')
+    badcfg = tmp_path / 'mission.yaml'
+    badcfg.write_text('mission:\n  ros__parameters:\n    sigint_wait_s: -1.0\n')
+    values = {'scn': scenario_file, 'tmp': tmp_path, 'bad': bad, 'broken': broken,
+              'badcfg': badcfg}
+    args = [a.format(**values) for a in argv] + ['--exe-dir', str(fake_exe_dir)]
+    rc = mission.main(args)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert rc == 2
+    assert len(lines) == 1 and lines[0].startswith('error: '), err
+    assert expected in lines[0], lines[0]
+    assert not (tmp_path / 'started').exists(), 'a process was started on bad input'
+
+
+def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir):
+    opts = mission.make_parser().parse_args(
+        ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir), '--seed', '7',
+         '--domain-id', '42', '--realtime'])
+    plan = mission.Plan(opts)
+    specs = plan.children(Path('/tmp'))
+    assert [s.name for s in specs] == ['simulator', 'robot1/agent']
+    assert '-p' in specs[0].argv and 'real_time_factor:=1.0' in specs[0].argv
+    assert 'lockstep:=true' in specs[0].argv and 'seed:=7' in specs[0].argv
+    assert '__ns:=/robot1' in specs[1].argv and 'use_sim_time:=true' in specs[1].argv
+    assert specs[1].env['ROS_DOMAIN_ID'] == '42'
+    assert specs[1].env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    alone = mission.Plan(mission.make_parser().parse_args(
+        ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir), '--nodes', 'none']))
+    assert [s.name for s in alone.children(Path('/tmp'))] == ['simulator']
+    assert 'lockstep:=false' in alone.children(Path('/tmp'))[0].argv
+
+
+def test_mission_yaml_validates_and_mirrors_the_dataclass():
+    params = mission_config.load(config_path('mission.yaml'))
+    assert params == mission_config.MissionParams()
+    import yaml
+    keys = set(yaml.safe_load(config_path('mission.yaml').read_text())
+               ['mission']['ros__parameters'])
+    assert keys == set(to_mapping(params))
+
+
+@pytest.mark.parametrize('carriers, robots, expected', [
+    ([], 1, 'goal_reached'), ([2], 2, 'all_delivered'), ([1, 3], 3, 'all_delivered'),
+    ([2], 1, 'object_reached')])
+def test_the_success_criterion_comes_from_the_scenario(carriers, robots, expected):
+    assert default_criterion(carriers, robots) == expected
+
+
+def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
+    trace = MissionTrace(_facts(), trace_period_s=0.1)
+    assert trace.phase() == 'starting' and trace.verdict(20.0) is None
+    for k in range(10):
+        trace.world_state(_world_state(0.1 * k))
+    assert trace.phase() == 'search'
+    trace.team_message({'kind': 'object_found', 'sender': 'robot1', 'receiver': '*', 'seq': 1,
+                        'stamp_s': 1.0, 'body': {'object_id': 'bar1'}})
+    assert trace.phase() == 'negotiate'
+    trace.assignment('robot1', {'role': 'leader', 'object_id': 'bar1'})
+    trace.team_message({'kind': 'accept', 'sender': 'robot1', 'receiver': 'robot1', 'seq': 4,
+                        'stamp_s': 1.1, 'body': {'object_id': 'bar1'}})
+    assert trace.objects['bar1'].negotiated_s == pytest.approx(1.1)
+    trace.world_state(_world_state(2.0, grasp=True))
+    assert trace.phase() == 'transport'
+    trace.impedance('robot1', [2.0, 20.0, 50.0])
+    trace.e_stop('robot1', True)
+    trace.e_stop('robot1', True)
+    trace.e_stop('robot1', False)
+    trace.assignment('robot1', {'role': 'follower', 'object_id': 'bar1'})
+    assert trace.verdict(20.0) is None
+    trace.world_state(_world_state(5.0, grasp=True, delivered=True))
+    outcome, reason = trace.verdict(20.0)
+    assert outcome == 'success' and 'delivered' in reason
+    report = build_report(trace, outcome=outcome, reason=reason, wall_time_s=2.5,
+                          time_limit_s=20.0)
+    jsonschema.validate(report, _schema())
+    assert report['success'] is True
+    assert report['objects']['bar1'] == {
+        'delivered': True, 'delivery_time_s': 5.0, 'carriers': ['robot1'],
+        'carriers_required': 1, 'found_s': 1.0, 'negotiated_s': 1.1,
+        'max_internal_force_n': 1.5}
+    assert report['robots']['robot1']['role'] == 'follower'
+    assert report['robots']['robot1']['distance_m'] == pytest.approx(1.5)
+    assert report['messages']['sent'] == 2 and report['messages']['dropped'] == 2
+    assert report['watchdog_trips'] == 1
+    kinds = [e['kind'] for e in report['events']]
+    for kind in ('found', 'negotiated', 'grasp', 'lift', 'role_switch', 'watchdog', 'delivery'):
+        assert kind in kinds
+    assert [e['t_s'] for e in report['events']] == sorted(e['t_s'] for e in report['events'])
+    png = draw(trace, report, tmp_path / 'm.png')
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
+
+
+@pytest.mark.parametrize('policy, collisions, t, expected', [
+    ('record', 1, 5.0, None), ('fail', 1, 5.0, 'collision'), ('record', 0, 20.0, 'time_limit'),
+    ('fail', 0, 5.0, None)])
+def test_verdicts_of_failure(policy, collisions, t, expected):
+    trace = MissionTrace(_facts())
+    trace.world_state(_world_state(t, collisions=collisions))
+    verdict = trace.verdict(20.0, policy)
+    assert (verdict[0] if verdict else None) == expected
+
+
+def test_goal_and_object_reached_criteria():
+    trace = MissionTrace(_facts('goal_reached', objects=()))
+    trace.world_state(_world_state(1.0))
+    assert not trace.criterion_met()
+    ws = _world_state(1.0, pose1=[8.2, 8.1, 0.0])
+    ws['robots'][1]['pose'] = [7.8, 7.9, 0.0]
+    trace.world_state(ws)
+    assert trace.criterion_met()
+    reach = MissionTrace(_facts('object_reached'), reach_tolerance_m=0.2)
+    reach.world_state(_world_state(1.0))
+    assert not reach.criterion_met()
+    ws = _world_state(1.0)
+    ws['robots'][0]['ee'] = [2.3, 3.05]
+    reach.world_state(ws)
+    assert reach.criterion_met()
+
+
+def test_progress_writes_plain_lines_when_not_a_tty(tmp_path):
+    out = (tmp_path / 'log.txt').open('w')
+    progress = Progress(100.0, stream=out, tty=False, log_period_s=5.0)
+    status = status_text('search', 0, 1, {'robot2': 'none', 'robot1': 'leader'})
+    assert status == 'search | delivered 0/1 | robot1:leader robot2:none'
+    progress.update(0.0, 0.0, status)
+    progress.update(1.0, 3.0, status)        # throttled
+    progress.update(2.0, 4.0, 'carry | delivered 0/1')  # phase changed: shown
+    progress.update(7.5, 9.0, 'carry | delivered 0/1')
+    progress.close()
+    out.close()
+    lines = (tmp_path / 'log.txt').read_text().splitlines()
+    assert len(lines) == 3 and lines[0].startswith('[mission] t =')
+    quiet = Progress(10.0, stream=sys.stderr, enabled=False, tty=False)
+    quiet.update(0.0, 0.0, 'x')
+    assert quiet.lines == 0
+
+
+def test_message_definition_includes_dependencies():
+    from omni_mm.nodes.mission_monitor import share_dirs
+    text = message_definition('nav_msgs/msg/Odometry', share_dirs())
+    for dep in ('std_msgs/Header', 'geometry_msgs/PoseWithCovariance', 'geometry_msgs/Point',
+                'builtin_interfaces/Time', 'geometry_msgs/Vector3'):
+        assert f'MSG: {dep}\n' in text
+    assert text.count('MSG: geometry_msgs/Point\n') == 1
+
+
+def test_mcap_written_from_cdr_reads_back_with_mcap_ros2(tmp_path):
+    from mcap_ros2.reader import read_ros2_messages
+    from nav_msgs.msg import Odometry
+    from omni_mm.nodes.mission_monitor import share_dirs
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    path = tmp_path / 'r.mcap'
+    recorder = McapRecorder(path, share_dirs())
+    recorder.add_topic('/robot1/odom', 'nav_msgs/msg/Odometry')
+    recorder.add_topic('/chatter', 'std_msgs/msg/String')
+    for k in range(5):
+        odom = Odometry()
+        odom.header.frame_id = 'map'
+        odom.pose.pose.position.x = float(k)
+        recorder.write('/robot1/odom', serialize_message(odom), 1000 + k)
+    recorder.write('/chatter', serialize_message(String(data='hi')), 2000)
+    assert recorder.close() == {'/robot1/odom': 5, '/chatter': 1}
+    with open(path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary.statistics.message_count == 6
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+    xs = [m.ros_msg.pose.pose.position.x for m in read_ros2_messages(path, ['/robot1/odom'])]
+    assert xs == [0.0, 1.0, 2.0, 3.0, 4.0]
