@@ -6,23 +6,22 @@ import json
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.io import payloads
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import load_default_robot_params, World
+import pytest
 
 RP = load_default_robot_params('two_link')
 
 
 def scenario(robots, objects=(), obstacles=(), size=(10.0, 10.0), walls=True, seed=1,
              goal=(9.0, 9.0), tol=0.5, events=(), sensors=None):
-    data = dict(name='test', seed=seed, time_limit_s=100.0,
-                world={'size_m': list(size), 'walls': walls, 'obstacles': list(obstacles)},
-                robots=[{'id': f'robot{i + 1}', 'pose': list(p)} for i, p in enumerate(robots)],
-                objects=list(objects), goal={'position': list(goal), 'tolerance_m': tol},
-                events=list(events))
+    data = {'name': 'test', 'seed': seed, 'time_limit_s': 100.0,
+            'world': {'size_m': list(size), 'walls': walls, 'obstacles': list(obstacles)},
+            'robots': [{'id': f'robot{i + 1}', 'pose': list(p)} for i, p in enumerate(robots)],
+            'objects': list(objects), 'goal': {'position': list(goal), 'tolerance_m': tol},
+            'events': list(events)}
     if sensors:
         data['sensors'] = sensors
     return parse_scenario(data, 'test', body_radius_m=RP.body_radius_m)

@@ -4,12 +4,11 @@
 import math
 
 import numpy as np
-import pytest
-
 from omni_mm.world import geometry, sensors
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import World
+import pytest
 
 
 def _scene(circles=(), boxes=(), robots=(), size=(10.0, 10.0), walls=False):
@@ -19,7 +18,7 @@ def _scene(circles=(), boxes=(), robots=(), size=(10.0, 10.0), walls=False):
          np.array([x[1] for x in boxes], dtype=float).reshape(-1, 2) / 2.0,
          np.array([x[2] for x in boxes], dtype=float))
     return sensors.Scene(size=size, walls=walls, circles=c, boxes=b, occluder_boxes=b,
-                         robot_centers=np.array([r for r in robots], dtype=float).reshape(-1, 2),
+                         robot_centers=np.array(list(robots), dtype=float).reshape(-1, 2),
                          robot_radii=np.full(len(robots), 0.3))
 
 
@@ -109,11 +108,11 @@ def test_box_distance_normals_inside_outside():
 
 
 def test_world_detections_payload_marks_taken_points():
-    data = dict(name='det', seed=1, time_limit_s=10, world={'size_m': [10, 10]},
-                robots=[{'id': 'robot1', 'pose': [1.0, 1.0, 0.0]}],
-                objects=[{'id': 'bar1', 'pose': [1.85, 0.95, 1.5708], 'length_m': 1.6,
-                          'mass_kg': 6.0, 'carriers': 2}],
-                goal={'position': [9, 9], 'tolerance_m': 0.5})
+    data = {'name': 'det', 'seed': 1, 'time_limit_s': 10, 'world': {'size_m': [10, 10]},
+            'robots': [{'id': 'robot1', 'pose': [1.0, 1.0, 0.0]}],
+            'objects': [{'id': 'bar1', 'pose': [1.85, 0.95, 1.5708], 'length_m': 1.6,
+                         'mass_kg': 6.0, 'carriers': 2}],
+            'goal': {'position': [9, 9], 'tolerance_m': 0.5}}
     world = World(parse_scenario(data, 'det', body_radius_m=0.3), WorldParams())
     det = world.detections('robot1')
     assert [o['id'] for o in det['objects']] == ['bar1']

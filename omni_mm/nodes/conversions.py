@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Message <-> core conversions shared by the nodes (the only place they are written).
+"""
+Message <-> core conversions shared by the nodes (the only place they are written).
 
 Small, stable functions: yaw <-> quaternion, time stamps, and the hardware-interface messages
 of docs/interfaces.md (``Odometry``, ``JointState``, ``LaserScan``, ``Twist``,
@@ -16,10 +17,9 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from omni_mm import params as omni_params
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from sensor_msgs.msg import JointState, LaserScan
-
-from omni_mm import params as omni_params
 
 T = TypeVar('T')
 AXLE_NAMES = ('axle_1', 'axle_2', 'axle_3')
@@ -56,7 +56,8 @@ def quaternion_to_yaw(q) -> float:
 # ---------------------------------------------------------------------------- odometry
 def odometry_msg(stamp: Time, pose: Sequence[float], twist_body: Sequence[float],
                  frame_id: str = 'map', child_frame_id: str = 'base_link') -> Odometry:
-    """Return an ``Odometry``: pose ``(x, y, yaw)`` in ``frame_id``, twist in the child frame.
+    """
+    Return an ``Odometry``: pose ``(x, y, yaw)`` in ``frame_id``, twist in the child frame.
 
     :param twist_body: ``(vx, vy, wz)`` in ``base_link``
     """
@@ -100,7 +101,8 @@ def joint_state_msg(stamp: Time, names: Sequence[str], position: Sequence[float]
 
 
 def joint_values(msg: JointState, field: str, names: Sequence[str]) -> Optional[np.ndarray]:
-    """Return ``msg.<field>`` ordered as ``names``, or ``None`` when the field is empty.
+    """
+    Return ``msg.<field>`` ordered as ``names``, or ``None`` when the field is empty.
 
     With empty ``msg.name`` the values are taken in interface order.
 
@@ -188,7 +190,8 @@ def _descriptor(meta, hint) -> ParameterDescriptor:
 
 
 def declare_parameters(node, cls: Type[T], overrides: Optional[dict] = None) -> T:
-    """Declare one ROS parameter per field of a parameter dataclass; return it validated.
+    """
+    Declare one ROS parameter per field of a parameter dataclass; return it validated.
 
     Sequence fields are declared as lists (an empty default is declared as a float array).
 

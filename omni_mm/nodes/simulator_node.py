@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The ``simulator`` node: the world and the hardware the agents talk to (docs/interfaces.md).
+"""
+The ``simulator`` node: the world and the hardware the agents talk to (docs/interfaces.md).
 
 A thin shell around :class:`omni_mm.world.world.World`: it converts commands to core calls,
 steps the world (wall-clock paced by ``real_time_factor``, or in lockstep with the agents), and
@@ -16,6 +17,12 @@ from typing import Dict, List, Optional
 
 from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
+from omni_mm.io import payloads
+from omni_mm.nodes import conversions as cv
+from omni_mm.params import ConfigError
+from omni_mm.world.params import SimulatorParams
+from omni_mm.world.scenario import load_scenario, ScenarioError
+from omni_mm.world.world import load_default_robot_params, World
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -25,13 +32,6 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
-
-from omni_mm.io import payloads
-from omni_mm.nodes import conversions as cv
-from omni_mm.params import ConfigError
-from omni_mm.world.params import SimulatorParams
-from omni_mm.world.scenario import load_scenario, ScenarioError
-from omni_mm.world.world import load_default_robot_params, World
 
 
 def _every(rate_hz: float, step_s: float) -> int:
@@ -45,7 +45,8 @@ class SimulatorNode(Node):
     """ROS 2 shell of the simulated world."""
 
     def __init__(self, **kwargs) -> None:
-        """Declare parameters, load the scenario, wire topics, services and the step timer.
+        """
+        Declare parameters, load the scenario, wire topics, services and the step timer.
 
         :raises ConfigError: for an invalid parameter
         :raises ScenarioError: for an invalid scenario file
@@ -90,9 +91,12 @@ class SimulatorNode(Node):
         self.create_service(Trigger, '/sim/pause', self._on_pause)
         self.create_service(Trigger, '/sim/resume', self._on_resume)
         self.paused = self.p.start_paused
-        self._rejected_logged: Dict[str, int] = {rid: 0 for rid in self.ids}
+        self._rejected_logged: Dict[str, int] = dict.fromkeys(self.ids, 0)
         self._open_round()
-        self._publish(force_all=True)
+        # In lockstep the first state waits for the agents' subscriptions (see _tick).
+        self._published = not self.p.lockstep
+        if self._published:
+            self._publish(force_all=True)
         self.timer = self.create_timer(self.p.poll_period_s, self._tick)
         self.get_logger().info(
             f'scenario {scenario.name!r}: {len(self.ids)} robots, {len(scenario.objects)} '
@@ -103,8 +107,8 @@ class SimulatorNode(Node):
     def _open_round(self) -> None:
         self._stamp = cv.to_time(self.world.time_s)
         self._stamp_key = cv.stamp_key(self._stamp)
-        self._joint_answered = {rid: False for rid in self.ids}
-        self._twist_answered = {rid: False for rid in self.ids}
+        self._joint_answered = dict.fromkeys(self.ids, False)
+        self._twist_answered = dict.fromkeys(self.ids, False)
         self._round_start = time.monotonic()
         if not hasattr(self, '_next_due'):
             self._next_due = self._round_start
@@ -122,6 +126,16 @@ class SimulatorNode(Node):
         rtf = self.p.real_time_factor
         if rtf > 0.0 and now < self._next_due:
             return
+        if not self._published:
+            # Publish the round's state once every robot's joint_states has a subscriber
+            # (a volatile message sent earlier would be lost), or after the lockstep time-out.
+            subscribed = all(self.pub[rid]['joint_states'].get_subscription_count() > 0
+                             for rid in self.ids)
+            if subscribed or now - self._round_start >= self.p.lockstep_timeout_s:
+                self._published = True
+                self._round_start = now
+                self._publish(force_all=True)
+            return
         if self.p.lockstep:
             missing = [rid for rid in self.ids if not self._answered(rid)]
             if missing:
@@ -129,9 +143,9 @@ class SimulatorNode(Node):
                     return
                 for rid in missing:
                     self.world.count_lockstep_timeout(rid)
-                self.get_logger().warn(f'lockstep: no answer from {", ".join(missing)} '
-                                       f'within {self.p.lockstep_timeout_s} s',
-                                       throttle_duration_sec=5.0)
+                self.get_logger().warning(
+                    f'lockstep: no answer from {", ".join(missing)} within '
+                    f'{self.p.lockstep_timeout_s} s', throttle_duration_sec=5.0)
         self.world.step()
         if rtf > 0.0:
             # Keep pace with the wall clock, but never try to catch up more than one step.
@@ -170,7 +184,7 @@ class SimulatorNode(Node):
         self._maybe_step()
 
     def _maybe_step(self) -> None:
-        if self.p.lockstep and self.p.real_time_factor == 0.0 and \
+        if self.p.lockstep and self.p.real_time_factor == 0.0 and self._published and \
                 all(self._answered(r) for r in self.ids):
             self._tick()
 

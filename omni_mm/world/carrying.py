@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Objects (bars) and carrying: grasp points, spring–damper attachment, lifted rigid body.
+r"""
+Objects (bars) and carrying: grasp points, spring–damper attachment, lifted rigid body.
 
 A bar needing N carriers has N grasp points evenly spaced along it, both ends included (the
 centre when N = 1). A grasping end effector is tied to its grasp point by a stiff spring–damper
@@ -72,7 +73,8 @@ class Bar:
 
     def spring_forces(self, ee: Dict[str, np.ndarray], ee_vel: Dict[str, np.ndarray],
                       stiffness: float, damping: float) -> Dict[str, np.ndarray]:
-        """Return the force on each holder's end effector, N, in ``map``.
+        """
+        Return the force on each holder's end effector, N, in ``map``.
 
         :param ee: end-effector position per holder id, (2,)
         :param ee_vel: end-effector velocity per holder id, (2,)

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Contacts between robot bodies (circles) and the world: no interpenetration, events counted.
+"""
+Contacts between robot bodies (circles) and the world: no interpenetration, events counted.
 
 Each physics sub-step, :func:`resolve` projects every penetrating body out along the contact
 normal and removes the velocity component into the contact (a perfectly inelastic, frictionless
@@ -16,7 +17,8 @@ from omni_mm.world import geometry
 
 def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
                      ) -> Tuple[np.ndarray, np.ndarray]:
-    """Return signed distances and outward normals from points to every static shape.
+    """
+    Return signed distances and outward normals from points to every static shape.
 
     Columns are circles, then boxes, then the four walls (when ``walls``).
 
@@ -42,7 +44,8 @@ def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
 
 def resolve(pos: np.ndarray, vel: np.ndarray, radii: np.ndarray, circles, boxes, size,
             walls: bool, iterations: int = 3) -> None:
-    """Project bodies out of static shapes and of each other; remove approaching velocity.
+    """
+    Project bodies out of static shapes and of each other; remove approaching velocity.
 
     :param pos: body centres, shape (R, 2), modified in place
     :param vel: body velocities, shape (R, 2), modified in place
@@ -85,13 +88,14 @@ class ContactTracker:
     def __init__(self, robot_ids: Sequence[str]) -> None:
         """Start with no contacts, zero counts and infinite clearance."""
         self.ids = list(robot_ids)
-        self.collisions: Dict[str, int] = {r: 0 for r in self.ids}
+        self.collisions: Dict[str, int] = dict.fromkeys(self.ids, 0)
         self.min_clearance: Dict[str, float] = {r: float('inf') for r in self.ids}
         self._touching: Set[Tuple[str, str]] = set()
 
     def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
                size, walls: bool, slop: float, clearance_mask: np.ndarray) -> None:
-        """Register the contacts of one instant.
+        """
+        Register the contacts of one instant.
 
         :param shapes: a key per static column of :func:`static_distances` (``obstacle:id``,
             ``object:id``, ``wall:left`` ...)

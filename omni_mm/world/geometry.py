@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Planar geometry of the simulated world, vectorised over many rays, points and shapes.
+"""
+Planar geometry of the simulated world, vectorised over many rays, points and shapes.
 
 Shapes are circles (centre, radius) and oriented boxes (centre, half sizes, yaw); bars are boxes
 of the bar's length and a small thickness; the room is the rectangle ``[0, W] x [0, H]``. Every
@@ -27,7 +28,8 @@ def rotation(yaw: float) -> np.ndarray:
 
 def ray_circles(origins: np.ndarray, dirs: np.ndarray, centers: np.ndarray,
                 radii: np.ndarray) -> np.ndarray:
-    """Return the distance along each ray to each circle.
+    """
+    Return the distance along each ray to each circle.
 
     :param origins: ray origins, shape (R, 2)
     :param dirs: unit ray directions, shape (R, 2)
@@ -50,7 +52,8 @@ def ray_circles(origins: np.ndarray, dirs: np.ndarray, centers: np.ndarray,
 
 def ray_boxes(origins: np.ndarray, dirs: np.ndarray, centers: np.ndarray, half: np.ndarray,
               yaws: np.ndarray) -> np.ndarray:
-    """Return the distance along each ray to each oriented box (slab method in the box frame).
+    """
+    Return the distance along each ray to each oriented box (slab method in the box frame).
 
     :param origins: ray origins, shape (R, 2)
     :param dirs: unit ray directions, shape (R, 2)
@@ -96,7 +99,8 @@ def ray_room(origins: np.ndarray, dirs: np.ndarray, size: Tuple[float, float]) -
 
 def circle_distance(points: np.ndarray, centers: np.ndarray,
                     radii: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Return signed distances and outward unit normals from points to circles.
+    """
+    Return signed distances and outward unit normals from points to circles.
 
     :param points: shape (P, 2)
     :returns: ``(d, n)``: d shape (P, C) (negative inside), n shape (P, C, 2)
@@ -110,7 +114,8 @@ def circle_distance(points: np.ndarray, centers: np.ndarray,
 
 def box_distance(points: np.ndarray, centers: np.ndarray, half: np.ndarray,
                  yaws: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Return signed distances and outward unit normals from points to oriented boxes.
+    """
+    Return signed distances and outward unit normals from points to oriented boxes.
 
     :param points: shape (P, 2)
     :param centers: shape (B, 2)
@@ -139,7 +144,8 @@ def box_distance(points: np.ndarray, centers: np.ndarray, half: np.ndarray,
 
 
 def room_distance(points: np.ndarray, size: Tuple[float, float]) -> Tuple[np.ndarray, np.ndarray]:
-    """Return distances from points inside the room to its four walls and the inward normals.
+    """
+    Return distances from points inside the room to its four walls and the inward normals.
 
     :returns: ``(d, n)``: d shape (P, 4) (left, right, bottom, top), n shape (P, 4, 2)
     """
@@ -151,7 +157,8 @@ def room_distance(points: np.ndarray, size: Tuple[float, float]) -> Tuple[np.nda
 
 def segments_blocked(starts: np.ndarray, ends: np.ndarray, circles: Tuple[np.ndarray, np.ndarray],
                      boxes: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """Return whether each segment ``start -> end`` crosses any circle or box (line of sight).
+    """
+    Return whether each segment ``start -> end`` crosses any circle or box (line of sight).
 
     :param starts: shape (S, 2)
     :param ends: shape (S, 2)

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Parameters of the simulated world (:class:`WorldParams`) and of the simulator node.
+"""
+Parameters of the simulated world (:class:`WorldParams`) and of the simulator node.
 
 ``config/simulator.yaml`` mirrors :class:`SimulatorParams` (``simulator: ros__parameters:``);
 the node declares one ROS parameter per field.

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Scenario files: load, validate (JSON Schema + geometry), and turn into frozen dataclasses.
+"""
+Scenario files: load, validate (JSON Schema + geometry), and turn into frozen dataclasses.
 
 A scenario is a YAML file of ``config/scenarios/`` in the minimal format of ARCHITECTURE.md (⚑)
 plus the simulator's additions (``description``, ``world.walls``, obstacle ``id``, per-robot
@@ -31,7 +32,7 @@ class ScenarioError(ValueError):
 class Obstacle:
     """A static obstacle: a circle (``radius``) or an oriented box (``size``, ``yaw``)."""
 
-    id: str
+    id: str  # noqa: A003
     kind: str  # 'circle' or 'box'
     center: Tuple[float, float]
     radius: float = 0.0
@@ -43,7 +44,7 @@ class Obstacle:
 class RobotSpec:
     """A robot's identity, initial pose ``(x, y, yaw)`` in ``map`` and arm variant."""
 
-    id: str
+    id: str  # noqa: A003
     pose: Tuple[float, float, float]
     arm: str = 'two_link'
     q_arm: Optional[Tuple[float, ...]] = None
@@ -53,7 +54,7 @@ class RobotSpec:
 class ObjectSpec:
     """A bar lying on the floor: pose ``(x, y, yaw)`` of its centre, length, mass, carriers."""
 
-    id: str
+    id: str  # noqa: A003
     pose: Tuple[float, float, float]
     length_m: float
     mass_kg: float
@@ -70,13 +71,14 @@ class Goal:
 
 @dataclasses.dataclass(frozen=True)
 class Event:
-    """A scripted event: add or remove an obstacle at a time or after an object is lifted.
+    """
+    A scripted event: add or remove an obstacle at a time or after an object is lifted.
 
     With ``relative_to_object`` the obstacle centre is an offset ``(ahead_m, lateral_m)`` in the
     frame whose x axis points from that object's centre to the goal, taken when the event fires.
     """
 
-    id: str
+    id: str  # noqa: A003
     action: str
     time_s: Optional[float] = None
     object_lifted: Optional[str] = None
@@ -173,7 +175,8 @@ def _segment_point_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> floa
 
 
 def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
-    """Return every geometric problem of a scenario as ``field: problem`` strings.
+    """
+    Return every geometric problem of a scenario as ``field: problem`` strings.
 
     Checks robots and objects inside the world, robots not inside (or touching) obstacles,
     robots not overlapping each other or objects, the goal inside the world, ids unique and
@@ -250,7 +253,8 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
 
 def parse_scenario(data: Any, source: str = '<scenario>', *,
                    body_radius_m: Optional[float] = None) -> Scenario:
-    """Validate plain data (a loaded YAML document) and return the :class:`Scenario`.
+    """
+    Validate plain data (a loaded YAML document) and return the :class:`Scenario`.
 
     :param source: file name used in error messages
     :param body_radius_m: robot body radius for the geometric checks; skipped when ``None``
@@ -302,7 +306,8 @@ def parse_scenario(data: Any, source: str = '<scenario>', *,
 
 
 def load_scenario(path, *, body_radius_m: Optional[float] = None) -> Scenario:
-    """Load and validate a scenario YAML file.
+    """
+    Load and validate a scenario YAML file.
 
     :param path: the file; a bare name (``carry_bar_2robots``) is looked up in
         ``config/scenarios/``

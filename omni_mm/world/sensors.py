@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The on-board sensors: the ultrasonic ring (cone model) and the object detector.
+"""
+The on-board sensors: the ultrasonic ring (cone model) and the object detector.
 
 Both work on a :class:`Scene`, the stacked shapes of the world at one instant, so the sonar rays
 of every robot are cast in one vectorised call. Pure numpy; noise comes from a generator the
@@ -16,7 +17,8 @@ from omni_mm.world import geometry
 
 @dataclasses.dataclass
 class Scene:
-    """The shapes the sensors see, stacked; ``robot_*`` are the robot bodies (circles).
+    """
+    The shapes the sensors see, stacked; ``robot_*`` are the robot bodies (circles).
 
     :ivar circles: ``(centers (C, 2), radii (C,))`` of circular obstacles
     :ivar boxes: ``(centers (B, 2), half sizes (B, 2), yaws (B,))`` of boxes and floor bars
@@ -50,7 +52,8 @@ class SonarModel:
 
 
 def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel) -> np.ndarray:
-    """Return the noiseless cone range of every sensor of every robot.
+    """
+    Return the noiseless cone range of every sensor of every robot.
 
     Each sensor casts ``rays_per_sensor`` rays spread evenly across its cone from its mount point
     and keeps the nearest hit (a cone echoes on the nearest surface anywhere inside it). A robot
@@ -84,7 +87,8 @@ def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel) -> np.
 
 def sonar_readings(true_ranges: np.ndarray, model: SonarModel,
                    rng: np.random.Generator) -> np.ndarray:
-    """Add Gaussian noise and apply the range limits (below min -> min, beyond max -> ``inf``).
+    """
+    Add Gaussian noise and apply the range limits (below min -> min, beyond max -> ``inf``).
 
     Noise is drawn for every sensor (hit or not) so the generator advances the same way
     whatever the geometry.
@@ -107,7 +111,8 @@ class DetectorModel:
 
 def visible(scene: Scene, pose: Sequence[float], points: np.ndarray,
             model: DetectorModel) -> np.ndarray:
-    """Return which points a robot's detector sees (in range, in the field of view, in sight).
+    """
+    Return which points a robot's detector sees (in range, in the field of view, in sight).
 
     :param pose: robot pose ``(x, y, yaw)``
     :param points: candidate points in ``map``, shape (P, 2)
@@ -129,7 +134,8 @@ def visible(scene: Scene, pose: Sequence[float], points: np.ndarray,
 
 def detect_objects(scene: Scene, pose: Sequence[float], objects: Sequence[dict],
                    model: DetectorModel) -> List[dict]:
-    """Return the objects a robot sees: those whose centre or a grasp point is visible.
+    """
+    Return the objects a robot sees: those whose centre or a grasp point is visible.
 
     :param objects: per object a dict with ``center`` (2,) and ``grasp_points`` (N, 2) and any
         other fields; the visible ones are returned unchanged, in the given order

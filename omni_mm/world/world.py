@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The simulated world and its fixed step: robots, obstacles, bars, sensors, contacts.
+"""
+The simulated world and its fixed step: robots, obstacles, bars, sensors, contacts.
 
 :class:`World` is the whole ground truth. :meth:`World.step` advances it by ``step_s`` in
 ``step_s / physics_dt_s`` sub-steps; in each sub-step, for every robot, a hardware-like actuator
@@ -40,7 +41,8 @@ class Limits:
 
 
 def load_default_robot_params(arm: str):
-    """Return the project's :class:`omni_mm.models.params.RobotParams` for an arm variant.
+    """
+    Return the project's :class:`omni_mm.models.params.RobotParams` for an arm variant.
 
     :raises ScenarioError: when the variant has no parameters
     """
@@ -115,7 +117,8 @@ class Robot:
 
 
 class World:
-    """The ground truth of one scenario and its fixed step.
+    """
+    The ground truth of one scenario and its fixed step.
 
     :param scenario: a validated scenario
     :param params: physics, actuation and sensing parameters
@@ -181,7 +184,8 @@ class World:
         return [r.id for r in self.robots]
 
     def robot(self, rid: str) -> Robot:
-        """Return a robot by id.
+        """
+        Return a robot by id.
 
         :raises KeyError: for an unknown id
         """
@@ -240,7 +244,8 @@ class World:
         return reason
 
     def set_cmd_vel(self, rid: str, twist: Sequence[float]) -> Optional[str]:
-        """Take a platform velocity command (vx, vy, wz) in ``base_link``, received now.
+        """
+        Take a platform velocity command (vx, vy, wz) in ``base_link``, received now.
 
         :returns: ``None`` when accepted, else why it was rejected (the robot then holds)
         """
@@ -264,7 +269,8 @@ class World:
 
     def set_joint_command(self, rid: str, velocity: Optional[Sequence[float]] = None,
                           effort: Optional[Sequence[float]] = None) -> Optional[str]:
-        """Take a joint command received now: arm joint rates (kinematic) or all efforts.
+        """
+        Take a joint command received now: arm joint rates (kinematic) or all efforts.
 
         :param velocity: ``joint_1..n`` rates, rad/s (kinematic mode)
         :param effort: ``axle_1..3, joint_1..n`` torques, N m (effort mode)
@@ -318,7 +324,8 @@ class World:
 
     # ----------------------------------------------------------------------------- grasping
     def grasp(self, rid: str, attach: bool) -> Tuple[bool, str]:
-        """Attach the end effector to the nearest free grasp point in reach, or release.
+        """
+        Attach the end effector to the nearest free grasp point in reach, or release.
 
         :returns: ``(success, message)``; the message says why a request is refused
         """
@@ -577,7 +584,8 @@ class World:
 
     # -------------------------------------------------------------------------- world state
     def world_state(self, paused: bool = False) -> dict:
-        """Return the ground truth as the ``world_state`` payload (msg_schemas).
+        """
+        Return the ground truth as the ``world_state`` payload (msg_schemas).
 
         :param paused: whether the simulator (node layer) is paused, reported as is
         """
