@@ -427,6 +427,9 @@ def run(plan: Plan) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the ``mission`` command; return its exit code (0 success, 1 failure, 2 bad input)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' in argv:  # `ros2 run ... --ros-args ...`: the runner itself has none
+        argv = argv[:argv.index('--ros-args')]
     try:
         opts = make_parser().parse_args(argv)
         plan = Plan(opts)
