@@ -20,7 +20,7 @@ action_selection:
     goal_tolerance_m: 0.25
     grasp_tolerance_m: 0.08
     approach_radius_m: 1.5
-    standoff_m: 0.75
+    standoff_m: 0.0             # 0: the arm reach at start
     face_motion: true
     control_mode: kinematic     # kinematic | dynamic
     progress_window_s: 4.0      # no progress over this window = blocked
@@ -37,6 +37,11 @@ action_selection:
     safe_point_timeout_s: 30.0
     history_s: 120.0
     history_spacing_m: 0.3
+    map_resolution_m: 0.2       # echo memory used to go around obstacles
+    map_inflate_m: 0.55
+    map_memory_s: 300.0
+    replan_period_s: 1.0
+    path_lookahead_m: 0.8
     max_avoid_cycles: 3
     announce: at_end            # found | at_end | off
     grasp_retry_s: 1.0

@@ -40,6 +40,7 @@ from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from omni_mm.agent.local_map import EchoMap, lookahead
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, shrink
 from omni_mm.params import ConfigError, param, validate
@@ -123,6 +124,15 @@ class ActionSelectionParams:
                              low=1.0)
     history_spacing_m: float = param(0.3, 'spacing of the remembered track points', unit='m',
                                      low=0.01)
+    map_resolution_m: float = param(0.2, 'cell size of the echo memory used to go around',
+                                    unit='m', low=0.01)
+    map_inflate_m: float = param(0.55, 'planned paths keep this far from remembered echoes',
+                                 unit='m', low=0.0)
+    map_memory_s: float = param(300.0, 'echoes are remembered this long', unit='s', low=0.0)
+    replan_period_s: float = param(1.0, 'period of the path planning while going around',
+                                   unit='s', low=0.01, dynamic=True)
+    path_lookahead_m: float = param(0.8, 'the platform heads to the path point this far ahead',
+                                    unit='m', low=0.05, dynamic=True)
     max_avoid_cycles: int = param(3, 'avoidance cycles before a search waypoint is skipped',
                                   low=1, dynamic=True)
     announce: str = param('at_end', 'when to announce an object on the team topic',
@@ -260,6 +270,9 @@ class _Memory:
     track: Deque[Tuple[float, float, float, float]] = field(default_factory=deque)
     carry_offset: Optional[np.ndarray] = None
     last_bearing: float = 0.0
+    echo_map: Optional[EchoMap] = None
+    path: Optional[List[Tuple[float, float]]] = None
+    path_t: float = -math.inf
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -308,6 +321,10 @@ class BehaviourMachine:
             return self._decide(t, percept, self._hold(percept), None, None)
         pos = np.array(percept.pose[:2])
         self._remember(t, percept)
+        if m.echo_map is None:
+            m.echo_map = EchoMap(p.search_area_m, p.map_resolution_m, p.map_inflate_m,
+                                 p.map_memory_s)
+        m.echo_map.add(t, percept.echoes)
         if m.ee_offset_base is None:
             yaw = percept.pose[2]
             c, s = math.cos(-yaw), math.sin(-yaw)
@@ -621,6 +638,7 @@ class BehaviourMachine:
     def _set_level(self, t: float, level: str, percept: PerceptionSnapshot) -> None:
         a, p = self.m.avoid, self.params
         a.level, a.since_s = level, t
+        self.m.path, self.m.path_t = None, -math.inf
         self.m.progress.reset(t)
         self.m.ref_xy = None
         pos = np.array(percept.pose[:2])
@@ -675,9 +693,14 @@ class BehaviourMachine:
             self._resume(t, 'no target')
             return
         dist = float(np.linalg.norm(target - pos))
-        if self._way_free(percept, target) and dist < a.hit_dist_m - p.leave_margin_m:
+        mapped_free = m.echo_map is None or m.echo_map.line_free(t, pos, target)
+        if self._way_free(percept, target) and mapped_free and (
+                dist < a.hit_dist_m - p.leave_margin_m or m.path is not None):
             self._resume(t, 'way to the target is free')
             return
+        if m.echo_map is not None and t - m.path_t >= p.replan_period_s:
+            m.path = m.echo_map.plan(t, pos, target)
+            m.path_t = t
         if elapsed > p.around_timeout_s or self._around_stalled(t, pos):
             self._set_level(t, 'safe_point', percept)
 
@@ -795,7 +818,10 @@ class BehaviourMachine:
             else:
                 heading = self._heading(percept, d)
             return np.array(a.target) + self._offset_world(heading), p.cruise_speed_mps
-        direction = self._follow_direction(percept)
+        if m.path:
+            direction = _unit(np.array(lookahead(m.path, pos, p.path_lookahead_m)) - pos)
+        else:
+            direction = self._follow_direction(percept)
         heading = self._heading(percept, direction)
         base_goal = pos + direction * max(p.lead_max_m, 1.0)
         return base_goal + self._offset_world(heading), p.cruise_speed_mps

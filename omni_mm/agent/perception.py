@@ -267,6 +267,7 @@ class PerceptionSnapshot:
     free_range_m: float
     objects: Tuple[ObjectView, ...]
     vfh: Tuple[float, ...] = ()
+    echoes: Tuple[Tuple[float, float], ...] = ()
 
     def to_payload(self) -> Dict[str, Any]:
         """Return the JSON-ready ``perception`` payload (msg_schemas/perception.schema.json)."""
@@ -298,6 +299,7 @@ class PerceptionSnapshot:
                 'distance_m': float(o.distance_m), 'nearest_free': o.nearest_free,
             } for o in self.objects],
             'vfh': [float(v) for v in self.vfh],
+            'echoes': [[float(p[0]), float(p[1])] for p in self.echoes],
         }
 
 
@@ -323,7 +325,8 @@ def snapshot_from_payload(data: Mapping[str, Any]) -> PerceptionSnapshot:
             taken=tuple(bool(t) for t in o['taken']), age_s=float(o['age_s']),
             distance_m=float(o['distance_m']), nearest_free=o['nearest_free'])
             for o in data['objects']),
-        vfh=tuple(float(v) for v in data.get('vfh', ())))
+        vfh=tuple(float(v) for v in data.get('vfh', ())),
+        echoes=tuple((float(p[0]), float(p[1])) for p in data.get('echoes', ())))
 
 
 def nearest_free_end(position: Sequence[float], obj: ObjectSeen) -> Optional[int]:
@@ -371,11 +374,14 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     closest, closest_bearing = None, None
     sector_ranges = tuple([math.inf] * p.sectors)
     vfh: Tuple[float, ...] = ()
+    echoes: Tuple[Tuple[float, float], ...] = ()
     if odom is not None and scan is not None:
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
             f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
         sector_ranges = tuple(sector_picture(odom, scan, p.sectors, ring_radius_m))
+        echoes = tuple((float(e[0]), float(e[1]))
+                       for e in echoes_world(odom, scan, ring_radius_m))
         if histogram is not None:
             ranges = np.where(scan.echo_mask(), np.asarray(scan.ranges, dtype=float), np.inf)
             vfh = tuple(float(v) for v in histogram(ranges, scan.bearings(), odom.yaw))
@@ -398,4 +404,5 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
         stamp_s=now_s, robot=robot, ok=ok, stale=tuple(stale), ages=ages, pose=pose,
         twist=twist, q_arm=q_arm, qd_arm=qd_arm, ee=ee, f_obs=f_obs, closest_range_m=closest,
         closest_bearing_rad=closest_bearing, sector_ranges=sector_ranges,
-        free_range_m=p.free_range_m, objects=tuple(objects), vfh=vfh)
+        free_range_m=p.free_range_m, objects=tuple(objects), vfh=vfh,
+        echoes=echoes)

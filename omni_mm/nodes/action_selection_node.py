@@ -11,6 +11,7 @@ changed at run time (``ros2 param set``), validated against
 :class:`~omni_mm.agent.behaviours.ActionSelectionParams`.
 """
 
+import dataclasses
 import sys
 from typing import Any, Dict, Optional
 
@@ -21,6 +22,8 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.perception_node import robot_id_of
 from omni_mm.params import ConfigError
+from omni_mm.world.scenario import load_scenario, ScenarioError
+from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -46,6 +49,28 @@ def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, An
                                     stamp_s=float(stamp_s), body=body))
 
 
+def scenario_params(params: ActionSelectionParams, scenario: str) -> ActionSelectionParams:
+    """
+    Return ``params`` completed from a scenario file.
+
+    The search area becomes the world; when neither goal is set, the scenario goal becomes the
+    target (a scenario without objects) or the delivery goal (with objects).
+    :raises ConfigError: when the scenario cannot be loaded
+    """
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as error:
+        raise ConfigError(f'scenario: {error}') from None
+    changes = {'search_area_m': (0.0, 0.0, float(sc.size_m[0]), float(sc.size_m[1]))}
+    if not params.goal_xy and not params.delivery_goal_xy:
+        key = 'delivery_goal_xy' if sc.objects else 'goal_xy'
+        changes[key] = tuple(float(v) for v in sc.goal.position)
+        if not sc.objects:
+            changes['goal_tolerance_m'] = min(params.goal_tolerance_m,
+                                              0.5 * float(sc.goal.tolerance_m))
+    return dataclasses.replace(params, **changes)
+
+
 class ActionSelectionNode(Node):
     """Behaviour layer (the thesis' action module) of one robot."""
 
@@ -53,6 +78,12 @@ class ActionSelectionNode(Node):
         """Wire subscriptions, publishers, the grasp client and the behaviour timer."""
         super().__init__('action_selection', **kwargs)
         self.params: ActionSelectionParams = declare_dataclass(self, ActionSelectionParams)
+        self.declare_parameter('scenario', '', ParameterDescriptor(
+            description='scenario file or name: fills search_area_m and the goal (a target '
+                        'without objects, a delivery goal with them)', read_only=True))
+        scenario = self.get_parameter('scenario').value
+        if scenario:
+            self.params = scenario_params(self.params, scenario)
         self.robot = robot_id_of(self, self.params.robot_id)
         self.machine = BehaviourMachine(self.params, self.robot)
         on_change(self, ActionSelectionParams, lambda: self.params, self._apply)
