@@ -108,6 +108,12 @@ class WholeBodyIK:
             angle += [t != 'platform_offset'] * TASK_DIMENSIONS[t]
         self._angle_rows = np.array(angle)
         self._constant_rows = self._constant_jacobian_rows()
+        self._offset_rows = []
+        r = self.n_main
+        for t in self.tasks:
+            if t == 'platform_offset':
+                self._offset_rows.append(r)
+            r += TASK_DIMENSIONS[t]
 
     # ------------------------------------------------------------------------ task functions
     def _constant_jacobian_rows(self) -> np.ndarray:
@@ -145,12 +151,11 @@ class WholeBodyIK:
         j = self.model.jacobian(q) if j_ee is None else j_ee
         if not self.tasks:
             return j
-        out = np.vstack([j, self._constant_rows])
-        r = self.n_main
-        for t in self.tasks:
-            if t == 'platform_offset':
-                out[r:r + 2] -= j[:2]
-            r += TASK_DIMENSIONS[t]
+        out = np.empty((self.m, self.n))
+        out[:self.n_main] = j
+        out[self.n_main:] = self._constant_rows
+        for r in self._offset_rows:
+            out[r:r + 2] -= j[:2]
         return out
 
     def task_jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -158,11 +163,8 @@ class WholeBodyIK:
         jd = self.model.jacobian_dot(q, qd)
         out = np.zeros((self.m, self.n))
         out[:self.n_main] = jd
-        r = self.n_main
-        for t in self.tasks:
-            if t == 'platform_offset':
-                out[r:r + 2] = -jd[:2]
-            r += TASK_DIMENSIONS[t]
+        for r in self._offset_rows:
+            out[r:r + 2] = -jd[:2]
         return out
 
     def reference(self, x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
@@ -258,12 +260,12 @@ class WholeBodyIK:
             u, s, vt = self._factor(j_ext)
             smin = float(s[-1])
             sing = smin < p.singular_threshold
-            vel = damped_solve(u, s, vt, rhs_v, p.singular_threshold, p.damping_max)
-            res_v = IkResult(vel, sing, smin, err)
             if rhs_a is None:
-                return res_v, None
-            acc = damped_solve(u, s, vt, rhs_a, p.singular_threshold, p.damping_max)
-            return res_v, IkResult(acc, sing, smin, err)
+                vel = damped_solve(u, s, vt, rhs_v, p.singular_threshold, p.damping_max)
+                return IkResult(vel, sing, smin, err), None
+            both = damped_solve(u, s, vt, np.column_stack((rhs_v, rhs_a)),
+                                p.singular_threshold, p.damping_max)
+            return IkResult(both[:, 0], sing, smin, err), IkResult(both[:, 1], sing, smin, err)
         return self._solve_nullspace(q, qd, j_ext, err, rhs_v, rhs_a)
 
     def _solve_nullspace(self, q, qd, j_ext, err, rhs_v, rhs_a):

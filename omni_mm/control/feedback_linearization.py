@@ -51,6 +51,10 @@ class ModelDynamics:
         return (m.mass_matrix(q) @ v, m.nonlinear_terms(q, qd) + self._damping @ qd,
                 m.input_matrix(q))
 
+    def torque(self, q: np.ndarray, qd: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return B^-1 (M v + h) (the model's inverse dynamics)."""
+        return self.model.inverse_dynamics(q, qd, v)
+
 
 class RegressorDynamics:
     """Dynamics rebuilt from grouped parameters: M v + h = Y(q, q̇, v) P_e.
@@ -70,6 +74,11 @@ class RegressorDynamics:
         h = self.model.regressor(q, qd, self._zero) @ self.grouped
         total = self.model.regressor(q, qd, v) @ self.grouped
         return total - h, h, self.model.input_matrix(q)
+
+    def torque(self, q: np.ndarray, qd: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return B^-1 Y(q, q̇, v) P_e."""
+        return np.linalg.solve(self.model.input_matrix(q),
+                               self.model.regressor(q, qd, v) @ self.grouped)
 
 
 def saturate_affine(a: np.ndarray, b: np.ndarray, limits: np.ndarray
@@ -120,9 +129,11 @@ class ComputedTorque:
 
     def torque(self, q: np.ndarray, qd: np.ndarray, v: np.ndarray) -> TorqueResult:
         """Return tau = B^-1 (M v + h), saturated along v (see the module docstring)."""
-        mv, h, b = self.dynamics.split(q, qd, v)
-        a = np.linalg.solve(b, np.column_stack([mv, h]))
-        tau, sat, alpha = saturate_affine(a[:, 0], a[:, 1], self.limits)
+        tau = self.dynamics.torque(q, qd, v)
+        if np.all(np.abs(tau) <= self.limits):
+            return TorqueResult(tau, False, 1.0)    # the common case: one dynamics call
+        bias = self.dynamics.torque(q, qd, np.zeros_like(tau))    # B^-1 h
+        tau, sat, alpha = saturate_affine(tau - bias, bias, self.limits)
         return TorqueResult(tau, sat, alpha)
 
     def joint_pd(self, q: np.ndarray, qd: np.ndarray, q_r: np.ndarray, qd_r: np.ndarray,

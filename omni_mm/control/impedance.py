@@ -75,6 +75,7 @@ class ImpedanceFilter:
         self.dim = int(dim)
         self.method = method
         self.max_offset = float(max_offset)
+        self._cache_key = None
         self.set_impedance(mass, damping, stiffness)
         self.reset()
 
@@ -84,7 +85,6 @@ class ImpedanceFilter:
             raise ValueError(f'impedance: need M_d > 0, B_d >= 0, K_d >= 0, got '
                              f'({mass}, {damping}, {stiffness})')
         self.mass, self.damping, self.stiffness = float(mass), float(damping), float(stiffness)
-        self._cache_key = None
 
     @property
     def impedance(self) -> Tuple[float, float, float]:
@@ -99,7 +99,7 @@ class ImpedanceFilter:
         self.edd = np.zeros(self.dim)
 
     def _matrices(self, dt: float) -> Tuple[np.ndarray, np.ndarray]:
-        key = (self.mass, self.damping, self.stiffness, dt, self.method)
+        key = (self.mass, self.damping, self.stiffness, dt)
         if key != self._cache_key:
             if self.method == 'exact':
                 self._phi, self._gamma = zoh_matrices(self.mass, self.damping,
@@ -124,9 +124,10 @@ class ImpedanceFilter:
             raise ValueError(f'dt: must be > 0, got {dt}')
         force = np.asarray(force, dtype=float).reshape(self.dim)
         phi, gamma = self._matrices(dt)
-        e = phi[0, 0] * self.e + phi[0, 1] * self.ed + gamma[0] * force
-        ed = phi[1, 0] * self.e + phi[1, 1] * self.ed + gamma[1] * force
-        norm = float(np.sqrt(e @ e))
+        p00, p01, p10, p11 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
+        e = p00 * self.e + p01 * self.ed + gamma[0] * force
+        ed = p10 * self.e + p11 * self.ed + gamma[1] * force
+        norm = math.sqrt(float(e @ e))
         if norm > self.max_offset:
             # project back and stop the outward motion: the bound never winds up
             e = e * (self.max_offset / norm)
