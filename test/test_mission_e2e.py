@@ -269,3 +269,46 @@ def test_ctrl_c_mid_run_leaves_no_process_behind(setup, monkeypatch, ros_env):
     assert agent['exit_code'] == -9
     assert report['removed_shm_files'], 'the SIGKILLed agent left shared memory behind'
     assert not [f for f in report['removed_shm_files'] if (Path('/dev/shm') / f).exists()]
+
+
+def _installed(*names):
+    try:
+        folder = mission._executable_dir(None)
+    except mission.UsageError:
+        return False
+    return all(mission._available(str(folder / n)) for n in names)
+
+
+@pytest.mark.skipif(not _installed('simulator'), reason='simulator not installed')
+def test_the_real_simulator_alone_runs_to_its_time_limit_and_is_recorded(tmp_path):
+    report_path, mcap_path = tmp_path / 'sim.json', tmp_path / 'sim.mcap'
+    rc = mission.main(['--scenario', 'carry_bar_2robots', '--nodes', 'none', '--time-limit',
+                       '3', '--report', str(report_path), '--record', str(mcap_path),
+                       '--log-dir', str(tmp_path / 'logs'), '--quiet'])
+    report = json.loads(report_path.read_text())
+    jsonschema.validate(report, _schema())
+    assert rc == 1 and report['outcome'] == 'time_limit', report['reason']
+    assert report['sim_time_s'] >= 3.0 and set(report['robots']) == {'robot1', 'robot2'}
+    assert report['objects']['bar1']['carriers_required'] == 2
+    with open(mcap_path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[cid].topic: n
+              for cid, n in summary.statistics.channel_message_counts.items()}
+    for topic in ('/clock', '/sim/world_state', '/sim/markers', '/robot1/odom',
+                  '/robot2/joint_states', '/robot1/sonar'):
+        assert counts.get(topic, 0) > 0, topic
+    assert {t: n for t, n in report['recording']['topics'].items() if n} == counts
+
+
+@pytest.mark.skipif(not _installed('simulator', 'agent'), reason='agent not installed')
+def test_the_real_simulator_and_agents_run_composed(tmp_path):
+    report_path = tmp_path / 'run.json'
+    rc = mission.main(['--scenario', 'carry_bar_2robots', '--time-limit', '2', '--report',
+                       str(report_path), '--log-dir', str(tmp_path / 'logs'), '--quiet'])
+    report = json.loads(report_path.read_text())
+    jsonschema.validate(report, _schema())
+    assert rc == 1 and report['outcome'] == 'time_limit', report['reason']
+    assert [n['name'] for n in report['nodes']] == ['simulator', 'robot1/agent', 'robot2/agent']
+    assert not any(n['crashed'] for n in report['nodes'])
+    assert all(not _alive(n['pid']) for n in report['nodes'])
+    assert sum(r['distance_m'] for r in report['robots'].values()) > 0.0  # the agents drive

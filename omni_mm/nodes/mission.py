@@ -127,17 +127,19 @@ def _check_output(path: Optional[Path], what: str, suffixes: Sequence[str] = ())
 
 
 def _executable_dir(exe_dir: Optional[Path]) -> Path:
+    """Return ``<prefix>/lib/omni_mm``: from the ament index, else this environment's prefix."""
     if exe_dir is not None:
         return exe_dir
     try:
-        from ament_index_python.packages import get_package_prefix, PackageNotFoundError
-    except ImportError:
-        raise UsageError('ament_index_python is not installed: run scripts/setup.sh') from None
-    try:
+        from ament_index_python.packages import get_package_prefix
         return Path(get_package_prefix(PACKAGE)) / 'lib' / PACKAGE
-    except PackageNotFoundError:
-        raise UsageError(f'package {PACKAGE} is not on AMENT_PREFIX_PATH: source your '
-                         'workspace or run scripts/setup.sh') from None
+    except (ImportError, LookupError, OSError, ValueError):
+        pass
+    fallback = Path(sys.prefix) / 'lib' / PACKAGE
+    if fallback.is_dir():
+        return fallback
+    raise UsageError(f'package {PACKAGE} is not on AMENT_PREFIX_PATH: source your workspace or '
+                     'run scripts/setup.sh')
 
 
 def _available(launcher: str) -> bool:
