@@ -42,7 +42,7 @@ class Progress:
             self._bar = tqdm(total=round(self.total_s, 2), unit='s', unit_scale=False,
                              desc='mission', file=self.stream, dynamic_ncols=True,
                              bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} s '
-                             'sim [{elapsed}<{remaining}] {postfix}')
+                             'sim [{elapsed}<{remaining}]{postfix}')
 
     def update(self, wall_s: float, sim_time_s: float, status: str, *,
                force: bool = False) -> None:
