@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Per-call cost of one whole-body control tick (IK + impedance + fuzzy + linearisation).
+"""
+Per-call cost of one whole-body control tick (IK + impedance + fuzzy + linearisation).
 
 Run: ``.venv/bin/python bench/bench_control.py``. Prints microseconds per call for the full
 pipeline in dynamic mode (all four stages), in kinematic mode, and two baselines measured in
@@ -67,8 +68,10 @@ def main(argv=None) -> int:
     for name, us in results.items():
         print(f'{name:60s} {us:8.1f} us')
     dyn = results['pipeline dynamic (IK + impedance + fuzzy + linearisation)']
-    print(f'ratio dynamic tick / 5x5 solve       {dyn / results["baseline numpy.linalg.solve 5x5"]:6.1f}')
-    print(f'ratio dynamic tick / forward_dynamics {dyn / results["baseline model.forward_dynamics"]:6.1f}')
+    solve = results['baseline numpy.linalg.solve 5x5']
+    fd = results['baseline model.forward_dynamics']
+    print(f'ratio dynamic tick / 5x5 solve        {dyn / solve:6.1f}')
+    print(f'ratio dynamic tick / forward_dynamics {dyn / fd:6.1f}')
     print(f'target <= 200 us per dynamic tick: {"met" if dyn <= 200.0 else "NOT met"}')
     return 0
 

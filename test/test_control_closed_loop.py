@@ -2,11 +2,10 @@
 """Closed-loop reproductions of the thesis' chapters III–V with the robot models (no ROS)."""
 
 import numpy as np
-import pytest
-
 from omni_mm.control import scenarios as sc
 from omni_mm.control.closed_loop import tracking_error
 from omni_mm.control.feedback_linearization import RegressorDynamics
+import pytest
 
 MARGIN_M = 0.1        # clearance required beyond the robot's footprint radius
 

@@ -5,9 +5,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pytest
-
-from omni_mm.control.closed_loop import Circle, ring_ranges, Ring
+from omni_mm.control.closed_loop import Circle, Ring, ring_ranges
 from omni_mm.control.extended_jacobian import WholeBodyIK
 from omni_mm.control.feedback_linearization import saturate_affine
 from omni_mm.control.fuzzy import FuzzyImpedance, FuzzyParams, MembershipFunction
@@ -23,6 +21,7 @@ from omni_mm.control.vfh import vfh_velocity
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.params import from_mapping, load_yaml
+import pytest
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
@@ -48,7 +47,7 @@ def test_yaml_keys_validate_and_mirror_defaults():
     loaded = from_mapping(ControlParams, section)
     for group, values in section.items():
         if isinstance(values, dict):
-            assert set(values) == {f for f in getattr(loaded, group).__dataclass_fields__}, group
+            assert set(values) == set(getattr(loaded, group).__dataclass_fields__), group
     fuzzy = FuzzyParams.load(CONFIG / 'fuzzy.yaml')
     assert len(fuzzy.rules) >= 3
 

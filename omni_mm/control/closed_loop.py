@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Closed-loop runs of the control laws with the robot models, without ROS.
+"""
+Closed-loop runs of the control laws with the robot models, without ROS.
 
 What the tests, the figures (``scripts/make_control_figures.py``) and the benchmark share: a
 reference trajectory for the end effector, a minimal ultrasonic ring over circular obstacles
@@ -41,7 +42,8 @@ class Ring(NamedTuple):
 
 
 def ring_ranges(pose: Sequence[float], circles: Sequence[Circle], ring: Ring) -> np.ndarray:
-    """Ray-cast every sensor of the ring against the circles; inf when nothing is in range.
+    """
+    Ray-cast every sensor of the ring against the circles; inf when nothing is in range.
 
     :param pose: platform (x, y, theta)
     """
@@ -79,7 +81,8 @@ def numeric_derivatives(f: Callable[[float], np.ndarray], t: float,
 
 
 class PathReference:
-    """End-effector path with the platform yaw along the path and the arm placement fixed.
+    """
+    End-effector path with the platform yaw along the path and the arm placement fixed.
 
     The path is ``p(t) = start + (speed t, amplitude sin(2 pi t / period))`` (a straight line when
     the amplitude is 0). The platform yaw follows the path heading (or stays ``yaw`` when
@@ -118,8 +121,8 @@ class PathReference:
         if not self.follow:
             return self.yaw
         s = self._s(t) + 1e-9
-        dy = self.amplitude * 2.0 * math.pi / self.period * math.cos(2.0 * math.pi * s
-                                                                      / self.period)
+        w = 2.0 * math.pi / self.period
+        dy = self.amplitude * w * math.cos(w * s)
         return self.yaw + math.atan2(dy, self.speed)
 
     def _offset(self, t: float) -> np.ndarray:
@@ -176,7 +179,8 @@ def simulate(model, controller: WholeBodyController, reference: Callable[[float]
              obstacle: Optional[ObstacleForceParams] = None, body_radius: float = 0.3,
              plant=None, sonar_every: int = 1, qd0: Optional[np.ndarray] = None,
              f_wrist: Optional[Callable[[float, np.ndarray], np.ndarray]] = None) -> Run:
-    """Run the controller against the model for ``duration_s``.
+    """
+    Run the controller against the model for ``duration_s``.
 
     ``kinematic``/``comply``: the joint rates are applied exactly (q += q̇ dt, an ideal
     velocity-controlled robot, chapter III). ``dynamic``: the torques drive ``plant``

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Whole-body inverse kinematics with additional tasks (thesis §III.3.2, appendix A).
+r"""
+Whole-body inverse kinematics with additional tasks (thesis §III.3.2, appendix A).
 
 Main task: the end-effector position :math:`p_E` (2-D; with a 3-link arm also the orientation
 :math:`\phi_E`). Additional tasks (``IkParams.additional_tasks``):
@@ -80,7 +81,8 @@ def damped_solve(u: np.ndarray, s: np.ndarray, vt: np.ndarray, rhs: np.ndarray,
 
 
 class WholeBodyIK:
-    """Inverse kinematics of a :class:`~omni_mm.models.mobile_manipulator.MobileManipulator`.
+    """
+    Inverse kinematics of a :class:`~omni_mm.models.mobile_manipulator.MobileManipulator`.
 
     :param model: whole-body model (``end_effector``, ``jacobian``, ``jacobian_dot``, ``arm``)
     :param params: method, additional tasks, gains, singularity handling
@@ -170,7 +172,8 @@ class WholeBodyIK:
     def reference(self, x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
                   q_hold: np.ndarray, theta_d: Optional[Sequence[float]] = None,
                   base_offset: Optional[Sequence[float]] = None) -> TaskReference:
-        """Stack the main-task reference with the additional tasks' references.
+        """
+        Stack the main-task reference with the additional tasks' references.
 
         :param x_ee: end-effector position (and orientation), shape (n_task,)
         :param xd_ee: its rate; :param xdd_ee: its acceleration
@@ -237,7 +240,8 @@ class WholeBodyIK:
 
     def solve(self, q: np.ndarray, qd: np.ndarray, ref: TaskReference,
               level: str = 'velocity') -> Tuple[IkResult, IkResult]:
-        """Solve the velocity level and, if asked, the acceleration level with one factoring.
+        """
+        Solve the velocity level and, if asked, the acceleration level with one factoring.
 
         :param q: configuration, shape (3+n,)
         :param qd: joint rates (used at acceleration level), shape (3+n,)

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Feedback linearisation (computed torque) of ROMNI and of the mobile manipulator (ch. IV).
+r"""
+Feedback linearisation (computed torque) of ROMNI and of the mobile manipulator (ch. IV).
 
 ROMNI alone: :math:`\tau = r J^{-T}(\vartheta) (M_p v + \tfrac{b}{r^2} J^T J \dot\xi)` gives
 :math:`\ddot\xi = v`. Mobile manipulator (input–state):
@@ -57,7 +58,8 @@ class ModelDynamics:
 
 
 class RegressorDynamics:
-    """Dynamics rebuilt from grouped parameters: M v + h = Y(q, q̇, v) P_e.
+    """
+    Dynamics rebuilt from grouped parameters: M v + h = Y(q, q̇, v) P_e.
 
     :param model: a model with ``regressor`` and ``input_matrix`` (kinematic constants known)
     :param grouped: grouped parameters P_e (estimated or perturbed)
@@ -83,7 +85,8 @@ class RegressorDynamics:
 
 def saturate_affine(a: np.ndarray, b: np.ndarray, limits: np.ndarray
                     ) -> Tuple[np.ndarray, bool, float]:
-    """Return the largest alpha in [0, 1] with |alpha a + b| <= limits, and the torques.
+    """
+    Return the largest alpha in [0, 1] with |alpha a + b| <= limits, and the torques.
 
     :param a: torque per unit commanded acceleration (B^-1 M v)
     :param b: torque at zero commanded acceleration (B^-1 h)
@@ -107,7 +110,8 @@ def saturate_affine(a: np.ndarray, b: np.ndarray, limits: np.ndarray
 
 
 class ComputedTorque:
-    """Input–state feedback linearisation of the mobile manipulator with torque limits.
+    """
+    Input–state feedback linearisation of the mobile manipulator with torque limits.
 
     :param model: the whole-body model (for the sizes and, by default, the dynamics)
     :param params: gains and torque limits
@@ -138,7 +142,8 @@ class ComputedTorque:
 
     def joint_pd(self, q: np.ndarray, qd: np.ndarray, q_r: np.ndarray, qd_r: np.ndarray,
                  qdd_r: np.ndarray, dt: float, saturated_last: bool = False) -> np.ndarray:
-        """Return the outer loop v = q̈_r + K_v ė + K_p e + K_i ∫e (joint space).
+        """
+        Return the outer loop v = q̈_r + K_v ė + K_p e + K_i ∫e (joint space).
 
         The integral advances only when the previous command was not saturated.
         """
@@ -152,7 +157,8 @@ class ComputedTorque:
 
 
 class BaseComputedTorque:
-    """Feedback linearisation of ROMNI alone with an outer PD in the world frame.
+    """
+    Feedback linearisation of ROMNI alone with an outer PD in the world frame.
 
     :param base: the platform model (``jacobian``, ``mass_matrix``, ``wheel_radius``, ...)
     :param params: gains (``kp_per_s2``, ``kv_per_s``) and the axle torque limit

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Takagi–Sugeno scheduling of the impedance (M_d, B_d, K_d) (thesis chapter V.2).
+r"""
+Takagi–Sugeno scheduling of the impedance (M_d, B_d, K_d) (thesis chapter V.2).
 
 Inputs (any subset, declared in ``config/fuzzy.yaml``): ``force`` = :math:`|F_{obs}|` (N),
 ``force_rate`` = :math:`d|F_{obs}|/dt` (N/s), ``closest_range`` = the smallest sonar reading (m).
@@ -28,10 +29,12 @@ SHAPES = {'triangle': 3, 'trapezoid': 4, 'gaussian': 2, 'left': 2, 'right': 2}
 
 @dataclasses.dataclass(frozen=True)
 class MembershipFunction:
-    """One fuzzy set of an input.
+    """
+    One fuzzy set of an input.
 
     Shapes: ``triangle`` (a, b, c); ``trapezoid`` (a, b, c, d); ``gaussian`` (mean, sigma);
-    ``left`` shoulder (a, b): 1 below a, 0 above b; ``right`` shoulder (a, b): 0 below a, 1 above b.
+    ``left`` shoulder (a, b): 1 below a, 0 above b; ``right`` shoulder (a, b): 0 below a,
+    1 above b.
     """
 
     label: str = param('', 'name of the set, used by the rules')
@@ -145,7 +148,8 @@ class FuzzyParams:
 
     @classmethod
     def load(cls, path: Optional[Union[str, Path]] = None) -> 'FuzzyParams':
-        """Load the ``fuzzy:`` section of ``path`` (default: installed config/fuzzy.yaml).
+        """
+        Load the ``fuzzy:`` section of ``path`` (default: installed config/fuzzy.yaml).
 
         :raises ConfigError: naming the file and the entry when something is wrong
         """
@@ -163,7 +167,8 @@ class FuzzyParams:
 
 def parse_antecedent(text: str, inputs: Tuple[FuzzyInput, ...],
                      where: str = 'rule') -> Tuple[int, int]:
-    """Return (input index, set index) of an antecedent ``"force is weak"``.
+    """
+    Return (input index, set index) of an antecedent ``"force is weak"``.
 
     :raises ConfigError: when the text is malformed or names an unknown input or set
     """
@@ -206,7 +211,8 @@ class FuzzyImpedance:
 
     def evaluate(self, force: float = 0.0, force_rate: float = 0.0,
                  closest_range: float = float('inf')) -> Tuple[float, float, float]:
-        """Return (M_d, B_d, K_d) for the given inputs (stateless).
+        """
+        Return (M_d, B_d, K_d) for the given inputs (stateless).
 
         :param force: |F_obs|, N
         :param force_rate: d|F_obs|/dt, N/s
@@ -234,7 +240,8 @@ class FuzzyImpedance:
 
     def update(self, force: float, dt: float,
                closest_range: float = float('inf')) -> Tuple[float, float, float]:
-        """Update the filtered force rate with a new |F_obs| and return (M_d, B_d, K_d).
+        """
+        Update the filtered force rate with a new |F_obs| and return (M_d, B_d, K_d).
 
         :param force: |F_obs| at this tick, N
         :param dt: time since the previous tick, s

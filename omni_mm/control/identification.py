@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Identification of the grouped dynamic parameters P_e (thesis chapter V).
+r"""
+Identification of the grouped dynamic parameters P_e (thesis chapter V).
 
 The model is linear in the grouped parameters: :math:`B(q)\tau = Y(q, \dot q, \ddot q) P_e`
 (:meth:`omni_mm.models.mobile_manipulator.MobileManipulator.regressor`). Two estimators:
@@ -28,7 +29,8 @@ from omni_mm.control.params import IdentificationParams
 
 
 def scaled_condition_number(y: np.ndarray, scale: Optional[np.ndarray] = None) -> float:
-    """Return cond(Y S) of a stacked regressor, inf when some parameter is not seen at all.
+    """
+    Return cond(Y S) of a stacked regressor, inf when some parameter is not seen at all.
 
     :param y: stacked regressor, shape (rows, n_p)
     :param scale: typical magnitude of every parameter (e.g. a prior estimate): columns are
@@ -68,7 +70,8 @@ class BatchResult(NamedTuple):
 def batch_least_squares(y_stack: np.ndarray, b_stack: np.ndarray,
                         params: IdentificationParams,
                         scale: Optional[np.ndarray] = None) -> BatchResult:
-    """Solve min ||Y P - b|| over a stacked trajectory.
+    """
+    Solve min ||Y P - b|| over a stacked trajectory.
 
     :param y_stack: regressors stacked, shape (rows, n_p) (or (samples, dof, n_p))
     :param b_stack: generalized inputs B tau stacked, shape (rows,) (or (samples, dof))
@@ -88,7 +91,8 @@ def batch_least_squares(y_stack: np.ndarray, b_stack: np.ndarray,
 
 
 class RecursiveLeastSquares:
-    """Online RLS with forgetting factor; one update per sample (a block of dof equations).
+    """
+    Online RLS with forgetting factor; one update per sample (a block of dof equations).
 
     :param n_params: number of grouped parameters
     :param params: forgetting factor, initial covariance, excitation and convergence thresholds

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Impedance filter: bends the desired trajectory X_d into the reference X_r under a force.
+r"""
+Impedance filter: bends the desired trajectory X_d into the reference X_r under a force.
 
 .. math::  M_d (\ddot X_r - \ddot X_d) + B_d (\dot X_r - \dot X_d) + K_d (X_r - X_d) = F
 
@@ -19,7 +20,8 @@ import numpy as np
 
 def zoh_matrices(mass: float, damping: float, stiffness: float,
                  dt: float) -> Tuple[np.ndarray, np.ndarray]:
-    r"""Return the exact discretisation (Phi, Gamma) of the deviation dynamics.
+    r"""
+    Return the exact discretisation (Phi, Gamma) of the deviation dynamics.
 
     x = (e, ė), x_{k+1} = Phi x_k + Gamma F_k for F constant over dt, with
     :math:`A = [[0, 1], [-K/M, -B/M]]`, :math:`\Phi = e^{A dt}`, :math:`\Gamma = \int_0^{dt}
@@ -58,7 +60,8 @@ def zoh_matrices(mass: float, damping: float, stiffness: float,
 
 
 class ImpedanceFilter:
-    """Stateful impedance filter over ``dim`` axes (2 for a planar end-effector position).
+    """
+    Stateful impedance filter over ``dim`` axes (2 for a planar end-effector position).
 
     :param mass: M_d, kg
     :param damping: B_d, N s/m
@@ -115,7 +118,8 @@ class ImpedanceFilter:
         return self._phi, self._gamma
 
     def step(self, force: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance the deviation by dt under ``force`` held constant; return (e, ė, ë).
+        """
+        Advance the deviation by dt under ``force`` held constant; return (e, ė, ë).
 
         :param force: force on the reference, shape (dim,), N (world frame)
         :param dt: step, s (> 0)

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Virtual repulsive force of the ultrasonic ring (thesis §III.5).
+r"""
+Virtual repulsive force of the ultrasonic ring (thesis §III.5).
 
 Sensor k at bearing :math:`\beta_k` (platform frame) reads :math:`d_k`. Each echo closer than the
 influence distance :math:`d_0` pushes the robot away from it:
@@ -31,7 +32,8 @@ class ObstacleForce(NamedTuple):
 
 
 def sensor_magnitudes(ranges: np.ndarray, params: ObstacleForceParams) -> np.ndarray:
-    """Return F_k(d_k) >= 0 for every reading (0 beyond the influence distance or no echo).
+    """
+    Return F_k(d_k) >= 0 for every reading (0 beyond the influence distance or no echo).
 
     :param ranges: readings d_k, shape (N,), m (inf or nan: no echo)
     """
@@ -47,7 +49,8 @@ def sensor_magnitudes(ranges: np.ndarray, params: ObstacleForceParams) -> np.nda
 
 def obstacle_force(ranges: np.ndarray, bearings: np.ndarray, yaw: float,
                    params: ObstacleForceParams) -> ObstacleForce:
-    """Compute F_obs from one scan of the ring.
+    """
+    Compute F_obs from one scan of the ring.
 
     :param ranges: readings d_k, shape (N,), m
     :param bearings: sensor bearings beta_k in the platform frame, shape (N,), rad

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Parameters of the low-level control laws (``config/control.yaml``), as frozen dataclasses.
+"""
+Parameters of the low-level control laws (``config/control.yaml``), as frozen dataclasses.
 
 One dataclass per law; :class:`ControlParams` groups them. The YAML file holds the section
 ``control: ros__parameters:`` with one nested mapping per group (ROS flattens nested mappings
@@ -256,7 +257,8 @@ class ControlParams:
 
     @classmethod
     def load(cls, path: Optional[Union[str, Path]] = None) -> 'ControlParams':
-        """Load ``control: ros__parameters:`` from ``path`` (default: installed control.yaml).
+        """
+        Load ``control: ros__parameters:`` from ``path`` (default: installed control.yaml).
 
         :raises ConfigError: naming the file and the parameter when something is wrong
         """

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""The whole-body controller: the one entry point the ``impedance_control`` node calls per tick.
+r"""
+The whole-body controller: the one entry point the ``impedance_control`` node calls per tick.
 
 One tick (:meth:`WholeBodyController.step`):
 
@@ -27,7 +28,8 @@ MODES = ('kinematic', 'dynamic', 'comply')
 
 
 class Reference(NamedTuple):
-    """What the controller should track, all in the world frame.
+    """
+    What the controller should track, all in the world frame.
 
     ``x_d``, ``xd_d``, ``xdd_d``: end-effector position, velocity and acceleration, shape (2,)
     (or (3,) with the orientation for a 3-link arm), m and rad. ``theta_d``: platform yaw
@@ -57,7 +59,8 @@ class ControlOutput(NamedTuple):
 
 
 class WholeBodyController:
-    """Impedance + IK + linearisation for one mobile manipulator.
+    """
+    Impedance + IK + linearisation for one mobile manipulator.
 
     :param model: :class:`~omni_mm.models.mobile_manipulator.MobileManipulator`
     :param params: :class:`ControlParams` (default: ``ControlParams.load()``)
@@ -128,7 +131,8 @@ class WholeBodyController:
              f_obs: Sequence[float], dt: float, mode: str = 'kinematic',
              f_wrist: Optional[Sequence[float]] = None,
              closest_range: float = float('inf')) -> ControlOutput:
-        """Compute one tick's commands.
+        """
+        Compute one tick's commands.
 
         :param t: time, s (only recorded; the filters advance by dt)
         :param q: configuration (x, y, theta, q1..qn), shape (3+n,)

@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Potential-field navigation: the classical baseline of obstacle avoidance (thesis §III.5).
+r"""
+Potential-field navigation: the classical baseline of obstacle avoidance (thesis §III.5).
 
 The platform velocity is the negative gradient of an attractive plus a repulsive potential:
 
@@ -20,7 +21,8 @@ from omni_mm.control.params import PotentialFieldParams
 def potential_field_velocity(position: np.ndarray, goal: np.ndarray, ranges: np.ndarray,
                              bearings: np.ndarray, yaw: float,
                              params: PotentialFieldParams) -> np.ndarray:
-    """Return the commanded platform velocity in the world frame, shape (2,), m/s.
+    """
+    Return the commanded platform velocity in the world frame, shape (2,), m/s.
 
     :param position: platform position (x, y) in the world, m
     :param goal: goal position in the world, m

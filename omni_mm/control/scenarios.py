@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The thesis' simulation experiments (chapters III–V) as functions shared by tests and figures.
+"""
+The thesis' simulation experiments (chapters III–V) as functions shared by tests and figures.
 
 Each function builds the robot from ``config/robot*.yaml`` and the controller from
 ``config/control.yaml`` / ``config/fuzzy.yaml`` and returns recorded runs; the tests assert the
@@ -19,7 +20,7 @@ from omni_mm.control.feedback_linearization import (ComputedTorque, perturbed_pa
 from omni_mm.control.fuzzy import FuzzyParams
 from omni_mm.control.identification import batch_least_squares, RecursiveLeastSquares
 from omni_mm.control.impedance import critical_damping
-from omni_mm.control.params import ControlParams, ImpedanceParams
+from omni_mm.control.params import ControlParams
 from omni_mm.control.pipeline import WholeBodyController
 from omni_mm.models import integrator
 from omni_mm.models.mobile_manipulator import MobileManipulator
@@ -160,7 +161,8 @@ def joint_tracking_run(model, law: ComputedTorque, reference, duration_s: float,
 
 def identification_samples(model, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float
                            ) -> Tuple[np.ndarray, np.ndarray]:
-    """Return regressors and B tau from a sampled run, accelerations by differences.
+    """
+    Return regressors and B tau from a sampled run, accelerations by differences.
 
     The torque is held over each step, so the acceleration of step k is best estimated at the
     step's midpoint: qdd = (qd_{k+1} - qd_k)/dt with (q, qd) averaged (second order).
@@ -175,7 +177,8 @@ def identification_samples(model, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
 
 def identify(model, wrong: np.ndarray, params: ControlParams, exciting: bool = True,
              duration_s: float = 10.0, dt: float = 0.005):
-    """Run the wrong-parameter controller on a trajectory, identify P_e by RLS and batch LS.
+    """
+    Run the wrong-parameter controller on a trajectory, identify P_e by RLS and batch LS.
 
     :returns: (rls, batch result)
     """
@@ -222,7 +225,8 @@ def perturbed(model, fraction: float = 0.3) -> np.ndarray:
 
 def chapter4_base(circles_name: Optional[str] = 'two', duration_s: float = 22.0,
                   dt: float = 0.005, grouped_error: float = 0.0) -> Dict[str, np.ndarray]:
-    """ROMNI alone: straight platform path bent by the impedance filter, computed torque.
+    """
+    ROMNI alone: straight platform path bent by the impedance filter, computed torque.
 
     :param grouped_error: relative error of the mass/inertia the law believes (0: exact)
     :returns: arrays t, xi, xi_d, xi_r, axle_speeds, tau, clearance, f_obs

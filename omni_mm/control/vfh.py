@@ -1,5 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-r"""Vector Field Histogram (Borenstein and Koren 1991): a baseline of obstacle avoidance.
+r"""
+Vector Field Histogram (Borenstein and Koren 1991): a baseline of obstacle avoidance.
 
 Every echo k (range :math:`d_k`, world bearing :math:`\beta_k + \vartheta`) adds
 :math:`m_k = 1 - d_k / d_{max}` to every sector within the enlargement angle
@@ -39,17 +40,18 @@ def polar_histogram(ranges: np.ndarray, bearings: np.ndarray, yaw: float,
         gamma = math.asin(min(1.0, (params.robot_radius_m + params.safety_m) / max(dk, 1e-6)))
         diff = np.abs((centres - bk + math.pi) % (2.0 * math.pi) - math.pi)
         hist[diff <= gamma + 0.5 * width] += 1.0 - dk / params.max_range_m
-    l = params.smoothing_sectors
-    if l > 0:
-        weights = np.concatenate([np.arange(1, l + 2), np.arange(l, 0, -1)]).astype(float)
-        padded = np.concatenate([hist[-l:], hist, hist[:l]])
+    half = params.smoothing_sectors
+    if half > 0:
+        weights = np.concatenate([np.arange(1, half + 2), np.arange(half, 0, -1)]).astype(float)
+        padded = np.concatenate([hist[-half:], hist, hist[:half]])
         hist = np.convolve(padded, weights / weights.sum(), mode='valid')
     return hist
 
 
 def vfh_velocity(position: np.ndarray, goal: np.ndarray, ranges: np.ndarray,
                  bearings: np.ndarray, yaw: float, params: VfhParams) -> VfhResult:
-    """Return the VFH velocity command towards ``goal``, in the world frame.
+    """
+    Return the VFH velocity command towards ``goal``, in the world frame.
 
     :param position: platform position (x, y), m
     :param goal: goal position, m

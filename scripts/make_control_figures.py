@@ -1,0 +1,194 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Generate the figures of docs/control.md (docs/figures/control_*.png) from the scenarios.
+
+Run: ``.venv/bin/python scripts/make_control_figures.py [--out docs/figures]``. Every figure is
+a closed-loop run of :mod:`omni_mm.control.scenarios` (the same runs the tests assert on, with
+a finer step where it shows).
+"""
+
+import argparse
+from pathlib import Path
+import sys
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from omni_mm.control import scenarios as sc  # noqa: E402
+from omni_mm.control.closed_loop import tracking_error  # noqa: E402
+from omni_mm.control.feedback_linearization import RegressorDynamics  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _circles(ax, circles, body_radius=None):
+    for c in circles:
+        ax.add_patch(plt.Circle((c.x, c.y), c.radius, color='0.4'))
+        if body_radius:
+            ax.add_patch(plt.Circle((c.x, c.y), c.radius + body_radius, color='0.4',
+                                    fill=False, ls=':'))
+
+
+def chapter3(out: Path) -> None:
+    """Write control_ch3_<n>link.png: paths and q(t) free, with one and two obstacles."""
+    for n in (2, 3):
+        fig, axes = plt.subplots(3, 2, figsize=(12, 11))
+        for row, (title, course, amp) in enumerate((('free motion', None, 0.5),
+                                                    ('one obstacle', 'one_left', 0.0),
+                                                    ('two obstacles', 'two', 0.0))):
+            run, circles = sc.chapter3(n, course, duration_s=30.0 if course else 20.0,
+                                       dt=0.01, amplitude=amp,
+                                       initial_error=0.03 if course is None else 0.0)
+            _, rp = sc.robot(n)
+            ax = axes[row, 0]
+            _circles(ax, circles, rp.body_radius_m)
+            ax.plot(run.x_d[:, 0], run.x_d[:, 1], 'k--', label='X_d (desired EE)')
+            ax.plot(run.x_r[:, 0], run.x_r[:, 1], 'C1', label='X_r (after impedance)')
+            ax.plot(run.ee[:, 0], run.ee[:, 1], 'C0', lw=0.8, label='end effector')
+            ax.plot(run.q[:, 0], run.q[:, 1], 'C2', label='platform centre')
+            ax.set_aspect('equal')
+            ax.set_title(f'{n}-link, {title}: min clearance {run.clearance.min():.2f} m'
+                         if circles else f'{n}-link, {title}: max error after 2 s '
+                         f'{tracking_error(run)[run.t > 2].max() * 1e3:.3f} mm')
+            ax.legend(fontsize=7, loc='lower right')
+            ax = axes[row, 1]
+            labels = ['x (m)', 'y (m)', 'theta (rad)'] + [f'q{i + 1} (rad)' for i in range(n)]
+            for j, lab in enumerate(labels):
+                ax.plot(run.t, run.q[:, j], label=lab)
+            ax.set_xlabel('t (s)')
+            ax.legend(fontsize=7, ncol=2)
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / f'control_ch3_{n}link.png', dpi=90)
+        plt.close(fig)
+
+
+def chapter4(out: Path) -> None:
+    """Write control_ch4_romni.png, control_ch4_manipulator.png, control_ch4_rls.png."""
+    base = sc.chapter4_base('two', duration_s=25.0, dt=0.005)
+    _, rp = sc.robot(2)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    ax = axes[0]
+    base_path = sc.PathReference((1.0, 0.5), 0.3, ee_in_base=(0.0, 0.0))
+    _circles(ax, sc.course('two', sc.robot(2)[0], base_path), rp.body_radius_m)
+    ax.plot(base['xi_d'][:, 0], base['xi_d'][:, 1], 'k--', label='desired')
+    ax.plot(base['xi_r'][:, 0], base['xi_r'][:, 1], 'C1', label='impedance reference')
+    ax.plot(base['xi'][:, 0], base['xi'][:, 1], 'C0', label='ROMNI (computed torque)')
+    ax.set_aspect('equal')
+    ax.set_title(f'ROMNI among obstacles, min clearance {base["clearance"].min():.2f} m')
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    for i in range(3):
+        ax.plot(base['t'], base['axle_speeds'][:, i], label=f'omega{i + 1}')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('axle speed (rad/s)')
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch4_romni.png', dpi=90)
+    plt.close(fig)
+
+    model, _ = sc.robot(2)
+    wrong_pe = sc.perturbed(model, 0.3)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    rls, batch = sc.identify(model, wrong_pe, params)
+    runs = {'exact parameters': sc.chapter4_manipulator(None, 10.0, 0.002)[0],
+            '+-30 % parameters': sc.chapter4_manipulator(
+                RegressorDynamics(model, wrong_pe), 10.0, 0.002)[0],
+            'after RLS identification': sc.chapter4_manipulator(
+                RegressorDynamics(model, rls.estimate), 10.0, 0.002)[0]}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for name, run in runs.items():
+        err = tracking_error(run)
+        axes[0].semilogy(run.t[1:], np.maximum(err[1:], 1e-9),
+                         label=f'{name}: max {err[run.t > 1].max() * 1e3:.4f} mm')
+    axes[0].set_xlabel('t (s)')
+    axes[0].set_ylabel('|p_E - X_d| (m)')
+    axes[0].legend(fontsize=7)
+    axes[0].grid(alpha=0.3)
+    run = runs['exact parameters']
+    for i in range(3):
+        axes[1].plot(run.t, run.axle_speeds[:, i], label=f'omega{i + 1}')
+    axes[1].set_xlabel('t (s)')
+    axes[1].set_ylabel('axle speed (rad/s)')
+    axes[1].set_title('mobile manipulator, computed torque')
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch4_manipulator.png', dpi=90)
+    plt.close(fig)
+
+    truth = model.grouped_parameters()
+    fig, ax = plt.subplots(figsize=(10, 4))
+    idx = np.arange(truth.size)
+    ax.bar(idx - 0.25, wrong_pe / truth - 1, 0.25, label='controller prior (+-30 %)')
+    ax.bar(idx, rls.estimate / truth - 1, 0.25,
+           label=f'RLS (cond {rls.condition_number:.0f})')
+    ax.bar(idx + 0.25, batch.estimate / truth - 1, 0.25, label='batch LS')
+    ax.set_xticks(idx, [f'Pe{i + 1}' for i in idx])
+    ax.set_ylabel('relative error')
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch4_rls.png', dpi=90)
+    plt.close(fig)
+
+
+def chapter5(out: Path) -> str:
+    """Write control_ch5_fuzzy.png and return the markdown table fuzzy vs fixed."""
+    table = sc.chapter5_table()
+    lines = ['| course | ' + ' | '.join(table[next(iter(table))]) + ' |',
+             '|---|' + '---|' * len(table[next(iter(table))])]
+    for cname, row in table.items():
+        cells = [f'{e * 1e3:.1f} mm / {c:.2f} m' for e, c in row.values()]
+        lines.append(f'| {cname} | ' + ' | '.join(cells) + ' |')
+    model, rp = sc.robot(2)
+    base = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    path = sc.straight_path(model)
+    q0 = sc.initial_configuration(model, path(0.0), sc.ARM_POSTURE[2])
+    ring = sc.Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
+    circles = sc.course('one_right', model, path)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for name, p in (('fuzzy', base.replace(fuzzy_enabled=True)),
+                    ('stiff', sc.fixed(base, *sc.FIXED_SETTINGS['stiff'])),
+                    ('soft', sc.fixed(base, *sc.FIXED_SETTINGS['soft']))):
+        run = sc.simulate(model, sc.WholeBodyController(model, p), path, q0, 22.0, 0.01,
+                          circles=circles, ring=ring, body_radius=rp.body_radius_m,
+                          sonar_every=10)
+        axes[0].plot(run.q[:, 0], run.q[:, 1], label=f'{name}: min clearance '
+                     f'{run.clearance.min():.2f} m')
+        if name == 'fuzzy':
+            ax2 = axes[1]
+            ax2.plot(run.t, run.impedance[:, 0], label='M_d (kg)')
+            ax2.plot(run.t, run.impedance[:, 1], label='B_d (N s/m)')
+            ax2.plot(run.t, run.impedance[:, 2], label='K_d (N/m)')
+            ax2.plot(run.t, np.linalg.norm(run.f_obs, axis=1), 'k:', label='|F_obs| (N)')
+            ax2.set_xlabel('t (s)')
+            ax2.set_title('Z_d scheduled by the fuzzy system')
+            ax2.legend(fontsize=8)
+            ax2.grid(alpha=0.3)
+    _circles(axes[0], circles, rp.body_radius_m)
+    axes[0].set_aspect('equal')
+    axes[0].set_title('platform paths, course one_right')
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch5_fuzzy.png', dpi=90)
+    plt.close(fig)
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    """Generate every figure; print the chapter V table; return 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--out', type=Path, default=ROOT / 'docs' / 'figures')
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    chapter3(args.out)
+    chapter4(args.out)
+    print(chapter5(args.out))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
