@@ -1,0 +1,53 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Every shipped YAML file in config/ validates against the dataclass that mirrors it."""
+
+from pathlib import Path
+
+from omni_mm.params import from_mapping, load_node_params, load_yaml
+import pytest
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+
+# config file -> (node section or None for a plain mapping, 'module:Class')
+MIRRORS = {
+    'action_selection.yaml': ('action_selection',
+                              'omni_mm.agent.behaviours:ActionSelectionParams'),
+    'impedance_control.yaml': ('impedance_control',
+                               'omni_mm.agent.reference:ImpedanceControlParams'),
+    'perception.yaml': ('perception', 'omni_mm.agent.perception:PerceptionParams'),
+    'negotiation.yaml': ('negotiation', 'omni_mm.agent.negotiation:NegotiationParams'),
+    'watchdog.yaml': ('watchdog', 'omni_mm.agent.watchdog:WatchdogParams'),
+    'simulator.yaml': ('simulator', 'omni_mm.world.params:SimulatorParams'),
+    'mission.yaml': ('mission', 'omni_mm.mission.config:MissionParams'),
+    'control.yaml': ('control', 'omni_mm.control.params:ControlParams'),
+    'fuzzy.yaml': (None, 'omni_mm.control.fuzzy:FuzzyParams'),
+    'robot.yaml': (None, 'omni_mm.models.params:RobotParams'),
+    'robot_3link.yaml': (None, 'omni_mm.models.params:RobotParams'),
+}
+
+
+def _class(target: str):
+    module, name = target.split(':')
+    return getattr(__import__(module, fromlist=[name]), name)
+
+
+def test_every_config_file_has_a_mirror():
+    shipped = {p.name for p in CONFIG.glob('*.yaml')}
+    assert shipped == set(MIRRORS), (
+        f'unregistered: {sorted(shipped - set(MIRRORS))}, '
+        f'missing: {sorted(set(MIRRORS) - shipped)}')
+
+
+@pytest.mark.parametrize('name', sorted(MIRRORS))
+def test_config_file_validates_against_its_dataclass(name):
+    section, target = MIRRORS[name]
+    cls = _class(target)
+    path = CONFIG / name
+    if section is None:
+        data = load_yaml(path)
+        if name == 'fuzzy.yaml':
+            data = data['fuzzy']
+        params = from_mapping(cls, data, where=name)
+    else:
+        params = load_node_params(cls, path, section)
+    assert params is not None
