@@ -113,3 +113,20 @@ def test_fuzzy_is_never_dominated_by_a_fixed_impedance():
         # the fuzzy scheduler keeps more clearance than the stiff (best-tracking) setting
         # and tracks better in free space than the soft (best-clearance) setting
         assert fz_clear > row['stiff'][1] and fz_err < row['soft'][0], (course, row)
+
+
+def test_input_state_form_tracks_like_the_input_output_form():
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    lin = sc.dataclasses.replace(params.linearization, form='input_state')
+    p = params.replace(fuzzy_enabled=False, linearization=lin)
+    run, _ = sc.chapter4_manipulator(None, duration_s=5.0, dt=0.005, params=p)
+    assert tracking_error(run)[run.t > 1.0].max() < 1e-3
+
+
+def test_pseudoinverse_method_tracks_in_free_motion():
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    ik = sc.dataclasses.replace(params.ik, method='pseudoinverse')
+    run, _ = sc.chapter3(2, None, duration_s=10.0, amplitude=0.5, initial_error=0.03,
+                         params=params.replace(fuzzy_enabled=False, ik=ik))
+    assert tracking_error(run)[run.t > 2.0].max() < 1e-3
+    assert np.abs(np.sin(run.q[:, 4])).min() > 0.5        # the elbow stays away from 0 / pi

@@ -216,9 +216,9 @@ class WholeBodyController:
             res_v = self.ik.velocity(self._q_r, task_ref)
             qd_r_new = res_v.value
             qdd_r = (qd_r_new - self._qd_r) / dt
-            self._q_r = self._q_r + qd_r_new * dt
+            v = lin.joint_pd(q, qd, self._q_r, qd_r_new, qdd_r, dt, self._saturated_last)
+            self._q_r = self._q_r + qd_r_new * dt      # the joint reference of the next tick
             self._qd_r = qd_r_new
-            v = lin.joint_pd(q, qd, self._q_r, self._qd_r, qdd_r, dt, self._saturated_last)
             res_a = res_v
         out = lin.torque(q, qd, v)
         return res_v, res_a, out.tau, out.saturated
