@@ -107,12 +107,13 @@ class TeamSim:
     def move(self, robot: str, a: Assignment) -> BehaviourInput:
         bar = self.bar(a.object_id)
         commanded = False
-        delivered = False
+        at_end = False
         if a.phase in ('approach', 'grasp') and self.holding[robot] is None:
             target = np.array(a.grasp_point)
             step = target - self.pos[robot]
             dist = float(np.linalg.norm(step))
-            if dist < 0.05 and bar is not None and bar.delivered_at is None:
+            at_end = dist < 0.05 and bar is not None and bar.delivered_at is None
+            if at_end and a.phase == 'grasp':  # like action_selection: grasp when told
                 self.holding[robot] = bar.object_id
             elif dist >= 0.05:
                 self.pos[robot] += step / dist * min(dist, SPEED * DT)
@@ -120,8 +121,7 @@ class TeamSim:
             commanded = True
             to_goal = np.array(GOAL) - bar.center
             dist = float(np.linalg.norm(to_goal))
-            if dist < 0.3:
-                delivered = True
+            if dist <= NegotiationParams().goal_tolerance_m:
                 bar.delivered_at = bar.delivered_at or self.now
             elif sum(h == bar.object_id for h in self.holding.values()) < bar.carriers:
                 self.unheld_moves += 1  # a leader commanded to move a bar not fully held
@@ -132,18 +132,21 @@ class TeamSim:
                     if held == bar.object_id:
                         self.pos[r] += delta  # the followers comply
         elif a.phase in ('release', 'idle'):
+            held = self.bar(self.holding[robot])
+            if held is not None and float(np.linalg.norm(np.array(GOAL) - held.center)) <= (
+                    NegotiationParams().goal_tolerance_m + 1e-9):
+                held.delivered_at = held.delivered_at or self.now  # put down at the goal
             self.holding[robot] = None
-        return BehaviourInput(state=a.phase, object_id=self.holding[robot],
-                              grasped=self.holding[robot] is not None,
-                              blocked=commanded and self.is_blocked(robot),
-                              delivered=delivered)
+        held = self.holding[robot]
+        return BehaviourInput(state=a.phase, object_id=held or a.object_id, at_end=at_end,
+                              grasped=held is not None,
+                              blocked=commanded and self.is_blocked(robot))
 
     def sightings(self, robot: str) -> List[Sighting]:
         if robot in self.blind:
             return []
         return [b.sighting() for b in self.bars if b.delivered_at is None
-                and float(np.linalg.norm(b.center - self.pos[robot])) <= self.sensor_range_m
-                and all(h != b.object_id for h in self.holding.values())]
+                and float(np.linalg.norm(b.center - self.pos[robot])) <= self.sensor_range_m]
 
     # ---------------------------------------------------------------- loop
     def step(self) -> None:
@@ -174,8 +177,8 @@ class TeamSim:
                 assert a.role == 'none' and a.object_id is None
                 continue
             assert a.robot not in a.partners
-            if a.phase in ('grasp', 'transport'):
-                key = (a.object_id, a.grasp_index)
+            if self.holding[robot] is not None:
+                key = (self.holding[robot], a.grasp_index)
                 assert key not in holders, f'{robot} and {holders[key]} hold one end {key}'
                 holders[key] = robot
 
@@ -192,7 +195,7 @@ class TeamSim:
         return {m.kind for m in self.sent if sender is None or m.sender == sender}
 
     def settled(self) -> bool:
-        return self.all_delivered() and self.unheld_moves == 0 and all(
+        return self.all_delivered() and all(
             self.cores[r].assignment.phase == 'idle' for r in self.live())
 
 
@@ -255,6 +258,7 @@ def test_two_robots_take_one_end_each_and_deliver():
     sim = two_robot_sim()
     sim.run(40.0, stop=TeamSim.settled)
     assert sim.settled(), {r: c.assignment for r, c in sim.cores.items()}
+    assert sim.unheld_moves == 0  # the leader never pulled a bar its partner did not hold
     # every kind of the protocol but the trouble kinds was used
     assert {'object_found', 'call_for_proposals', 'bid', 'award', 'accept', 'ready',
             'start_transport', 'done', 'heartbeat'} <= sim.kinds()
@@ -371,6 +375,8 @@ def test_lost_duplicated_and_reordered_messages(seed):
     assert sim.settled(), {r: c.assignment for r, c in sim.cores.items()}
     dropped = sum(c.counters['duplicate'] for c in sim.cores.values())
     assert dropped > 0
+    # a team that breaks up on lost contact tells its partners: the leader stops within 1 s
+    assert sim.unheld_moves <= int(1.0 / DT)
 
 
 def test_role_switch_when_the_leader_is_blocked():
@@ -389,6 +395,7 @@ def test_role_switch_when_the_leader_is_blocked():
     assert _roles_during_transport(sim, 'bar1') == {
         ('robot2', 'leader'), ('robot1', 'follower'), ('robot2', 'follower'), ('robot1', 'leader')}
     assert sim.cores['robot1'].role_switches == 1 and sim.cores['robot2'].role_switches == 1
+    assert sim.unheld_moves == 0
 
 
 def test_a_short_block_does_not_switch_roles():
@@ -412,6 +419,7 @@ def test_an_object_that_needs_three_carriers(extra):
     assert team == {'robot1', 'robot2', 'robot3'}
     leaders = {r for r, role in _roles_during_transport(sim, 'bar1') if role == 'leader'}
     assert leaders == {'robot3'}  # the end nearest the goal
+    assert sim.unheld_moves == 0
     if extra:
         assert all(h['robot4'].phase == 'idle' for h in sim.history)
 

@@ -97,6 +97,8 @@ class NegotiationParams:
                                       low=1.0, high=10.0)
     default_carriers: int = param(2, 'carriers assumed when a sighting does not say', low=1,
                                   high=16)
+    goal_tolerance_m: float = param(0.5, 'an object whose centre is this close to the goal is '
+                                    'delivered', unit='m', low=0.01, high=100.0)
 
     def __post_init__(self) -> None:
         """Validate every field."""
@@ -126,6 +128,7 @@ class BehaviourInput:
 
     state: str = 'idle'
     object_id: Optional[str] = None
+    at_end: bool = False
     grasped: bool = False
     blocked: bool = False
     delivered: bool = False
@@ -206,6 +209,13 @@ def choose_new_leader(carriers: Sequence[Carrier], old_leader: str,
     if not options:
         return None
     return min(options, key=lambda c: (c.cost, c.robot)).robot
+
+
+def _cfp_rank(cfp_id: str) -> Tuple[str, int]:
+    """Order call ids ``manager/object/counter``: lower manager id first, then newer first."""
+    manager, _, rest = cfp_id.partition('/')
+    counter = rest.rpartition('/')[2]
+    return (manager, -int(counter) if counter.isdigit() else 0)
 
 
 @dataclass
@@ -808,7 +818,9 @@ class Negotiation:
                 if r.reason == 'not_selected':
                     self._claims[r.object_id] = now_s
             t = self._task
-            if t is not None and t.cfp_id == r.cfp_id and sender == t.manager:
+            partner = r.reason == 'cancelled' and any(c.robot == sender for c in t.carriers) \
+                if t is not None else False
+            if t is not None and t.cfp_id == r.cfp_id and (sender == t.manager or partner):
                 self._events.append(f'assignment to {t.object_id} withdrawn ({r.reason})')
                 self._drop_task(now_s)
         return True
@@ -902,6 +914,7 @@ class Negotiation:
         t = self._task
         if t is not None and h.cfp_id == t.cfp_id:
             t.partner_seen_s[sender] = now_s
+        self._resolve_parallel_teams(sender, h, now_s)
         verdict = self._closed_cfps.get(h.cfp_id) if h.cfp_id else None
         if h.state in ('approach', 'grasp', 'transport') and verdict is not None:
             team = self._teams.get(h.cfp_id, ())
@@ -909,6 +922,25 @@ class Negotiation:
                 reason = 'cancelled' if verdict == 'cancelled' else 'reassigned'
                 self._send(sender, Reject(h.cfp_id, h.object_id, reason, None), now_s)
         return True
+
+    def _resolve_parallel_teams(self, sender: str, h: Heartbeat, now_s: float) -> None:
+        """Two auctions or teams for one object (lost messages): the lower manager id wins."""
+        if h.cfp_id is None or h.state not in ('managing', 'approach', 'grasp', 'transport'):
+            return
+        a, t = self._auction, self._task
+        mine = None
+        if a is not None and a.object_id == h.object_id:
+            mine = a.cfp_id
+        elif t is not None and t.object_id == h.object_id and t.phase != 'release':
+            mine = t.cfp_id
+        if mine is None or mine == h.cfp_id or _cfp_rank(mine) < _cfp_rank(h.cfp_id):
+            return
+        self._events.append(f'{h.object_id}: {sender} works under {h.cfp_id}, which wins '
+                            f'over {mine}')
+        if a is not None and a.cfp_id == mine:
+            self._end_auction(a, now_s, abandon=True, why=f'{h.cfp_id} wins')
+        if self._task is not None and self._task.cfp_id == mine:
+            self._drop_task(now_s)
 
     def _update_task(self, now_s: float) -> None:
         t = self._task
@@ -923,9 +955,11 @@ class Negotiation:
         if t is None:
             return
         b = self._behaviour
-        holds = b.grasped and b.object_id in (None, t.object_id)
-        if t.phase == 'approach' and holds:
+        mine = b.object_id in (None, t.object_id)
+        holds = b.grasped and mine
+        if t.phase == 'approach' and mine and (b.at_end or b.grasped):
             t.phase, t.since_s = 'grasp', now_s
+        if t.phase == 'grasp' and holds and self.robot not in t.ready:
             self._send_ready(t, now_s)
         if t.phase == 'grasp' and t.role == 'leader':
             team = {c.robot for c in t.carriers}
@@ -935,7 +969,7 @@ class Negotiation:
                 self._events.append(f'all {len(team)} carriers ready: transport of '
                                     f'{t.object_id} started')
         if t.phase == 'transport' and t.role == 'leader':
-            if b.delivered:
+            if b.delivered or self._at_goal(t):
                 self._repeat(tm.BROADCAST, Done(t.cfp_id, t.object_id), now_s)
                 self._mark_delivered(t.object_id, now_s)
                 return
@@ -952,6 +986,13 @@ class Negotiation:
                     elapsed >= self.params.release_timeout_s):
                 self._task = None
                 self._events.append(f'released {t.object_id}: idle')
+
+    def _at_goal(self, t: _Task) -> bool:
+        obj = self._objects.get(t.object_id)
+        if t.goal is None or obj is None:
+            return False
+        distance = math.hypot(obj.pose[0] - t.goal[0], obj.pose[1] - t.goal[1])
+        return distance <= self.params.goal_tolerance_m
 
     def _send_ready(self, t: _Task, now_s: float) -> None:
         t.ready.add(self.robot)
@@ -977,7 +1018,8 @@ class Negotiation:
         t = self._task
         if t is None:
             return
-        if t.phase == 'grasp' and now_s - t.last_ready_s >= self.params.ready_repeat_s:
+        if (t.phase == 'grasp' and self.robot in t.ready
+                and now_s - t.last_ready_s >= self.params.ready_repeat_s):
             self._send_ready(t, now_s)
         if t.phase in ('approach', 'grasp', 'transport'):
             timeout = self.params.peer_timeout_s
@@ -986,6 +1028,8 @@ class Negotiation:
             if lost:
                 self._events.append(f'lost contact with {", ".join(lost)}: '
                                     f'team for {t.object_id} breaks up')
+                self._repeat(tm.BROADCAST, Reject(t.cfp_id, t.object_id, 'cancelled', None),
+                             now_s)
                 self._drop_task(now_s)
                 return
         self._update_task(now_s)
