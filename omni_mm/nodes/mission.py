@@ -113,8 +113,11 @@ def _check_output(path: Optional[Path], what: str, suffixes: Sequence[str] = ())
     if path.is_dir():
         raise UsageError(f'--{what} {path}: is a directory')
     parent = path.parent if str(path.parent) else Path('.')
-    if not parent.is_dir():
-        raise UsageError(f'--{what} {path}: folder {parent} does not exist')
+    try:
+        parent.mkdir(parents=True, exist_ok=True)  # like `mkdir -p`: out/report.json works
+    except OSError as error:
+        raise UsageError(f'--{what} {path}: cannot create folder {parent} '
+                         f'({error.strerror})') from None
     try:
         if path.exists():
             with open(path, 'ab'):
