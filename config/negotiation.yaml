@@ -1,10 +1,11 @@
 # Negotiation (team protocol) parameters: mirrors omni_mm.agent.negotiation.NegotiationParams.
 negotiation:
   ros__parameters:
-    robot_id: robot1            # usually set from the namespace by the node
+    robot_id: ""                # empty: the node namespace (/robot1 -> robot1)
     goal_xy: [0.0, 0.0]         # m, map; used when goal_set
     goal_set: false
-    heartbeat_period_s: 0.2
+    tick_period_s: 0.05
+    heartbeat_period_s: 0.08
     peer_timeout_s: 1.0
     bid_window_s: 0.5
     cfp_retry_s: 1.0
@@ -23,3 +24,4 @@ negotiation:
     dedup_window: 256
     cost_detour_factor: 1.0
     default_carriers: 2
+    goal_tolerance_m: 0.5

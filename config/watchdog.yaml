@@ -2,8 +2,9 @@
 # Worst detection latency = largest time-out + check period = 0.25 s with these values.
 watchdog:
   ros__parameters:
-    robot_id: robot1            # usually set from the namespace by the node
+    robot_id: ""                # empty: the node namespace (/robot1 -> robot1)
     check_period_s: 0.05
+    status_period_s: 0.5
     streams: [odom, joint_states, sonar, perception, behaviour_state, joint_commands]
     stream_timeouts_s: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
     partner_timeout_s: 0.2

@@ -56,12 +56,16 @@ MAX_CANDIDATES = 8
 class NegotiationParams:
     """Parameters of the negotiation protocol (``config/negotiation.yaml``)."""
 
-    robot_id: str = param('robot1', 'id of this robot (sender of its team messages)')
+    robot_id: str = param('', 'id of this robot (sender of its team messages); empty = the '
+                          'node namespace')
     goal_xy: Tuple[float, ...] = param((0.0, 0.0), 'delivery goal in map (used when goal_set)',
                                        unit='m', length=2)
     goal_set: bool = param(False, 'whether goal_xy is known to this robot')
-    heartbeat_period_s: float = param(0.2, 'period of team heartbeats', unit='s', low=0.01,
-                                      high=10.0)
+    tick_period_s: float = param(0.05, 'period of the protocol time-outs (node timer)',
+                                 unit='s', low=0.001, high=10.0)
+    heartbeat_period_s: float = param(0.08, 'period of team heartbeats (partner watchdogs '
+                                      'expect one within their partner_timeout_s)',
+                                      unit='s', low=0.01, high=10.0)
     peer_timeout_s: float = param(1.0, 'a robot silent this long is considered gone', unit='s',
                                   low=0.05, high=60.0)
     bid_window_s: float = param(0.5, 'time bidders have to answer a call for proposals',
@@ -103,7 +107,7 @@ class NegotiationParams:
     def __post_init__(self) -> None:
         """Validate every field."""
         validate(self)
-        if not self.robot_id or self.robot_id == tm.BROADCAST:
+        if self.robot_id == tm.BROADCAST or '/' in self.robot_id:
             raise ConfigError(f'robot_id: {self.robot_id!r} is not a valid robot id')
 
     @property
@@ -155,6 +159,47 @@ class Assignment:
                 'grasp_point': list(self.grasp_point) if self.grasp_point else None,
                 'role': self.role, 'leader': self.leader, 'partners': list(self.partners),
                 'goal': list(self.goal) if self.goal else None, 'phase': self.phase}
+
+
+def sightings_from_perception(data: Mapping[str, object], default_carriers: int = 2
+                              ) -> Tuple[List[Sighting], Optional[Tuple[float, float, float]]]:
+    """
+    Return the objects seen and the robot pose from a decoded ``perception`` payload.
+
+    Read defensively: an object without an id or grasp points is skipped.
+    """
+    pose = data.get('pose')
+    pose_t = (float(pose[0]), float(pose[1]), float(pose[2])) if (
+        isinstance(pose, (list, tuple)) and len(pose) >= 3) else None
+    out = []
+    for obj in data.get('objects') or ():
+        try:
+            points = tuple((float(p[0]), float(p[1])) for p in obj['grasp_points'])
+            opose = obj.get('pose') or (0.0, 0.0, 0.0)
+            if not points or not obj['id']:
+                continue
+            out.append(Sighting(str(obj['id']), (float(opose[0]), float(opose[1]),
+                                                 float(opose[2])), points,
+                                int(obj.get('carriers') or default_carriers)))
+        except (KeyError, TypeError, ValueError, IndexError):
+            continue
+    return out, pose_t
+
+
+def behaviour_from_payload(data: Mapping[str, object]) -> BehaviourInput:
+    """
+    Return what negotiation needs from a decoded ``behaviour_state`` payload.
+
+    ``at_end``: the state is ``at_end`` or ``grasp``; ``blocked``: ``progress_ok`` is false (or
+    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present.
+    """
+    state = str(data.get('state', 'idle'))
+    object_id = data.get('object_id')
+    blocked = bool(data.get('blocked', False)) or data.get('progress_ok', True) is False
+    return BehaviourInput(state=state, object_id=str(object_id) if object_id else None,
+                          at_end=state in ('at_end', 'grasp'),
+                          grasped=bool(data.get('grasped', False)), blocked=blocked,
+                          delivered=bool(data.get('delivered', False)))
 
 
 def best_assignment(bids: Mapping[str, Sequence[Optional[float]]], carriers: int
@@ -300,7 +345,13 @@ class Negotiation:
     """One robot's negotiation state machine (see the module documentation)."""
 
     def __init__(self, params: NegotiationParams, now_s: float = 0.0) -> None:
-        """Start idle at time ``now_s`` (s)."""
+        """
+        Start idle at time ``now_s`` (s).
+
+        :raises ConfigError: when ``params.robot_id`` is empty
+        """
+        if not params.robot_id:
+            raise ConfigError('robot_id: empty (give it, or run the node in a namespace)')
         self.params = params
         self.robot = params.robot_id
         self._seq = tm.SequenceCounter()
@@ -325,6 +376,7 @@ class Negotiation:
         self._behaviour = BehaviourInput()
         self._wd_tripped = False
         self._wd_blocked = False
+        self._wd_fault = False
         self._blocked_sent = False
         self._next_heartbeat_s = now_s
         self.role_switches = 0
@@ -426,12 +478,21 @@ class Negotiation:
         self._update_task(now_s)
         self._drain(now_s)
 
-    def watchdog(self, tripped: bool, blocked: bool, now_s: float) -> None:
-        """Take this robot's watchdog verdict (e-stop latched, no progress while commanded)."""
+    def watchdog(self, tripped: bool, blocked: bool, now_s: float,
+                 fault: Optional[bool] = None) -> None:
+        """
+        Take this robot's watchdog verdict.
+
+        :param tripped: the e-stop is latched (no new work is taken)
+        :param blocked: no progress while commanded
+        :param fault: a fault of this robot itself is active (not one of a partner's), told to
+            the team in the heartbeats; defaults to ``tripped``
+        """
         if tripped and not self._wd_tripped:
             self._events.append('watchdog tripped: declining new work')
         self._wd_tripped = bool(tripped)
         self._wd_blocked = bool(blocked)
+        self._wd_fault = bool(tripped if fault is None else fault)
         self._update_task(now_s)
         self._drain(now_s)
 
@@ -445,7 +506,7 @@ class Negotiation:
                 cfp_id=cfp_id, state=self.state, object_id=t.object_id if t else (
                     self._auction.object_id if self._auction else None),
                 role=t.role if t else 'none', blocked=self._blocked_now(),
-                fault=self._wd_tripped), now_s)
+                fault=self._wd_fault), now_s)
             self._next_heartbeat_s = now_s + p.heartbeat_period_s
         if self._bid is not None and now_s >= self._bid.expires_s:
             self._bid = None
@@ -946,7 +1007,7 @@ class Negotiation:
         t = self._task
         blocked = self._blocked_now()
         if blocked != self._blocked_sent and t is not None:
-            reason = 'cleared' if not blocked else ('fault' if self._wd_tripped
+            reason = 'cleared' if not blocked else ('fault' if self._wd_fault
                                                     else 'no_progress')
             self._send(tm.BROADCAST, Blocked(t.cfp_id, t.object_id, reason, blocked), now_s)
             self._blocked_sent = blocked
@@ -1010,7 +1071,7 @@ class Negotiation:
         t.leader, t.role = new, 'follower'
         self.role_switches += 1
         self._repeat(tm.BROADCAST, RoleSwitch(t.cfp_id, t.object_id, self.robot, new,
-                                              'fault' if self._wd_tripped else 'blocked'),
+                                              'fault' if self._wd_fault else 'blocked'),
                      now_s)
         self._events.append(f'leader blocked on {t.object_id}: role switch to {new}')
 

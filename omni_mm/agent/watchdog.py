@@ -24,7 +24,7 @@ Pure Python: no ROS import here.
 from collections import deque
 from dataclasses import dataclass
 import math
-from typing import Deque, Dict, Optional, Sequence, Tuple
+from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
 from omni_mm.params import ConfigError, param, validate
 
@@ -33,8 +33,10 @@ from omni_mm.params import ConfigError, param, validate
 class WatchdogParams:
     """Parameters of the watchdog (``config/watchdog.yaml``)."""
 
-    robot_id: str = param('robot1', 'id of the watched robot')
+    robot_id: str = param('', 'id of the watched robot; empty = the node namespace')
     check_period_s: float = param(0.05, 'period of the checks', unit='s', low=0.001, high=10.0)
+    status_period_s: float = param(0.5, 'period of diagnostics and watchdog_state (and on '
+                                   'every change)', unit='s', low=0.01, high=60.0)
     streams: Tuple[str, ...] = param(
         ('odom', 'joint_states', 'sonar', 'perception', 'behaviour_state', 'joint_commands'),
         'watched topics (relative names, in the robot namespace)', min_length=0)
@@ -219,6 +221,28 @@ class Watchdog:
         self._causes = ()
         self._clear_since = None
         return True, 'reset' if was else 'not tripped'
+
+    def report(self, now_s: float) -> List[Tuple[str, int, str]]:
+        """Return (name, level 0 ok / 1 warn / 2 error, message) for every watched item."""
+        active = {f.name: f.reason for f in self.active_faults(now_s)}
+        items = []
+        for stream in self.params.streams:
+            name = f'stream/{stream}'
+            if name in active:
+                items.append((name, 2, active[name]))
+            elif stream in self._last:
+                items.append((name, 0, f'age {now_s - self._last[stream]:.3f} s'))
+            else:
+                items.append((name, 1, 'not heard yet'))
+        for robot in self._partners:
+            name = f'partner/{robot}'
+            items.append((name, 2, active[name]) if name in active else (name, 0, 'in contact'))
+        blocked = self.blocked(now_s)
+        items.append(('progress', (2 if self.params.trip_on_blocked else 1) if blocked else 0,
+                      'no progress while commanded' if blocked else 'ok'))
+        items.append(('e_stop', 2 if self._tripped else 0, 'tripped: ' + '; '.join(
+            f.name for f in self._causes) if self._tripped else 'clear'))
+        return items
 
     def forget(self, stream: str) -> None:
         """Stop watching ``stream`` until it is heard again (a node stopped on purpose)."""

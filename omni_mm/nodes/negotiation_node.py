@@ -1,0 +1,212 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The negotiation node: the thesis' *communication* module and the team's high level.
+
+Subscribes ``/team/messages`` (std_msgs/String, JSON ``team_message``), ``perception`` and
+``behaviour_state`` (JSON, from this robot's perception and action_selection) and
+``watchdog_state`` (JSON, from this robot's watchdog); publishes ``/team/messages`` and the
+``assignment`` (JSON, reliable, transient local, depth 1: a restarted action_selection gets the
+last one). The protocol is :class:`omni_mm.agent.negotiation.Negotiation`; this shell converts
+messages, owns the timer, the parameters (one per field of
+:class:`~omni_mm.agent.negotiation.NegotiationParams`) and the logs. Invalid or unknown
+messages are dropped, counted and logged (throttled): never fatal.
+"""
+
+import dataclasses
+import json
+import sys
+from typing import Any, Dict, Optional
+
+from omni_mm.agent import negotiation as ng
+from omni_mm.agent import team_messages as tm
+from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+TEAM_TOPIC = '/team/messages'
+LOG_THROTTLE_S = 5.0
+
+
+def team_qos() -> QoSProfile:
+    """Return the QoS of ``/team/messages``: reliable, volatile, depth 50."""
+    return QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def latched_qos() -> QoSProfile:
+    """Return the QoS of ``assignment`` and ``e_stop``: reliable, transient local, depth 1."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def robot_id_of(node: Node, configured: str) -> str:
+    """Return the configured robot id, or the last part of the node namespace."""
+    return configured or node.get_namespace().strip('/').split('/')[-1]
+
+
+def declare_params(node: Node, cls):
+    """
+    Declare one ROS parameter per field of ``cls`` (with descriptors) and return it validated.
+
+    :raises ConfigError: naming the parameter, for a value out of range or of the wrong type
+    """
+    from rclpy.exceptions import (InvalidParameterTypeException,
+                                  InvalidParameterValueException)
+    try:
+        return declare_dataclass(node, cls)
+    except InvalidParameterValueException as error:
+        raise ConfigError(str(error)) from None
+    except InvalidParameterTypeException as error:
+        raise ConfigError(f'{error} (write 1.0, not 1, for a float)') from None
+
+
+def decode_behaviour(text: str) -> Dict[str, Any]:
+    """
+    Decode a ``behaviour_state`` payload (schema-checked when the schema is installed).
+
+    :raises PayloadError: when the text is not a valid behaviour state
+    """
+    try:
+        return payloads.decode('behaviour_state', text)
+    except PayloadError as error:
+        if 'unknown payload kind' not in str(error):
+            raise
+    try:  # no schema installed: a minimal local check
+        data = json.loads(text)
+    except (TypeError, ValueError) as error:
+        raise PayloadError(f'behaviour_state: invalid JSON: {error}') from None
+    if not isinstance(data, dict) or not isinstance(data.get('state'), str):
+        raise PayloadError('behaviour_state: expected an object with a string "state"')
+    return data
+
+
+class NegotiationNode(Node):
+    """Team negotiation of one robot (see the module documentation)."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare the parameters, wire the topics and start the protocol timer."""
+        super().__init__('negotiation', **kwargs)
+        params = declare_params(self, NegotiationParams)
+        robot = robot_id_of(self, params.robot_id)
+        self.params = dataclasses.replace(params, robot_id=robot)
+        self.core = Negotiation(self.params, now_s=self._now())
+        self.dropped: Dict[str, int] = {}
+        self._published: Optional[Assignment] = None
+        self.pub_team = self.create_publisher(String, TEAM_TOPIC, team_qos())
+        self.pub_assignment = self.create_publisher(String, 'assignment', latched_qos())
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(String, TEAM_TOPIC, self._on_team, team_qos())
+        self.create_subscription(String, 'perception', self._on_perception, qos)
+        self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos)
+        self.create_subscription(String, 'watchdog_state', self._on_watchdog, qos)
+        self.create_timer(self.params.tick_period_s, self._on_tick)
+        self._flush()
+        self.get_logger().info(f'negotiation of {robot} on {TEAM_TOPIC}'
+                               + (f', goal {self.params.goal}' if self.params.goal else ''))
+
+    # ------------------------------------------------------------------ plumbing
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _drop(self, what: str, error: Exception) -> None:
+        self.dropped[what] = self.dropped.get(what, 0) + 1
+        self.get_logger().warning(f'dropped {what} ({self.dropped[what]}): {error}',
+                                  throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _flush(self) -> None:
+        """Publish the core's outbox and the assignment if it changed; log its events."""
+        for message in self.core.take_outbox():
+            try:
+                self.pub_team.publish(String(data=tm.encode(message)))
+            except PayloadError as error:  # a bug of ours: say so, keep running
+                self.get_logger().error(f'cannot send {message.kind}: {error}',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
+        for event in self.core.take_events():
+            self.get_logger().info(event)
+        assignment = self.core.assignment
+        if assignment != self._published:
+            try:
+                text = payloads.encode('assignment', assignment.to_dict(self._now()))
+            except PayloadError as error:
+                self.get_logger().error(f'invalid assignment: {error}',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
+                return
+            self.pub_assignment.publish(String(data=text))
+            self._published = assignment
+            self.get_logger().info(
+                f'assignment: phase {assignment.phase}, role {assignment.role}'
+                + (f', {assignment.object_id} end {assignment.grasp_index}'
+                   if assignment.object_id else ''))
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_team(self, msg: String) -> None:
+        try:
+            message = tm.decode(msg.data)
+        except PayloadError as error:
+            self._drop('team message', error)
+            return
+        self.core.receive(message, self._now())
+        self._flush()
+
+    def _on_perception(self, msg: String) -> None:
+        try:
+            data = payloads.decode('perception', msg.data)
+        except PayloadError as error:
+            self._drop('perception', error)
+            return
+        sightings, pose = ng.sightings_from_perception(data, self.params.default_carriers)
+        self.core.observe(sightings, self._now(), pose=pose)
+        self._flush()
+
+    def _on_behaviour(self, msg: String) -> None:
+        try:
+            data = decode_behaviour(msg.data)
+        except PayloadError as error:
+            self._drop('behaviour_state', error)
+            return
+        self.core.behaviour(ng.behaviour_from_payload(data), self._now())
+        self._flush()
+
+    def _on_watchdog(self, msg: String) -> None:
+        try:
+            data = payloads.decode('watchdog_state', msg.data)
+        except PayloadError as error:
+            self._drop('watchdog_state', error)
+            return
+        own_fault = any(not f['name'].startswith('partner/') for f in data['faults'])
+        self.core.watchdog(bool(data['tripped']), bool(data['blocked']), self._now(),
+                           fault=own_fault)
+        self._flush()
+
+    def _on_tick(self) -> None:
+        self.core.tick(self._now())
+        self._flush()
+
+
+def main(args=None) -> int:
+    """Run the negotiation node alone."""
+    rclpy.init(args=args)
+    try:
+        node = NegotiationNode()
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

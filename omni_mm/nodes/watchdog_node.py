@@ -1,0 +1,220 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The watchdog node: detects malfunctions, alerts, and blocks the robot.
+
+Watches the streams named by ``streams`` (sensors from the simulator, outputs of the sibling
+nodes) by the arrival time of their messages, the team heartbeats of the carrying partners named
+in ``assignment``, and the progress of the robot (``odom``) while ``behaviour_state`` says it is
+commanded to move. Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a
+late subscriber still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray)
+and ``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
+(std_srvs/Trigger), which clears the trip once no fault is active. The logic is
+:class:`omni_mm.agent.watchdog.Watchdog`, timed by the node clock (``use_sim_time`` honoured).
+
+Arrival times rather than QoS deadline/liveliness events: a subscription's requested deadline
+is only compatible with a publisher that offers one, and the publishers of this graph use the
+default (infinite) deadline and automatic liveliness, so such a subscription would not even
+connect. Arrival times work with any publisher, and with simulated time.
+"""
+
+import dataclasses
+import math
+import sys
+from typing import Dict, Optional
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from omni_mm.agent import team_messages as tm
+from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
+from omni_mm.nodes.negotiation_node import (declare_params, decode_behaviour, latched_qos,
+                                            robot_id_of, team_qos, TEAM_TOPIC)
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Bool, Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+#: message type of every stream the watchdog can watch (relative names)
+STREAM_TYPES = {
+    'odom': Odometry, 'joint_states': JointState, 'joint_commands': JointState,
+    'sonar': LaserScan, 'detections': String, 'wrist_wrench': WrenchStamped,
+    'perception': String, 'behaviour_state': String, 'reference': String,
+    'obstacle_force': Vector3Stamped, 'cmd_vel': Twist, 'impedance': Float64MultiArray,
+}
+#: behaviour states in which the robot is expected to make progress
+MOVING_STATES = ('fix_target', 'search', 'approach', 'carry')
+LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
+LOG_THROTTLE_S = 5.0
+
+
+class WatchdogNode(Node):
+    """Malfunction detector of one robot (see the module documentation)."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare the parameters, watch the streams, start the check timer."""
+        super().__init__('watchdog', **kwargs)
+        params = declare_params(self, WatchdogParams)
+        unknown = [s for s in params.streams if s not in STREAM_TYPES]
+        if unknown:
+            raise ConfigError(f'streams: cannot watch {unknown} (known: '
+                              f'{", ".join(sorted(STREAM_TYPES))})')
+        self.robot = robot_id_of(self, params.robot_id) or 'robot'
+        self.params = dataclasses.replace(params, robot_id=self.robot)
+        self.core = Watchdog(self.params, now_s=self._now())
+        self.dropped: Dict[str, int] = {}
+        self._last_status: Optional[WatchdogStatus] = None
+        self._next_status_s = -math.inf
+        self.pub_e_stop = self.create_publisher(Bool, 'e_stop', latched_qos())
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.pub_state = self.create_publisher(String, 'watchdog_state', 10)
+        watch = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for stream in self.params.streams:
+            if stream in ('odom', 'behaviour_state'):
+                continue  # decoded below: they also feed the progress check
+            self.create_subscription(STREAM_TYPES[stream], stream, self._heard_cb(stream),
+                                     watch, raw=True)
+        self.create_subscription(Odometry, 'odom', self._on_odom, watch)
+        self.create_subscription(String, 'behaviour_state', self._on_behaviour, watch)
+        self.create_subscription(String, 'assignment', self._on_assignment, latched_qos())
+        self.create_subscription(String, TEAM_TOPIC, self._on_team, team_qos())
+        self.create_service(Trigger, 'reset', self._on_reset)
+        self.create_timer(self.params.check_period_s, self._on_check)
+        self._e_stop = False
+        self.pub_e_stop.publish(Bool(data=False))
+        self.get_logger().info(
+            f'watching {", ".join(self.params.streams) or "no stream"} of {self.robot}; '
+            f'worst detection latency {self.params.worst_latency_s:.3f} s')
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _drop(self, what: str, error: Exception) -> None:
+        self.dropped[what] = self.dropped.get(what, 0) + 1
+        self.get_logger().warning(f'dropped {what} ({self.dropped[what]}): {error}',
+                                  throttle_duration_sec=LOG_THROTTLE_S)
+
+    # ------------------------------------------------------------------ inputs
+    def _heard_cb(self, stream: str):
+        def callback(_msg) -> None:
+            self.core.heard(stream, self._now())
+        return callback
+
+    def _on_odom(self, msg: Odometry) -> None:
+        now = self._now()
+        self.core.heard('odom', now)
+        p = msg.pose.pose.position
+        if math.isfinite(p.x) and math.isfinite(p.y):
+            self.core.odom(p.x, p.y, now)
+
+    def _on_behaviour(self, msg: String) -> None:
+        now = self._now()
+        self.core.heard('behaviour_state', now)
+        try:
+            data = decode_behaviour(msg.data)
+        except PayloadError as error:
+            self._drop('behaviour_state', error)
+            return
+        moving = data.get('state') in MOVING_STATES and data.get('mode', 'kinematic') != 'idle'
+        self.core.commanded(moving, now)
+
+    def _on_assignment(self, msg: String) -> None:
+        try:
+            data = payloads.decode('assignment', msg.data)
+        except PayloadError as error:
+            self._drop('assignment', error)
+            return
+        carrying = data['phase'] in ('grasp', 'transport')
+        self.core.set_partners(data['partners'] if carrying else (), self._now())
+
+    def _on_team(self, msg: String) -> None:
+        try:
+            message = tm.decode(msg.data)
+        except PayloadError as error:
+            self._drop('team message', error)
+            return
+        if message.sender == self.robot:
+            return
+        fault = False
+        if message.kind == 'heartbeat':
+            fault = message.body.fault
+        elif message.kind == 'blocked':
+            fault = message.body.reason == 'fault' and message.body.blocked
+        else:
+            return
+        self.core.partner_heartbeat(message.sender, fault, self._now())
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        ok, text = self.core.reset(self._now())
+        response.success, response.message = ok, text
+        self.get_logger().info(f'reset requested: {text}')
+        self._on_check()
+        return response
+
+    # ------------------------------------------------------------------ verdict
+    def _on_check(self) -> None:
+        now = self._now()
+        status = self.core.check(now)
+        last = self._last_status
+        changed = last is None or (status.tripped, status.blocked, status.faults) != (
+            last.tripped, last.blocked, last.faults)
+        if status.tripped != self._e_stop:
+            self._e_stop = status.tripped
+            self.pub_e_stop.publish(Bool(data=status.tripped))
+            if status.tripped:
+                self.get_logger().error('e-stop tripped: ' + '; '.join(
+                    f'{f.name}: {f.reason}' for f in status.trip_causes))
+            else:
+                self.get_logger().info('e-stop cleared')
+        if last is not None and status.blocked != last.blocked:
+            self.get_logger().warning('robot blocked: no progress while commanded'
+                                      if status.blocked else 'robot progressing again')
+        self._last_status = status
+        if changed or now >= self._next_status_s:
+            self._next_status_s = now + self.params.status_period_s
+            self._publish_status(status, now)
+
+    def _publish_status(self, status: WatchdogStatus, now: float) -> None:
+        try:
+            self.pub_state.publish(String(data=payloads.encode(
+                'watchdog_state', status.to_dict(self.robot))))
+        except PayloadError as error:
+            self.get_logger().error(f'invalid watchdog_state: {error}',
+                                    throttle_duration_sec=LOG_THROTTLE_S)
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        for name, level, message in self.core.report(now):
+            array.status.append(DiagnosticStatus(
+                level=LEVELS[level], name=f'{self.robot}/watchdog/{name}', message=message,
+                hardware_id=self.robot,
+                values=[KeyValue(key='trips', value=str(self.core.trips))]))
+        self.pub_diagnostics.publish(array)
+
+
+def main(args=None) -> int:
+    """Run the watchdog node alone."""
+    rclpy.init(args=args)
+    try:
+        node = WatchdogNode()
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
