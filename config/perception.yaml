@@ -8,6 +8,6 @@ perception:
     detections_max_age_s: 2.0
     sectors: 36                 # world-frame sectors of the obstacle picture
     free_range_m: 1.2           # a sector is free beyond this, m
-    sonar_ring_radius_m: 0.0    # ranges measured from the ring at this radius, m
     object_memory_s: 30.0       # objects not seen for this long are forgotten, s
+    object_mask_m: 0.3          # echoes this close to a known object are not obstacles, m
     stale_force_zero: true      # F_obs = 0 when the sonar scan is stale

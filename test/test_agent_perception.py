@@ -130,3 +130,15 @@ def test_yaml_validates_and_bad_values_named():
     assert params.period_s > 0
     with pytest.raises(ConfigError, match='sectors'):
         PerceptionParams(sectors=2)
+
+
+def test_echoes_of_a_known_object_are_not_obstacles():
+    store = _store()
+    # a bar across the 0.5 m echo at world (1.0, 1.5): its echo is masked, the other kept
+    obj = ObjectSeen(object_id='bar1', pose=(1.0, 1.45, 0.0), carriers=2,
+                     grasp_points=((0.2, 1.45), (1.8, 1.45)), taken=(False, False))
+    store.update('detections', 0.0, Detections(stamp_s=0.0, objects=(obj,)))
+    snap = perceive(store, 0.0, 'robot1', linear_law())
+    assert snap.f_obs == (0.0, 0.0)
+    assert snap.closest_range_m == pytest.approx(1.0)
+    np.testing.assert_allclose(snap.echoes, [[1.0, 3.0]], atol=1e-12)

@@ -50,6 +50,8 @@ class PerceptionParams:
                                 unit='m', low=0.0, low_open=True)
     object_memory_s: float = param(30.0, 'objects not seen for this long are forgotten',
                                    unit='s', low=0.0)
+    object_mask_m: float = param(0.3, 'echoes this close to a known object are the object, '
+                                 'not an obstacle (0: keep them)', unit='m', low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
 
     def __post_init__(self) -> None:
@@ -231,6 +233,38 @@ def sector_of(bearing_world: float, sectors: int) -> int:
     return int(math.floor(((bearing_world + math.pi) % (2.0 * math.pi)) / width)) % sectors
 
 
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    denom = float(d @ d)
+    t = np.zeros(len(points)) if denom < 1e-12 else np.clip((points - a) @ d / denom, 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
+
+
+def mask_objects(odom: Odom, scan: Scan, objects: Sequence[ObjectSeen], mask_m: float,
+                 ring_radius_m: float = 0.0) -> Scan:
+    """
+    Return ``scan`` with the echoes of known objects removed (set to ``inf``).
+
+    An echo within ``mask_m`` of the segment through an object's grasp points is the object
+    the robot is going to grasp or carries, not an obstacle the reflex should push away from.
+    """
+    if mask_m <= 0.0 or not objects:
+        return scan
+    ranges = np.asarray(scan.ranges, dtype=float).copy()
+    mask = scan.echo_mask()
+    if not mask.any():
+        return scan
+    b = scan.bearings() + odom.yaw
+    r = np.where(mask, ranges, 0.0) + ring_radius_m
+    points = np.column_stack([odom.x + r * np.cos(b), odom.y + r * np.sin(b)])
+    drop = np.zeros(len(ranges), dtype=bool)
+    for obj in objects:
+        ends = np.asarray(obj.grasp_points, dtype=float)
+        drop |= _segment_distance(points, ends[0], ends[-1]) <= mask_m
+    ranges[drop & mask] = math.inf
+    return dataclasses.replace(scan, ranges=tuple(float(v) for v in ranges))
+
+
 # --------------------------------------------------------------------------- snapshot
 @dataclass(frozen=True)
 class ObjectView:
@@ -376,6 +410,8 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     vfh: Tuple[float, ...] = ()
     echoes: Tuple[Tuple[float, float], ...] = ()
     if odom is not None and scan is not None:
+        scan = mask_objects(odom, scan, tuple(store.objects.values()), p.object_mask_m,
+                            ring_radius_m)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
             f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
