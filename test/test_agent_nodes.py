@@ -1,0 +1,195 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Agent nodes without launch: each alone with a fake peer, then the three with the simulator."""
+
+import json
+import math
+
+from builtin_interfaces.msg import Time
+from conftest import spin_until
+from geometry_msgs.msg import Twist, Vector3Stamped
+from nav_msgs.msg import Odometry
+from omni_mm.agent.perception import Joints, Odom, perceive, PerceptionParams, ReactionStore
+from omni_mm.io import payloads
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Bool, String
+
+pytestmark = pytest.mark.ros
+
+NS = '/robot1'
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _stamp(t: float) -> Time:
+    return Time(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
+
+
+def _odom(t: float, x=1.0, y=1.0) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = _stamp(t)
+    msg.header.frame_id = 'map'
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation.w = 1.0
+    return msg
+
+
+def _joints(t: float) -> JointState:
+    msg = JointState()
+    msg.header.stamp = _stamp(t)
+    msg.name = ['axle_1', 'axle_2', 'axle_3', 'joint_1', 'joint_2']
+    msg.position = [0.0, 0.0, 0.0, -0.5, 1.2]
+    msg.velocity = [0.0] * 5
+    return msg
+
+
+class Collect:
+    """Keep every message received on a topic."""
+
+    def __init__(self, node, cls, topic, qos=10):
+        self.msgs = []
+        node.create_subscription(cls, topic, self.msgs.append, qos)
+
+
+def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, executor):
+    from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+    node = ImpedanceControlNode(context=ros_context, namespace=NS)
+    peer = node.__class__.__mro__[1]('fake_sim', context=ros_context)   # a plain Node
+    executor.add_node(node)
+    executor.add_node(peer)
+    cmds = Collect(peer, JointState, f'{NS}/joint_commands')
+    twists = Collect(peer, Twist, f'{NS}/cmd_vel')
+    pub_odom = peer.create_publisher(Odometry, f'{NS}/odom', 10)
+    pub_js = peer.create_publisher(JointState, f'{NS}/joint_states', 10)
+    pub_ref = peer.create_publisher(String, f'{NS}/reference', 10)
+    pub_stop = peer.create_publisher(Bool, f'{NS}/e_stop', LATCHED)
+    assert spin_until(executor, lambda: pub_js.get_subscription_count() > 0
+                      and cmds.msgs is not None and peer.count_publishers(
+                          f'{NS}/joint_commands') > 0, 10.0)
+    now = node.get_clock().now().nanoseconds * 1e-9
+    ee = node.model.end_effector([1.0, 1.0, 0.0, -0.5, 1.2])
+    ref = {'version': 1, 'stamp_s': now, 'mode': 'kinematic',
+           'x_d': [float(ee[0]) + 0.2, float(ee[1])], 'xd_d': [0.2, 0.0], 'xdd_d': [0.0, 0.0]}
+    pub_ref.publish(String(data=payloads.encode('reference', ref)))
+    assert spin_until(executor, lambda: node.reference is not None, 5.0)
+    for k, t in enumerate((10.0, 10.02, 10.04)):
+        pub_odom.publish(_odom(t))
+        pub_js.publish(_joints(t))
+        assert spin_until(executor, lambda: len(cmds.msgs) == k + 1
+                          and len(twists.msgs) == k + 1, 5.0)
+    spin_until(executor, lambda: False, 0.2)
+    assert [m.header.stamp.nanosec for m in cmds.msgs] == [0, 20000000, 40000000]
+    assert len(twists.msgs) == 3
+    assert twists.msgs[-1].linear.x > 0.0     # moving toward the reference ahead
+    assert list(cmds.msgs[-1].name) == ['joint_1', 'joint_2']
+    # e-stop (latched): zero commands while it is set
+    pub_stop.publish(Bool(data=True))
+    assert spin_until(executor, lambda: node.e_stop, 5.0)
+    pub_odom.publish(_odom(10.06))
+    pub_js.publish(_joints(10.06))
+    assert spin_until(executor, lambda: len(cmds.msgs) == 4 and len(twists.msgs) == 4, 5.0)
+    assert twists.msgs[-1].linear.x == 0.0 and list(cmds.msgs[-1].velocity) == [0.0, 0.0]
+    # run-time parameters are validated
+    bad = node.set_parameters([Parameter('impedance_mass_kg', value=-1.0)])[0]
+    assert not bad.successful and 'impedance_mass_kg' in bad.reason
+    good = node.set_parameters([Parameter('impedance_stiffness_n_per_m', value=60.0)])[0]
+    assert good.successful and node.params.impedance_stiffness_n_per_m == 60.0
+
+
+def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
+    from omni_mm.nodes.perception_node import PerceptionNode
+    node = PerceptionNode(context=ros_context, namespace=NS)
+    peer = node.__class__.__mro__[1]('fake_sim', context=ros_context)
+    executor.add_node(node)
+    executor.add_node(peer)
+    forces = Collect(peer, Vector3Stamped, f'{NS}/obstacle_force')
+    percepts = Collect(peer, String, f'{NS}/perception')
+    pubs = {name: peer.create_publisher(cls, f'{NS}/{name}', 10) for name, cls in
+            (('odom', Odometry), ('joint_states', JointState), ('sonar', LaserScan))}
+    assert spin_until(executor, lambda: all(p.get_subscription_count() for p in pubs.values()),
+                      10.0)
+    now = node.get_clock().now().nanoseconds * 1e-9
+    scan = LaserScan()
+    scan.header.stamp = _stamp(now)
+    scan.angle_min, scan.angle_increment = 0.0, math.pi / 2
+    scan.range_min, scan.range_max = 0.05, 3.0
+    scan.ranges = [0.3, math.inf, math.inf, math.inf]   # an echo straight ahead (+x)
+
+    def fresh():
+        t = node.get_clock().now().nanoseconds * 1e-9
+        pubs['odom'].publish(_odom(t))
+        pubs['joint_states'].publish(_joints(t))
+        scan.header.stamp = _stamp(t)
+        pubs['sonar'].publish(scan)
+        return bool(percepts.msgs) and json.loads(percepts.msgs[-1].data)['ages']['sonar'] \
+            is not None and forces.msgs[-1].vector.x < 0.0
+    assert spin_until(executor, fresh, 10.0)
+    data = payloads.decode('perception', percepts.msgs[-1].data)
+    assert data['robot'] == 'robot1' and data['ok']
+    assert abs(forces.msgs[-1].vector.y) < 1e-9 and forces.msgs[-1].header.frame_id == 'map'
+    assert data['closest_range_m'] == pytest.approx(0.3)
+
+
+def _percept_payload(t: float):
+    store = ReactionStore(PerceptionParams())
+    store.update('odom', t, Odom(stamp_s=t, x=1.0, y=1.0, yaw=0.0))
+    store.update('joint_states', t, Joints(stamp_s=t, position=(0.0, 1.0), velocity=(0, 0)))
+    return perceive(store, t, 'robot1', None, ee_of=lambda q: (q[0] + 0.6, q[1])).to_payload()
+
+
+def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, executor):
+    from omni_mm.nodes.action_selection_node import ActionSelectionNode
+    node = ActionSelectionNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter('goal_xy', value=[5.0, 1.0])])
+    peer = node.__class__.__mro__[1]('fake_perception', context=ros_context)
+    executor.add_node(node)
+    executor.add_node(peer)
+    refs = Collect(peer, String, f'{NS}/reference')
+    states = Collect(peer, String, f'{NS}/behaviour_state')
+    pub = peer.create_publisher(String, f'{NS}/perception', 10)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+
+    def tick():
+        pub.publish(String(data=payloads.encode(
+            'perception', _percept_payload(node.get_clock().now().nanoseconds * 1e-9))))
+        return len(refs.msgs) > 2 and len(states.msgs) > 2
+    assert spin_until(executor, tick, 10.0)
+    ref = payloads.decode('reference', refs.msgs[-1].data)
+    state = payloads.decode('behaviour_state', states.msgs[-1].data)
+    assert state['state'] == 'fix_target' and ref['mode'] == 'kinematic'
+    assert ref['x_d'][0] > 1.6 - 1e-9 and ref['base_target'] == [5.0, 1.0]
+    bad = node.set_parameters([Parameter('goal_xy', value=[1.0])])[0]
+    assert not bad.successful and 'goal_xy' in bad.reason
+    fixed = node.set_parameters([Parameter('seed', value=3)])[0]
+    assert not fixed.successful      # not a run-time parameter
+    good = node.set_parameters([Parameter('cruise_speed_mps', value=0.3)])[0]
+    assert good.successful and node.machine.params.cruise_speed_mps == 0.3
+
+
+def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
+    from omni_mm.nodes.agent import make_nodes
+    from omni_mm.nodes.simulator_node import SimulatorNode
+    scenario = 'single_avoid_one_obstacle'
+    sim = SimulatorNode(context=ros_context, parameter_overrides=[
+        Parameter('scenario', value=scenario), Parameter('lockstep', value=True),
+        Parameter('real_time_factor', value=0.0), Parameter('step_s', value=0.05),
+        Parameter('physics_dt_s', value=0.005), Parameter('markers_rate_hz', value=0.0)])
+    nodes = make_nodes(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('scenario', value=scenario)])
+    for n in [sim] + nodes:
+        executor.add_node(n)
+    world = {}
+    nodes[0].create_subscription(String, '/sim/world_state',
+                                 lambda m: world.update(payloads.decode('world_state', m.data)),
+                                 10)
+    action = nodes[1]
+    assert spin_until(executor, lambda: action.machine.state == 'done', 90.0), \
+        action.machine.m.reason
+    spin_until(executor, lambda: world.get('stamp_s', 0) > sim.world.time_s - 0.5, 5.0)
+    robot = world['robots'][0]
+    goal = world['goal']
+    assert robot['collisions'] == 0
+    assert math.dist(robot['pose'][:2], goal['position']) <= goal['tolerance_m']
+    assert world['stamp_s'] < world['time_limit_s']
