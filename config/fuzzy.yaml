@@ -6,6 +6,11 @@
 fuzzy:
   t_norm: product                 # product | min
   rate_filter_s: 0.1              # first-order filter on d|F_obs|/dt, s
+  # path_normal: the schedule acts on the normal of the desired path only; the path tangent
+  # keeps along_path (stiff), so a soft phase bends the reference sideways without building
+  # an along-path lag (the obstacle force ahead opposes the motion). all: isotropic.
+  scheduled_axes: path_normal     # all | path_normal
+  along_path: {mass_kg: 1.0, stiffness_n_per_m: 40.0, damping_ratio: 1.0}
   inputs:
     - name: force
       sets:
@@ -13,10 +18,10 @@ fuzzy:
         - {label: medium, shape: triangle, points: [0.5, 3.0, 8.0]}
         - {label: strong, shape: right, points: [3.0, 8.0]}
   rules:
-    - when: [force is weak]       # no or grazing obstacle: stiff tracking of X_d
-      then: {mass_kg: 2.0, stiffness_n_per_m: 40.0, damping_ratio: 1.0}
+    - when: [force is weak]       # no or grazing obstacle: stiff, fast return to X_d
+      then: {mass_kg: 1.0, stiffness_n_per_m: 40.0, damping_ratio: 1.0}
     - when: [force is medium]
       then: {mass_kg: 1.0, stiffness_n_per_m: 10.0, damping_ratio: 1.0}
     - when: [force is strong]     # close obstacle: soft, light reference that deviates quickly
-      then: {mass_kg: 0.5, stiffness_n_per_m: 2.5, damping_ratio: 1.0}
-  default: {mass_kg: 2.0, stiffness_n_per_m: 40.0, damping_ratio: 1.0}
+      then: {mass_kg: 0.5, stiffness_n_per_m: 5.0, damping_ratio: 1.0}
+  default: {mass_kg: 1.0, stiffness_n_per_m: 40.0, damping_ratio: 1.0}

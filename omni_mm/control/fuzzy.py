@@ -14,6 +14,15 @@ memberships of its antecedents, :math:`w_i`, and proposes constant consequents
 so the damping follows the scheduled inertia and stiffness and stays near critical
 (:math:`\zeta \approx 1`). Weak force: stiff tracking; strong force: soft, light reference that
 deviates quickly. When no rule fires the ``default`` consequent is used.
+
+``scheduled_axes: path_normal`` makes the impedance anisotropic in the frame of the desired path
+(tangent t along :math:`\dot X_d`, normal n): the scheduled :math:`(M_d, B_d, K_d)` acts on the
+normal only, the tangent keeps the fixed stiff ``along_path`` impedance
+
+.. math::  Z_d = Z_t\, t t^T + Z_d(|F_{obs}|)\, n n^T
+
+so a soft phase lets the reference leave the path sideways without lagging along it (the
+obstacle force ahead also opposes the motion); see :meth:`.ImpedanceFilter.step_path_frame`.
 """
 
 import dataclasses
@@ -25,6 +34,7 @@ from omni_mm.params import ConfigError, from_mapping, load_yaml, param, validate
 
 INPUTS = ('force', 'force_rate', 'closest_range')
 SHAPES = {'triangle': 3, 'trapezoid': 4, 'gaussian': 2, 'left': 2, 'right': 2}
+SCHEDULED_AXES = ('all', 'path_normal')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,6 +145,10 @@ class FuzzyParams:
     default: Consequent = dataclasses.field(default_factory=Consequent)
     rate_filter_s: float = param(0.1, 'time constant of the first-order filter on d|F|/dt',
                                  unit='s', low=0.0, high=10.0)
+    scheduled_axes: str = param('all', 'axes the scheduled impedance acts on: all (isotropic) '
+                                'or path_normal (normal of the desired path; the tangent keeps '
+                                'along_path)', choices=SCHEDULED_AXES)
+    along_path: Consequent = dataclasses.field(default_factory=Consequent)
 
     def __post_init__(self):
         """Validate, and check that every antecedent names a declared input and set."""
@@ -203,6 +217,18 @@ class FuzzyImpedance:
         """Forget the force history (rate estimate)."""
         self._last_force = None
         self.force_rate = 0.0
+
+    @property
+    def along_path(self) -> Tuple[float, float, float]:
+        """Return the fixed (M_t, B_t, K_t) of the path tangent (``path_normal`` schedule)."""
+        c = self.params.along_path
+        return (c.mass_kg, 2.0 * c.damping_ratio * math.sqrt(c.mass_kg * c.stiffness_n_per_m),
+                c.stiffness_n_per_m)
+
+    @property
+    def path_normal_only(self) -> bool:
+        """Return True when the schedule acts on the path normal only (anisotropic)."""
+        return self.params.scheduled_axes == 'path_normal'
 
     @property
     def input_names(self) -> Tuple[str, ...]:

@@ -8,7 +8,8 @@ The state is the deviation e = X_r - X_d and its rate, per axis (the same scalar
 every axis). Each step holds F constant over dt (zero-order hold) and advances the deviation
 either exactly (matrix exponential of the 2x2 system, any dt) or by backward Euler
 (unconditionally stable, also for K_d = 0). The impedance may change from step to step (fuzzy
-scheduling); the deviation stays continuous.
+scheduling); the deviation stays continuous. :meth:`ImpedanceFilter.step_path_frame` gives the
+tangent and the normal of the path their own impedance (anisotropic scheduling, chapter V).
 """
 
 import cmath
@@ -101,21 +102,90 @@ class ImpedanceFilter:
                    else np.array(ed, dtype=float).reshape(self.dim))
         self.edd = np.zeros(self.dim)
 
+    def _discrete(self, mass: float, damping: float, stiffness: float,
+                  dt: float) -> Tuple[np.ndarray, np.ndarray]:
+        if self.method == 'exact':
+            return zoh_matrices(mass, damping, stiffness, dt)
+        # backward Euler: [[1, -dt], [dt K/M, 1 + dt B/M]] x_{k+1} = x_k + [0, dt/M] F
+        lhs = np.array([[1.0, -dt], [dt * stiffness / mass, 1.0 + dt * damping / mass]])
+        inv = np.linalg.inv(lhs)
+        return inv, inv[:, 1] * dt / mass
+
     def _matrices(self, dt: float) -> Tuple[np.ndarray, np.ndarray]:
         key = (self.mass, self.damping, self.stiffness, dt)
         if key != self._cache_key:
-            if self.method == 'exact':
-                self._phi, self._gamma = zoh_matrices(self.mass, self.damping,
-                                                      self.stiffness, dt)
-            else:
-                # backward Euler: [[1, -dt], [dt K/M, 1 + dt B/M]] x_{k+1} = x_k + [0, dt/M] F
-                m, b, k = self.mass, self.damping, self.stiffness
-                lhs = np.array([[1.0, -dt], [dt * k / m, 1.0 + dt * b / m]])
-                inv = np.linalg.inv(lhs)
-                self._phi = inv
-                self._gamma = inv[:, 1] * dt / m
+            self._phi, self._gamma = self._discrete(self.mass, self.damping, self.stiffness, dt)
             self._cache_key = key
         return self._phi, self._gamma
+
+    def _tangent_matrices(self, impedance: Tuple[float, float, float],
+                          dt: float) -> Tuple[np.ndarray, np.ndarray]:
+        key = (tuple(impedance), dt)
+        if key != getattr(self, '_tangent_key', None):
+            m, b, k = impedance
+            if not (m > 0.0 and b >= 0.0 and k >= 0.0):
+                raise ValueError(f'tangent impedance: need M_d > 0, B_d >= 0, K_d >= 0, got '
+                                 f'{tuple(impedance)}')
+            self._tangent_phi, self._tangent_gamma = self._discrete(m, b, k, dt)
+            self._tangent_key = key
+        return self._tangent_phi, self._tangent_gamma
+
+    def _bound(self, e: np.ndarray, ed: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        norm = math.sqrt(float(e @ e))
+        if norm > self.max_offset:
+            # project back and stop the outward motion: the bound never winds up
+            e = e * (self.max_offset / norm)
+            radial = e / self.max_offset
+            outward = float(ed @ radial)
+            if outward > 0.0:
+                ed = ed - outward * radial
+        return e, ed
+
+    def step_path_frame(self, force: np.ndarray, dt: float, tangent: np.ndarray,
+                        tangent_impedance: Tuple[float, float, float]
+                        ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""
+        Advance the deviation with an anisotropic impedance in the path frame; return (e, ė, ë).
+
+        With t the unit path tangent and n = (-t_y, t_x) the path normal, the deviation is split
+        into e_t = t·e and e_n = n·e: the tangent channel has ``tangent_impedance``
+        (M_t, B_t, K_t), the normal channel the current (scheduled) impedance of
+        :meth:`set_impedance`:
+
+        .. math::  M_t \ddot e_t + B_t \dot e_t + K_t e_t = t \cdot F,\qquad
+                   M_d \ddot e_n + B_d \dot e_n + K_d e_n = n \cdot F
+
+        Only the first two coordinates are used (planar position, ``dim`` = 2).
+
+        :param force: force on the reference, shape (2,), N (world frame)
+        :param dt: step, s (> 0)
+        :param tangent: direction of the desired velocity, shape (2,) (normalised here)
+        :param tangent_impedance: (M_t, B_t, K_t) along the path
+        """
+        if not dt > 0.0:
+            raise ValueError(f'dt: must be > 0, got {dt}')
+        if self.dim != 2:
+            raise ValueError(f'step_path_frame: needs dim 2, got {self.dim}')
+        t = np.asarray(tangent, dtype=float).reshape(2)
+        length = math.hypot(t[0], t[1])
+        if not length > 0.0:
+            raise ValueError(f'tangent: must be a non-zero (2,) vector, got {tangent!r}')
+        t = t / length
+        rot = np.array([[t[0], t[1]], [-t[1], t[0]]])        # rows: t, n
+        force = np.asarray(force, dtype=float).reshape(2)
+        e_l, ed_l, f_l = rot @ self.e, rot @ self.ed, rot @ force
+        e_new, ed_new, edd_new = np.zeros(2), np.zeros(2), np.zeros(2)
+        channels = ((self._tangent_matrices(tangent_impedance, dt), tangent_impedance),
+                    (self._matrices(dt), self.impedance))
+        for i, ((phi, gamma), (m, b, k)) in enumerate(channels):
+            e_new[i] = phi[0, 0] * e_l[i] + phi[0, 1] * ed_l[i] + gamma[0] * f_l[i]
+            ed_new[i] = phi[1, 0] * e_l[i] + phi[1, 1] * ed_l[i] + gamma[1] * f_l[i]
+        e, ed = self._bound(rot.T @ e_new, rot.T @ ed_new)
+        e_l, ed_l = rot @ e, rot @ ed
+        for i, (_, (m, b, k)) in enumerate(channels):
+            edd_new[i] = (f_l[i] - b * ed_l[i] - k * e_l[i]) / m
+        self.e, self.ed, self.edd = e, ed, rot.T @ edd_new
+        return self.e, self.ed, self.edd
 
     def step(self, force: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
@@ -131,15 +201,7 @@ class ImpedanceFilter:
         p00, p01, p10, p11 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
         e = p00 * self.e + p01 * self.ed + gamma[0] * force
         ed = p10 * self.e + p11 * self.ed + gamma[1] * force
-        norm = math.sqrt(float(e @ e))
-        if norm > self.max_offset:
-            # project back and stop the outward motion: the bound never winds up
-            e = e * (self.max_offset / norm)
-            radial = e / self.max_offset
-            outward = float(ed @ radial)
-            if outward > 0.0:
-                ed = ed - outward * radial
-        self.e, self.ed = e, ed
+        self.e, self.ed = self._bound(e, ed)
         self.edd = (force - self.damping * ed - self.stiffness * e) / self.mass
         return self.e, self.ed, self.edd
 

@@ -4,8 +4,9 @@ The whole-body controller: the one entry point the ``impedance_control`` node ca
 
 One tick (:meth:`WholeBodyController.step`):
 
-1. fuzzy scheduling of (M_d, B_d, K_d) from :math:`|F_{obs}|` (:mod:`.fuzzy`), or the fixed
-   impedance of ``config/control.yaml``;
+1. fuzzy scheduling of (M_d, B_d, K_d) from :math:`|F_{obs}|` (:mod:`.fuzzy`; on the normal of
+   the desired path only with ``scheduled_axes: path_normal``), or the fixed impedance of
+   ``config/control.yaml``;
 2. impedance filter: :math:`X_d \to X_r` under :math:`F_{obs}` (:mod:`.impedance`); in
    ``comply`` mode a second (admittance) filter moves the reference with the wrist force;
 3. inverse kinematics with additional tasks (:mod:`.extended_jacobian`);
@@ -163,10 +164,19 @@ class WholeBodyController:
         self._last_t = t
 
         # 1-2. impedance (scheduled) bends the end-effector position reference
+        tangent = None
         if self.fuzzy is not None:
             self.filter.set_impedance(*self.fuzzy.update(math.hypot(f_obs[0], f_obs[1]), dt,
                                                          closest_range))
-        e, ed, edd = self.filter.step(f_obs, dt)
+            if self.fuzzy.path_normal_only:
+                v = np.asarray(ref.xd_d, dtype=float)[:2]
+                if math.hypot(v[0], v[1]) > 1e-9:
+                    tangent = v
+        if tangent is None:
+            e, ed, edd = self.filter.step(f_obs, dt)
+        else:
+            # anisotropic: the schedule acts on the path normal, the tangent stays stiff
+            e, ed, edd = self.filter.step_path_frame(f_obs, dt, tangent, self.fuzzy.along_path)
         x_r = x_d.copy()
         xd_r = np.array(ref.xd_d, dtype=float)
         xdd_r = np.array(ref.xdd_d, dtype=float)

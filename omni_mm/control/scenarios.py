@@ -99,7 +99,13 @@ def chapter3(n_links: int, circles_name: Optional[str], duration_s: float = 22.0
 
 def chapter5_table(courses: Sequence[str] = tuple(COURSES), dt: float = 0.02,
                    duration_s: float = 22.0) -> Dict[str, Dict[str, Tuple[float, float]]]:
-    """Return {course: {setting: (free-space RMS tracking error m, min clearance m)}}."""
+    """
+    Return {course: {setting: (free-space RMS tracking error m, min clearance m)}}.
+
+    Settings: the fixed impedances of :data:`FIXED_SETTINGS` (isotropic, critically damped)
+    and ``fuzzy`` (``config/fuzzy.yaml``, anisotropic with ``scheduled_axes: path_normal``).
+    Free space as in :func:`free_space_rms` with d_0 = ``obstacle.influence_m``.
+    """
     model, rp = robot(2)
     base = ControlParams.load(config_dir() / 'control.yaml')
     fuzzy = FuzzyParams.load(config_dir() / 'fuzzy.yaml')
@@ -116,15 +122,25 @@ def chapter5_table(courses: Sequence[str] = tuple(COURSES), dt: float = 0.02,
             run = simulate(model, WholeBodyController(model, p, fuzzy), path, q0, duration_s,
                            dt, circles=circles, ring=ring, body_radius=rp.body_radius_m,
                            sonar_every=max(1, int(round(0.1 / dt))))
-            row[sname] = (free_space_rms(run), float(run.clearance.min()))
+            row[sname] = (free_space_rms(run, base.obstacle.influence_m),
+                          float(run.clearance.min()))
         table[cname] = row
     return table
 
 
-def free_space_rms(run: Run) -> float:
-    """Return the RMS end-effector tracking error over the samples with F_obs = 0, m."""
+def free_space_rms(run: Run, influence_m: float) -> float:
+    """
+    Return the RMS end-effector tracking error over the samples in free space, m.
+
+    Free space: the footprint is at least the influence distance d_0 from every obstacle
+    (``run.clearance >= influence_m``), so no ideal sensor on the rim can see an echo within
+    d_0. The definition is geometric, the same for every setting, and excludes the samples
+    where an obstacle is near but momentarily between two rays of the ring (F_obs = 0 there).
+    """
     err = np.linalg.norm(run.ee[:, :2] - run.x_d[:, :2], axis=1)
-    free = np.linalg.norm(run.f_obs, axis=1) == 0.0
+    free = run.clearance >= influence_m
+    if not np.any(free):
+        raise ValueError('free_space_rms: the run has no sample in free space')
     return float(np.sqrt(np.mean(err[free] ** 2)))
 
 
