@@ -12,4 +12,4 @@ watchdog:
     no_progress_s: 2.0
     min_progress_m: 0.05
     trip_on_blocked: false
-    auto_reset_s: 0.0
+    auto_reset_s: 0.5          # 0 = only the reset service clears a trip

@@ -171,7 +171,7 @@ def test_watchdog_trips_on_a_silent_sibling_and_resets_by_service(ros_context, e
     from omni_mm.nodes.negotiation_node import latched_qos
     from omni_mm.nodes.watchdog_node import WatchdogNode
     watchdog = WatchdogNode(context=ros_context, namespace='/robot1', parameter_overrides=[
-        Parameter('streams', value=['perception']),
+        Parameter('streams', value=['perception']), Parameter('auto_reset_s', value=0.0),
         Parameter('stream_timeouts_s', value=[0.2])])
     fake = Node('sibling', context=ros_context)
     pub = fake.create_publisher(String, '/robot1/perception', 10)
@@ -249,3 +249,20 @@ def test_watchdog_trips_on_a_lost_carrying_partner(ros_context, executor):
     assert e_stop == [False]
     alive[0] = False
     assert spin_until(executor, lambda: e_stop[-1] is True, 5.0)
+
+
+def test_the_goal_comes_from_the_scenario_unless_given(ros_context):
+    from rclpy.parameter import Parameter
+    from omni_mm.nodes.negotiation_node import NegotiationNode
+    from omni_mm.resources import config_path
+    path = str(config_path('scenarios', 'carry_bar_2robots.yaml'))
+    node = NegotiationNode(context=ros_context, namespace='/robot1', parameter_overrides=[
+        Parameter('scenario', value=path)])
+    from omni_mm.world.scenario import load_scenario
+    goal = load_scenario(path).goal
+    assert node.params.goal == tuple(goal.position)
+    assert node.params.goal_tolerance_m == goal.tolerance_m and node.params.robot_id == 'robot1'
+    node.destroy_node()
+    with pytest.raises(ConfigError, match='scenario'):
+        NegotiationNode(context=ros_context, namespace='/robot1', parameter_overrides=[
+            Parameter('scenario', value='/nonexistent.yaml')])

@@ -63,7 +63,7 @@ def test_a_silent_stream_trips_within_the_latency_bound(stream):
 
 
 def test_trip_is_latched_until_reset_and_reset_needs_the_cause_gone():
-    wd = Watchdog(WatchdogParams())
+    wd = Watchdog(WatchdogParams(auto_reset_s=0.0))
     _run(wd, 0.0, 1.0, _feed_all(wd))
     _run(wd, 1.0, 1.5, _feed_all(wd, skip=('perception',)))
     assert wd.tripped

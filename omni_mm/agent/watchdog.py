@@ -51,7 +51,8 @@ class WatchdogParams:
     min_progress_m: float = param(0.05, 'progress expected over no_progress_s', unit='m',
                                   low=0.0, high=100.0)
     trip_on_blocked: bool = param(False, 'a blocked robot trips the e-stop (else only reported)')
-    auto_reset_s: float = param(0.0, 'reset by itself once no fault for this long (0 = never)',
+    auto_reset_s: float = param(0.5, 'reset by itself once no fault for this long (0 = only by '
+                                'the reset service)',
                                 unit='s', low=0.0, high=3600.0)
 
     def __post_init__(self) -> None:
