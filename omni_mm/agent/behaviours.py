@@ -761,7 +761,8 @@ class BehaviourMachine:
             if m.state in ('done', 'idle', 'stopped'):
                 hold = m.ref_xy if m.ref_xy is not None else ee
             m.ref_xy = np.array(hold, dtype=float)
-            return ReferenceOut(mode=mode, x_d=tuple(m.ref_xy), theta_d=m.theta_d)
+            return ReferenceOut(mode=mode, x_d=tuple(m.ref_xy), theta_d=self._theta(percept),
+                                base_offset=self._base_offset(percept))
         if m.state == 'comply':
             return ReferenceOut(mode='comply', x_d=(float(ee[0]), float(ee[1])),
                                 theta_d=m.theta_d)
@@ -842,6 +843,20 @@ class BehaviourMachine:
         correction = np.clip(p.follow_gain * (r - p.follow_range_m), -1.5, 1.5)
         return _unit(tangent + correction * toward)
 
+    def _theta(self, percept: PerceptionSnapshot) -> Optional[float]:
+        """Return the heading reference unwrapped next to the yaw (no turn the long way)."""
+        yaw = percept.pose[2]
+        th = self.m.theta_d
+        return None if th is None else float(yaw + wrap(th - yaw))
+
+    def _base_offset(self, percept: PerceptionSnapshot) -> Optional[Tuple[float, float]]:
+        """Return the platform position minus the end effector for the heading reference."""
+        if self.m.ee_offset_base is None:
+            return None
+        theta = self._theta(percept)
+        o = -self._offset_world(theta if theta is not None else percept.pose[2])
+        return (float(o[0]), float(o[1]))
+
     def _track(self, t: float, percept: PerceptionSnapshot, ee_target: np.ndarray,
                speed: float, mode: str, base_target: Optional[np.ndarray]) -> ReferenceOut:
         """Move the reference point toward ``ee_target`` at ``speed``, at most lead ahead."""
@@ -861,15 +876,9 @@ class BehaviourMachine:
             new = ee + _unit(lead) * p.lead_max_m
         vel = _unit(to_go) * v if dist > 1e-6 else np.zeros(2)
         m.ref_xy = new
-        yaw = percept.pose[2]
-        # the same heading, unwrapped next to the current yaw (no turn the long way round)
-        theta = None if m.theta_d is None else float(yaw + wrap(m.theta_d - yaw))
+        theta = self._theta(percept)
         bt = None if base_target is None else (float(base_target[0]), float(base_target[1]))
-        offset = None
-        if m.ee_offset_base is not None:
-            heading = theta if theta is not None else percept.pose[2]
-            o = -self._offset_world(heading)
-            offset = (float(o[0]), float(o[1]))
+        offset = self._base_offset(percept)
         return ReferenceOut(mode=mode, x_d=(float(new[0]), float(new[1])),
                             xd_d=(float(vel[0]), float(vel[1])), theta_d=theta,
                             base_offset=offset, base_target=bt)
