@@ -8,6 +8,7 @@ a finer step where it shows).
 """
 
 import argparse
+import dataclasses
 from pathlib import Path
 import sys
 
@@ -145,33 +146,49 @@ def chapter5(out: Path) -> str:
         lines.append(f'| {cname} | ' + ' | '.join(cells) + ' |')
     model, rp = sc.robot(2)
     base = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    fuzzy = sc.FuzzyParams.load(sc.config_dir() / 'fuzzy.yaml')
+    isotropic = dataclasses.replace(fuzzy, scheduled_axes='all')
     path = sc.straight_path(model)
     q0 = sc.initial_configuration(model, path(0.0), sc.ARM_POSTURE[2])
     ring = sc.Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
-    circles = sc.course('one_right', model, path)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for name, p in (('fuzzy', base.replace(fuzzy_enabled=True)),
-                    ('stiff', sc.fixed(base, *sc.FIXED_SETTINGS['stiff'])),
-                    ('soft', sc.fixed(base, *sc.FIXED_SETTINGS['soft']))):
-        run = sc.simulate(model, sc.WholeBodyController(model, p), path, q0, 22.0, 0.01,
+    circles = sc.course('one_left', model, path)
+    d0 = base.obstacle.influence_m
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.8))
+    for name, p, fz in (('fuzzy (path normal)', base.replace(fuzzy_enabled=True), fuzzy),
+                        ('fuzzy, isotropic', base.replace(fuzzy_enabled=True), isotropic),
+                        ('stiff', sc.fixed(base, *sc.FIXED_SETTINGS['stiff']), None),
+                        ('soft', sc.fixed(base, *sc.FIXED_SETTINGS['soft']), None)):
+        run = sc.simulate(model, sc.WholeBodyController(model, p, fz), path, q0, 22.0, 0.01,
                           circles=circles, ring=ring, body_radius=rp.body_radius_m,
                           sonar_every=10)
+        err = tracking_error(run)
         axes[0].plot(run.q[:, 0], run.q[:, 1], label=f'{name}: min clearance '
                      f'{run.clearance.min():.2f} m')
-        if name == 'fuzzy':
-            ax2 = axes[1]
-            ax2.plot(run.t, run.impedance[:, 0], label='M_d (kg)')
-            ax2.plot(run.t, run.impedance[:, 1], label='B_d (N s/m)')
-            ax2.plot(run.t, run.impedance[:, 2], label='K_d (N/m)')
+        axes[1].plot(run.t, err * 1e3, label=f'{name}: free-space RMS '
+                     f'{sc.free_space_rms(run, d0) * 1e3:.1f} mm')
+        if name.startswith('fuzzy (path'):
+            ax2 = axes[2]
+            ax2.plot(run.t, run.impedance[:, 0], label='M_d (kg), normal')
+            ax2.plot(run.t, run.impedance[:, 1], label='B_d (N s/m), normal')
+            ax2.plot(run.t, run.impedance[:, 2], label='K_d (N/m), normal')
             ax2.plot(run.t, np.linalg.norm(run.f_obs, axis=1), 'k:', label='|F_obs| (N)')
+            near = run.clearance < d0
+            ax2.fill_between(run.t, 0, 45, where=near, color='0.9', label='not free space')
             ax2.set_xlabel('t (s)')
-            ax2.set_title('Z_d scheduled by the fuzzy system')
-            ax2.legend(fontsize=8)
+            ax2.set_title('Z_d scheduled by the fuzzy system (tangent: 1 kg, 40 N/m)')
+            ax2.legend(fontsize=7)
             ax2.grid(alpha=0.3)
     _circles(axes[0], circles, rp.body_radius_m)
     axes[0].set_aspect('equal')
-    axes[0].set_title('platform paths, course one_right')
+    axes[0].set_title('platform paths, course one_left')
     axes[0].legend(fontsize=7)
+    axes[1].set_yscale('log')
+    axes[1].set_ylim(1e-3, 2e3)
+    axes[1].set_xlabel('t (s)')
+    axes[1].set_ylabel('|p_E - X_d| (mm)')
+    axes[1].set_title('tracking error')
+    axes[1].legend(fontsize=7)
+    axes[1].grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / 'control_ch5_fuzzy.png', dpi=90)
     plt.close(fig)
@@ -182,11 +199,16 @@ def main(argv=None) -> int:
     """Generate every figure; print the chapter V table; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--out', type=Path, default=ROOT / 'docs' / 'figures')
+    parser.add_argument('--chapters', nargs='+', choices=('3', '4', '5'),
+                        default=['3', '4', '5'], help='chapters to regenerate (default: all)')
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    chapter3(args.out)
-    chapter4(args.out)
-    print(chapter5(args.out))
+    if '3' in args.chapters:
+        chapter3(args.out)
+    if '4' in args.chapters:
+        chapter4(args.out)
+    if '5' in args.chapters:
+        print(chapter5(args.out))
     return 0
 
 
