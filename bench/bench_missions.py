@@ -1,0 +1,256 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Benchmark the team missions: success rate and mission time over randomised layouts.
+
+For every scenario family (a scenario file of ``config/scenarios/``) and every seed, a variant
+is written with the robots, the objects and (within bounds) the goal moved at random (seeded),
+checked with the simulator's own validation (an impossible layout is redrawn), and run by the
+``mission`` executable::
+
+    mission --scenario VARIANT.yaml --seed N --report R.json --quiet [--processes|--composed]
+
+Each report is classified: ``success`` or a failure class (below), so every failure is
+explained in the output. Prints one table and writes ``summary.json`` in ``--out``.
+
+Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall time-out, killed), ``no_report``,
+``collision``, ``node_exited``, ``startup_timeout``, ``stalled``, ``interrupted``, ``error`` (the
+mission's outcomes), and for ``time_limit`` the least advanced object: ``not_found`` (nobody saw
+it), ``not_negotiated`` (seen, no team formed), ``not_delivered`` (a team formed, the transport
+did not finish); a ``+watchdog`` suffix when the e-stop tripped during the run, ``+force`` when an
+object's internal force exceeded ``--force-bound``.
+
+Run (the target is >= 95 % success, >= 20 seeds per family)::
+
+    .venv/bin/python bench/bench_missions.py --seeds 20 [--families a,b] [--composed]
+    .venv/bin/python bench/bench_missions.py --dry-run   # only draw and validate the layouts
+
+It needs the ``mission`` executable (``.venv/bin/mission``); each run takes minutes of wall time
+on a loaded 2-core host, so a full sweep is an overnight job.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+from omni_mm.resources import config_path
+from omni_mm.world.scenario import load_scenario, ScenarioError
+import yaml
+
+FAMILIES = ('carry_bar_2robots', 'three_robots_one_object', 'two_objects',
+            'carry_through_obstacles', 'leader_blocked', 'three_carrier_object')
+ROBOT_JITTER_M = 1.0
+OBJECT_JITTER_M = 1.0
+OBJECT_YAW_JITTER_RAD = 0.6
+GOAL_JITTER_M = 0.5
+MAX_DRAWS = 50
+
+
+def randomised(data: Mapping[str, Any], rng: np.random.Generator) -> Dict[str, Any]:
+    """Return a copy of a scenario mapping with robots, objects and goal moved at random."""
+    out = json.loads(json.dumps(data))
+    size = out['world']['size_m']
+
+    def clamp(x: float, axis: int, margin: float = 0.6) -> float:
+        return float(min(max(x, margin), size[axis] - margin))
+
+    for robot in out['robots']:
+        x, y, yaw = robot['pose']
+        robot['pose'] = [clamp(x + rng.uniform(-ROBOT_JITTER_M, ROBOT_JITTER_M), 0),
+                         clamp(y + rng.uniform(-ROBOT_JITTER_M, ROBOT_JITTER_M), 1),
+                         float(rng.uniform(-np.pi, np.pi))]
+    for obj in out.get('objects', []):
+        x, y, yaw = obj['pose']
+        margin = 0.5 * float(obj.get('length_m', 1.0)) + 0.6
+        obj['pose'] = [clamp(x + rng.uniform(-OBJECT_JITTER_M, OBJECT_JITTER_M), 0, margin),
+                       clamp(y + rng.uniform(-OBJECT_JITTER_M, OBJECT_JITTER_M), 1, margin),
+                       float(yaw + rng.uniform(-OBJECT_YAW_JITTER_RAD, OBJECT_YAW_JITTER_RAD))]
+    goal = out['goal']['position']
+    out['goal']['position'] = [clamp(goal[0] + rng.uniform(-GOAL_JITTER_M, GOAL_JITTER_M), 0),
+                               clamp(goal[1] + rng.uniform(-GOAL_JITTER_M, GOAL_JITTER_M), 1)]
+    return out
+
+
+def make_variant(family: str, seed: int, folder: Path) -> Path:
+    """
+    Write a valid randomised variant of ``family`` for ``seed``; return its path.
+
+    :raises ScenarioError: when no valid layout was drawn in :data:`MAX_DRAWS` tries
+    """
+    source = config_path('scenarios', f'{family}.yaml')
+    data = yaml.safe_load(source.read_text(encoding='utf-8'))
+    rng = np.random.default_rng([seed, sum(map(ord, family))])
+    last = None
+    for draw in range(MAX_DRAWS):
+        variant = randomised(data, rng)
+        variant['name'] = f'{family}_s{seed}'
+        variant['seed'] = int(seed)
+        path = folder / f'{family}_s{seed}.yaml'
+        path.write_text(yaml.safe_dump(variant, sort_keys=False), encoding='utf-8')
+        try:
+            load_scenario(path)
+            return path
+        except ScenarioError as error:
+            last = error
+    raise ScenarioError(f'{family} seed {seed}: no valid layout in {MAX_DRAWS} draws: {last}')
+
+
+def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
+             force_bound_n: float) -> str:
+    """Return ``success`` or the failure class of one run (see the module documentation)."""
+    if returncode is None:
+        return 'hung'
+    if returncode == 2:
+        return 'bad_input'
+    if report is None:
+        return 'no_report'
+    if report.get('success'):
+        return 'success'
+    outcome = report.get('outcome', 'error')
+    label = outcome
+    if outcome == 'time_limit':
+        label = 'not_delivered'
+        order = {'not_found': 0, 'not_negotiated': 1, 'not_delivered': 2}
+        for obj in (report.get('objects') or {}).values():
+            if obj.get('delivered'):
+                continue
+            state = ('not_found' if obj.get('found_s') is None else
+                     'not_negotiated' if obj.get('negotiated_s') is None else 'not_delivered')
+            if order[state] < order[label]:
+                label = state
+    if report.get('watchdog_trips', 0):
+        label += '+watchdog'
+    if any(o.get('max_internal_force_n', 0.0) > force_bound_n
+           for o in (report.get('objects') or {}).values()):
+        label += '+force'
+    return label
+
+
+def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_timeout_s: float,
+            domain_id: int, time_limit_s: Optional[float]) -> Tuple[Optional[dict], Optional[int],
+                                                                    float]:
+    """Run one mission; return (report or None, exit code or None when killed, wall s)."""
+    report_path = out / f'{scenario.stem}.json'
+    argv = [mission, '--scenario', str(scenario), '--seed', str(seed), '--report',
+            str(report_path), '--quiet', f'--{mode}', '--domain-id', str(domain_id),
+            '--log-dir', str(out / f'{scenario.stem}_logs')]
+    if time_limit_s:
+        argv += ['--time-limit', str(time_limit_s)]
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    start = time.monotonic()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        _, _ = proc.communicate(timeout=wall_timeout_s)
+        code: Optional[int] = proc.returncode
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        try:
+            proc.communicate(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+        code = None
+    wall = time.monotonic() - start
+    try:
+        report = json.loads(report_path.read_text(encoding='utf-8'))
+    except (OSError, ValueError):
+        report = None
+    return report, code, wall
+
+
+def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
+    """Return per-family success rate, mission times and failure classes."""
+    families: Dict[str, Any] = {}
+    for row in rows:
+        fam = families.setdefault(row['family'], {'runs': 0, 'success': 0, 'sim_times_s': [],
+                                                  'failures': {}})
+        fam['runs'] += 1
+        if row['class'] == 'success':
+            fam['success'] += 1
+            if row['sim_time_s'] is not None:
+                fam['sim_times_s'].append(row['sim_time_s'])
+        else:
+            fam['failures'].setdefault(row['class'], []).append(row['seed'])
+    for fam in families.values():
+        times = fam.pop('sim_times_s')
+        fam['success_rate'] = fam['success'] / fam['runs'] if fam['runs'] else 0.0
+        fam['mission_time_s'] = ({'median': statistics.median(times), 'max': max(times),
+                                  'mean': statistics.fmean(times)} if times else None)
+    return families
+
+
+def main(argv=None) -> int:
+    """Run the sweep; return 0 when every family reaches the target success rate."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--families', default=','.join(FAMILIES))
+    parser.add_argument('--seeds', type=int, default=20)
+    parser.add_argument('--first-seed', type=int, default=1)
+    layout = parser.add_mutually_exclusive_group()
+    layout.add_argument('--processes', action='store_const', const='processes', dest='mode')
+    layout.add_argument('--composed', action='store_const', const='composed', dest='mode')
+    parser.add_argument('--out', type=Path, default=None, help='output folder (default: temp)')
+    parser.add_argument('--wall-timeout', type=float, default=1800.0, help='per run, s')
+    parser.add_argument('--time-limit', type=float, default=None, help='simulated s per run')
+    parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID',
+                                                                            '0') or 0))
+    parser.add_argument('--force-bound', type=float, default=60.0,
+                        help='internal force bound, N (see docs/team.md)')
+    parser.add_argument('--target', type=float, default=0.95)
+    parser.add_argument('--dry-run', action='store_true', help='draw and validate layouts only')
+    opts = parser.parse_args(argv)
+    mode = opts.mode or 'processes'
+    families = [f.strip() for f in opts.families.split(',') if f.strip()]
+    out = opts.out or Path(tempfile.mkdtemp(prefix='bench_missions_'))
+    out.mkdir(parents=True, exist_ok=True)
+    mission = shutil.which('mission') or str(Path(sys.prefix) / 'bin' / 'mission')
+    if not opts.dry_run and not Path(mission).exists():
+        print(f'error: no mission executable ({mission})', file=sys.stderr)
+        return 2
+    rows = []
+    seeds = range(opts.first_seed, opts.first_seed + opts.seeds)
+    for family in families:
+        for seed in seeds:
+            try:
+                scenario = make_variant(family, seed, out)
+            except (ScenarioError, OSError) as error:
+                rows.append({'family': family, 'seed': seed, 'class': 'bad_layout',
+                             'sim_time_s': None, 'wall_s': 0.0, 'reason': str(error)})
+                continue
+            if opts.dry_run:
+                rows.append({'family': family, 'seed': seed, 'class': 'success',
+                             'sim_time_s': None, 'wall_s': 0.0, 'reason': 'layout only'})
+                continue
+            report, code, wall = run_one(mission, scenario, seed, out, mode, opts.wall_timeout,
+                                         opts.domain_id, opts.time_limit)
+            label = classify(report, code, opts.force_bound)
+            rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
+                         'sim_time_s': report.get('sim_time_s') if report else None,
+                         'reason': report.get('reason') if report else None})
+            print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
+                  + (f'  ({rows[-1]["reason"]})' if label != 'success' else ''), flush=True)
+    summary = summarise(rows)
+    (out / 'summary.json').write_text(json.dumps({'mode': mode, 'runs': rows,
+                                                 'families': summary}, indent=2))
+    print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s}  failures')
+    ok = True
+    for family, fam in summary.items():
+        t = fam['mission_time_s']
+        print(f'{family:28s} {fam["success"]:3d}/{fam["runs"]:<3d}  '
+              f'{(t["median"] if t else float("nan")):10.1f}  '
+              + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items())))
+        ok = ok and fam['success_rate'] >= opts.target
+    print(f'\nsummary: {out / "summary.json"}')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,60 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""The mission benchmark's pure parts: randomised layouts stay valid, failures are classified."""
+
+import importlib.util
+from pathlib import Path
+
+from omni_mm.world.scenario import load_scenario
+import pytest
+
+_SPEC = importlib.util.spec_from_file_location(
+    'bench_missions', Path(__file__).resolve().parent.parent / 'bench' / 'bench_missions.py')
+bench = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(bench)
+
+
+@pytest.mark.parametrize('family', bench.FAMILIES)
+def test_variants_are_valid_and_differ_by_seed(family, tmp_path):
+    a = load_scenario(bench.make_variant(family, 1, tmp_path))
+    b = load_scenario(bench.make_variant(family, 2, tmp_path))
+    again = load_scenario(bench.make_variant(family, 1, tmp_path / '..' / tmp_path.name))
+    assert a.robots != b.robots
+    assert a.robots == again.robots  # seeded
+
+
+def _report(**kw):
+    base = {'success': False, 'outcome': 'time_limit', 'watchdog_trips': 0,
+            'objects': {'bar1': {'delivered': False, 'found_s': 3.0, 'negotiated_s': 4.0,
+                                 'max_internal_force_n': 10.0}}}
+    base.update(kw)
+    return base
+
+
+@pytest.mark.parametrize('report, code, expected', [
+    ({'success': True}, 0, 'success'),
+    (None, None, 'hung'),
+    (None, 2, 'bad_input'),
+    (None, 1, 'no_report'),
+    (_report(outcome='collision'), 1, 'collision'),
+    (_report(), 1, 'not_delivered'),
+    (_report(objects={'bar1': {'delivered': False, 'found_s': None, 'negotiated_s': None}}),
+     1, 'not_found'),
+    (_report(objects={'bar1': {'delivered': True}, 'bar2': {'delivered': False,
+                                                            'found_s': 1.0,
+                                                            'negotiated_s': None}}),
+     1, 'not_negotiated'),
+    (_report(watchdog_trips=2), 1, 'not_delivered+watchdog'),
+    (_report(objects={'bar1': {'delivered': False, 'found_s': 1.0, 'negotiated_s': 2.0,
+                               'max_internal_force_n': 99.0}}), 1, 'not_delivered+force'),
+])
+def test_failures_are_classified(report, code, expected):
+    assert bench.classify(report, code, force_bound_n=60.0) == expected
+
+
+def test_summary_counts_success_and_lists_failing_seeds():
+    rows = [{'family': 'f', 'seed': 1, 'class': 'success', 'sim_time_s': 10.0},
+            {'family': 'f', 'seed': 2, 'class': 'success', 'sim_time_s': 30.0},
+            {'family': 'f', 'seed': 3, 'class': 'hung', 'sim_time_s': None}]
+    fam = bench.summarise(rows)['f']
+    assert fam['success'] == 2 and fam['runs'] == 3 and fam['failures'] == {'hung': [3]}
+    assert fam['mission_time_s']['median'] == 20.0
