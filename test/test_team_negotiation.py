@@ -554,3 +554,46 @@ def test_heartbeats_carry_the_state_and_time_out():
     assert core.take_outbox() == []
     core.tick(0.2)
     assert [m.kind for m in core.take_outbox()] == ['heartbeat']
+
+
+def test_perception_and_behaviour_payloads_are_read_defensively():
+    data = {'pose': [1.0, 2.0, 0.5], 'objects': [
+        {'id': 'bar1', 'pose': [3.0, 4.0, 0.0], 'carriers': 3,
+         'grasp_points': [[2.0, 4.0], [3.0, 4.0], [4.0, 4.0]]},
+        {'id': 'bad', 'pose': [0.0, 0.0, 0.0], 'grasp_points': 'nope'},
+        {'id': 'empty', 'grasp_points': []}]}
+    sightings, pose = ng.sightings_from_perception(data, default_carriers=2)
+    assert pose == (1.0, 2.0, 0.5)
+    assert [(s.object_id, s.carriers, len(s.grasp_points)) for s in sightings] == [
+        ('bar1', 3, 3)]
+    assert ng.sightings_from_perception({}, 2) == ([], None)
+    b = ng.behaviour_from_payload({'state': 'at_end', 'object_id': 'bar1', 'grasped': False,
+                                   'progress_ok': True})
+    assert b.at_end and not b.grasped and not b.blocked and b.object_id == 'bar1'
+    assert ng.behaviour_from_payload({'state': 'avoid', 'progress_ok': False}).blocked
+    assert ng.behaviour_from_payload({'state': 'carry', 'delivered': True}).delivered
+
+
+def test_a_parallel_team_under_a_higher_manager_id_gives_way():
+    core = _core('robot3')
+    core.set_pose((0.0, 0.0, 0.0))
+    core.receive(_msg('robot4', _cfp('robot4'), 1, 0.0), 0.0)
+    award = tm.Award('robot4/bar1/1', 'bar1', 0, 0, (0.2, 0.0), 'follower', 'robot4',
+                     (tm.Carrier('robot3', 0, 0.2), tm.Carrier('robot4', 1, 1.0)), GOAL)
+    core.receive(_msg('robot4', award, 2, 0.1), 0.1)
+    assert core.assignment.phase == 'approach'
+    core.take_outbox()
+    # a heartbeat from robot2 working on bar1 under robot1's call: the lower manager id wins
+    core.receive(_msg('robot2', tm.Heartbeat('robot1/bar1/1', 'approach', 'bar1', 'leader',
+                                             False, False), 1, 0.2), 0.2)
+    assert core.assignment.phase == 'idle'
+    # the other way round nothing happens
+    other = _core('robot3')
+    other.set_pose((0.0, 0.0, 0.0))
+    other.receive(_msg('robot1', _cfp('robot1'), 1, 0.0), 0.0)
+    award1 = tm.Award('robot1/bar1/1', 'bar1', 0, 0, (0.2, 0.0), 'follower', 'robot1',
+                      (tm.Carrier('robot3', 0, 0.2), tm.Carrier('robot1', 1, 1.0)), GOAL)
+    other.receive(_msg('robot1', award1, 2, 0.1), 0.1)
+    other.receive(_msg('robot5', tm.Heartbeat('robot4/bar1/1', 'approach', 'bar1', 'leader',
+                                              False, False), 1, 0.2), 0.2)
+    assert other.assignment.phase == 'approach'
