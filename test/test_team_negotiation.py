@@ -597,3 +597,20 @@ def test_a_parallel_team_under_a_higher_manager_id_gives_way():
     other.receive(_msg('robot5', tm.Heartbeat('robot4/bar1/1', 'approach', 'bar1', 'leader',
                                               False, False), 1, 0.2), 0.2)
     assert other.assignment.phase == 'approach'
+
+
+def test_a_follower_that_missed_done_releases_with_its_leader():
+    core = _core('robot1')
+    core.set_pose((0.0, 0.0, 0.0))
+    core.receive(_msg('robot2', _cfp(), 1, 0.0), 0.0)
+    award = tm.Award('robot2/bar1/1', 'bar1', 0, 0, (0.2, 0.0), 'follower', 'robot2',
+                     (tm.Carrier('robot1', 0, 0.2), tm.Carrier('robot2', 1, 1.0)), GOAL)
+    core.receive(_msg('robot2', award, 2, 0.1), 0.1)
+    core.behaviour(BehaviourInput(state='grasp', object_id='bar1', at_end=True, grasped=True),
+                   0.2)
+    core.receive(_msg('robot2', tm.StartTransport('robot2/bar1/1', 'bar1', 'robot2',
+                                                  ('robot1', 'robot2'), GOAL), 3, 0.3), 0.3)
+    assert core.assignment.phase == 'transport'
+    core.receive(_msg('robot2', tm.Heartbeat('robot2/bar1/1', 'release', 'bar1', 'leader',
+                                             False, False), 4, 0.4), 0.4)
+    assert core.assignment.phase == 'release'

@@ -975,6 +975,10 @@ class Negotiation:
         t = self._task
         if t is not None and h.cfp_id == t.cfp_id:
             t.partner_seen_s[sender] = now_s
+            if h.state == 'release' and t.phase in ('grasp', 'transport'):
+                # our copies of done / the break-up were lost: release with the team
+                self._events.append(f'{sender} releases {t.object_id}: releasing too')
+                t.phase, t.since_s = 'release', now_s
         self._resolve_parallel_teams(sender, h, now_s)
         verdict = self._closed_cfps.get(h.cfp_id) if h.cfp_id else None
         if h.state in ('approach', 'grasp', 'transport') and verdict is not None:
