@@ -21,10 +21,10 @@ from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.perception_node import robot_id_of
+from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from omni_mm.world.scenario import load_scenario, ScenarioError
 from rcl_interfaces.msg import ParameterDescriptor
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -181,21 +181,7 @@ class ActionSelectionNode(Node):
 
 def main(args=None) -> int:
     """Run the action_selection node alone."""
-    rclpy.init(args=args)
-    try:
-        node = ActionSelectionNode()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes(lambda: [ActionSelectionNode()], args)
 
 
 if __name__ == '__main__':

@@ -29,8 +29,7 @@ from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.perception_node import stamp_s, yaw_of
-from omni_mm.params import ConfigError
-import rclpy
+from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -241,21 +240,7 @@ class ImpedanceControlNode(Node):
 
 def main(args=None) -> int:
     """Run the impedance_control node alone."""
-    rclpy.init(args=args)
-    try:
-        node = ImpedanceControlNode()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes(lambda: [ImpedanceControlNode()], args)
 
 
 if __name__ == '__main__':

@@ -24,8 +24,7 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass
-from omni_mm.params import ConfigError
-import rclpy
+from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -146,21 +145,7 @@ class PerceptionNode(Node):
 
 def main(args=None) -> int:
     """Run the perception node alone."""
-    rclpy.init(args=args)
-    try:
-        node = PerceptionNode()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes(lambda: [PerceptionNode()], args)
 
 
 if __name__ == '__main__':

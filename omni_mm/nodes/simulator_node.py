@@ -19,12 +19,11 @@ from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from omni_mm.io import payloads
 from omni_mm.nodes import conversions as cv
+from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from omni_mm.world.params import SimulatorParams
 from omni_mm.world.scenario import load_scenario, ScenarioError
 from omni_mm.world.world import load_default_robot_params, World
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -310,22 +309,7 @@ class SimulatorNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the simulator node; exit code 2 with one ``error:`` line on a bad scenario."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-    except (ScenarioError, ConfigError) as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes(lambda: [SimulatorNode()], args, errors=(ScenarioError, ConfigError))
 
 
 if __name__ == '__main__':

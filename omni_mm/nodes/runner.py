@@ -1,0 +1,50 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+The ``main()`` shared by every node executable: init, build, spin, shut down, exit code.
+
+A node is built from a factory so that a bad parameter or scenario (``ConfigError``,
+``ScenarioError``) becomes one ``error:`` line and exit code 2, and Ctrl-C at any moment —
+even while the nodes are still being constructed — ends the process cleanly with exit code 0.
+"""
+
+import sys
+from typing import Callable, List, Optional, Sequence, Tuple, Type
+
+from omni_mm.params import ConfigError
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+
+def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] = None,
+              errors: Tuple[Type[BaseException], ...] = (ConfigError,)) -> int:
+    """
+    Run the nodes that ``factory`` builds in one single-threaded executor until shutdown.
+
+    :param factory: builds the nodes (after ``rclpy.init``)
+    :param args: command-line arguments for ``rclpy.init`` (``None``: ``sys.argv``)
+    :param errors: exception types that mean bad input: printed as ``error: ...``, exit code 2
+    :returns: the process exit code
+    """
+    rclpy.init(args=args)
+    nodes: List[Node] = []
+    executor: Optional[SingleThreadedExecutor] = None
+    code = 0
+    try:
+        nodes = list(factory())
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except errors as error:
+        print(f'error: {error}', file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
