@@ -40,9 +40,9 @@ def test_simulator_and_agent_make_a_clean_namespaced_graph(executor, ros_context
         stray = sorted(t for t in topics() if not t.startswith(('/robot1/', '/sim/'))
                        and t not in GLOBAL_OK)
         assert not stray, f'stray global topics: {stray}'
-        wanted = {('/robot1', module) for module in ('perception', 'action_selection',
-                                                      'impedance_control', 'watchdog',
-                                                      'negotiation')}
+        modules = ('perception', 'action_selection', 'impedance_control', 'watchdog',
+                   'negotiation')
+        wanted = {('/robot1', module) for module in modules}
 
         def nodes():
             return {(ns, name) for name, ns in node.get_node_names_and_namespaces()}
