@@ -23,10 +23,9 @@ from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rcl_interfaces.msg import ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -115,7 +114,7 @@ class NegotiationNode(Node):
             description='scenario file: the goal and its tolerance come from it unless '
             'goal_set', read_only=True)).value
         params = goal_from_scenario(params, scenario)
-        robot = robot_id_of(self, params.robot_id)
+        robot = robot_id_of(self, params.robot_id) or 'robot'
         self.params = dataclasses.replace(params, robot_id=robot)
         self.core = Negotiation(self.params, now_s=self._now())
         self.dropped: Dict[str, int] = {}
@@ -212,22 +211,8 @@ class NegotiationNode(Node):
 
 
 def main(args=None) -> int:
-    """Run the negotiation node alone."""
-    rclpy.init(args=args)
-    try:
-        node = NegotiationNode()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the negotiation node alone; exit code 2 on bad parameters."""
+    return run_nodes(lambda: [NegotiationNode()], args)
 
 
 if __name__ == '__main__':

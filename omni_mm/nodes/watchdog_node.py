@@ -31,9 +31,8 @@ from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.negotiation_node import (declare_params, decode_behaviour, latched_qos,
                                             robot_id_of, team_qos, TEAM_TOPIC)
+from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -198,22 +197,8 @@ class WatchdogNode(Node):
 
 
 def main(args=None) -> int:
-    """Run the watchdog node alone."""
-    rclpy.init(args=args)
-    try:
-        node = WatchdogNode()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the watchdog node alone; exit code 2 on bad parameters."""
+    return run_nodes(lambda: [WatchdogNode()], args)
 
 
 if __name__ == '__main__':
