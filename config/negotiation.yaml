@@ -18,6 +18,7 @@ negotiation:
     ready_repeat_s: 0.5
     repeats: 3
     blocked_switch_s: 2.0
+    switch_hold_s: 10.0
     release_s: 1.0
     release_timeout_s: 5.0
     max_message_age_s: 5.0

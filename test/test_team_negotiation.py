@@ -614,3 +614,22 @@ def test_a_follower_that_missed_done_releases_with_its_leader():
     core.receive(_msg('robot2', tm.Heartbeat('robot2/bar1/1', 'release', 'bar1', 'leader',
                                              False, False), 4, 0.4), 0.4)
     assert core.assignment.phase == 'release'
+
+
+def test_a_new_leader_keeps_the_lead_for_the_hold_time():
+    sim = two_robot_sim()
+    sim.run(40.0, stop=lambda s: s.history[-1]['robot2'].phase == 'transport')
+    start = sim.now
+    sim.blocked['robot2'] = (start, start + 1000.0)
+    sim.blocked['robot1'] = (start, start + 1000.0)  # both stuck: the lead would ping-pong
+    hold = NegotiationParams().switch_hold_s
+    sim.run(start + 2.0 * hold + 1.0)
+    switches = []  # (stamp, (old, new)) without the repeated copies
+    for m in sim.sent:
+        if m.kind == 'role_switch':
+            key = (m.body.old_leader, m.body.new_leader)
+            if not switches or switches[-1][1] != key:
+                switches.append((m.stamp_s, key))
+    switches = [t for t, _ in switches]
+    assert len(switches) >= 2
+    assert all(b - a >= hold - 1e-6 for a, b in zip(switches, switches[1:]))

@@ -21,7 +21,8 @@ in through :meth:`Negotiation.receive` and out through :meth:`Negotiation.take_o
    transport starts); when all are ready the leader broadcasts ``start_transport``; the leader
    declares ``done`` when its behaviour reports the delivery; everyone releases.
 6. A leader blocked longer than ``blocked_switch_s`` broadcasts ``blocked`` and ``role_switch``:
-   the live, unblocked follower with the lowest (cost, id) leads; the old leader follows.
+   the live, unblocked follower with the lowest (cost, id) leads; the old leader follows. A new
+   leader keeps the lead at least ``switch_hold_s`` (its avoidance manoeuvre may look blocked).
 
 Conflicts, resolved the same way on every robot: two managers for one object (the lower robot
 id keeps it; bidders bid only to the lowest-id manager and tell the other ``duplicate_manager``);
@@ -89,6 +90,9 @@ class NegotiationParams:
                          high=100)
     blocked_switch_s: float = param(2.0, 'a leader blocked this long hands over the lead',
                                     unit='s', low=0.0, high=600.0)
+    switch_hold_s: float = param(10.0, 'after a role switch, the new leader keeps the lead at '
+                                 'least this long (time to go around what blocked the team)',
+                                 unit='s', low=0.0, high=600.0)
     release_s: float = param(1.0, 'minimal time in phase release', unit='s', low=0.0,
                              high=600.0)
     release_timeout_s: float = param(5.0, 'phase release ends after this even if still grasped',
@@ -331,6 +335,7 @@ class _Task:
     partner_seen_s: Dict[str, float] = field(default_factory=dict)
     last_ready_s: float = -math.inf
     blocked_since_s: Optional[float] = None
+    switched_s: float = -math.inf
 
 
 @dataclass
@@ -944,6 +949,7 @@ class Negotiation:
         t.leader = s.new_leader
         t.role = 'leader' if s.new_leader == self.robot else 'follower'
         t.blocked_since_s = None
+        t.switched_s = now_s
         self.role_switches += 1
         self._events.append(f'role switch on {t.object_id}: {s.old_leader} -> {s.new_leader}')
         return True
@@ -1041,7 +1047,8 @@ class Negotiation:
             if blocked:
                 if t.blocked_since_s is None:
                     t.blocked_since_s = now_s
-                if now_s - t.blocked_since_s >= self.params.blocked_switch_s:
+                held = now_s - t.switched_s < self.params.switch_hold_s
+                if now_s - t.blocked_since_s >= self.params.blocked_switch_s and not held:
                     self._switch_roles(t, now_s)
             else:
                 t.blocked_since_s = None
@@ -1073,6 +1080,7 @@ class Negotiation:
             self._events.append(f'leader blocked on {t.object_id}: no follower can take over')
             return
         t.leader, t.role = new, 'follower'
+        t.switched_s = now_s
         self.role_switches += 1
         self._repeat(tm.BROADCAST, RoleSwitch(t.cfp_id, t.object_id, self.robot, new,
                                               'fault' if self._wd_fault else 'blocked'),
