@@ -8,53 +8,26 @@ robot runs composed or as separate processes without change; ``--ros-args`` (nam
 to :data:`NODE_CLASSES`.
 """
 
-import sys
-from typing import List, Sequence, Type
+from typing import List, Optional, Sequence, Type
 
 from omni_mm.nodes.action_selection_node import ActionSelectionNode
 from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+from omni_mm.nodes.negotiation_node import NegotiationNode
 from omni_mm.nodes.perception_node import PerceptionNode
-from omni_mm.params import ConfigError
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from omni_mm.nodes.runner import run_nodes
+from omni_mm.nodes.watchdog_node import WatchdogNode
 from rclpy.node import Node
 
-#: the nodes of one agent, started in this order (the team layer appends its two)
-NODE_CLASSES: List[Type[Node]] = [PerceptionNode, ActionSelectionNode, ImpedanceControlNode]
+#: the nodes of one agent, started in this order
+NODE_CLASSES: List[Type[Node]] = [PerceptionNode, ActionSelectionNode, ImpedanceControlNode,
+                                  WatchdogNode, NegotiationNode]
 
 
-def make_nodes(classes: Sequence[Type[Node]] = None, **kwargs) -> List[Node]:
+def make_nodes(classes: Optional[Sequence[Type[Node]]] = None, **kwargs) -> List[Node]:
     """Create one instance of every agent node class (``kwargs`` go to every constructor)."""
     return [cls(**kwargs) for cls in (NODE_CLASSES if classes is None else classes)]
 
 
 def main(args=None) -> int:
-    """Run every node of one agent in one process."""
-    rclpy.init(args=args)
-    nodes: List[Node] = []
-    try:
-        nodes = make_nodes()
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
+    """Run every node of one agent in one process (one executor)."""
+    return run_nodes(make_nodes, args)

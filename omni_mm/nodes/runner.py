@@ -2,9 +2,10 @@
 """
 The ``main()`` shared by every node executable: init, build, spin, shut down, exit code.
 
-A node is built from a factory so that a bad parameter or scenario (``ConfigError``,
-``ScenarioError``) becomes one ``error:`` line and exit code 2, and Ctrl-C at any moment —
-even while the nodes are still being constructed — ends the process cleanly with exit code 0.
+A node is built from a factory so that a bad parameter or scenario (``ConfigError``, of
+which ``ScenarioError`` is a kind) becomes one ``error:`` line and exit code 2, and Ctrl-C at
+any moment — even while the nodes are still being constructed — ends the process cleanly
+with exit code 0.
 """
 
 import sys

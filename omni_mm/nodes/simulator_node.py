@@ -20,9 +20,8 @@ from nav_msgs.msg import Odometry
 from omni_mm.io import payloads
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.runner import run_nodes
-from omni_mm.params import ConfigError
 from omni_mm.world.params import SimulatorParams
-from omni_mm.world.scenario import load_scenario, ScenarioError
+from omni_mm.world.scenario import load_scenario
 from omni_mm.world.world import load_default_robot_params, World
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -309,7 +308,7 @@ class SimulatorNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the simulator node; exit code 2 with one ``error:`` line on a bad scenario."""
-    return run_nodes(lambda: [SimulatorNode()], args, errors=(ScenarioError, ConfigError))
+    return run_nodes(lambda: [SimulatorNode()], args)
 
 
 if __name__ == '__main__':

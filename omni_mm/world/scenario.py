@@ -24,7 +24,7 @@ from omni_mm.resources import schema_dir
 from omni_mm.world import geometry
 
 
-class ScenarioError(ValueError):
+class ScenarioError(ConfigError):
     """A scenario file is unreadable, violates the schema, or describes an impossible world."""
 
 
