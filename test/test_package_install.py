@@ -61,9 +61,11 @@ def test_executable_where_ros2_run_looks(name):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name', sorted(set(_executables()) - {'mission'}))
-def test_node_executable_starts_and_stops_on_sigint(name, ros_env):
-    """Start ``lib/omni_mm/<exe>``, wait for its node in the ROS graph, stop it with SIGINT."""
+@pytest.mark.parametrize('name, sig', [(name, signal.SIGINT)
+                                       for name in sorted(set(_executables()) - {'mission'})]
+                         + [('simulator', signal.SIGTERM), ('agent', signal.SIGTERM)])
+def test_node_executable_starts_and_stops_on_a_signal(name, sig, ros_env):
+    """Start ``lib/omni_mm/<exe>``, wait for its node in the ROS graph, stop it with a signal."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -89,10 +91,11 @@ def test_node_executable_starts_and_stops_on_sigint(name, ros_env):
         assert proc.poll() is None, f'{name} exited early:\n{proc.stdout.read().decode()}'
         assert any(ns.startswith(namespace) or ns.startswith('/sim') for _, ns in names), \
             f'{name} never appeared in the ROS graph: {names}'
-        proc.send_signal(signal.SIGINT)
+        executor.spin_once(timeout_sec=1.0)  # let it run its timers for a moment
+        proc.send_signal(sig)
         code = proc.wait(timeout=15.0)
         output = proc.stdout.read().decode()
-        assert code == 0, f'{name} exited with {code} on SIGINT:\n{output}'
+        assert code == 0, f'{name} exited with {code} on {sig.name}:\n{output}'
         assert 'Traceback' not in output, output
     finally:
         if proc.poll() is None:

@@ -14,6 +14,7 @@ from typing import Callable, List, Optional, Sequence, Tuple, Type
 from omni_mm.params import ConfigError
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 
@@ -42,6 +43,11 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] =
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGTERM/SIGINT shut the context down while a callback was publishing: that is the
+        # shutdown we were asked for, not a failure. Any other RCLError is a real error.
+        if rclpy.ok():
+            raise
     finally:
         if executor is not None:
             executor.shutdown()
