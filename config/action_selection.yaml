@@ -40,6 +40,12 @@ action_selection:
     map_resolution_m: 0.2       # echo memory used to go around obstacles
     map_inflate_m: 0.55
     map_memory_s: 300.0
+    map_clearance_m: 0.6        # beyond the inflation, paths pay more the closer to echoes
+    map_clearance_cost: 4.0     # extra cost factor at the inflation edge
+    path_switch_ratio: 0.75     # a new plan replaces the kept path only if this much cheaper
+    plan_paths: true            # fix_target and search follow a kept path around echoes
+    slow_range_m: 0.8           # slow down when an echo is closer (narrow gap), m
+    min_speed_ratio: 0.4        # slowest speed near echoes, fraction of the cruise speed
     replan_period_s: 1.0
     path_lookahead_m: 0.8
     max_avoid_cycles: 3

@@ -40,7 +40,7 @@ from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.local_map import EchoMap, lookahead
+from omni_mm.agent.local_map import EchoMap, lookahead, PathKeeper
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, shrink
 from omni_mm.params import ConfigError, param, validate
@@ -48,6 +48,7 @@ from omni_mm.params import ConfigError, param, validate
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
           'carry', 'comply', 'release', 'done', 'stopped')
 MOVING = ('fix_target', 'search', 'approach', 'carry')
+PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (plan_paths)
 AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
 
 
@@ -129,6 +130,23 @@ class ActionSelectionParams:
     map_inflate_m: float = param(0.55, 'planned paths keep this far from remembered echoes',
                                  unit='m', low=0.0)
     map_memory_s: float = param(300.0, 'echoes are remembered this long', unit='s', low=0.0)
+    map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
+                                   'closer they pass to echoes, up to this far', unit='m',
+                                   low=0.0)
+    map_clearance_cost: float = param(4.0, 'extra cost factor of a cell at the inflation edge '
+                                      '(ramps down to 0 at map_clearance_m beyond it)',
+                                      low=0.0)
+    path_switch_ratio: float = param(0.75, 'a new plan replaces the kept path only when it '
+                                     'costs less than this times the kept remaining cost',
+                                     low=0.0, high=1.0, dynamic=True)
+    plan_paths: bool = param(True, 'fix_target and search follow a planned path around the '
+                             'remembered echoes (false: head straight, the reflex bends)',
+                             dynamic=True)
+    slow_range_m: float = param(0.8, 'the reference slows down when an echo is closer than '
+                                'this (a gap narrower than the reflex influence)', unit='m',
+                                low=0.0, dynamic=True)
+    min_speed_ratio: float = param(0.4, 'slowest reference speed near echoes, as a fraction',
+                                   low=0.0, low_open=True, high=1.0, dynamic=True)
     replan_period_s: float = param(1.0, 'period of the path planning while going around',
                                    unit='s', low=0.01, dynamic=True)
     path_lookahead_m: float = param(0.8, 'the platform heads to the path point this far ahead',
@@ -261,6 +279,7 @@ class _Memory:
     finished: set = field(default_factory=set)
     found: List[str] = field(default_factory=list)
     ref_xy: Optional[np.ndarray] = None
+    base_ref: Optional[np.ndarray] = None
     ref_t: Optional[float] = None
     theta_d: Optional[float] = None
     ee_offset_base: Optional[np.ndarray] = None
@@ -273,6 +292,8 @@ class _Memory:
     echo_map: Optional[EchoMap] = None
     path: Optional[List[Tuple[float, float]]] = None
     path_t: float = -math.inf
+    keeper: Optional[PathKeeper] = None
+    path_version: int = 0
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -323,7 +344,11 @@ class BehaviourMachine:
         self._remember(t, percept)
         if m.echo_map is None:
             m.echo_map = EchoMap(p.search_area_m, p.map_resolution_m, p.map_inflate_m,
-                                 p.map_memory_s)
+                                 p.map_memory_s, clearance_m=p.map_clearance_m,
+                                 clearance_cost=p.map_clearance_cost)
+        if m.keeper is None:
+            m.keeper = PathKeeper(p.replan_period_s, p.path_switch_ratio)
+        m.keeper.period_s, m.keeper.switch_ratio = p.replan_period_s, p.path_switch_ratio
         m.echo_map.add(t, percept.echoes)
         if m.ee_offset_base is None:
             yaw = percept.pose[2]
@@ -587,9 +612,13 @@ class BehaviourMachine:
         if target is None:
             return None
         pos = np.array(percept.pose[:2])
-        if (self.m.avoid.resume if self.m.state == 'avoid' else self.m.state) == 'approach' \
-                and self.m.grasp_point is not None:
+        state = self.m.avoid.resume if self.m.state == 'avoid' else self.m.state
+        if state == 'approach' and self.m.grasp_point is not None:
             return float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
+        if state in PLANNED and self.params.plan_paths and self.m.keeper is not None:
+            rest = self.m.keeper.remaining_length(pos)
+            if rest is not None:
+                return rest   # progress along the kept path (a detour is progress)
         return float(np.linalg.norm(target - pos))
 
     # ------------------------------------------------------------------ avoidance
@@ -698,9 +727,9 @@ class BehaviourMachine:
                 dist < a.hit_dist_m - p.leave_margin_m or m.path is not None):
             self._resume(t, 'way to the target is free')
             return
-        if m.echo_map is not None and t - m.path_t >= p.replan_period_s:
-            m.path = m.echo_map.plan(t, pos, target)
-            m.path_t = t
+        if m.echo_map is not None and m.keeper is not None:
+            m.path = m.keeper.update(t, m.echo_map, pos, target)
+            m.path_t = m.keeper.t
         if elapsed > p.around_timeout_s or self._around_stalled(t, pos):
             self._set_level(t, 'safe_point', percept)
 
@@ -768,7 +797,8 @@ class BehaviourMachine:
                                 theta_d=m.theta_d)
         # a moving state: where the end effector should go
         if m.state == 'avoid':
-            ee_target, speed = self._avoid_ee_target(percept)
+            base_goal, speed = self._avoid_base_goal(percept)
+            return self._track_base(t, percept, base_goal, speed, mode, None)
         elif m.state == 'approach' and m.grasp_point is not None:
             ee_target = np.array(m.grasp_point)
             standoff = self._standoff()
@@ -788,11 +818,45 @@ class BehaviourMachine:
             if m.state == 'carry':
                 ee_target = base_target + (ee - pos)
                 return self._track(t, percept, ee_target, speed, mode, base_target)
+            if m.state in PLANNED:
+                goal = self._via(t, pos, base_target)
+                self._heading(percept, goal - pos)
+                speed *= self._speed_ratio(percept)
+                return self._track_base(t, percept, goal, speed, mode, base_target)
             d = base_target - pos
             heading = self._heading(percept, d)
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _via(self, t: float, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """
+        Return where the platform heads for now on the way to ``target``.
+
+        The target itself when the way is straight (or ``plan_paths`` is off); else a point
+        along the kept path (:class:`PathKeeper`: one way around the obstacles, kept until it
+        is blocked or a clearly cheaper one appears), far enough ahead not to slow down.
+        """
+        m, p = self.m, self.params
+        if not p.plan_paths or m.keeper is None or m.echo_map is None:
+            return target
+        path = m.keeper.update(t, m.echo_map, pos, target)
+        if m.keeper.version != m.path_version:
+            # another way: progress is measured along it from now on
+            m.path_version = m.keeper.version
+            m.progress.reset(t)
+        if not path:
+            return target
+        rest = m.keeper.remaining_length(pos) or 0.0
+        via = np.array(lookahead(path, pos, p.path_lookahead_m))
+        return pos + _unit(via - pos) * min(rest, p.slow_down_m + p.lead_max_m)
+
+    def _speed_ratio(self, percept: PerceptionSnapshot) -> float:
+        """Return the speed fraction near echoes: slow down in a gap rather than stall."""
+        p, r = self.params, percept.closest_range_m
+        if r is None or p.slow_range_m <= 0.0:
+            return 1.0
+        return float(min(1.0, max(p.min_speed_ratio, r / p.slow_range_m)))
 
     def _heading(self, percept: PerceptionSnapshot, direction: np.ndarray) -> float:
         m, p = self.m, self.params
@@ -807,7 +871,8 @@ class BehaviourMachine:
         c, s = math.cos(heading), math.sin(heading)
         return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1]])
 
-    def _avoid_ee_target(self, percept: PerceptionSnapshot) -> Tuple[np.ndarray, float]:
+    def _avoid_base_goal(self, percept: PerceptionSnapshot) -> Tuple[np.ndarray, float]:
+        """Return where the platform goes in the current avoidance level, and the speed."""
         m, p = self.m, self.params
         a = m.avoid
         pos = np.array(percept.pose[:2])
@@ -815,17 +880,18 @@ class BehaviourMachine:
             d = np.array(a.target) - pos
             if a.level == 'reposition':
                 # back away without turning: keep the heading
-                heading = m.theta_d if m.theta_d is not None else percept.pose[2]
+                if m.theta_d is None:
+                    m.theta_d = percept.pose[2]
             else:
-                heading = self._heading(percept, d)
-            return np.array(a.target) + self._offset_world(heading), p.cruise_speed_mps
+                self._heading(percept, d)
+            return np.array(a.target), p.cruise_speed_mps
         if m.path:
             direction = _unit(np.array(lookahead(m.path, pos, p.path_lookahead_m)) - pos)
         else:
             direction = self._follow_direction(percept)
-        heading = self._heading(percept, direction)
-        base_goal = pos + direction * max(p.lead_max_m, 1.0)
-        return base_goal + self._offset_world(heading), p.cruise_speed_mps
+        self._heading(percept, direction)
+        base_goal = pos + direction * (p.slow_down_m + p.lead_max_m)
+        return base_goal, p.cruise_speed_mps * self._speed_ratio(percept)
 
     def _follow_direction(self, percept: PerceptionSnapshot) -> np.ndarray:
         """Return the unit boundary-following direction (world) on side ``avoid.side``."""
@@ -880,6 +946,42 @@ class BehaviourMachine:
         bt = None if base_target is None else (float(base_target[0]), float(base_target[1]))
         offset = self._base_offset(percept)
         return ReferenceOut(mode=mode, x_d=(float(new[0]), float(new[1])),
+                            xd_d=(float(vel[0]), float(vel[1])), theta_d=theta,
+                            base_offset=offset, base_target=bt)
+
+    def _track_base(self, t: float, percept: PerceptionSnapshot, base_goal: np.ndarray,
+                    speed: float, mode: str,
+                    base_target: Optional[np.ndarray]) -> ReferenceOut:
+        """
+        Move a platform reference toward ``base_goal`` at ``speed``, at most lead ahead.
+
+        The end-effector reference is the platform reference plus the arm's placement for the
+        heading reference: the platform follows its (planned) way however the heading turns,
+        the end effector swings around it. (Moving the end-effector reference instead, a turn
+        of the heading would swing the platform sideways around the end effector, into the
+        obstacle the path passes.)
+        """
+        m, p = self.m, self.params
+        pos = np.array(percept.pose[:2], dtype=float)
+        if m.ref_xy is None or m.base_ref is None or m.ref_t is None:
+            m.base_ref, m.ref_t = pos.copy(), t
+        dt = max(0.0, min(t - m.ref_t, 0.5))
+        m.ref_t = t
+        to_go = np.asarray(base_goal, dtype=float) - m.base_ref
+        dist = float(np.linalg.norm(to_go))
+        v = speed * min(1.0, dist / p.slow_down_m)
+        new = m.base_ref + _unit(to_go) * min(dist, v * dt)
+        lead = new - pos
+        if float(np.linalg.norm(lead)) > p.lead_max_m:
+            new = pos + _unit(lead) * p.lead_max_m
+        m.base_ref = new
+        theta = self._theta(percept)
+        offset = self._base_offset(percept)
+        x_d = new - np.array(offset) if offset is not None else new
+        m.ref_xy = x_d
+        vel = _unit(to_go) * v if dist > 1e-6 else np.zeros(2)
+        bt = None if base_target is None else (float(base_target[0]), float(base_target[1]))
+        return ReferenceOut(mode=mode, x_d=(float(x_d[0]), float(x_d[1])),
                             xd_d=(float(vel[0]), float(vel[1])), theta_d=theta,
                             base_offset=offset, base_target=bt)
 

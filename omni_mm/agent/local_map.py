@@ -7,7 +7,14 @@ trap it balances the attraction of the goal against the obstacle force and stops
 minimum). :class:`EchoMap` remembers the echoes for ``memory_s`` on a grid, inflates them by the
 robot's radius, and :meth:`EchoMap.plan` finds a path to the target (A*, 8-connected) that goes
 around everything seen so far; inflated cells are not forbidden but very expensive, so a robot
-that starts close to a wall can still plan its way out.
+that starts close to a wall can still plan its way out. Within ``clearance_m`` beyond the
+inflation a cell costs more the closer it is to an echo (quadratic ramp up to ``1 +
+clearance_cost``): paths run through the middle of a gap instead of along its inflated edge,
+where the obstacle reflex would push the robot back.
+
+:class:`PathKeeper` commits to one path (one way around the obstacles, a homotopy class): a new
+plan replaces the kept one only when the kept one is blocked or the new one is clearly cheaper,
+so the plan does not flip between the two sides of an obstacle from one replanning to the next.
 
 Pure Python + numpy.
 """
@@ -23,7 +30,8 @@ class EchoMap:
     """Occupancy grid of remembered echoes over a rectangular area."""
 
     def __init__(self, area: Sequence[float], resolution_m: float, inflate_m: float,
-                 memory_s: float, blocked_cost: float = 50.0) -> None:
+                 memory_s: float, blocked_cost: float = 50.0, clearance_m: float = 0.0,
+                 clearance_cost: float = 0.0) -> None:
         """
         Create an empty map.
 
@@ -32,6 +40,8 @@ class EchoMap:
         :param inflate_m: cells closer than this to an echo are (expensively) blocked, m
         :param memory_s: echoes older than this are forgotten, s
         :param blocked_cost: cost factor of crossing an inflated cell
+        :param clearance_m: width of the graded zone beyond the inflation, m (0: none)
+        :param clearance_cost: extra cost factor at the inflation edge (0 at its outer edge)
         """
         self.xmin, self.ymin, xmax, ymax = (float(v) for v in area)
         self.res = float(resolution_m)
@@ -40,9 +50,18 @@ class EchoMap:
         self.seen = np.full((self.nx, self.ny), -math.inf)
         self.memory_s = float(memory_s)
         self.blocked_cost = float(blocked_cost)
+        self.inflate_m = float(inflate_m)
+        self.clearance_m = float(clearance_m)
+        self.clearance_cost = float(clearance_cost)
         r = int(math.ceil(inflate_m / self.res))
         self._offsets = [(i, j) for i in range(-r, r + 1) for j in range(-r, r + 1)
                          if math.hypot(i, j) * self.res <= inflate_m]
+        reach = inflate_m + clearance_m
+        r = int(math.ceil(reach / self.res))
+        # (di, dj, distance) sorted by distance: the first shift that hits is the nearest echo
+        self._ring = sorted(((i, j, math.hypot(i, j) * self.res)
+                             for i in range(-r, r + 1) for j in range(-r, r + 1)
+                             if math.hypot(i, j) * self.res <= reach), key=lambda o: o[2])
 
     def cell(self, xy: Sequence[float]) -> Tuple[int, int]:
         """Return the (clipped) cell of a world point."""
@@ -71,6 +90,49 @@ class EchoMap:
             out[max(0, di):self.nx - max(0, -di), max(0, dj):self.ny - max(0, -dj)] |= src
         return out
 
+    def distance(self, t: float) -> np.ndarray:
+        """
+        Return each cell's distance to the nearest remembered echo cell, m, shape (nx, ny).
+
+        Exact up to the cell size within ``inflate_m + clearance_m``; inf beyond.
+        """
+        occ = self.seen >= t - self.memory_s
+        out = np.full(occ.shape, math.inf)
+        for di, dj, d in self._ring:
+            src = occ[max(0, -di):self.nx - max(0, di), max(0, -dj):self.ny - max(0, dj)]
+            dst = out[max(0, di):self.nx - max(0, -di), max(0, dj):self.ny - max(0, -dj)]
+            np.minimum(dst, np.where(src, d, math.inf), out=dst)
+        return out
+
+    def cost(self, t: float) -> np.ndarray:
+        """
+        Return the cost factor of entering each cell, shape (nx, ny).
+
+        ``blocked_cost`` within ``inflate_m`` of an echo; beyond it a quadratic ramp from
+        ``1 + clearance_cost`` down to 1 at ``inflate_m + clearance_m``; 1 elsewhere.
+        """
+        d = self.distance(t)
+        out = np.ones(d.shape)
+        if self.clearance_m > 0.0 and self.clearance_cost > 0.0:
+            x = np.clip((self.inflate_m + self.clearance_m - d) / self.clearance_m, 0.0, 1.0)
+            out += self.clearance_cost * x * x
+        out[d <= self.inflate_m] = self.blocked_cost
+        return out
+
+    def path_cost(self, t: float, path: Sequence[Sequence[float]],
+                  cost: Optional[np.ndarray] = None) -> float:
+        """Return the cost of a path of world points on the current grid (as :meth:`plan`)."""
+        grid = self.cost(t) if cost is None else cost
+        total = 0.0
+        for a, b in zip(path[:-1], path[1:]):
+            length = math.hypot(b[0] - a[0], b[1] - a[1])
+            n = max(1, int(math.ceil(length / self.res)))
+            for k in range(n):
+                s = (k + 0.5) / n
+                c = self.cell((a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])))
+                total += grid[c] * length / n / self.res
+        return total
+
     def line_free(self, t: float, a: Sequence[float], b: Sequence[float],
                   blocked: Optional[np.ndarray] = None) -> bool:
         """Return whether the segment a-b crosses no inflated cell (a's own cell excepted)."""
@@ -86,7 +148,7 @@ class EchoMap:
     def plan(self, t: float, start: Sequence[float],
              goal: Sequence[float]) -> Optional[List[Tuple[float, float]]]:
         """Return a path of world points from ``start`` to ``goal`` (A*), or None."""
-        grid = self.blocked(t)
+        grid = self.cost(t)
         s, g = self.cell(start), self.cell(goal)
         steps = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
         best = {s: 0.0}
@@ -101,7 +163,7 @@ class EchoMap:
                 n = (c[0] + di, c[1] + dj)
                 if not (0 <= n[0] < self.nx and 0 <= n[1] < self.ny):
                     continue
-                cost = base + math.hypot(di, dj) * (self.blocked_cost if grid[n] else 1.0)
+                cost = base + math.hypot(di, dj) * grid[n]
                 if cost < best.get(n, math.inf):
                     best[n] = cost
                     parent[n] = c
@@ -127,3 +189,83 @@ def lookahead(path: Sequence[Tuple[float, float]], position: Sequence[float],
         if math.hypot(p[0] - position[0], p[1] - position[1]) >= distance_m:
             return p
     return path[-1]
+
+
+class PathKeeper:
+    """
+    One committed path to a target, replanned periodically with hysteresis.
+
+    Every ``period_s`` a fresh plan is made; it replaces the kept path only when it costs less
+    than ``switch_ratio`` times the kept path's remaining cost on the current map (the kept
+    path became blocked: its cost jumps by the inflated cells it crosses; or the new way is
+    clearly shorter). A robot that left the kept path by more than ``off_path_m`` takes the
+    fresh plan. A straight segment to the target through cells of cost 1 needs no path.
+    """
+
+    def __init__(self, period_s: float, switch_ratio: float, off_path_m: float = 1.0) -> None:
+        """Start without a path."""
+        self.period_s = float(period_s)
+        self.switch_ratio = float(switch_ratio)
+        self.off_path_m = float(off_path_m)
+        self.path: Optional[List[Tuple[float, float]]] = None
+        self.target: Optional[Tuple[float, float]] = None
+        self.t = -math.inf
+        self.switches = 0
+        self.version = 0    #: counts the changes of the followed path (None included)
+
+    def clear(self) -> None:
+        """Forget the path (a new target or a new episode)."""
+        self.path, self.target, self.t = None, None, -math.inf
+
+    def update(self, t: float, echo_map: EchoMap, position: Sequence[float],
+               target: Sequence[float]) -> Optional[List[Tuple[float, float]]]:
+        """Return the path to follow now (None: go straight to the target)."""
+        tgt = (float(target[0]), float(target[1]))
+        if self.target is None or math.hypot(tgt[0] - self.target[0],
+                                             tgt[1] - self.target[1]) > echo_map.res:
+            self.clear()
+            self.target = tgt
+        if t - self.t < self.period_s:
+            return self.path
+        self.t = t
+        before = self.path
+        self.path = self._choose(t, echo_map, (float(position[0]), float(position[1])), tgt)
+        if self.path is not before:
+            self.version += 1
+        return self.path
+
+    def _choose(self, t: float, echo_map: EchoMap, pos: Tuple[float, float],
+                tgt: Tuple[float, float]) -> Optional[List[Tuple[float, float]]]:
+        cost = echo_map.cost(t)
+        if echo_map.path_cost(t, [pos, tgt], cost) <= math.hypot(
+                tgt[0] - pos[0], tgt[1] - pos[1]) / echo_map.res + 1e-6:
+            return None
+        fresh = echo_map.plan(t, pos, tgt)
+        kept = self.remaining(pos)
+        if kept is None or fresh is None or self._off_path(pos):
+            return fresh if fresh is not None else self.path
+        if echo_map.path_cost(t, fresh, cost) < \
+                self.switch_ratio * echo_map.path_cost(t, kept, cost):
+            self.switches += 1
+            return fresh
+        return self.path
+
+    def _off_path(self, pos: Tuple[float, float]) -> bool:
+        d = min(math.hypot(p[0] - pos[0], p[1] - pos[1]) for p in self.path)
+        return d > self.off_path_m
+
+    def remaining(self, position: Sequence[float]) -> Optional[List[Tuple[float, float]]]:
+        """Return the kept path from the robot on (its closest point onward), or None."""
+        if not self.path:
+            return None
+        pts = self.path
+        k = int(np.argmin([math.hypot(p[0] - position[0], p[1] - position[1]) for p in pts]))
+        return [(float(position[0]), float(position[1]))] + list(pts[k + 1:] or pts[-1:])
+
+    def remaining_length(self, position: Sequence[float]) -> Optional[float]:
+        """Return the length of the kept path from the robot to its end, m (None: no path)."""
+        rest = self.remaining(position)
+        if rest is None:
+            return None
+        return float(sum(math.hypot(b[0] - a[0], b[1] - a[1])
+                         for a, b in zip(rest[:-1], rest[1:])))
