@@ -288,6 +288,39 @@ def test_acceleration_ik_matches_the_task_acceleration(model3):
     np.testing.assert_allclose(lhs, xdd, atol=1e-9)
 
 
+def test_arm_joint_does_not_wind_up_over_a_long_run_of_heading_changes(model, params):
+    # the end effector drives on, the heading reference jumps to a random new direction every
+    # 3 s (as the behaviours' face_motion does) with the matching placement; the tasks fix q1
+    # only modulo 2 pi: the chosen yaw error must keep it near joint_q1_rad (before: 32 rad)
+    ctl = WholeBodyController(model, params)
+    q = np.array([0.0, 0.0, 0.0, -math.pi / 4.0, math.pi / 2.0])
+    ctl.reset(q)
+    offset_base = model.end_effector(q)[:2] - q[:2]
+    rng = np.random.default_rng(1)
+    dt, heading, worst = 0.02, 0.0, 0.0
+    x = model.end_effector(q)[:2].copy()
+    for k in range(int(600.0 / dt)):
+        if k % 150 == 0:
+            heading += rng.uniform(-math.pi, math.pi)
+        yaw = float(q[2])
+        theta_d = yaw + (heading - yaw + math.pi) % (2.0 * math.pi) - math.pi
+        c, s = math.cos(theta_d), math.sin(theta_d)
+        placement = -np.array([c * offset_base[0] - s * offset_base[1],
+                               s * offset_base[0] + c * offset_base[1]])
+        v = 0.3 * np.array([math.cos(heading), math.sin(heading)])
+        x = x + v * dt
+        out = ctl.step(k * dt, q, np.zeros(5), Reference(x_d=x, xd_d=v, xdd_d=np.zeros(2),
+                                                         theta_d=theta_d,
+                                                         base_offset=placement),
+                       np.zeros(2), dt)
+        q = q + out.qd_cmd * dt
+        worst = max(worst, abs(q[3] - params.ik.joint_q1_rad))
+    assert worst <= 1.25 * math.pi + 0.3
+    # the tasks still hold: end effector on its reference, the arm back in its posture
+    assert np.linalg.norm(model.end_effector(q)[:2] - x) < 0.02
+    assert math.remainder(q[3] + math.pi / 4.0, 2.0 * math.pi) == pytest.approx(0.0, abs=0.02)
+
+
 def test_damped_least_squares_stays_bounded_at_a_singularity(model, params):
     # placement that needs the arm fully stretched: q2 = 0, the extended Jacobian is singular
     ik = WholeBodyIK(model, params.ik)

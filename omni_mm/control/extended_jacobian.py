@@ -26,6 +26,17 @@ K_p(x_d - x) - \dot J_e \dot q`.
 with :math:`\dot q_0 = k_n w_m \nabla w(q) + w_t J_a^+(\dot x_a + K e_a)`: the gradient of the arm
 manipulability plus the additional tasks, both only inside the null space of the main task.
 
+**Arm joint wind-up.** With ``platform_yaw`` and ``platform_offset`` together, the tasks fix the
+platform yaw only modulo :math:`2\pi` (its error is wrapped) and the arm's direction in the world
+through the placement, so :math:`q_1` is fixed only modulo :math:`2\pi` too: each time the
+wrapped yaw error makes the platform turn one way while the placement turns the arm the other,
+:math:`q_1` gains a turn (the end effector and the platform end where they should, the arm
+cable does not). The yaw error is therefore taken among :math:`e_0, e_0 \pm 2\pi` (all reach
+the same yaw): the one whose predicted :math:`q_1 + \Delta\varphi - e` (:math:`\Delta\varphi`,
+the turn of the placement vector still to go) is nearest the nominal ``joint_q1_rad``; a longer
+turn is taken only when it brings :math:`q_1` closer by more than a quarter turn (hysteresis), so
+:math:`|q_1 - q_{1,nom}| \le 5\pi/4` plus the transient tracking error.
+
 Both use the SVD: when the smallest singular value :math:`\sigma_{min}` drops below
 ``singular_threshold`` :math:`\epsilon` the inverse is damped (damped least squares with
 :math:`\lambda^2 = \lambda_{max}^2 (1 - (\sigma_{min}/\epsilon)^2)`), the solution stays bounded
@@ -109,6 +120,14 @@ class WholeBodyIK:
         for t in self.tasks:
             angle += [t != 'platform_offset'] * TASK_DIMENSIONS[t]
         self._angle_rows = np.array(angle)
+        self._yaw_row = self._offset_row = None
+        r = self.n_main
+        for t in self.tasks:
+            if t == 'platform_yaw':
+                self._yaw_row = r
+            elif t == 'platform_offset':
+                self._offset_row = r
+            r += TASK_DIMENSIONS[t]
         self._constant_rows = self._constant_jacobian_rows()
         self._offset_rows = []
         r = self.n_main
@@ -216,11 +235,38 @@ class WholeBodyIK:
                 xdd.append(np.zeros(1))
         return TaskReference(np.concatenate(x), np.concatenate(xd), np.concatenate(xdd))
 
-    def task_error(self, ref: TaskReference, x: np.ndarray) -> np.ndarray:
-        """Return x_d - x with the angle rows wrapped."""
+    def task_error(self, ref: TaskReference, x: np.ndarray,
+                   q: Optional[np.ndarray] = None) -> np.ndarray:
+        """
+        Return x_d - x with the angle rows wrapped.
+
+        With q given and both ``platform_yaw`` and ``platform_offset`` tasks, the yaw error is
+        the representative (modulo 2 pi) that keeps q1 nearest ``joint_q1_rad`` (module doc).
+        """
         e = ref.x - x
         e[self._angle_rows] = wrap(e[self._angle_rows])
+        if q is not None and self._yaw_row is not None and self._offset_row is not None \
+                and self.model.n_arm >= 1:
+            e[self._yaw_row] = self._unwound_yaw_error(q, ref, x, float(e[self._yaw_row]))
         return e
+
+    def _unwound_yaw_error(self, q: np.ndarray, ref: TaskReference, x: np.ndarray,
+                           e0: float) -> float:
+        """Return e0, e0 - 2 pi or e0 + 2 pi: the one keeping q1 nearest its nominal."""
+        r = self._offset_row
+        now, want = x[r:r + 2], ref.x[r:r + 2]
+        if math.hypot(now[0], now[1]) > 1e-6 and math.hypot(want[0], want[1]) > 1e-6:
+            turn = float(wrap(math.atan2(want[1], want[0]) - math.atan2(now[1], now[0])))
+        else:
+            turn = 0.0
+        nominal = self.params.joint_q1_rad
+        q1 = float(q[3])
+
+        def distance(e: float) -> float:
+            return abs(q1 + turn - e - nominal)
+
+        best = min((e0 - 2.0 * math.pi, e0, e0 + 2.0 * math.pi), key=distance)
+        return best if distance(best) < distance(e0) - 0.5 * math.pi else e0
 
     # -------------------------------------------------------------------------------- solves
     def _factor(self, j: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -253,7 +299,7 @@ class WholeBodyIK:
         q = np.asarray(q, dtype=float)
         x = self.task_value(q)
         j_ext = self.task_jacobian(q)
-        err = self.task_error(ref, x)
+        err = self.task_error(ref, x, q)
         rhs_v = ref.xd + p.position_gain_per_s * err
         rhs_a = None
         if level == 'both':
