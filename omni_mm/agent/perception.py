@@ -7,7 +7,8 @@ The thesis' *perception* module samples position, velocity and sensors at a fixe
 :class:`ReactionStore` keeps the latest sample of every input with its stamp and tells which
 inputs are stale; :func:`perceive` turns one sampling instant into a :class:`PerceptionSnapshot`:
 the pose, the end effector, the sonar echoes and the obstacle force F_obs in the world frame
-(through an injected force law, the control library's in the node), a polar obstacle picture
+(through an injected force law, the control library's in the node, plus an echo damper, see
+:func:`echo_damping_world`), a polar obstacle picture
 (minimum range per world-frame sector, free or not), and the objects seen with their ends.
 
 Pure Python + numpy: time is an argument, no ROS import, no logging.
@@ -53,6 +54,12 @@ class PerceptionParams:
     object_mask_m: float = param(0.3, 'echoes this close to a known object are the object, '
                                  'not an obstacle (0: keep them)', unit='m', low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
+    echo_damping_ns_per_m: float = param(25.0, 'damper added to F_obs along the echoes within '
+                                         'echo_damping_range_m (0: the law alone)',
+                                         unit='N s/m', low=0.0)
+    echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
+                                        'influence distance d_0 of config/control.yaml)',
+                                        unit='m', low=0.0)
 
     def __post_init__(self) -> None:
         """Validate every field."""
@@ -206,6 +213,28 @@ def obstacle_force_world(odom: Odom, scan: Scan, law: ForceLaw) -> np.ndarray:
     if not np.all(np.isfinite(f_base)):
         return np.zeros(2)
     return rotation(odom.yaw) @ f_base
+
+
+def echo_damping_world(odom: Odom, scan: Scan, damping: float, range_m: float) -> np.ndarray:
+    r"""
+    Return the echo damper's force in the world frame, N, shape (2,).
+
+    The repulsion is a spring on each echo; with the soft (fuzzy-scheduled) impedance, a
+    robot between two obstacles is a light mass between two stiff springs with the damping
+    chosen for the impedance alone: it oscillates across the gap (worse with the sonar's
+    delay). A damper on the same echoes, :math:`F_d = -c \sum_k u_k u_k^T v` (:math:`u_k` the
+    world bearing of an echo closer than ``range_m``, :math:`v` the platform velocity), opposes
+    only the velocity toward or away from those echoes: it damps the motion across the gap and
+    leaves the motion along it.
+    """
+    r = np.asarray(scan.ranges, dtype=float)
+    active = scan.echo_mask() & (r < range_m)
+    if damping <= 0.0 or not active.any():
+        return np.zeros(2)
+    b = scan.bearings()[active] + odom.yaw
+    u = np.column_stack([np.cos(b), np.sin(b)])
+    v = rotation(odom.yaw) @ np.array([odom.vx, odom.vy])
+    return -damping * (u.T @ (u @ v))
 
 
 def sector_picture(odom: Odom, scan: Scan, sectors: int,
@@ -414,7 +443,9 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
                             ring_radius_m)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
-            f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
+            force = obstacle_force_world(odom, scan, law) + echo_damping_world(
+                odom, scan, p.echo_damping_ns_per_m, p.echo_damping_range_m)
+            f_obs = tuple(float(v) for v in force)
         sector_ranges = tuple(sector_picture(odom, scan, p.sectors, ring_radius_m))
         echoes = tuple((float(e[0]), float(e[1]))
                        for e in echoes_world(odom, scan, ring_radius_m))
