@@ -269,3 +269,30 @@ def test_reset_restores_initial_state():
     run(w, 20, {'robot1': (0.5, 0.0, 0.0)})
     w.reset()
     assert json.dumps(w.world_state()) == first
+
+
+def test_contact_broadphase_changes_nothing():
+    # Robots driven into a pillar, a box, a floor bar, a wall and each other: skipping the
+    # contact resolution of sub-steps where nothing can touch gives bit-identical trajectories.
+    obstacles = [{'id': 'pillar', 'circle': {'center': [4.0, 2.0], 'radius': 0.5}},
+                 {'id': 'crate', 'box': {'center': [2.0, 7.5], 'size': [1.0, 0.6], 'yaw': 0.4}}]
+    objects = [{'id': 'bar1', 'pose': [7.0, 7.0, 0.3], 'length_m': 1.5, 'mass_kg': 4.0,
+                'carriers': 2}]
+    cmds = {'robot1': (0.5, 0.0, 0.1), 'robot2': (0.05, 0.5, 0.0), 'robot3': (0.1, 0.5, 0.0),
+            'robot4': (0.0, -0.5, 0.2), 'robot5': (-0.5, 0.1, 0.0)}
+    worlds = []
+    for broadphase in (True, False):
+        w = World(scenario([(3.0, 2.0, 0.0), (2.0, 6.5, 0.0), (6.0, 5.0, 0.0), (6.0, 5.9, 0.0),
+                            (0.6, 4.0, 0.0)], objects=objects, obstacles=obstacles),
+                  WorldParams())
+        w.contact_broadphase = broadphase
+        for k in range(160):
+            run(w, 1, {rid: v if (k // 40) % 2 == 0 else tuple(-x for x in v)
+                       for rid, v in cmds.items()})
+        worlds.append(w)
+    fast, slow = worlds
+    for a, b in zip(fast.robots, slow.robots):
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.qd, b.qd)
+    assert fast.tracker.collisions == slow.tracker.collisions
+    assert min(slow.tracker.collisions.values()) >= 1  # every robot made a contact

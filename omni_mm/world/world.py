@@ -134,6 +134,10 @@ class World:
         self._robot_params = dict(robot_params or {})
         self._models: Dict[str, object] = {}
         self.n_sub = int(round(params.step_s / params.physics_dt_s))
+        #: skip the contact resolution of a sub-step when no body can touch anything yet
+        #: (exact: see :meth:`_contact_budget`); False only to compare in tests
+        self.contact_broadphase = True
+        self._budget: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
         self.reset()
 
     # ------------------------------------------------------------------ construction / reset
@@ -444,6 +448,7 @@ class World:
         dt = p.physics_dt_s
         targets = [self._targets(r) for r in self.robots]
         start = np.array([r.q[:2] for r in self.robots])
+        self._budget = self._contact_budget(start) if self.contact_broadphase else None
         for _ in range(self.n_sub):
             self._substep(targets, dt)
         end = np.array([r.q[:2] for r in self.robots])
@@ -478,9 +483,9 @@ class World:
             robot.q, robot.qd = _integrate(robot, dt, f_ext, p.integrator)
             robot.axle_rates = robot.model.base.wheel_speeds(robot.q[2], robot.qd[:3])
             robot.axles = robot.axles + dt * robot.axle_rates
-        if any(b.lifted for b in self.bars):
-            self._update_bar_boxes()
         pos = np.array([r.q[:2] for r in self.robots])
+        if self._budget is not None and _contact_free(self._budget, pos):
+            return
         vel = np.array([r.qd[:2] for r in self.robots])
         radii = np.array([r.radius for r in self.robots])
         contacts.resolve(pos, vel, radii, self._circles, self._boxes, self.scenario.size_m,
@@ -488,6 +493,29 @@ class World:
         for r, pp, vv in zip(self.robots, pos, vel):
             r.q[:2] = pp
             r.qd[:2] = vv
+
+    def _contact_budget(self, start: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return how far each body may move this step before it could touch something.
+
+        Signed distances are 1-Lipschitz in the point, so a body that moved less than its gap
+        to every static shape (and less than a pair's gap minus the other's displacement)
+        cannot penetrate: :func:`contacts.resolve` would change nothing and is skipped. The
+        shapes do not change inside a step (events fire and grasps change the floor bars
+        between steps; lifted bars collide with nothing).
+
+        :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
+        """
+        radii = np.array([r.radius for r in self.robots])
+        d, _ = contacts.static_distances(start, self._circles, self._boxes,
+                                         self.scenario.size_m, self.scenario.walls)
+        margin = 1e-9
+        static = (d - radii[:, None]).min(axis=1) - margin if d.size else \
+            np.full(len(start), math.inf)
+        dist = np.linalg.norm(start[:, None, :] - start[None, :, :], axis=2)
+        pair = dist - radii[:, None] - radii[None, :] - margin
+        np.fill_diagonal(pair, math.inf)
+        return start, static, pair
 
     def _contacts_update(self) -> None:
         pos = np.array([r.q[:2] for r in self.robots])
@@ -630,6 +658,13 @@ def _integrate(robot: Robot, dt: float, f_ext, method: str):
     from omni_mm.models import integrator
     return integrator.step(robot.model, robot.q, robot.qd, robot.tau, dt, f_ext=f_ext,
                            method=method)
+
+
+def _contact_free(budget: Tuple[np.ndarray, np.ndarray, np.ndarray], pos: np.ndarray) -> bool:
+    """Return whether no body can touch a shape or another body (see _contact_budget)."""
+    start, static, pair = budget
+    moved = np.sqrt(((pos - start) ** 2).sum(axis=1))
+    return bool(np.all(moved < static)) and bool(np.all(moved[:, None] + moved[None, :] < pair))
 
 
 def _finite_or_none(v: float) -> Optional[float]:
