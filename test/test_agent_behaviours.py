@@ -264,3 +264,103 @@ def test_yaml_validates_and_bad_values_named():
         ActionSelectionParams(goal_xy=(1.0,))
     with pytest.raises(ConfigError, match='control_mode'):
         ActionSelectionParams(control_mode='fast')
+
+
+# ------------------------------------------------------------------ planning over the echoes
+def _wall(x, y0, y1, step=0.1):
+    return [(x, y0 + k * step) for k in range(int(round((y1 - y0) / step)) + 1)]
+
+
+def test_graded_cost_puts_the_path_in_the_middle_of_a_gap():
+    from omni_mm.agent.local_map import EchoMap
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.2, 0.55, 100.0, clearance_m=0.6,
+                   clearance_cost=4.0)
+    # a wall across x = 5 with a 2 m gap between y = 4 and y = 6
+    emap.add(0.0, _wall(5.0, 0.0, 4.0) + _wall(5.0, 6.0, 10.0))
+    path = emap.plan(0.0, (2.0, 4.3), (8.0, 4.3))
+    crossing = min(path, key=lambda p: abs(p[0] - 5.0))
+    assert crossing[1] == pytest.approx(5.0, abs=0.25)     # the middle, not the edge at 4.55
+    flat = EchoMap((0.0, 0.0, 10.0, 10.0), 0.2, 0.55, 100.0)
+    flat.add(0.0, _wall(5.0, 0.0, 4.0) + _wall(5.0, 6.0, 10.0))
+    edge = min(flat.plan(0.0, (2.0, 4.3), (8.0, 4.3)), key=lambda p: abs(p[0] - 5.0))
+    assert edge[1] < 4.8     # without the graded cost the path hugs the inflated edge
+
+
+def test_path_keeper_commits_to_one_side_until_it_is_blocked():
+    from omni_mm.agent.local_map import EchoMap, PathKeeper
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.2, 0.55, 100.0, clearance_m=0.6,
+                   clearance_cost=4.0)
+    emap.add(0.0, [(5.0 + 0.4 * math.cos(a), 5.0 + 0.4 * math.sin(a))
+                   for a in np.linspace(0.0, 2.0 * math.pi, 24)])     # a pillar on the line
+    keeper = PathKeeper(period_s=1.0, switch_ratio=0.75)
+    start, goal = (2.0, 5.0), (8.0, 5.0)
+    first = keeper.update(0.0, emap, start, goal)
+    assert first is not None
+    side = np.sign(min(first, key=lambda p: abs(p[0] - 5.0))[1] - 5.0)
+    # moving a little toward the other side: a fresh plan would now pass there, the keeper
+    # stays (the other way is not clearly cheaper)
+    flipped = (3.0, 5.0 - side * 0.15)
+    assert np.sign(min(emap.plan(1.0, flipped, goal), key=lambda p: abs(p[0] - 5.0))[1]
+                   - 5.0) == -side
+    kept = keeper.update(1.0, emap, flipped, goal)
+    assert kept is first and keeper.switches == 0
+    assert keeper.update(1.5, emap, flipped, goal) is first      # not replanned before period
+    # the kept side gets blocked: a wall from the pillar to the world border on that side
+    emap.add(2.0, [(5.0, 5.0 + side * (0.4 + 0.1 * k)) for k in range(50)])
+    new = keeper.update(2.0, emap, flipped, goal)
+    assert new is not first and keeper.switches == 1
+    assert np.sign(min(new, key=lambda p: abs(p[0] - 5.0))[1] - 5.0) == -side
+
+
+def test_a_straight_free_way_needs_no_path_and_progress_counts_along_the_path():
+    from omni_mm.agent.local_map import EchoMap, PathKeeper
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.2, 0.55, 100.0, clearance_m=0.6,
+                   clearance_cost=4.0)
+    keeper = PathKeeper(period_s=1.0, switch_ratio=0.75)
+    assert keeper.update(0.0, emap, (1.0, 1.0), (8.0, 1.0)) is None
+    assert keeper.remaining_length((1.0, 1.0)) is None
+    emap.add(1.0, _wall(4.0, 0.0, 3.0))
+    path = keeper.update(1.0, emap, (1.0, 1.0), (8.0, 1.0))
+    assert path is not None
+    assert keeper.remaining_length((1.0, 1.0)) > 7.0 + 2.0     # the detour over the wall
+
+
+def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_turns():
+    m = machine(goal_xy=(9.0, 1.0))
+    m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
+    assert m.state == 'fix_target'
+    # the heading reference turns by 90 degrees (a goal to the left): the end-effector
+    # reference swings around the platform, the platform reference stays next to the platform
+    m.params = dataclasses.replace(m.params, goal_xy=(1.0, 9.0))
+    d = m.step(0.05, snap(t=0.05, pose=(1.0, 1.0, 0.0)))
+    x_d, offset = np.array(d.reference.x_d), np.array(d.reference.base_offset)
+    base_ref = x_d + offset
+    assert np.linalg.norm(base_ref - np.array([1.0, 1.0])) <= m.params.lead_max_m + 1e-9
+    assert d.reference.theta_d == pytest.approx(math.pi / 2.0)
+    assert x_d[1] - 1.0 == pytest.approx(REACH, abs=0.05)    # the arm points to the new way
+
+
+def test_speed_drops_near_echoes_but_not_to_zero():
+    m = machine(goal_xy=(9.0, 1.0), slow_range_m=0.8, min_speed_ratio=0.4)
+    assert m._speed_ratio(snap(closest=None)) == 1.0
+    assert m._speed_ratio(snap(closest=0.4)) == pytest.approx(0.5)
+    assert m._speed_ratio(snap(closest=0.05)) == pytest.approx(0.4)
+
+
+def test_echo_damper_opposes_only_the_velocity_across_the_echoes():
+    from omni_mm.agent.perception import echo_damping_world, Odom, Scan
+    # echoes left and right (bearings +-90 deg) at 0.5 m; the platform moves diagonally
+    ranges = [math.inf] * 16
+    ranges[4] = ranges[12] = 0.5
+    scan = Scan(stamp_s=0.0, angle_min=0.0, angle_increment=2.0 * math.pi / 16,
+                ranges=tuple(ranges), range_min=0.05, range_max=3.0)
+    odom = Odom(stamp_s=0.0, x=0.0, y=0.0, yaw=0.0, vx=0.3, vy=0.2, wz=0.0)
+    f = echo_damping_world(odom, scan, 25.0, 0.8)
+    np.testing.assert_allclose(f, [0.0, -2.0 * 25.0 * 0.2], atol=1e-12)
+    far = Scan(**{**scan.__dict__, 'ranges': tuple(1.0 if math.isfinite(r) else r
+                                                   for r in ranges)})
+    np.testing.assert_allclose(echo_damping_world(odom, far, 25.0, 0.8), [0.0, 0.0])
+    yawed = Odom(stamp_s=0.0, x=0.0, y=0.0, yaw=math.pi / 2.0, vx=0.3, vy=0.2, wz=0.0)
+    # turned by 90 degrees: the echoes are now along world x, the velocity (-0.2, 0.3) in map
+    np.testing.assert_allclose(echo_damping_world(yawed, scan, 25.0, 0.8),
+                               [2.0 * 25.0 * 0.2, 0.0], atol=1e-12)
