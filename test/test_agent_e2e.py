@@ -106,6 +106,7 @@ def _at_end(world, team) -> bool:
     ('single_avoid_one_obstacle', False, _at_goal, 60.0),
     ('single_find_object', True, _at_end, 60.0),
     ('single_u_trap', True, _at_goal, 90.0),
+    ('single_avoid_obstacles', False, _at_goal, 120.0),
 ])
 def test_single_robot_scenario(executor, ros_context, ros_env, scenario, composed, done,
                                timeout_s):
