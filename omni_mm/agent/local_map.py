@@ -145,10 +145,10 @@ class EchoMap:
                 return False
         return True
 
-    def plan(self, t: float, start: Sequence[float],
-             goal: Sequence[float]) -> Optional[List[Tuple[float, float]]]:
+    def plan(self, t: float, start: Sequence[float], goal: Sequence[float],
+             cost: Optional[np.ndarray] = None) -> Optional[List[Tuple[float, float]]]:
         """Return a path of world points from ``start`` to ``goal`` (A*), or None."""
-        grid = self.cost(t)
+        grid = self.cost(t) if cost is None else cost
         s, g = self.cell(start), self.cell(goal)
         steps = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
         best = {s: 0.0}
@@ -240,7 +240,7 @@ class PathKeeper:
         if echo_map.path_cost(t, [pos, tgt], cost) <= math.hypot(
                 tgt[0] - pos[0], tgt[1] - pos[1]) / echo_map.res + 1e-6:
             return None
-        fresh = echo_map.plan(t, pos, tgt)
+        fresh = echo_map.plan(t, pos, tgt, cost)
         kept = self.remaining(pos)
         if kept is None or fresh is None or self._off_path(pos):
             return fresh if fresh is not None else self.path
