@@ -157,6 +157,26 @@ class ActionSelectionParams:
                           choices=('found', 'at_end', 'off'), dynamic=True)
     grasp_retry_s: float = param(1.0, 'time between grasp service attempts', unit='s',
                                  low=0.01, dynamic=True)
+    standoff_reached_m: float = param(0.3, 'the platform is at its standoff (or a way point '
+                                      'around the object) within this; then the end '
+                                      'effector goes to the end', unit='m', low=0.01,
+                                      dynamic=True)
+    approach_clearance_m: float = param(0.55, 'the platform passes at least this far from '
+                                        'the object lying on the floor (its centre to the '
+                                        'object axis)', unit='m', low=0.0, dynamic=True)
+    release_back_m: float = param(0.0, 'after releasing, the platform steps back this far from '
+                                  'the object before going on (0: at once)', unit='m', low=0.0,
+                                  dynamic=True)
+    release_back_s: float = param(4.0, 'longest step back after a release', unit='s', low=0.0,
+                                  dynamic=True)
+    carry_mask_m: float = param(1.1, "while carrying, echoes this close to a partner's grasp "
+                                'point are the partner, not an obstacle of the planned path',
+                                unit='m', low=0.0, dynamic=True)
+    carry_offset_step_m: float = param(0.4, "the leader's platform target (goal + its place "
+                                       'relative to the object) is renewed when that place '
+                                       'moved this much', unit='m', low=0.0, dynamic=True)
+    carry_plan: bool = param(True, 'the carrying leader follows a planned path around the '
+                             'remembered echoes to the goal (false: straight)', dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field and the lengths of the optional points."""
@@ -288,12 +308,35 @@ class _Memory:
     avoid: _Avoid = field(default_factory=_Avoid)
     track: Deque[Tuple[float, float, float, float]] = field(default_factory=deque)
     carry_offset: Optional[np.ndarray] = None
+    carry_stalled: bool = False
+    carry_yaw: Optional[Tuple[float, float]] = None
+    approach_final: bool = False
+    approach_via: Optional[Tuple[float, float]] = None
+    release_back: Optional[Tuple[float, Tuple[float, float]]] = None
     last_bearing: float = 0.0
     echo_map: Optional[EchoMap] = None
     path: Optional[List[Tuple[float, float]]] = None
     path_t: float = -math.inf
     keeper: Optional[PathKeeper] = None
     path_version: int = 0
+
+
+def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
+    """Return the smallest distance between the segments ab and cd (2-D)."""
+    def point(p: np.ndarray, s: np.ndarray, e: np.ndarray) -> float:
+        v = e - s
+        den = float(v @ v)
+        u = 0.0 if den < 1e-12 else min(1.0, max(0.0, float((p - s) @ v) / den))
+        return float(np.linalg.norm(p - (s + u * v)))
+    r, s = b - a, d - c
+    den = float(r[0] * s[1] - r[1] * s[0])
+    if abs(den) > 1e-12:
+        q = c - a
+        u = float(q[0] * s[1] - q[1] * s[0]) / den
+        w = float(q[0] * r[1] - q[1] * r[0]) / den
+        if 0.0 <= u <= 1.0 and 0.0 <= w <= 1.0:
+            return 0.0
+    return min(point(a, c, d), point(b, c, d), point(c, a, b), point(d, a, b))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -309,6 +352,9 @@ class BehaviourMachine:
         self.params = params
         self.robot = robot
         self.m = _Memory()
+        #: objects another team works on (set by the node from the team heartbeats): not
+        #: approached alone
+        self.claimed: frozenset = frozenset()
 
     # ------------------------------------------------------------------ public
     @property
@@ -349,7 +395,7 @@ class BehaviourMachine:
         if m.keeper is None:
             m.keeper = PathKeeper(p.replan_period_s, p.path_switch_ratio)
         m.keeper.period_s, m.keeper.switch_ratio = p.replan_period_s, p.path_switch_ratio
-        m.echo_map.add(t, percept.echoes)
+        m.echo_map.add(t, self._map_echoes(percept))
         if m.ee_offset_base is None:
             yaw = percept.pose[2]
             c, s = math.cos(-yaw), math.sin(-yaw)
@@ -398,6 +444,10 @@ class BehaviourMachine:
             elif m.object_id is not None and self._end_taken(percept):
                 m.finished.add(m.object_id)
                 self._start_task(t, f'end {m.grasp_index} of {m.object_id} was taken')
+            elif not team and m.object_id in self.claimed:
+                self._start_task(t, f'{m.object_id} is handled by a team')
+        if m.state == 'at_end' and not team and m.object_id in self.claimed:
+            self._start_task(t, f'{m.object_id} is handled by a team')
         if m.state == 'at_end':
             if not self._ee_at_end(percept, slack=3.0):
                 self._go(t, 'approach', 'drifted from the end')
@@ -434,9 +484,17 @@ class BehaviourMachine:
                     grasp_request = False
                     m.last_grasp_request_s = t
             elif not team or assignment.phase in ('release', 'done'):
-                if m.object_id:
-                    m.finished.add(m.object_id)
-                self._start_task(t, 'released: resume')
+                if m.release_back is None:
+                    # step back from the object now lying on the floor before going on
+                    away = _unit(pos - np.array(percept.ee))
+                    m.release_back = (t, tuple(pos + p.release_back_m * away))
+                    m.ref_xy = None
+                back_t, back_xy = m.release_back
+                if t - back_t >= p.release_back_s or float(np.linalg.norm(
+                        np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
+                    if m.object_id:
+                        m.finished.add(m.object_id)
+                    self._start_task(t, 'released: resume')
         if m.state in ('approach', 'at_end', 'grasp') and not team and m.object_id and \
                 assignment is not None and assignment.phase == 'done':
             self._start_task(t, 'team: done')
@@ -464,6 +522,14 @@ class BehaviourMachine:
             m.ref_xy = None
         if state == 'carry':
             m.carry_offset = None
+        m.carry_stalled = False
+        if state == 'approach':
+            m.approach_final, m.approach_via = False, None
+        m.release_back = None
+        if state not in ('carry', 'comply'):
+            m.carry_yaw = None
+        if state == 'comply':
+            m.ref_xy = None   # the comply anchor: the end effector when complying starts
 
     def _start_task(self, t: float, reason: str) -> None:
         m, p = self.m, self.params
@@ -519,7 +585,8 @@ class BehaviourMachine:
     def _object_to_take(self, percept: PerceptionSnapshot) -> Optional[ObjectView]:
         best = None
         for obj in percept.objects:
-            if obj.object_id in self.m.finished or obj.nearest_free is None:
+            if obj.object_id in self.m.finished or obj.nearest_free is None or \
+                    obj.object_id in self.claimed:
                 continue
             if best is None or obj.distance_m < best.distance_m:
                 best = obj
@@ -592,8 +659,12 @@ class BehaviourMachine:
             goal = self._delivery_goal(assignment)
             if goal is None or m.object_centre is None:
                 return None
-            if m.carry_offset is None:
-                m.carry_offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
+            # the platform moves the whole formation: the object centre to the goal (the
+            # offset follows the formation's turns in steps, each a new target to plan for)
+            offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
+            if m.carry_offset is None or \
+                    float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
+                m.carry_offset = offset
             return goal + m.carry_offset
         return None
 
@@ -607,6 +678,64 @@ class BehaviourMachine:
         standoff = p.standoff_m or float(np.linalg.norm(m.ee_offset_base))
         return gp + standoff * out
 
+    def _approach_via(self, pos: np.ndarray, standoff: np.ndarray) -> np.ndarray:
+        """
+        Return where the platform heads to reach ``standoff`` without touching the object.
+
+        The object lies on the floor (an obstacle the perception masks): when the straight way
+        passes closer than ``approach_clearance_m`` to it, go first beside the end, on the
+        robot's side of the object axis.
+        """
+        m, p = self.m, self.params
+        if m.approach_via is not None:
+            if float(np.linalg.norm(np.array(m.approach_via) - pos)) > p.standoff_reached_m:
+                return np.array(m.approach_via)
+            m.approach_via, m.approach_final = None, True   # beside the end: then straight
+            return standoff
+        if m.object_centre is None or m.grasp_point is None:
+            return standoff
+        gp, centre = np.array(m.grasp_point), np.array(m.object_centre)
+        far = 2.0 * centre - gp
+        if _segment_gap(pos, standoff, gp, far) >= p.approach_clearance_m:
+            return standoff
+        out = _unit(gp - centre)
+        if not out.any():
+            return standoff
+        normal = np.array([-out[1], out[0]])
+        side = 1.0 if float(normal @ (pos - centre)) >= 0.0 else -1.0
+        gap = float(np.linalg.norm(standoff - gp))
+        via = gp + 0.5 * gap * out + side * (p.approach_clearance_m + 0.1) * normal
+        m.approach_via = (float(via[0]), float(via[1]))
+        return via
+
+    def _formation_theta(self, percept: PerceptionSnapshot) -> Optional[float]:
+        """Return the heading keeping the platform's place relative to the carried object."""
+        m = self.m
+        obj = self._object(percept, m.object_id)
+        if obj is None:
+            return m.theta_d
+        yaw = float(obj.pose[2])
+        if m.carry_yaw is None or m.theta_d is None:
+            m.carry_yaw = (yaw, m.theta_d if m.theta_d is not None else percept.pose[2])
+        return m.carry_yaw[1] + wrap(yaw - m.carry_yaw[0])
+
+    def _map_echoes(self, percept: PerceptionSnapshot) -> Tuple[Tuple[float, float], ...]:
+        """Return the echoes for the echo memory: while carrying, without the partners."""
+        m, p = self.m, self.params
+        if m.state not in ('grasp', 'carry', 'comply') or p.carry_mask_m <= 0.0 or \
+                not percept.echoes:
+            return percept.echoes
+        obj = self._object(percept, m.object_id)
+        if obj is None:
+            return percept.echoes
+        others = [g for k, g in enumerate(obj.grasp_points) if k != m.grasp_index]
+        if not others:
+            return percept.echoes
+        pts = np.asarray(percept.echoes, dtype=float)
+        gp = np.asarray(others, dtype=float)
+        d = np.min(np.linalg.norm(pts[:, None, :] - gp[None, :, :], axis=2), axis=1)
+        return tuple(e for e, keep in zip(percept.echoes, d > p.carry_mask_m) if keep)
+
     def _target_distance(self, percept: PerceptionSnapshot) -> Optional[float]:
         target = self._base_target(percept, None)
         if target is None:
@@ -615,7 +744,9 @@ class BehaviourMachine:
         state = self.m.avoid.resume if self.m.state == 'avoid' else self.m.state
         if state == 'approach' and self.m.grasp_point is not None:
             return float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
-        if state in PLANNED and self.params.plan_paths and self.m.keeper is not None:
+        planned = (state in PLANNED and self.params.plan_paths) or (
+            state == 'carry' and self.params.carry_plan)
+        if planned and self.m.keeper is not None:
             rest = self.m.keeper.remaining_length(pos)
             if rest is not None:
                 return rest   # progress along the kept path (a detour is progress)
@@ -635,6 +766,11 @@ class BehaviourMachine:
             return
         m.progress.update(t, dist, p.min_progress_m)
         near = dist < 2.0 * p.goal_tolerance_m
+        if m.state == 'carry':
+            # a carrying leader does not manoeuvre alone with the object: it reports no
+            # progress (the team switches roles) and keeps following its planned way
+            m.carry_stalled = not near and m.progress.stalled(t, p.progress_window_s)
+            return
         if near or not m.progress.stalled(t, p.progress_window_s):
             return
         a = m.avoid
@@ -784,6 +920,9 @@ class BehaviourMachine:
         mode = p.control_mode
         ee = np.array(percept.ee)
         pos = np.array(percept.pose[:2])
+        if m.state == 'release' and m.release_back is not None:
+            return self._track_base(t, percept, np.array(m.release_back[1]),
+                                    p.approach_speed_mps, mode, None)
         if m.state in ('done', 'at_end', 'grasp', 'release', 'idle', 'stopped'):
             hold = np.array(m.grasp_point) if m.state in ('at_end', 'grasp') and \
                 m.grasp_point is not None else (m.ref_xy if m.ref_xy is not None else ee)
@@ -793,8 +932,15 @@ class BehaviourMachine:
             return ReferenceOut(mode=mode, x_d=tuple(m.ref_xy), theta_d=self._theta(percept),
                                 base_offset=self._base_offset(percept))
         if m.state == 'comply':
-            return ReferenceOut(mode='comply', x_d=(float(ee[0]), float(ee[1])),
-                                theta_d=m.theta_d)
+            # a fixed anchor (the end effector when complying started) that the controller's
+            # admittance moves with the wrist force; the platform keeps its place relative to
+            # the object (formation: heading turns with the object's yaw)
+            if m.ref_xy is None:
+                m.ref_xy = ee.copy()
+            m.theta_d = self._formation_theta(percept)
+            return ReferenceOut(mode='comply', x_d=(float(m.ref_xy[0]), float(m.ref_xy[1])),
+                                theta_d=self._theta(percept),
+                                base_offset=self._base_offset(percept))
         # a moving state: where the end effector should go
         if m.state == 'avoid':
             base_goal, speed = self._avoid_base_goal(percept)
@@ -805,8 +951,14 @@ class BehaviourMachine:
             dist = float(np.linalg.norm(ee_target - ee))
             speed = p.approach_speed_mps if dist < p.approach_radius_m else p.cruise_speed_mps
             heading = math.atan2(ee_target[1] - standoff[1], ee_target[0] - standoff[0])
-            if dist > p.approach_radius_m:
-                ee_target = standoff + self._offset_world(heading)
+            if not m.approach_final and \
+                    float(np.linalg.norm(standoff - pos)) <= p.standoff_reached_m:
+                m.approach_final = True
+            if m.approach_via is not None or not m.approach_final:
+                # the platform first to its standoff (around the object lying on the floor),
+                # only then the end effector to the end
+                goal = self._approach_via(pos, standoff)
+                ee_target = goal + self._offset_world(heading)
             m.theta_d = heading
             return self._track(t, percept, ee_target, speed, mode, standoff)
         else:
@@ -816,8 +968,12 @@ class BehaviourMachine:
                                     theta_d=m.theta_d)
             speed = p.carry_speed_mps if m.state == 'carry' else p.cruise_speed_mps
             if m.state == 'carry':
-                ee_target = base_target + (ee - pos)
-                return self._track(t, percept, ee_target, speed, mode, base_target)
+                # the leader: a planned way to the goal for its platform, the arm placement
+                # turning with the object (formation), slow near echoes
+                m.theta_d = self._formation_theta(percept)
+                goal = self._via(t, pos, base_target) if p.carry_plan else base_target
+                speed *= self._speed_ratio(percept)
+                return self._track_base(t, percept, goal, speed, mode, base_target)
             if m.state in PLANNED:
                 goal = self._via(t, pos, base_target)
                 self._heading(percept, goal - pos)
@@ -1006,7 +1162,7 @@ class BehaviourMachine:
             'target': None if target is None else [float(target[0]), float(target[1])],
             'object_id': m.object_id, 'grasp_index': m.grasp_index, 'grasped': m.grasped,
             'at_target': m.state in ('at_end', 'grasp', 'done') or m.at_target,
-            'progress_ok': m.state != 'avoid', 'reason': m.reason,
+            'progress_ok': m.state != 'avoid' and not m.carry_stalled, 'reason': m.reason,
             'avoid_level': AVOID_LEVELS[m.avoid.level] if m.state == 'avoid' else 0,
             'waypoint': m.waypoint if m.state == 'search' else None,
             'objects_found': list(m.found),

@@ -510,7 +510,7 @@ class Negotiation:
             self._send(tm.BROADCAST, Heartbeat(
                 cfp_id=cfp_id, state=self.state, object_id=t.object_id if t else (
                     self._auction.object_id if self._auction else None),
-                role=t.role if t else 'none', blocked=self._blocked_now(),
+                role=t.role if t else 'none', blocked=self._team_blocked(),
                 fault=self._wd_fault), now_s)
             self._next_heartbeat_s = now_s + p.heartbeat_period_s
         if self._bid is not None and now_s >= self._bid.expires_s:
@@ -567,6 +567,12 @@ class Negotiation:
 
     def _blocked_now(self) -> bool:
         return bool(self._behaviour.blocked or self._wd_blocked or self._wd_tripped)
+
+    def _team_blocked(self) -> bool:
+        # Blocked is a transport notion (it moves the lead): a robot slowing down at its end
+        # during the approach, or waiting for the grasp, is not blocked.
+        t = self._task
+        return self._blocked_now() and t is not None and t.phase == 'transport'
 
     def _costs(self, grasp_points: Sequence[XY]) -> Optional[Tuple[float, ...]]:
         if self._pose is None:
@@ -1015,7 +1021,7 @@ class Negotiation:
 
     def _update_task(self, now_s: float) -> None:
         t = self._task
-        blocked = self._blocked_now()
+        blocked = self._team_blocked()
         if blocked != self._blocked_sent and t is not None:
             reason = 'cleared' if not blocked else ('fault' if self._wd_fault
                                                     else 'no_progress')

@@ -98,6 +98,7 @@ class WholeBodyController:
         self._qd_r = None
         self._last_t = None
         self._task_integral = np.zeros(self.ik.m)
+        self._mode: Optional[str] = None
 
     def reset(self, q: Sequence[float]) -> None:
         """Start from configuration q: clear filters and integrals, hold q's yaw and placement."""
@@ -112,6 +113,7 @@ class WholeBodyController:
         self._q_r = self._q_hold.copy()
         self._qd_r = np.zeros(self.model.n_dof)
         self._last_t = None
+        self._mode = None
 
     # ----------------------------------------------------------------------------- helpers
     def _scale_velocity(self, qd: np.ndarray) -> Tuple[np.ndarray, bool]:
@@ -183,6 +185,10 @@ class WholeBodyController:
         x_r[:2] += e
         xd_r[:2] += ed
         xdd_r[:2] += edd
+        if mode == 'comply' and self._mode != 'comply':
+            # a new comply episode: the admittance starts at rest at the reference (anchor)
+            self.comply_filter.reset()
+        self._mode = mode
         if mode == 'comply':
             fw = np.zeros(2) if f_wrist is None else np.asarray(f_wrist, dtype=float)
             if fw.shape != (2,) or not np.all(np.isfinite(fw)):

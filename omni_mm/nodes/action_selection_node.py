@@ -31,6 +31,10 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
 TEAM_TOPIC = '/team/messages'
+#: team phases in which a robot's heartbeat claims its object
+CLAIMING_STATES = ('approach', 'grasp', 'transport', 'release')
+#: a claim not renewed by a heartbeat for this long lapses, s (heartbeats every 0.08 s)
+CLAIM_MEMORY_S = 1.0
 
 
 def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, Any]) -> str:
@@ -92,6 +96,9 @@ class ActionSelectionNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, 'perception', self._on_perception, qos)
         self.create_subscription(String, 'assignment', self._on_assignment, latched)
+        self.create_subscription(String, TEAM_TOPIC, self._on_team, qos)
+        self.team_seen: Dict[str, float] = {}
+        self.team_done: set = set()
         self.pub_reference = self.create_publisher(String, 'reference', qos)
         self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
@@ -126,6 +133,26 @@ class ActionSelectionNode(Node):
         except PayloadError as error:
             self._drop('assignment', error)
 
+    def _on_team(self, msg: String) -> None:
+        # Objects other robots work on (their heartbeats) or delivered: not approached alone.
+        from omni_mm.agent import team_messages as tm
+        try:
+            message = tm.decode(msg.data)
+        except PayloadError:
+            return   # counted and logged by negotiation
+        if message.sender == self.robot:
+            return
+        body = message.body
+        if message.kind == 'heartbeat' and body.object_id and \
+                body.state in CLAIMING_STATES:
+            self.team_seen[body.object_id] = self._now()
+        elif message.kind == 'done':
+            self.team_done.add(body.object_id)
+
+    def _claimed(self, now: float) -> frozenset:
+        fresh = {o for o, s in self.team_seen.items() if now - s <= CLAIM_MEMORY_S}
+        return frozenset(fresh | self.team_done)
+
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -134,6 +161,7 @@ class ActionSelectionNode(Node):
             return
         now = self._now()
         before = self.machine.state
+        self.machine.claimed = self._claimed(now)
         decision = self.machine.step(now, self.percept, self.assignment)
         if self.machine.state != before:
             self.get_logger().info(f'{before} -> {self.machine.state}: {self.machine.m.reason}')
