@@ -9,6 +9,7 @@ mission:
     start_agents: true
     lockstep: true
     fast_real_time_factor: 0.0
+    fast_poll_period_s: 0.05    # simulator poll without --realtime (lockstep times out rounds only)
     startup_timeout_s: 60.0
     stall_timeout_s: 30.0
     collision_policy: record

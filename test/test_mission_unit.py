@@ -135,6 +135,13 @@ def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir):
         ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir), '--nodes', 'none']))
     assert [s.name for s in alone.children(Path('/tmp'))] == ['simulator']
     assert 'lockstep:=false' in alone.children(Path('/tmp'))[0].argv
+    # --realtime keeps the simulator's fine poll (pacing); fast lockstep polls slowly
+    assert not any(a.startswith('poll_period_s:=') for a in specs[0].argv)
+    fast = mission.Plan(mission.make_parser().parse_args(
+        ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir)]))
+    sim_argv = fast.children(Path('/tmp'))[0].argv
+    assert 'real_time_factor:=0.0' in sim_argv
+    assert f'poll_period_s:={fast.params.fast_poll_period_s}' in sim_argv
 
 
 def test_mission_yaml_validates_and_mirrors_the_dataclass():

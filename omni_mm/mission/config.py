@@ -24,6 +24,11 @@ class MissionParams:
     lockstep: bool = param(True, 'run the simulator in lockstep with the agents (when agents run)')
     fast_real_time_factor: float = param(
         0.0, 'simulator real-time factor without --realtime (0 = as fast as possible)', low=0.0)
+    fast_poll_period_s: float = param(
+        0.05, 'simulator poll_period_s without --realtime: in lockstep at real-time factor 0 '
+        'the step is taken when the last answer arrives, the poll only times out a round; '
+        'its default 1 ms poll would burn ~40 % of a core while waiting', unit='s', low=0.0,
+        low_open=True)
     startup_timeout_s: float = param(
         60.0, 'wall time allowed until the first world state arrives', unit='s', low=0.0,
         low_open=True)

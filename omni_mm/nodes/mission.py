@@ -255,6 +255,10 @@ class Plan:
         sim = [self.simulator, '--ros-args', '-p', f'scenario:={scenario}',
                '-p', f'lockstep:={str(lockstep).lower()}', '-p', f'real_time_factor:={rtf}',
                '-p', f'seed:={self.seed}']
+        if lockstep and not self.opts.realtime:
+            # At rtf 0 a lockstep step is taken in the callback of the last answer; the
+            # simulator's timer only times a round out (measured: 1 ms polls ~40 % of a core).
+            sim += ['-p', f'poll_period_s:={self.params.fast_poll_period_s}']
         specs = [ChildSpec('simulator', sim, env)]
         for rid in self.facts.robots:
             for name, exe in self.agent_exes:
