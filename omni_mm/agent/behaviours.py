@@ -164,8 +164,8 @@ class ActionSelectionParams:
     approach_clearance_m: float = param(0.55, 'the platform passes at least this far from '
                                         'the object lying on the floor (its centre to the '
                                         'object axis)', unit='m', low=0.0, dynamic=True)
-    release_back_m: float = param(0.0, 'after releasing, the platform steps back this far from '
-                                  'the object before going on (0: at once)', unit='m', low=0.0,
+    release_back_m: float = param(0.5, 'after releasing, the platform steps back this far from '
+                                  'the object while the team releases', unit='m', low=0.0,
                                   dynamic=True)
     release_back_s: float = param(4.0, 'longest step back after a release', unit='s', low=0.0,
                                   dynamic=True)
@@ -416,7 +416,8 @@ class BehaviourMachine:
         # ---------------------------------------------------------- transitions
         if m.state == 'wait_data':
             self._start_task(t, 'perception ok')
-        if m.state in ('search', 'fix_target', 'done') and team:
+        if m.state in ('search', 'fix_target', 'done') and team and \
+                assignment.phase != 'release':
             self._take(t, assignment.object_id, assignment.grasp_index,
                        assignment.grasp_point, percept, 'assigned by the team')
             self._go(t, 'approach', f'assigned {assignment.object_id}')
@@ -490,8 +491,10 @@ class BehaviourMachine:
                     m.release_back = (t, tuple(pos + p.release_back_m * away))
                     m.ref_xy = None
                 back_t, back_xy = m.release_back
-                if t - back_t >= p.release_back_s or float(np.linalg.norm(
-                        np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
+                # while the team is still releasing (the partners let go too); then go on
+                if not team or assignment.phase != 'release' or t - back_t >= \
+                        p.release_back_s or float(np.linalg.norm(
+                            np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
                     if m.object_id:
                         m.finished.add(m.object_id)
                     self._start_task(t, 'released: resume')
@@ -662,7 +665,8 @@ class BehaviourMachine:
             # the platform moves the whole formation: the object centre to the goal (the
             # offset follows the formation's turns in steps, each a new target to plan for)
             offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
-            if m.carry_offset is None or \
+            near = float(np.linalg.norm(np.array(m.object_centre) - goal)) < p.slow_down_m
+            if m.carry_offset is None or near or \
                     float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
             return goal + m.carry_offset
@@ -770,6 +774,7 @@ class BehaviourMachine:
             # a carrying leader does not manoeuvre alone with the object: it reports no
             # progress (the team switches roles) and keeps following its planned way
             m.carry_stalled = not near and m.progress.stalled(t, p.progress_window_s)
+            m.at_target = near
             return
         if near or not m.progress.stalled(t, p.progress_window_s):
             return

@@ -119,7 +119,9 @@ class WatchdogNode(Node):
         except PayloadError as error:
             self._drop('behaviour_state', error)
             return
-        moving = data.get('state') in MOVING_STATES and data.get('mode', 'kinematic') != 'idle'
+        # a robot at its target (a carrying leader arriving) stops legitimately
+        moving = data.get('state') in MOVING_STATES and data.get('mode', 'kinematic') != \
+            'idle' and not data.get('at_target', False)
         self.core.commanded(moving, now)
 
     def _on_assignment(self, msg: String) -> None:
