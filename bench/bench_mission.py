@@ -36,12 +36,13 @@ def mission_executable() -> str:
     return str(here) if here.exists() else 'mission'
 
 
-def run_layout(layout: str, scenario: str, time_limit: float, folder: Path) -> dict:
+def run_layout(layout: str, scenario: str, time_limit: float, folder: Path,
+               config: str = '') -> dict:
     """Run one mission; return sim/wall time, real-time factor and CPU seconds."""
     report = folder / f'{layout}.json'
     argv = [mission_executable(), '--scenario', scenario, '--time-limit', str(time_limit),
             '--report', str(report), '--log-dir', str(folder / f'{layout}_logs'), '--quiet']
-    argv += LAYOUTS[layout]
+    argv += LAYOUTS[layout] + (['--config', config] if config else [])
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -102,6 +103,7 @@ def main() -> int:
     parser.add_argument('--time-limit', type=float, default=20.0)
     parser.add_argument('--layouts', default='simulator,composed,processes')
     parser.add_argument('--repeat', type=int, default=1)
+    parser.add_argument('--config', default='', help="the runner's parameters (mission.yaml)")
     parser.add_argument('--payloads', action='store_true', help='also time payload validation')
     opts = parser.parse_args()
     if opts.payloads:
@@ -111,7 +113,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix='bench_mission_') as tmp:
         for _ in range(opts.repeat):
             for layout in layouts:
-                rows.append(run_layout(layout, opts.scenario, opts.time_limit, Path(tmp)))
+                rows.append(run_layout(layout, opts.scenario, opts.time_limit, Path(tmp),
+                                       opts.config))
                 r = rows[-1]
                 print(f'# {layout}: {r["outcome"]}, exit {r["exit"]}', file=sys.stderr)
     base = {}
