@@ -1,6 +1,6 @@
 # Parameters of the action_selection node (omni_mm.agent.behaviours.ActionSelectionParams).
 # Fields marked dynamic in the dataclass can be changed at run time (ros2 param set).
-action_selection:
+/**/action_selection:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     period_s: 0.05              # behaviour tick, s
     robot_id: ''                # empty: the namespace without its slash

@@ -1,7 +1,7 @@
 # Parameters of the impedance_control node (omni_mm.agent.reference.ImpedanceControlParams).
 # The control laws' own parameters are in config/control.yaml; the impedance_* values here
 # replace its impedance group (used when fuzzy_enabled is false) and can change at run time.
-impedance_control:
+/**/impedance_control:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     period_s: 0.02              # control period with trigger: timer, s
     trigger: joint_states       # joint_states (lockstep) | timer

@@ -1,5 +1,5 @@
 # Negotiation (team protocol) parameters: mirrors omni_mm.agent.negotiation.NegotiationParams.
-negotiation:
+/**/negotiation:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     robot_id: ""                # empty: the node namespace (/robot1 -> robot1)
     goal_xy: [0.0, 0.0]         # m, map; used when goal_set

@@ -1,5 +1,5 @@
 # Parameters of the perception node (omni_mm.agent.perception.PerceptionParams).
-perception:
+/**/perception:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     period_s: 0.05              # sampling period, s
     odom_max_age_s: 0.5         # inputs older than these are stale, s

@@ -1,6 +1,6 @@
 # Parameters of the simulator node (omni_mm.world.params.SimulatorParams); SI units.
 # One ROS parameter per field; override with --ros-args -p name:=value or --params-file.
-simulator:
+/**/simulator:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     step_s: 0.02                            # Control/publish step: one world step, one lockstep round [s]
     physics_dt_s: 0.002                     # Integration step inside a world step [s]

@@ -1,6 +1,6 @@
 # Watchdog parameters: mirrors omni_mm.agent.watchdog.WatchdogParams.
 # Worst detection latency = largest time-out + check period = 0.25 s with these values.
-watchdog:
+/**/watchdog:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     robot_id: ""                # empty: the node namespace (/robot1 -> robot1)
     check_period_s: 0.05

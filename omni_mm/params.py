@@ -209,12 +209,22 @@ def load_yaml(path: Path) -> Any:
 
 
 def load_node_params(cls: Type[T], path: Path, node: str) -> T:
-    """Load the ``<node>: ros__parameters:`` section of a ROS parameter YAML file."""
+    """
+    Load the ``ros__parameters`` section of ``node`` from a ROS parameter YAML file.
+
+    The section may be keyed ``<node>:`` or, as the shipped files are so that they apply to a
+    node in any namespace (``--params-file`` with ``-r __ns:=/robot1``), ``/**/<node>:``.
+    """
     data = load_yaml(path) or {}
-    try:
-        section = data[node]['ros__parameters']
-    except (KeyError, TypeError):
-        raise ConfigError(f'{path}: no "{node}: ros__parameters:" section') from None
+    section = None
+    for key in (f'/**/{node}', node, f'/{node}'):
+        try:
+            section = data[key]['ros__parameters']
+            break
+        except (KeyError, TypeError):
+            continue
+    if section is None:
+        raise ConfigError(f'{path}: no "/**/{node}: ros__parameters:" section')
     try:
         return from_mapping(cls, section, where=node)
     except ConfigError as error:

@@ -51,3 +51,26 @@ def test_config_file_validates_against_its_dataclass(name):
     else:
         params = load_node_params(cls, path, section)
     assert params is not None
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('module, cls, name, field, value', [
+    ('omni_mm.nodes.perception_node', 'PerceptionNode', 'perception', 'period_s', 0.123),
+    ('omni_mm.nodes.watchdog_node', 'WatchdogNode', 'watchdog', 'check_period_s', 0.07),
+])
+def test_shipped_params_file_applies_to_a_namespaced_node(ros_context, tmp_path, module, cls,
+                                                          name, field, value):
+    """``--params-file config/<node>.yaml`` reaches the node in a robot's namespace."""
+    import yaml
+    data = load_yaml(CONFIG / f'{name}.yaml')
+    data[f'/**/{name}']['ros__parameters'][field] = value
+    edited = tmp_path / f'{name}.yaml'
+    edited.write_text(yaml.safe_dump(data))
+    node_class = getattr(__import__(module, fromlist=[cls]), cls)
+    node = node_class(context=ros_context,
+                      cli_args=['--ros-args', '-r', '__ns:=/robot7', '--params-file', str(edited)])
+    try:
+        assert node.get_namespace() == '/robot7'
+        assert node.get_parameter(field).value == pytest.approx(value)
+    finally:
+        node.destroy_node()

@@ -4,6 +4,7 @@
 import dataclasses
 import json
 import math
+import re
 from typing import Tuple
 
 import jsonschema
@@ -80,7 +81,7 @@ def test_node_section(tmp_path):
     file = tmp_path / 'node.yaml'
     file.write_text('example:\n  ros__parameters:\n    count: 7\n')
     assert load_node_params(Example, file, 'example').count == 7
-    with pytest.raises(ConfigError, match='no "other: ros__parameters:" section'):
+    with pytest.raises(ConfigError, match=re.escape('no "/**/other: ros__parameters:" section')):
         load_node_params(Example, file, 'other')
     file.write_text('example:\n  ros__parameters:\n    count: -7\n')
     with pytest.raises(ConfigError, match=r'node\.yaml: example\.count: -7'):
