@@ -95,6 +95,11 @@ BAD_INPUT = [
     ('both layouts', ['--scenario', '{scn}', '--processes', '--composed'], 'not allowed'),
     ('unknown node', ['--scenario', '{scn}', '--nodes', 'nonesuch'], "'nonesuch' not found"),
     ('bad config', ['--scenario', '{scn}', '--config', '{badcfg}'], 'sigint_wait_s'),
+    ('sim param typo', ['--scenario', '{scn}', '--sim-param', 'stepp_s:=0.1'],
+     '--sim-param stepp_s: unknown parameter'),
+    ('sim param value', ['--scenario', '{scn}', '--sim-param', 'step_s:=-1'],
+     '--sim-param step_s: -1.0 is out of range'),
+    ('sim param form', ['--scenario', '{scn}', '--sim-param', 'step_s'], 'expected NAME:=VALUE'),
 ]
 
 

@@ -33,6 +33,9 @@ from omni_mm.params import ConfigError
 PACKAGE = 'omni_mm'
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 PLOT_FORMATS = ('.png', '.pdf', '.svg')
+#: the parameter files (config/<name>.yaml) of the nodes that the composed `agent` runs
+AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdog',
+                 'negotiation')
 
 
 class UsageError(Exception):
@@ -90,6 +93,9 @@ def make_parser() -> argparse.ArgumentParser:
                         help='record every topic to a ROS 2 MCAP file')
     parser.add_argument('--plot', type=Path, metavar='FILE.png', help='draw the picture')
     parser.add_argument('--quiet', action='store_true', help='no progress, no summary line')
+    parser.add_argument('--sim-param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='a simulator parameter (repeatable), e.g. step_s:=0.05; '
+                             'see config/simulator.yaml')
     parser.add_argument('--time-limit', type=_positive, metavar='S',
                         help="simulated time limit, s (default: the scenario's time_limit_s)")
     parser.add_argument('--domain-id', type=_natural(232), metavar='N',
@@ -170,6 +176,39 @@ def _resolve(folder: Path, exe: str) -> str:
     return str(path)
 
 
+def _sim_params(items: Sequence[str]) -> List[str]:
+    """Check ``NAME:=VALUE`` simulator parameters against SimulatorParams; return them."""
+    import yaml
+    from omni_mm.params import from_mapping
+    from omni_mm.world.params import SimulatorParams
+    values = {}
+    for item in items:
+        name, sep, text = item.partition(':=')
+        if not sep or not name:
+            raise UsageError(f'--sim-param {item!r}: expected NAME:=VALUE')
+        try:
+            values[name] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise UsageError(f'--sim-param {item!r}: the value is not valid YAML') from None
+    try:
+        from_mapping(SimulatorParams, values, where='sim')
+    except ConfigError as error:
+        raise UsageError(f'--sim-param {str(error)[len("sim."):]}') from None
+    return list(items)
+
+
+def _params_files(exe_name: str) -> List[str]:
+    """Return ``--params-file`` arguments with the installed config of one executable."""
+    from omni_mm.resources import config_path
+    names = (AGENT_CONFIGS if exe_name == 'agent' else (exe_name,))
+    args: List[str] = []
+    for name in names:
+        path = config_path(f'{name}.yaml')
+        if path.is_file():
+            args += ['--params-file', str(path)]
+    return args
+
+
 def _facts(path: str, criterion: Optional[str]) -> ScenarioFacts:
     # The simulator's own validation (schema and geometry, with its robots' body radius), so
     # that what the runner accepts is what the simulator accepts.
@@ -235,6 +274,7 @@ class Plan:
             self.agent_exes = [(n, exe) for n, exe in self.agent_exes if n not in self.skipped]
         self.time_limit_s = opts.time_limit or self.facts.time_limit_s
         self.seed = opts.seed if opts.seed is not None else self.facts.seed
+        self.sim_params = _sim_params(opts.sim_param)
 
     def env(self) -> Dict[str, str]:
         """Return the children's environment: isolated domain, this host only."""
@@ -252,17 +292,21 @@ class Plan:
         scenario = self.facts.source
         lockstep = self.params.lockstep and bool(self.agent_exes)
         rtf = 1.0 if self.opts.realtime else self.params.fast_real_time_factor
-        sim = [self.simulator, '--ros-args', '-p', f'scenario:={scenario}',
+        sim = [self.simulator, '--ros-args', *_params_files('simulator'),
+               '-p', f'scenario:={scenario}',
                '-p', f'lockstep:={str(lockstep).lower()}', '-p', f'real_time_factor:={rtf}',
                '-p', f'seed:={self.seed}']
         if lockstep and not self.opts.realtime:
             # At rtf 0 a lockstep step is taken in the callback of the last answer; the
             # simulator's timer only times a round out (measured: 1 ms polls ~40 % of a core).
             sim += ['-p', f'poll_period_s:={self.params.fast_poll_period_s}']
+        for item in self.sim_params:
+            sim += ['-p', item]
         specs = [ChildSpec('simulator', sim, env)]
         for rid in self.facts.robots:
             for name, exe in self.agent_exes:
-                argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', '-p', 'use_sim_time:=true',
+                argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', *_params_files(name),
+                        '-p', 'use_sim_time:=true',
                         '-p', f'scenario:={scenario}', '-p', f'seed:={self.seed}']
                 specs.append(ChildSpec(f'{rid}/{name}', argv, env))
         return specs
