@@ -102,11 +102,12 @@ def _at_end(world, team) -> bool:
     return near and any(m.kind == 'object_found' for m in team)
 
 
-@pytest.mark.parametrize('scenario, composed, done, timeout_s', [
-    ('single_avoid_one_obstacle', False, _at_goal, 60.0),
-    ('single_find_object', True, _at_end, 60.0),
-    ('single_u_trap', True, _at_goal, 90.0),
-    ('single_avoid_obstacles', False, _at_goal, 120.0),
+@pytest.mark.parametrize('composed', [False, True], ids=['processes', 'composed'])
+@pytest.mark.parametrize('scenario, done, timeout_s', [
+    ('single_avoid_one_obstacle', _at_goal, 60.0),
+    ('single_find_object', _at_end, 60.0),
+    ('single_u_trap', _at_goal, 90.0),
+    ('single_avoid_obstacles', _at_goal, 120.0),
 ])
 def test_single_robot_scenario(executor, ros_context, ros_env, scenario, composed, done,
                                timeout_s):
