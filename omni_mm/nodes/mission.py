@@ -303,11 +303,20 @@ class Plan:
         for item in self.sim_params:
             sim += ['-p', item]
         specs = [ChildSpec('simulator', sim, env)]
+        agent_params = []
+        if not self.opts.realtime and self.params.fast_watchdog_timeout_s > 0.0:
+            from omni_mm.agent.watchdog import WatchdogParams
+            limit = self.params.fast_watchdog_timeout_s
+            count = len(WatchdogParams().streams)
+            agent_params = ['-p', f'partner_timeout_s:={limit}',
+                            '-p', f'stream_timeouts_s:=[{", ".join([str(limit)] * count)}]']
         for rid in self.facts.robots:
             for name, exe in self.agent_exes:
                 argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', *_params_files(name),
                         '-p', 'use_sim_time:=true',
                         '-p', f'scenario:={scenario}', '-p', f'seed:={self.seed}']
+                if name in ('agent', 'watchdog'):
+                    argv += agent_params
                 specs.append(ChildSpec(f'{rid}/{name}', argv, env))
         return specs
 
