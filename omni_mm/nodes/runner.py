@@ -8,6 +8,7 @@ any moment — even while the nodes are still being constructed — ends the pro
 with exit code 0.
 """
 
+import signal
 import sys
 from typing import Callable, List, Optional, Sequence, Tuple, Type
 
@@ -28,6 +29,11 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] =
     :param errors: exception types that mean bad input: printed as ``error: ...``, exit code 2
     :returns: the process exit code
     """
+    # Ctrl-C is rclpy's to handle: its signal handler shuts the context down and the executor
+    # returns. Python's own handler would also raise KeyboardInterrupt at an arbitrary line —
+    # inside rclpy's Task constructor it leaves a half-built Task whose __del__ prints a
+    # traceback at exit — so the handler rclpy chains to is made a no-op.
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
     rclpy.init(args=args)
     nodes: List[Node] = []
     executor: Optional[SingleThreadedExecutor] = None
