@@ -46,9 +46,12 @@ def test_simulator_and_agent_make_a_clean_namespaced_graph(executor, ros_context
 
         def nodes():
             return {(ns, name) for name, ns in node.get_node_names_and_namespaces()}
-        assert spin_until(executor, lambda: wanted <= nodes(), timeout_s=30.0), \
-            f'missing nodes: {sorted(wanted - nodes())}'
-        assert ('/sim', 'simulator') in nodes() or ('/', 'simulator') in nodes()
+
+        def simulator_seen():
+            return ('/sim', 'simulator') in nodes() or ('/', 'simulator') in nodes()
+        assert spin_until(executor, lambda: wanted <= nodes() and simulator_seen(),
+                          timeout_s=30.0), \
+            f'missing nodes: {sorted(wanted - nodes())}, simulator seen: {simulator_seen()}'
         services = {name for name, _ in node.get_service_names_and_types()}
         stray_srv = sorted(s for s in services if not s.startswith(('/robot1/', '/sim/'))
                            and not s.startswith('/graph_probe') and not s.startswith('/simulator'))
