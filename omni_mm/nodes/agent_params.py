@@ -14,6 +14,7 @@ from typing import Any, Callable, List, Type, TypeVar
 from omni_mm.params import ConfigError, fields, to_mapping
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -57,20 +58,26 @@ def declare_dataclass(node: Node, cls: Type[T]) -> T:
     """
     Declare one parameter per field of ``cls`` on ``node`` and return the validated values.
 
-    :raises ConfigError: naming the parameter when a given value is invalid
+    :raises ConfigError: naming the parameter when a given value is invalid (wrong type, out of
+        the descriptor's range, or rejected by the dataclass' validation)
     """
     defaults = cls()
     values = {}
     for f, hint in fields(cls):
         default = getattr(defaults, f.name)
         desc = _descriptor(f, hint)
-        if isinstance(default, tuple) and not default:
-            # an empty list has no ROS type: declare the type, keep the default when unset
-            param = node.declare_parameter(f.name, _array_type(hint), desc)
-            value = param.value
-            values[f.name] = default if value is None else tuple(value)
-        else:
-            values[f.name] = node.declare_parameter(f.name, _ros_value(default), desc).value
+        try:
+            if isinstance(default, tuple) and not default:
+                # an empty list has no ROS type: declare the type, keep the default when unset
+                value = node.declare_parameter(f.name, _array_type(hint), desc).value
+                values[f.name] = default if value is None else tuple(value)
+            else:
+                values[f.name] = node.declare_parameter(f.name, _ros_value(default), desc).value
+        except InvalidParameterValueException as error:
+            raise ConfigError(f'{f.name}: {error}') from None
+        except InvalidParameterTypeException:
+            raise ConfigError(f'{f.name}: expected a {type(_ros_value(default)).__name__} like '
+                              f'{_ros_value(default)!r} (write 1.0, not 1, for a float)') from None
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 

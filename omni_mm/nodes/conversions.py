@@ -4,24 +4,19 @@ Message <-> core conversions shared by the nodes (the only place they are writte
 
 Small, stable functions: yaw <-> quaternion, time stamps, and the hardware-interface messages
 of docs/interfaces.md (``Odometry``, ``JointState``, ``LaserScan``, ``Twist``,
-``WrenchStamped``), plus :func:`declare_parameters`, which declares one ROS parameter per field
-of a frozen parameter dataclass and returns the validated instance. Core types are plain tuples
-and numpy arrays in SI units and radians; frames follow REP 105.
+``WrenchStamped``). Parameters are declared by :mod:`omni_mm.nodes.agent_params`. Core types
+are plain tuples and numpy arrays in SI units and radians; frames follow REP 105.
 """
 
-import dataclasses
 import math
-from typing import List, Optional, Sequence, Tuple, Type, TypeVar
+from typing import List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from omni_mm import params as omni_params
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from sensor_msgs.msg import JointState, LaserScan
 
-T = TypeVar('T')
 AXLE_NAMES = ('axle_1', 'axle_2', 'axle_3')
 
 
@@ -171,61 +166,3 @@ def wrench_msg(stamp: Time, frame_id: str, force: Sequence[float],
     msg.wrench.force.y = float(force[1])
     msg.wrench.torque.z = float(torque_z)
     return msg
-
-
-# --------------------------------------------------------------------------- parameters
-def _descriptor(meta, hint) -> ParameterDescriptor:
-    text = meta.get('description', '')
-    if meta.get('unit'):
-        text += f' [{meta["unit"]}]'
-    desc = ParameterDescriptor(description=text, read_only=not meta.get('dynamic', False))
-    low, high = meta.get('low'), meta.get('high')
-    if low is not None and high is not None:
-        if hint is int:
-            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
-        elif hint is float:
-            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                            to_value=float(high), step=0.0)]
-    return desc
-
-
-def declare_parameters(node, cls: Type[T], overrides: Optional[dict] = None) -> T:
-    """
-    Declare one ROS parameter per field of a parameter dataclass; return it validated.
-
-    Sequence fields are declared as lists (an empty default is declared as a float array).
-
-    :raises omni_mm.params.ConfigError: naming the parameter, the value and the allowed range
-    """
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    from rclpy.parameter import Parameter
-    values = {}
-    defaults = cls()
-    for f, hint in omni_params.fields(cls):
-        default = getattr(defaults, f.name)
-        if overrides and f.name in overrides:
-            default = overrides[f.name]
-        if isinstance(default, tuple):
-            default = list(default)
-        try:
-            if isinstance(default, list) and not default:
-                value = node.declare_parameter(f.name, Parameter.Type.DOUBLE_ARRAY,
-                                               _descriptor(f.metadata, hint)).value
-            else:
-                value = node.declare_parameter(f.name, default,
-                                               _descriptor(f.metadata, hint)).value
-        except InvalidParameterValueException as error:
-            raise omni_params.ConfigError(f'{f.name}: {error}') from None
-        except InvalidParameterTypeException:
-            raise omni_params.ConfigError(
-                f'{f.name}: expected a {type(default).__name__} like {default!r} '
-                f'(write 1.0, not 1, for a float)') from None
-        if hint is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        values[f.name] = list(value) if isinstance(value, (list, tuple)) else value
-    return omni_params.from_mapping(cls, values, where='')
-
-
-def dataclass_fields(cls: Type[T]) -> List[str]:
-    """Return the field names of a parameter dataclass (the ROS parameter names)."""
-    return [f.name for f in dataclasses.fields(cls)]

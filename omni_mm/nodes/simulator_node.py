@@ -19,6 +19,7 @@ from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from omni_mm.io import payloads
 from omni_mm.nodes import conversions as cv
+from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.world.params import SimulatorParams
 from omni_mm.world.scenario import load_scenario
@@ -50,7 +51,7 @@ class SimulatorNode(Node):
         :raises ScenarioError: for an invalid scenario file
         """
         super().__init__('simulator', **kwargs)
-        self.p = cv.declare_parameters(self, SimulatorParams)
+        self.p = declare_dataclass(self, SimulatorParams)
         radius = load_default_robot_params('two_link').body_radius_m
         scenario = load_scenario(self.p.scenario, body_radius_m=radius)
         self.world = World(scenario, self.p)
