@@ -49,6 +49,10 @@ control:
       stiffness_n_per_m: 0.0
       deadband_n: 0.5
       max_offset_m: 50.0
+    force_guard:                  # carrying leader: slow down as the internal force rises
+      enabled: true
+      start_n: 20.0               # slow-down starts, N
+      stop_n: 40.0                # stands still (against the pull), N
     identification:
       forgetting_factor: 0.999
       initial_covariance: 10000.0

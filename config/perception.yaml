@@ -9,7 +9,8 @@
     sectors: 36                 # world-frame sectors of the obstacle picture
     free_range_m: 1.2           # a sector is free beyond this, m
     object_memory_s: 30.0       # objects not seen for this long are forgotten, s
-    object_mask_m: 0.3          # echoes this close to a known object are not obstacles, m
+    object_mask_m: 0.3          # echoes this close to a masked object are not obstacles, m
+    mask_objects: engaged       # masked: the object worked on and those held (or: all)
     stale_force_zero: true      # F_obs = 0 when the sonar scan is stale
     echo_damping_ns_per_m: 25.0 # damper along the close echoes added to F_obs (0: law alone)
     echo_damping_range_m: 0.8   # echoes closer are damped (= control.yaml obstacle.influence_m)

@@ -53,8 +53,8 @@ def test_sector_picture_hand_computed():
     assert sector_of(math.pi - 1e-9, 4) == 3
 
 
-def _store(now=0.0, odom=ODOM, sonar_stamp=0.0):
-    store = ReactionStore(PerceptionParams())
+def _store(now=0.0, odom=ODOM, sonar_stamp=0.0, **params):
+    store = ReactionStore(PerceptionParams(**params))
     store.update('odom', odom.stamp_s, odom)
     joints = Joints(stamp_s=now, position=(0.1, 0.2), velocity=(0.0, 0.0))
     store.update('joint_states', now, joints)
@@ -132,13 +132,32 @@ def test_yaml_validates_and_bad_values_named():
         PerceptionParams(sectors=2)
 
 
-def test_echoes_of_a_known_object_are_not_obstacles():
-    store = _store()
-    # a bar across the 0.5 m echo at world (1.0, 1.5): its echo is masked, the other kept
+def _bar_across_echo(store: ReactionStore, mine: bool = False) -> None:
+    # a bar across the 0.5 m echo at world (1.0, 1.5)
     obj = ObjectSeen(object_id='bar1', pose=(1.0, 1.45, 0.0), carriers=2,
-                     grasp_points=((0.2, 1.45), (1.8, 1.45)), taken=(False, False))
+                     grasp_points=((0.2, 1.45), (1.8, 1.45)), taken=(False, False), mine=mine)
     store.update('detections', 0.0, Detections(stamp_s=0.0, objects=(obj,)))
+
+
+@pytest.mark.parametrize('engaged, mine, mode', [
+    ('bar1', False, 'engaged'), (None, True, 'engaged'), (None, False, 'all')])
+def test_echoes_of_the_object_worked_on_are_not_obstacles(engaged, mine, mode):
+    store = _store(mask_objects=mode)
+    _bar_across_echo(store, mine)
+    store.set_engaged(engaged)
     snap = perceive(store, 0.0, 'robot1', linear_law())
     assert snap.f_obs == (0.0, 0.0)
     assert snap.closest_range_m == pytest.approx(1.0)
     np.testing.assert_allclose(snap.echoes, [[1.0, 3.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize('engaged', [None, 'bar2'])
+def test_a_bar_nobody_works_on_is_an_obstacle(engaged):
+    # a released or delivered bar on the floor: the robot must keep off it
+    store = _store()
+    _bar_across_echo(store)
+    store.set_engaged(engaged)
+    snap = perceive(store, 0.0, 'robot1', linear_law())
+    np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)  # pushed off it (+y)
+    assert snap.closest_range_m == pytest.approx(0.5)
+    assert [1.0, 1.5] in np.round(np.array(snap.echoes), 9).tolist()

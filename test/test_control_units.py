@@ -13,7 +13,7 @@ from omni_mm.control.identification import (batch_least_squares, RecursiveLeastS
                                             scaled_condition_number)
 from omni_mm.control.impedance import critical_damping, ImpedanceFilter, zoh_matrices
 from omni_mm.control.obstacle_force import obstacle_force
-from omni_mm.control.params import (ConfigError, ControlParams, IkParams,
+from omni_mm.control.params import (ConfigError, ControlParams, ForceGuardParams, IkParams,
                                     ObstacleForceParams)
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.control.potential_field import potential_field_velocity
@@ -376,3 +376,34 @@ def test_comply_mode_yields_to_the_wrist_force(model, params):
     moved = model.end_effector(q) - ee
     assert moved[0] > 0.2 and abs(moved[1]) < 0.02
     assert out.qd_cmd[0] > 0.1      # the platform follows the pull, not only the arm
+
+
+def test_force_guard_scale_and_validation():
+    g = ForceGuardParams(start_n=20.0, stop_n=40.0)
+    pull = np.array([30.0, 0.0])                      # the object pulls the EE toward +x
+    assert g.scale(pull, np.array([-0.1, 0.0])) == pytest.approx(0.5)   # moving against it
+    assert g.scale(pull, np.array([0.1, 0.0])) == 1.0       # moving with it relieves it
+    assert g.scale(np.array([50.0, 0.0]), np.array([-0.1, 0.0])) == 0.0
+    assert g.scale(np.array([10.0, 0.0]), np.array([-0.1, 0.0])) == 1.0  # below start_n
+    assert ForceGuardParams(enabled=False).scale(np.array([99.0, 0.0]), (-1.0, 0.0)) == 1.0
+    with pytest.raises(ConfigError, match='force_guard.stop_n'):
+        ForceGuardParams(start_n=30.0, stop_n=30.0)
+
+
+def test_force_guard_stops_a_leader_pulling_against_the_object(model, params):
+    ctl = WholeBodyController(model, params)
+    q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
+    ctl.reset(q)
+    ee = model.end_effector(q)
+    ref = Reference(ee, np.array([-0.2, 0.0]), np.zeros(2))
+    free = ctl.step(0.0, q, np.zeros(5), ref, np.zeros(2), 0.02, f_wrist=np.zeros(2))
+    held = ctl.step(0.02, q, np.zeros(5), ref, np.zeros(2), 0.02,
+                    f_wrist=np.array([45.0, 0.0]))
+    assert np.linalg.norm(free.qd_cmd) > 0.1 and ctl.guard_scale == 0.0
+    np.testing.assert_array_equal(held.qd_cmd, np.zeros(5))
+    # relieving motion is not slowed, nor is a follower (comply) or a missing wrist force
+    back = ctl.step(0.04, q, np.zeros(5), ref._replace(xd_d=np.array([0.2, 0.0])),
+                    np.zeros(2), 0.02, f_wrist=np.array([45.0, 0.0]))
+    assert ctl.guard_scale == 1.0 and back.qd_cmd[0] > 0.1
+    with pytest.raises(ValueError, match='f_wrist'):
+        ctl.step(0.06, q, np.zeros(5), ref, np.zeros(2), 0.02, f_wrist=np.array([np.nan, 0]))

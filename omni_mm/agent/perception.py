@@ -51,8 +51,12 @@ class PerceptionParams:
                                 unit='m', low=0.0, low_open=True)
     object_memory_s: float = param(30.0, 'objects not seen for this long are forgotten',
                                    unit='s', low=0.0)
-    object_mask_m: float = param(0.3, 'echoes this close to a known object are the object, '
+    object_mask_m: float = param(0.3, 'echoes this close to a masked object are the object, '
                                  'not an obstacle (0: keep them)', unit='m', low=0.0)
+    mask_objects: str = param('engaged', "whose echoes are masked: 'engaged' (the object the "
+                              'behaviour layer approaches, holds or releases, and any object '
+                              "this robot holds) or 'all' known objects",
+                              choices=('engaged', 'all'))
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
     echo_damping_ns_per_m: float = param(25.0, 'damper added to F_obs along the echoes within '
                                          'echo_damping_range_m (0: the law alone)',
@@ -124,6 +128,7 @@ class ObjectSeen:
     grasp_points: Tuple[Tuple[float, float], ...]
     taken: Tuple[bool, ...]
     stamp_s: float = 0.0
+    mine: bool = False      #: this robot holds one of its grasp points
 
 
 @dataclass(frozen=True)
@@ -144,6 +149,23 @@ class ReactionStore:
         self._latest: Dict[str, Any] = {}
         self._stamp: Dict[str, float] = {}
         self.objects: Dict[str, ObjectSeen] = {}
+        self.engaged: Optional[str] = None
+
+    def set_engaged(self, object_id: Optional[str]) -> None:
+        """Name the object the behaviour layer works on now (None: none)."""
+        self.engaged = object_id or None
+
+    def masked_objects(self) -> Tuple[ObjectSeen, ...]:
+        """
+        Return the objects whose echoes are not obstacles (``mask_objects``).
+
+        With ``engaged`` (the default) any other object on the floor is an obstacle like the
+        rest: a robot that released a bar, or searches past a delivered one, keeps off it.
+        """
+        objects = sorted(self.objects.values(), key=lambda o: o.object_id)
+        if self.params.mask_objects == 'all':
+            return tuple(objects)
+        return tuple(o for o in objects if o.mine or o.object_id == self.engaged)
 
     def update(self, name: str, stamp_s: float, value: Any) -> None:
         """Store ``value`` as the latest ``name`` sample, stamped ``stamp_s`` (s)."""
@@ -439,8 +461,7 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     vfh: Tuple[float, ...] = ()
     echoes: Tuple[Tuple[float, float], ...] = ()
     if odom is not None and scan is not None:
-        scan = mask_objects(odom, scan, tuple(store.objects.values()), p.object_mask_m,
-                            ring_radius_m)
+        scan = mask_objects(odom, scan, store.masked_objects(), p.object_mask_m, ring_radius_m)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
             force = obstacle_force_world(odom, scan, law) + echo_damping_world(

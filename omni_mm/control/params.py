@@ -8,8 +8,9 @@ into dotted parameter names, e.g. ``impedance.stiffness_n_per_m``).
 """
 
 import dataclasses
+import math
 from pathlib import Path
-from typing import Optional, Tuple, Union
+from typing import Optional, Sequence, Tuple, Union
 
 from omni_mm.params import ConfigError, load_node_params, param, validate
 
@@ -170,6 +171,44 @@ class ComplyParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class ForceGuardParams:
+    """
+    The carrying leader's internal-force guard (kinematic mode, :mod:`omni_mm.control.pipeline`).
+
+    While the wrist force is above ``start_n`` and the end-effector reference moves against
+    it (stretching or squeezing the carried object), the whole command is scaled down,
+    linearly to zero at ``stop_n``. Motion that relieves the force is never slowed.
+    """
+
+    enabled: bool = param(True, 'slow the leader down as the internal force rises')
+    start_n: float = param(20.0, 'wrist force at which the slow-down starts', unit='N',
+                           low=0.0, high=1e4)
+    stop_n: float = param(40.0, 'wrist force at which the leader stands still', unit='N',
+                          low=0.0, high=1e4, low_open=True)
+
+    def __post_init__(self):
+        """Validate every field and the order of the two thresholds."""
+        validate(self, 'force_guard')
+        if not self.stop_n > self.start_n:
+            raise ConfigError(f'force_guard.stop_n: must be > start_n ({self.start_n}), '
+                              f'got {self.stop_n}')
+
+    def scale(self, f_wrist: Sequence[float], xd_ref: Sequence[float]) -> float:
+        """
+        Return the command scale in [0, 1] for the wrist force and the reference velocity.
+
+        :param f_wrist: force the object exerts on the end effector, world frame, N
+        :param xd_ref: end-effector reference velocity, world frame, m/s
+        """
+        f = math.hypot(f_wrist[0], f_wrist[1])
+        if not self.enabled or f <= self.start_n:
+            return 1.0
+        if f_wrist[0] * xd_ref[0] + f_wrist[1] * xd_ref[1] >= 0.0:
+            return 1.0   # moving with the pull relieves it
+        return max(0.0, (self.stop_n - f) / (self.stop_n - self.start_n))
+
+
+@dataclasses.dataclass(frozen=True)
 class IdentificationParams:
     """Recursive and batch least squares of the grouped dynamic parameters."""
 
@@ -243,6 +282,7 @@ class ControlParams:
     linearization: LinearizationParams = dataclasses.field(default_factory=LinearizationParams)
     limits: LimitParams = dataclasses.field(default_factory=LimitParams)
     comply: ComplyParams = dataclasses.field(default_factory=ComplyParams)
+    force_guard: ForceGuardParams = dataclasses.field(default_factory=ForceGuardParams)
     identification: IdentificationParams = dataclasses.field(
         default_factory=IdentificationParams)
     potential_field: PotentialFieldParams = dataclasses.field(
@@ -272,6 +312,7 @@ class ControlParams:
         return dataclasses.replace(self, **groups)
 
 
-__all__ = ['ComplyParams', 'ConfigError', 'ControlParams', 'IdentificationParams',
+__all__ = ['ComplyParams', 'ConfigError', 'ControlParams', 'ForceGuardParams',
+           'IdentificationParams',
            'IkParams', 'ImpedanceParams', 'LimitParams', 'LinearizationParams',
            'ObstacleForceParams', 'PotentialFieldParams', 'TASK_DIMENSIONS', 'VfhParams']

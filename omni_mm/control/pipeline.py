@@ -11,7 +11,11 @@ One tick (:meth:`WholeBodyController.step`):
    ``comply`` mode a second (admittance) filter moves the reference with the wrist force;
 3. inverse kinematics with additional tasks (:mod:`.extended_jacobian`);
 4. ``kinematic``/``comply``: joint-rate commands, scaled into the velocity limits;
-   ``dynamic``: computed torque (:mod:`.feedback_linearization`), saturated without wind-up.
+   ``dynamic``: computed torque (:mod:`.feedback_linearization`), saturated without wind-up;
+5. ``kinematic`` with a wrist force (the carrying leader): the internal-force guard
+   (:class:`~.params.ForceGuardParams`) scales the command down while the reference pulls
+   against the carried object, so a partner that stops (or is e-stopped) stops the leader
+   within one tick, whatever the team messages' latency.
 """
 
 import math
@@ -99,6 +103,7 @@ class WholeBodyController:
         self._last_t = None
         self._task_integral = np.zeros(self.ik.m)
         self._mode: Optional[str] = None
+        self.guard_scale = 1.0     #: the force guard's scale of the last tick (1: free)
 
     def reset(self, q: Sequence[float]) -> None:
         """Start from configuration q: clear filters and integrals, hold q's yaw and placement."""
@@ -114,6 +119,7 @@ class WholeBodyController:
         self._qd_r = np.zeros(self.model.n_dof)
         self._last_t = None
         self._mode = None
+        self.guard_scale = 1.0
 
     # ----------------------------------------------------------------------------- helpers
     def _scale_velocity(self, qd: np.ndarray) -> Tuple[np.ndarray, bool]:
@@ -144,7 +150,8 @@ class WholeBodyController:
         :param f_obs: obstacle force in the world frame, shape (2,), N
         :param dt: time since the previous tick, s (> 0)
         :param mode: 'kinematic', 'dynamic' or 'comply'
-        :param f_wrist: force the carried object exerts on the end effector (comply), (2,), N
+        :param f_wrist: force the carried object exerts on the end effector, (2,), N: moves
+            the reference in ``comply``; feeds the internal-force guard in ``kinematic``
         :param closest_range: smallest sonar reading (an optional fuzzy input), m
         :raises ValueError: on a wrong mode, shape or time step
         """
@@ -204,12 +211,19 @@ class WholeBodyController:
 
         # 3-4. inverse kinematics, then velocity or torque commands
         tau = None
+        self.guard_scale = 1.0
         if mode == 'dynamic':
             res_v, res_a, tau, sat = self._dynamic(q, qd, task_ref, dt)
             qd_cmd = res_v.value
         else:
             res_v = self.ik.velocity(q, task_ref)
             qd_cmd, sat = self._scale_velocity(res_v.value)
+            if mode == 'kinematic' and f_wrist is not None:
+                fw = np.asarray(f_wrist, dtype=float)
+                if fw.shape != (2,) or not np.all(np.isfinite(fw)):
+                    raise ValueError(f'f_wrist: expected a finite (2,) force, got {f_wrist!r}')
+                self.guard_scale = self.params.force_guard.scale(fw, xd_r[:2])
+                qd_cmd = qd_cmd * self.guard_scale
         self._saturated_last = sat
         return ControlOutput(qd_cmd, self._twist_base(float(q[2]), qd_cmd), qd_cmd[3:].copy(),
                              tau, self.filter.impedance, x_r, bool(res_v.singular), bool(sat))

@@ -2,7 +2,8 @@
 """
 Perception node of one robot, sampling odom, joints, sonar and detections periodically.
 
-Subscribes ``odom``, ``joint_states``, ``sonar``, ``detections``; publishes ``obstacle_force``
+Subscribes ``odom``, ``joint_states``, ``sonar``, ``detections`` and ``behaviour_state`` (which
+object the behaviour layer works on: its echoes are not obstacles); publishes ``obstacle_force``
 (geometry_msgs/Vector3Stamped, map frame, N) and ``perception`` (JSON ``perception``) every
 ``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control library's law
 (:mod:`omni_mm.control.obstacle_force`), the VFH histogram its :mod:`omni_mm.control.vfh`.
@@ -74,6 +75,7 @@ class PerceptionNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joints, qos10)
         self.create_subscription(LaserScan, 'sonar', self._on_sonar, qos5)
         self.create_subscription(String, 'detections', self._on_detections, qos5)
+        self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos5)
         self.pub_force = self.create_publisher(Vector3Stamped, 'obstacle_force', qos10)
         self.pub_perception = self.create_publisher(String, 'perception', qos10)
         self.timer = self.create_timer(self.params.period_s, self._tick)
@@ -114,10 +116,21 @@ class PerceptionNode(Node):
         objects = tuple(ObjectSeen(
             object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
             grasp_points=tuple(tuple(p) for p in o['grasp_points']),
-            taken=tuple(bool(t) and not bool(m) for t, m in zip(o['taken'], o['mine'])))
+            taken=tuple(bool(t) and not bool(m) for t, m in zip(o['taken'], o['mine'])),
+            mine=any(bool(m) for m in o['mine']))
             for o in data['objects'])
         self.store.update('detections', float(data['stamp_s']),
                           Detections(stamp_s=float(data['stamp_s']), objects=objects))
+
+    def _on_behaviour(self, msg: String) -> None:
+        try:
+            data = payloads.decode('behaviour_state', msg.data)
+        except PayloadError as error:
+            self.dropped += 1
+            self.get_logger().warning(f'dropped behaviour_state ({self.dropped}): {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        self.store.set_engaged(data.get('object_id'))
 
     # ------------------------------------------------------------------ sampling
     def _tick(self) -> None:
