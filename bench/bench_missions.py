@@ -12,7 +12,9 @@ checked with the simulator's own validation (an impossible layout is redrawn), a
 Each report is classified: ``success`` or a failure class (below), so every failure is
 explained in the output. Prints one table and writes ``summary.json`` in ``--out``.
 
-Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall time-out, killed), ``no_report``,
+A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
+and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
+time-out, killed), ``no_report``,
 ``collision``, ``node_exited``, ``startup_timeout``, ``stalled``, ``interrupted``, ``error`` (the
 mission's outcomes), and for ``time_limit`` the least advanced object: ``not_found`` (nobody saw
 it), ``not_negotiated`` (seen, no team formed), ``not_delivered`` (a team formed, the transport
@@ -21,7 +23,7 @@ object's internal force exceeded ``--force-bound``.
 
 Run (the target is >= 95 % success, >= 20 seeds per family)::
 
-    .venv/bin/python bench/bench_missions.py --seeds 20 [--families a,b] [--composed]
+    .venv/bin/python bench/bench_missions.py --seeds 20 [--families a,b] [--processes]
     .venv/bin/python bench/bench_missions.py --dry-run   # only draw and validate the layouts
 
 It needs the ``mission`` executable (``.venv/bin/mission``); each run takes minutes of wall time
@@ -52,6 +54,8 @@ OBJECT_JITTER_M = 1.0
 OBJECT_YAW_JITTER_RAD = 0.6
 GOAL_JITTER_M = 0.5
 MAX_DRAWS = 50
+#: the end-to-end tests' simulator settings (coarser control step, as fast as possible)
+E2E_SIM_PARAMS = ('step_s:=0.05', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
 
 
 def randomised(data: Mapping[str, Any], rng: np.random.Generator) -> Dict[str, Any]:
@@ -113,7 +117,13 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
     if report is None:
         return 'no_report'
     if report.get('success'):
-        return 'success'
+        # delivered, but only a clean run counts: no collision, the force under its bound
+        hits = sum(int(r.get('collisions') or 0) for r in (report.get('robots') or {}).values())
+        over = any(o.get('max_internal_force_n', 0.0) > force_bound_n
+                   for o in (report.get('objects') or {}).values())
+        if not hits and not over:
+            return 'success'
+        return 'delivered' + ('+collision' if hits else '') + ('+force' if over else '')
     outcome = report.get('outcome', 'error')
     label = outcome
     if outcome == 'time_limit':
@@ -135,8 +145,8 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
 
 
 def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_timeout_s: float,
-            domain_id: int, time_limit_s: Optional[float]) -> Tuple[Optional[dict], Optional[int],
-                                                                    float]:
+            domain_id: int, time_limit_s: Optional[float],
+            sim_params: Tuple[str, ...] = ()) -> Tuple[Optional[dict], Optional[int], float]:
     """Run one mission; return (report or None, exit code or None when killed, wall s)."""
     report_path = out / f'{scenario.stem}.json'
     argv = [mission, '--scenario', str(scenario), '--seed', str(seed), '--report',
@@ -144,6 +154,8 @@ def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_
             '--log-dir', str(out / f'{scenario.stem}_logs')]
     if time_limit_s:
         argv += ['--time-limit', str(time_limit_s)]
+    for item in sim_params:
+        argv += ['--sim-param', item]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     start = time.monotonic()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -206,8 +218,12 @@ def main(argv=None) -> int:
                         help='internal force bound, N (see docs/team.md)')
     parser.add_argument('--target', type=float, default=0.95)
     parser.add_argument('--dry-run', action='store_true', help='draw and validate layouts only')
+    parser.add_argument('--sim-param', action='append', default=None, metavar='NAME:=VALUE',
+                        help='simulator parameter passed to mission (repeatable; default: the '
+                        'end-to-end tests\' ' + ' '.join(E2E_SIM_PARAMS) + ')')
     opts = parser.parse_args(argv)
-    mode = opts.mode or 'processes'
+    sim_params = tuple(opts.sim_param) if opts.sim_param is not None else E2E_SIM_PARAMS
+    mode = opts.mode or 'composed'
     families = [f.strip() for f in opts.families.split(',') if f.strip()]
     out = opts.out or Path(tempfile.mkdtemp(prefix='bench_missions_'))
     out.mkdir(parents=True, exist_ok=True)
@@ -230,7 +246,7 @@ def main(argv=None) -> int:
                              'sim_time_s': None, 'wall_s': 0.0, 'reason': 'layout only'})
                 continue
             report, code, wall = run_one(mission, scenario, seed, out, mode, opts.wall_timeout,
-                                         opts.domain_id, opts.time_limit)
+                                         opts.domain_id, opts.time_limit, sim_params)
             label = classify(report, code, opts.force_bound)
             rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
                          'sim_time_s': report.get('sim_time_s') if report else None,
@@ -238,7 +254,8 @@ def main(argv=None) -> int:
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
                   + (f'  ({rows[-1]["reason"]})' if label != 'success' else ''), flush=True)
     summary = summarise(rows)
-    (out / 'summary.json').write_text(json.dumps({'mode': mode, 'runs': rows,
+    (out / 'summary.json').write_text(json.dumps({'mode': mode, 'sim_params': sim_params,
+                                                 'runs': rows,
                                                  'families': summary}, indent=2))
     print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s}  failures')
     ok = True

@@ -364,3 +364,26 @@ def test_echo_damper_opposes_only_the_velocity_across_the_echoes():
     # turned by 90 degrees: the echoes are now along world x, the velocity (-0.2, 0.3) in map
     np.testing.assert_allclose(echo_damping_world(yawed, scan, 25.0, 0.8),
                                [2.0 * 25.0 * 0.2, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize('robot_y, side', [(-1.5, -1.0), (3.5, 1.0)])
+def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side(robot_y, side):
+    # a three-carrier bar along x: ends (4.2, 1) and (5.8, 1), middle (5, 1); the standoff of
+    # the middle point is beside the bar, on the robot's side (it used to be on the bar itself)
+    points = ((4.2, 1.0), (5.0, 1.0), (5.8, 1.0))
+    view = ObjectView(object_id='bar1', pose=(5.0, 1.0, 0.0), carriers=3, grasp_points=points,
+                      taken=(False, False, False), age_s=0.0, distance_m=3.0, nearest_free=1)
+    middle = dataclasses.replace(LEADER, grasp_index=1, grasp_point=points[1], role='follower',
+                                 partners=('robot2', 'robot3'), phase='approach')
+    m = machine()
+    pose = (5.3, robot_y, 0.0)
+    refs = [m.step(0.1 * k, snap(t=0.1 * k, pose=pose, objects=[view]), middle).reference
+            for k in range(3)]
+    assert m.state == 'approach'
+    target = np.array(refs[-1].base_target)
+    assert target[0] == pytest.approx(5.0, abs=1e-9)
+    assert side * (target[1] - 1.0) > 0.3            # across the axis, on the robot's side
+    # the side is kept even if the robot crosses over during the approach
+    m.step(0.4, snap(t=0.4, pose=(5.3, 2.0 - robot_y, 0.0), objects=[view]), middle)
+    assert np.array(m.step(0.5, snap(t=0.5, pose=(5.3, 2.0 - robot_y, 0.0), objects=[view]),
+                            middle).reference.base_target) == pytest.approx(target)

@@ -35,7 +35,8 @@ def _facts(criterion='all_delivered', objects=(('bar1', 1),)):
     return ScenarioFacts(name='tiny', source='tiny.yaml', seed=3, time_limit_s=20.0,
                          robots=('robot1', 'robot2'), objects=tuple(objects), goal=(8.0, 8.0),
                          goal_tolerance_m=0.5, criterion=criterion, world_size_m=(10.0, 10.0),
-                         obstacles=({'kind': 'circle', 'center': [5.0, 5.0], 'radius': 0.5,
+                         obstacles=({'id': 'pillar', 'kind': 'circle', 'center': [5.0, 5.0],
+                                     'radius': 0.5,
                                      'size': [0.0, 0.0], 'yaw': 0.0},),
                          object_poses=((3.0, 3.0, 0.0),)[:len(objects)],
                          object_lengths_m=(1.6,)[:len(objects)])
@@ -207,6 +208,25 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert [e['t_s'] for e in report['events']] == sorted(e['t_s'] for e in report['events'])
     png = draw(trace, report, tmp_path / 'm.png')
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
+
+
+def test_obstacles_of_scripted_events_are_recorded_and_drawn(tmp_path):
+    trace = MissionTrace(_facts())
+    pillar = {'id': 'pillar', 'kind': 'circle', 'center': [5.0, 5.0], 'radius': 0.5,
+              'size': [0.0, 0.0], 'yaw': 0.0}
+    door = {'id': 'door', 'kind': 'box', 'center': [6.0, 2.0], 'radius': 0.0,
+            'size': [0.3, 3.0], 'yaw': 0.5}
+    for k, obstacles in enumerate(([pillar], [pillar, door], [pillar, door], [pillar])):
+        trace.world_state(dict(_world_state(1.0 + k), obstacles=obstacles))
+    assert list(trace.scripted_obstacles) == ['door']
+    assert trace.scripted_obstacles['door']['gone'] is True
+    texts = [(e['t_s'], e['text']) for e in trace.events if e['kind'] == 'obstacle']
+    assert texts == [(2.0, 'obstacle door appeared'), (4.0, 'obstacle door removed')]
+    report = build_report(trace, outcome='time_limit', reason='x', wall_time_s=1.0,
+                          time_limit_s=20.0)
+    jsonschema.validate(report, _schema())
+    png = draw(trace, report, tmp_path / 'm.png')
+    assert png.stat().st_size > 20000
 
 
 @pytest.mark.parametrize('policy, collisions, t, expected', [

@@ -2,10 +2,12 @@
 """
 Team scenarios end to end through the real ``mission`` executable, as a user runs them.
 
-Each scenario runs once composed (the default: one ``agent`` process per robot). The outcome is
-read from the mission report: success, every object delivered, no collision, the internal force on
-every object below :data:`MAX_INTERNAL_FORCE_N`, role switches where the scenario forces them
-and none where nothing blocks, the robot not needed released (role ``none``).
+Every team scenario runs composed (the default: one ``agent`` process per robot), and some with
+one process per node (all with ``OMNI_MM_E2E_ALL_MODES=1``). The outcome is read from the
+mission report: success, every object delivered by as many carriers as it needs, no collision,
+the internal force on every object below :data:`MAX_INTERNAL_FORCE_N`, role switches where the
+scenario forces them and none where nothing blocks, the robot not needed released (role
+``none``).
 
 The simulator runs with ``step_s`` 0.05 s and ``physics_dt_s`` 0.005 s (``mission
 --sim-param``, as the single-robot e2e tests) so that the file fits its wall-time budget on a
@@ -18,6 +20,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+from typing import Optional
 
 import pytest
 
@@ -72,53 +75,83 @@ def _mission(ros_env, tmp_path: Path, scenario: str, processes: bool, timeout_s:
     return data
 
 
-def _check(data: dict, switch: bool) -> None:
+def _check(data: dict, switch: Optional[bool]) -> None:
     assert data['success'], data.get('reason')
     for oid, obj in data['objects'].items():
         assert obj['delivered'], f'{oid} not delivered'
         force = obj.get('max_internal_force_n')
         assert force is not None and force < MAX_INTERNAL_FORCE_N, (oid, force)
+        assert len(obj['carriers']) == obj['carriers_required'], (oid, obj['carriers'])
     for rid, robot in data['robots'].items():
         assert robot['collisions'] == 0, (rid, robot)
     switches = data['messages']['by_kind'].get('role_switch', 0)
     if switch:
-        assert switches >= 1
-    else:
+        assert switches >= 1, 'no role switch although the scenario blocks the leader'
+        assert any(e['kind'] == 'role_switch' for e in data['events'])
+    elif switch is not None:
         assert switches == 0, 'a role switch although nothing blocks the leader'
 
 
-# (scenario, a role switch is forced, wall-time bound of the run in s). Not here yet (see
-# docs/team.md, "End to end"): carry_through_obstacles (delivered without collision, but a
-# spurious role switch near the goal and a touch after the release), two_objects,
-# leader_blocked (the blocker appears on top of the leader), three_carrier_object.
+# (scenario, role switch: forced (True), none expected (False) or not asserted (None: the
+# leader may stall near an obstacle and hand over), wall-time bound of the run in s)
 SCENARIOS = [
     ('carry_bar_2robots', False, 150.0),
     ('three_robots_one_object', False, 150.0),
+    ('two_objects', None, 360.0),
+    ('carry_through_obstacles', None, 200.0),
+    ('leader_blocked', True, 300.0),
+    ('three_carrier_object', None, 200.0),
 ]
+#: run with one process per node too (every scenario when OMNI_MM_E2E_ALL_MODES=1; the full
+#: set takes about twice the composed runs' 8 minutes on a 2-core host)
+PROCESS_SCENARIOS = [s for s in SCENARIOS if os.environ.get('OMNI_MM_E2E_ALL_MODES') == '1'
+                     or s[0] in ('carry_bar_2robots', 'leader_blocked')]
 
 
-@pytest.mark.parametrize('scenario, switch, timeout_s', SCENARIOS,
-                         ids=[s[0] for s in SCENARIOS])
-def test_team_scenario_composed(ros_env, tmp_path, scenario, switch, timeout_s):
+def _run_checked(ros_env, tmp_path, scenario, processes, switch, timeout_s) -> dict:
     # One retry, reported: a watchdog trip (a node delayed by the host's scheduler past its
-    # deadline) stops one carrier a fraction of a second before the other and the bar is
-    # pulled past the force bound. Seen in 3 of 7 runs before the runner relaxed the watchdog
-    # time-outs of fast runs (docs/mission.md); not since. Two failures in a row fail.
+    # deadline) stops one carrier a fraction of a second before the other. Seen in 3 of 7
+    # runs before the runner relaxed the watchdog time-outs of fast runs (docs/mission.md);
+    # the leader's internal-force guard now bounds what such a stop does to the bar. Two
+    # failures in a row fail.
     failures = []
     for attempt in range(2):
         folder = tmp_path / f'attempt{attempt}'
         folder.mkdir()
         try:
-            data = _mission(ros_env, folder, scenario, False, timeout_s)
+            data = _mission(ros_env, folder, scenario, processes, timeout_s)
             _check(data, switch)
-            break
+            return data
         except AssertionError as error:
             failures.append(f'attempt {attempt}: {error}')
             print(failures[-1])
-    else:
-        pytest.fail('; '.join(failures))
+    pytest.fail('; '.join(failures))
+
+
+def _scenario_specific(scenario: str, data: dict) -> None:
     if scenario == 'three_robots_one_object':
         carriers = set(data['objects']['bar1']['carriers'])
         extra = set(data['robots']) - carriers
         assert len(carriers) == 2 and len(extra) == 1
         assert all(data['robots'][r]['role'] == 'none' for r in extra)
+    if scenario == 'two_objects':
+        # both bars, each by its own negotiated pair
+        assert all(len(o['carriers']) == 2 for o in data['objects'].values())
+    if scenario == 'leader_blocked':
+        kinds = [e['kind'] for e in data['events']]
+        assert 'obstacle' in kinds          # the pen did appear
+
+
+@pytest.mark.parametrize('scenario, switch, timeout_s', SCENARIOS,
+                         ids=[s[0] for s in SCENARIOS])
+def test_team_scenario_composed(ros_env, tmp_path, scenario, switch, timeout_s):
+    data = _run_checked(ros_env, tmp_path, scenario, False, switch, timeout_s)
+    _scenario_specific(scenario, data)
+
+
+@pytest.mark.parametrize('scenario, switch, timeout_s', PROCESS_SCENARIOS,
+                         ids=[s[0] for s in PROCESS_SCENARIOS])
+def test_team_scenario_processes(ros_env, tmp_path, scenario, switch, timeout_s):
+    data = _run_checked(ros_env, tmp_path, scenario, True, switch, 1.5 * timeout_s)
+    assert data['mode'] == 'processes'
+    _scenario_specific(scenario, data)

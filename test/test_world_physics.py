@@ -241,6 +241,22 @@ def test_scripted_event_adds_and_removes_obstacle():
     assert w.events_fired == ['wall', 'gone'] and w.obstacles == []
 
 
+def test_relative_event_box_is_placed_and_turned_in_the_object_to_goal_frame():
+    # goal straight up from the bar: the frame's x axis is world +y; a wall across it
+    events = [{'id': 'door', 'trigger': {'time_s': 0.1}, 'action': 'add_obstacle',
+               'obstacle': {'box': {'center': [0.0, 0.5], 'size': [0.2, 3.0], 'yaw': 0.0}},
+               'relative_to': {'object': 'bar1', 'ahead_m': 2.0, 'lateral_m': 0.0}}]
+    bar = {'id': 'bar1', 'pose': [5.0, 2.0, 0.0], 'length_m': 1.0, 'mass_kg': 3.0,
+           'carriers': 2}
+    w = World(scenario([(1.0, 1.0, 0.0)], objects=[bar], goal=(5.0, 9.0), events=events),
+              WorldParams())
+    run(w, 6)
+    door = w.obstacles[-1]
+    # 2.0 ahead (+y), 0.5 to the left of the frame (-x)
+    assert door.center == pytest.approx((4.5, 4.0))
+    assert door.yaw == pytest.approx(math.pi / 2)
+
+
 def _sonar_driven_run(seed, steps=60):
     """Run a trivial sonar-reactive controller; return the world_state JSON sequence."""
     obstacles = [{'id': 'pillar', 'circle': {'center': [4.5, 5.0], 'radius': 0.4}}]

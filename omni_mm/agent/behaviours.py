@@ -177,6 +177,15 @@ class ActionSelectionParams:
                                        'moved this much', unit='m', low=0.0, dynamic=True)
     carry_plan: bool = param(True, 'the carrying leader follows a planned path around the '
                              'remembered echoes to the goal (false: straight)', dynamic=True)
+    carry_back_cos: float = param(0.7, 'a carrying leader whose way points back along the '
+                                  'object (cosine to the partners\' side above this) holds and '
+                                  'reports blocked: it does not push its partners, the lead '
+                                  'changes hands (above 1: never)', low=-1.0, high=1.01,
+                                  dynamic=True)
+    lead_out_m: float = param(3.0, 'a robot taking over the lead first leads the team this far '
+                              'straight away from its partners (out of what blocked the old '
+                              'leader), then plans to the goal', unit='m', low=0.0,
+                              dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field and the lengths of the optional points."""
@@ -310,8 +319,14 @@ class _Memory:
     carry_offset: Optional[np.ndarray] = None
     carry_stalled: bool = False
     carry_yaw: Optional[Tuple[float, float]] = None
+    carry_backward: bool = False    # the leader's way goes back through its partners: holds
+    lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
+    lead_out_pending: bool = False
     approach_final: bool = False
     approach_via: Optional[Tuple[float, float]] = None
+    object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
+    grasp_interior: bool = False    # the grasp point is not an end (objects of N >= 3)
+    approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
     release_back: Optional[Tuple[float, Tuple[float, float]]] = None
     last_bearing: float = 0.0
     echo_map: Optional[EchoMap] = None
@@ -471,6 +486,7 @@ class BehaviourMachine:
                 want = 'carry' if assignment.role == 'leader' else 'comply'
                 if want != m.state:
                     self._go(t, want, f'role switched to {assignment.role}')
+                    m.lead_out_pending = want == 'carry' and self.params.lead_out_m > 0.0
             release = (team and assignment.phase == 'release') or (
                 not team and self._delivered(percept))
             if team and assignment.phase == 'release':
@@ -525,9 +541,10 @@ class BehaviourMachine:
             m.ref_xy = None
         if state == 'carry':
             m.carry_offset = None
-        m.carry_stalled = False
+        m.carry_stalled = m.carry_backward = False
+        m.lead_out, m.lead_out_pending = None, False
         if state == 'approach':
-            m.approach_final, m.approach_via = False, None
+            m.approach_final, m.approach_via, m.approach_side = False, None, None
         m.release_back = None
         if state not in ('carry', 'comply'):
             m.carry_yaw = None
@@ -563,8 +580,18 @@ class BehaviourMachine:
         obj = self._object(percept, object_id)
         if obj is not None:
             m.object_centre = (obj.pose[0], obj.pose[1])
+            self._object_geometry(obj)
             if m.grasp_point is None and index is not None and index < len(obj.grasp_points):
                 m.grasp_point = tuple(obj.grasp_points[index])
+
+    def _object_geometry(self, obj: ObjectView) -> None:
+        """Keep the object's axis and whether the grasp point is an end or between them."""
+        m = self.m
+        pts = obj.grasp_points
+        axis = _unit(np.array(pts[-1], dtype=float) - np.array(pts[0], dtype=float)) \
+            if len(pts) >= 2 else np.zeros(2)
+        m.object_axis = (float(axis[0]), float(axis[1])) if axis.any() else None
+        m.grasp_interior = m.grasp_index is not None and 0 < m.grasp_index < len(pts) - 1
 
     def _refresh_object(self, percept: PerceptionSnapshot) -> None:
         m = self.m
@@ -574,6 +601,7 @@ class BehaviourMachine:
         if obj is None:
             return
         m.object_centre = (obj.pose[0], obj.pose[1])
+        self._object_geometry(obj)
         if m.grasp_index is not None and m.grasp_index < len(obj.grasp_points):
             if m.state in ('approach', 'at_end', 'grasp') or m.grasp_point is None:
                 m.grasp_point = tuple(obj.grasp_points[m.grasp_index])
@@ -672,11 +700,21 @@ class BehaviourMachine:
             return goal + m.carry_offset
         return None
 
-    def _standoff(self) -> np.ndarray:
+    def _standoff(self, pos: Optional[np.ndarray] = None) -> np.ndarray:
+        """
+        Return where the platform stands to grasp: beyond an end along the object's axis, or
+        for a point between the ends (N >= 3 carriers) across the axis, on the side of the
+        robot (chosen once per approach from ``pos``, so the straight way never crosses it).
+        """
         m, p = self.m, self.params
         gp = np.array(m.grasp_point)
         centre = np.array(m.object_centre) if m.object_centre is not None else None
         out = _unit(gp - centre) if centre is not None else np.zeros(2)
+        if (m.grasp_interior or not out.any()) and m.object_axis is not None:
+            normal = np.array([-m.object_axis[1], m.object_axis[0]])
+            if m.approach_side is None and pos is not None:
+                m.approach_side = 1.0 if float(normal @ (pos - gp)) >= 0.0 else -1.0
+            out = normal * (m.approach_side or 1.0)
         if not out.any():
             out = np.array([-1.0, 0.0])
         standoff = p.standoff_m or float(np.linalg.norm(m.ee_offset_base))
@@ -696,8 +734,8 @@ class BehaviourMachine:
                 return np.array(m.approach_via)
             m.approach_via, m.approach_final = None, True   # beside the end: then straight
             return standoff
-        if m.object_centre is None or m.grasp_point is None:
-            return standoff
+        if m.object_centre is None or m.grasp_point is None or m.grasp_interior:
+            return standoff     # an interior point's standoff is on the robot's side
         gp, centre = np.array(m.grasp_point), np.array(m.object_centre)
         far = 2.0 * centre - gp
         if _segment_gap(pos, standoff, gp, far) >= p.approach_clearance_m:
@@ -773,7 +811,8 @@ class BehaviourMachine:
         if m.state == 'carry':
             # a carrying leader does not manoeuvre alone with the object: it reports no
             # progress (the team switches roles) and keeps following its planned way
-            m.carry_stalled = not near and m.progress.stalled(t, p.progress_window_s)
+            m.carry_stalled = m.carry_backward or (
+                not near and m.progress.stalled(t, p.progress_window_s))
             m.at_target = near
             return
         if near or not m.progress.stalled(t, p.progress_window_s):
@@ -952,7 +991,7 @@ class BehaviourMachine:
             return self._track_base(t, percept, base_goal, speed, mode, None)
         elif m.state == 'approach' and m.grasp_point is not None:
             ee_target = np.array(m.grasp_point)
-            standoff = self._standoff()
+            standoff = self._standoff(pos)
             dist = float(np.linalg.norm(ee_target - ee))
             speed = p.approach_speed_mps if dist < p.approach_radius_m else p.cruise_speed_mps
             heading = math.atan2(ee_target[1] - standoff[1], ee_target[0] - standoff[0])
@@ -976,7 +1015,35 @@ class BehaviourMachine:
                 # the leader: a planned way to the goal for its platform, the arm placement
                 # turning with the object (formation), slow near echoes
                 m.theta_d = self._formation_theta(percept)
+                back = self._partners_side(percept)
+                if m.lead_out_pending and back is not None:
+                    out = pos - p.lead_out_m * back
+                    m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
+                    m.reason = f'new leader: out {p.lead_out_m} m away from the partners first'
+                if m.lead_out is not None and float(np.linalg.norm(
+                        np.array(m.lead_out) - pos)) <= p.standoff_reached_m:
+                    m.lead_out = None
+                if m.lead_out is not None:
+                    goal = self._via(t, pos, np.array(m.lead_out)) if p.carry_plan \
+                        else np.array(m.lead_out)
+                    return self._track_base(t, percept, goal, speed * self._speed_ratio(percept),
+                                            mode, base_target)
                 goal = self._via(t, pos, base_target) if p.carry_plan else base_target
+                way = goal - pos
+                far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
+                # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
+                # the leader stop and go tick by tick
+                limit = p.carry_back_cos - (0.3 if m.carry_backward else 0.0)
+                m.carry_backward = bool(
+                    far and back is not None and float(np.linalg.norm(way)) > 1e-6
+                    and float(_unit(way) @ back) > limit)
+                if m.carry_backward:
+                    # the way goes back through the partners: hold (do not push them), report
+                    # blocked; the partner on that side, whose way it is, takes the lead
+                    m.carry_stalled = True
+                    m.reason = 'the way to the goal goes back through the partners: holding'
+                    m.base_ref = pos.copy()
+                    return self._track_base(t, percept, pos, 0.0, mode, base_target)
                 speed *= self._speed_ratio(percept)
                 return self._track_base(t, percept, goal, speed, mode, base_target)
             if m.state in PLANNED:
@@ -989,6 +1056,14 @@ class BehaviourMachine:
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _partners_side(self, percept: PerceptionSnapshot) -> Optional[np.ndarray]:
+        """Return the unit direction from this carrier's end effector to the object centre."""
+        m = self.m
+        if m.object_centre is None or percept.ee is None:
+            return None
+        side = _unit(np.array(m.object_centre, dtype=float) - np.array(percept.ee, dtype=float))
+        return side if side.any() else None
 
     def _via(self, t: float, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
         """

@@ -52,17 +52,20 @@ def _world(ax, trace: MissionTrace) -> None:
         ax.add_patch(patches.Rectangle((0, 0), w, h, fill=False, lw=1.5, ec='0.3'))
         ax.set_xlim(-0.5, w + 0.5)
         ax.set_ylim(-0.5, h + 0.5)
-    for ob in facts.obstacles:
+    scripted = tuple(getattr(trace, 'scripted_obstacles', {}).values())
+    for ob in tuple(facts.obstacles) + scripted:
+        # obstacles of scripted events hatched (pale once removed again)
+        style = {'color': '0.55'} if ob not in scripted else {
+            'fc': '0.85' if ob.get('gone') else '0.7', 'ec': '0.4', 'hatch': '//'}
         if ob['kind'] == 'circle':
-            ax.add_patch(patches.Circle(ob['center'], ob['radius'], color='0.55'))
+            ax.add_patch(patches.Circle(ob['center'], ob['radius'], **style))
         else:
             sx, sy = ob['size']
             cx, cy = ob['center']
             yaw = ob['yaw']
             corner = (cx - (sx * math.cos(yaw) - sy * math.sin(yaw)) / 2,
                       cy - (sx * math.sin(yaw) + sy * math.cos(yaw)) / 2)
-            ax.add_patch(patches.Rectangle(corner, sx, sy, angle=math.degrees(yaw),
-                                           color='0.55'))
+            ax.add_patch(patches.Rectangle(corner, sx, sy, angle=math.degrees(yaw), **style))
     gx, gy = facts.goal
     ax.add_patch(patches.Circle((gx, gy), facts.goal_tolerance_m, fill=False, ls='--',
                                 ec='tab:green', lw=1.5))

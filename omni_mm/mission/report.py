@@ -193,6 +193,9 @@ class MissionTrace:
         self.trips: List[Tuple[float, str]] = []
         self._next_sample_s = 0.0
         self._extra_ws: Dict[str, Any] = {}
+        #: obstacles that appeared during the run (scripted events), by id, as last seen
+        self.scripted_obstacles: Dict[str, Mapping[str, Any]] = {}
+        self._static_ids = {ob.get('id') for ob in facts.obstacles}
 
     # --- ingestion ---
 
@@ -224,6 +227,19 @@ class MissionTrace:
         for key in ('step', 'events_fired'):
             if key in ws:
                 self._extra_ws[key] = ws[key]
+        obstacles = ws.get('obstacles')
+        if isinstance(obstacles, list):
+            now = set()
+            for ob in obstacles:
+                if isinstance(ob, Mapping) and ob.get('id') not in self._static_ids:
+                    now.add(ob.get('id'))
+                    if ob.get('id') not in self.scripted_obstacles:
+                        self._event('obstacle', f'obstacle {ob.get("id")} appeared')
+                    self.scripted_obstacles[ob.get('id')] = ob
+            for oid in [o for o in self.scripted_obstacles if o not in now and
+                        not self.scripted_obstacles[o].get('gone')]:
+                self.scripted_obstacles[oid] = dict(self.scripted_obstacles[oid], gone=True)
+                self._event('obstacle', f'obstacle {oid} removed')
         if self.sim_time_s + 1e-9 >= self._next_sample_s:
             self._sample()
             self._next_sample_s = self.sim_time_s + self.trace_period_s

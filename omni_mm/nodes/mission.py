@@ -223,7 +223,7 @@ def _facts(path: str, criterion: Optional[str]) -> ScenarioFacts:
         [o.carriers for o in sc.objects], len(sc.robots))
     if chosen == 'all_delivered' and not sc.objects:
         raise UsageError(f'{sc.source}: success criterion all_delivered needs objects')
-    obstacles = tuple({'kind': o.kind, 'center': list(o.center), 'radius': o.radius,
+    obstacles = tuple({'id': o.id, 'kind': o.kind, 'center': list(o.center), 'radius': o.radius,
                        'size': list(o.size), 'yaw': o.yaw} for o in sc.obstacles)
     return ScenarioFacts(
         name=sc.name, source=str(Path(sc.source).resolve()), seed=sc.seed,

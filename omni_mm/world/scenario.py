@@ -74,8 +74,9 @@ class Event:
     """
     A scripted event: add or remove an obstacle at a time or after an object is lifted.
 
-    With ``relative_to_object`` the obstacle centre is an offset ``(ahead_m, lateral_m)`` in the
-    frame whose x axis points from that object's centre to the goal, taken when the event fires.
+    With ``relative_to_object`` the obstacle is placed in the frame whose x axis points from
+    that object's centre to the goal, taken when the event fires: its centre at ``(ahead_m,
+    lateral_m)`` plus its own ``center``, a box's ``yaw`` measured from that x axis.
     """
 
     id: str  # noqa: A003

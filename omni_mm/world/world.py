@@ -568,7 +568,10 @@ class World:
                 norm = float(np.linalg.norm(to_goal))
                 u = to_goal / norm if norm > 1e-9 else np.array([1.0, 0.0])
                 v = np.array([-u[1], u[0]])
-                center = bar.pose[:2] + ev.ahead_m * u + ev.lateral_m * v + center
+                # the offset and the box's own centre and yaw are in the object->goal frame
+                center = bar.pose[:2] + (ev.ahead_m + center[0]) * u \
+                    + (ev.lateral_m + center[1]) * v
+                ob = dataclasses.replace(ob, yaw=float(ob.yaw + math.atan2(u[1], u[0])))
             self.obstacles.append(dataclasses.replace(ob, id=ev.id,
                                                       center=(float(center[0]),
                                                               float(center[1]))))
