@@ -220,7 +220,7 @@ def main(argv=None) -> int:
     parser.add_argument('--dry-run', action='store_true', help='draw and validate layouts only')
     parser.add_argument('--sim-param', action='append', default=None, metavar='NAME:=VALUE',
                         help='simulator parameter passed to mission (repeatable; default: the '
-                        'end-to-end tests\' ' + ' '.join(E2E_SIM_PARAMS) + ')')
+                        "end-to-end tests' " + ' '.join(E2E_SIM_PARAMS) + ')')
     opts = parser.parse_args(argv)
     sim_params = tuple(opts.sim_param) if opts.sim_param is not None else E2E_SIM_PARAMS
     mode = opts.mode or 'composed'
@@ -254,9 +254,8 @@ def main(argv=None) -> int:
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
                   + (f'  ({rows[-1]["reason"]})' if label != 'success' else ''), flush=True)
     summary = summarise(rows)
-    (out / 'summary.json').write_text(json.dumps({'mode': mode, 'sim_params': sim_params,
-                                                 'runs': rows,
-                                                 'families': summary}, indent=2))
+    (out / 'summary.json').write_text(json.dumps(
+        {'mode': mode, 'sim_params': sim_params, 'runs': rows, 'families': summary}, indent=2))
     print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s}  failures')
     ok = True
     for family, fam in summary.items():

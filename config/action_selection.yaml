@@ -58,3 +58,5 @@
     carry_mask_m: 1.1           # carrying: echoes this close to a partner's grasp point are it
     carry_offset_step_m: 0.4    # leader's platform target renewed when its place moved this, m
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
+    carry_back_cos: 0.7         # a leader whose way points back through its partners holds
+    lead_out_m: 3.0             # a new leader first leads this far away from its partners, m

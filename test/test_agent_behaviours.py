@@ -384,6 +384,7 @@ def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side
     assert target[0] == pytest.approx(5.0, abs=1e-9)
     assert side * (target[1] - 1.0) > 0.3            # across the axis, on the robot's side
     # the side is kept even if the robot crosses over during the approach
-    m.step(0.4, snap(t=0.4, pose=(5.3, 2.0 - robot_y, 0.0), objects=[view]), middle)
-    assert np.array(m.step(0.5, snap(t=0.5, pose=(5.3, 2.0 - robot_y, 0.0), objects=[view]),
-                            middle).reference.base_target) == pytest.approx(target)
+    crossed = (5.3, 2.0 - robot_y, 0.0)
+    m.step(0.4, snap(t=0.4, pose=crossed, objects=[view]), middle)
+    later = m.step(0.5, snap(t=0.5, pose=crossed, objects=[view]), middle).reference
+    assert np.array(later.base_target) == pytest.approx(target)

@@ -178,7 +178,7 @@ class ActionSelectionParams:
     carry_plan: bool = param(True, 'the carrying leader follows a planned path around the '
                              'remembered echoes to the goal (false: straight)', dynamic=True)
     carry_back_cos: float = param(0.7, 'a carrying leader whose way points back along the '
-                                  'object (cosine to the partners\' side above this) holds and '
+                                  "object (cosine to the partners' side above this) holds and "
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
@@ -702,9 +702,11 @@ class BehaviourMachine:
 
     def _standoff(self, pos: Optional[np.ndarray] = None) -> np.ndarray:
         """
-        Return where the platform stands to grasp: beyond an end along the object's axis, or
-        for a point between the ends (N >= 3 carriers) across the axis, on the side of the
-        robot (chosen once per approach from ``pos``, so the straight way never crosses it).
+        Return where the platform stands to grasp.
+
+        Beyond an end along the object's axis; for a point between the ends (N >= 3 carriers)
+        across the axis, on the side of the robot (chosen once per approach from ``pos``, so
+        the straight way never crosses the object).
         """
         m, p = self.m, self.params
         gp = np.array(m.grasp_point)
