@@ -11,6 +11,7 @@ from nav_msgs.msg import Odometry
 from omni_mm.agent.perception import Joints, Odom, perceive, PerceptionParams, ReactionStore
 from omni_mm.io import payloads
 import pytest
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -56,7 +57,7 @@ class Collect:
 def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, executor):
     from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
     node = ImpedanceControlNode(context=ros_context, namespace=NS)
-    peer = node.__class__.__mro__[1]('fake_sim', context=ros_context)   # a plain Node
+    peer = Node('fake_sim', context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
     cmds = Collect(peer, JointState, f'{NS}/joint_commands')
@@ -101,7 +102,7 @@ def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, 
 def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
     from omni_mm.nodes.perception_node import PerceptionNode
     node = PerceptionNode(context=ros_context, namespace=NS)
-    peer = node.__class__.__mro__[1]('fake_sim', context=ros_context)
+    peer = Node('fake_sim', context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
     forces = Collect(peer, Vector3Stamped, f'{NS}/obstacle_force')
@@ -143,7 +144,7 @@ def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, e
     from omni_mm.nodes.action_selection_node import ActionSelectionNode
     node = ActionSelectionNode(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter('goal_xy', value=[5.0, 1.0])])
-    peer = node.__class__.__mro__[1]('fake_perception', context=ros_context)
+    peer = Node('fake_perception', context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
     refs = Collect(peer, String, f'{NS}/reference')

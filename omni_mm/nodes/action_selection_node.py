@@ -20,6 +20,7 @@ from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.perception_node import robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
@@ -75,7 +76,7 @@ def scenario_params(params: ActionSelectionParams, scenario: str) -> ActionSelec
     return dataclasses.replace(params, **changes)
 
 
-class ActionSelectionNode(Node):
+class ActionSelectionNode(AgentNodeTools, Node):
     """Behaviour layer (the thesis' action module) of one robot."""
 
     def __init__(self, **kwargs) -> None:
@@ -106,7 +107,7 @@ class ActionSelectionNode(Node):
         self.timer = self.create_timer(self.params.period_s, self._tick)
         self.percept = None
         self.assignment: Optional[Assignment] = None
-        self.dropped = 0
+        self.dropped: Dict[str, int] = {}
         self.seq = 0
         self.state: Optional[Dict[str, Any]] = None
         self._pending = None
@@ -115,11 +116,6 @@ class ActionSelectionNode(Node):
         self.params = params
         self.machine.set_params(params)
         self.get_logger().info('parameters changed')
-
-    def _drop(self, what: str, error: Exception) -> None:
-        self.dropped += 1
-        self.get_logger().warning(f'dropped {what} ({self.dropped}): {error}',
-                                  throttle_duration_sec=5.0)
 
     def _on_perception(self, msg: String) -> None:
         try:
@@ -152,9 +148,6 @@ class ActionSelectionNode(Node):
     def _claimed(self, now: float) -> frozenset:
         fresh = {o for o, s in self.team_seen.items() if now - s <= CLAIM_MEMORY_S}
         return frozenset(fresh | self.team_done)
-
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def _tick(self) -> None:
         if self.percept is None:

@@ -14,7 +14,7 @@ is stale or idle, it sends zero velocities.
 import dataclasses
 import math
 import sys
-from typing import Optional
+from typing import Dict, Optional
 
 from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -28,6 +28,7 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.perception_node import stamp_s, yaw_of
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
@@ -38,7 +39,7 @@ from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
 AXLES = ('axle_1', 'axle_2', 'axle_3')
 
 
-class ImpedanceControlNode(Node):
+class ImpedanceControlNode(AgentNodeTools, Node):
     """Whole-body impedance controller and actuator interface of one robot."""
 
     def __init__(self, **kwargs) -> None:
@@ -79,7 +80,7 @@ class ImpedanceControlNode(Node):
         self.last_impedance_s = -math.inf
         self.mode = 'stop'
         self.answered = 0
-        self.dropped = 0
+        self.dropped: Dict[str, int] = {}
         self.errors = 0
         self.timer = None
         if self.params.trigger == 'timer':
@@ -102,16 +103,11 @@ class ImpedanceControlNode(Node):
         self.get_logger().info('parameters changed: controller rebuilt')
 
     # ------------------------------------------------------------------ inputs
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _on_reference(self, msg: String) -> None:
         try:
             ref = reference_from_payload(payloads.decode('reference', msg.data))
         except PayloadError as error:
-            self.dropped += 1
-            self.get_logger().warning(f'dropped reference ({self.dropped}): {error}',
-                                      throttle_duration_sec=5.0)
+            self._drop('reference', error)
             return
         if self.reference is None or ref.mode != self.reference.mode:
             self.need_reset = self.need_reset or self.reference is None

@@ -23,6 +23,7 @@ from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.node_tools import AgentNodeTools, LOG_THROTTLE_S
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rcl_interfaces.msg import ParameterDescriptor
@@ -31,7 +32,6 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 TEAM_TOPIC = '/team/messages'
-LOG_THROTTLE_S = 5.0
 
 
 def team_qos() -> QoSProfile:
@@ -103,7 +103,7 @@ def decode_behaviour(text: str) -> Dict[str, Any]:
     return data
 
 
-class NegotiationNode(Node):
+class NegotiationNode(AgentNodeTools, Node):
     """Team negotiation of one robot (see the module documentation)."""
 
     def __init__(self, **kwargs) -> None:
@@ -132,14 +132,6 @@ class NegotiationNode(Node):
                                + (f', goal {self.params.goal}' if self.params.goal else ''))
 
     # ------------------------------------------------------------------ plumbing
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _drop(self, what: str, error: Exception) -> None:
-        self.dropped[what] = self.dropped.get(what, 0) + 1
-        self.get_logger().warning(f'dropped {what} ({self.dropped[what]}): {error}',
-                                  throttle_duration_sec=LOG_THROTTLE_S)
-
     def _flush(self) -> None:
         """Publish the core's outbox and the assignment if it changed; log its events."""
         for message in self.core.take_outbox():

@@ -11,7 +11,7 @@ object the behaviour layer works on: its echoes are not obstacles); publishes ``
 
 import math
 import sys
-from typing import Optional
+from typing import Dict, Optional
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -25,6 +25,7 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -47,7 +48,7 @@ def robot_id_of(node: Node, configured: str) -> str:
     return configured or node.get_namespace().strip('/').split('/')[-1] or 'robot'
 
 
-class PerceptionNode(Node):
+class PerceptionNode(AgentNodeTools, Node):
     """Perception and reaction module of one robot."""
 
     def __init__(self, **kwargs) -> None:
@@ -68,7 +69,7 @@ class PerceptionNode(Node):
         self._law = lambda r, b: obstacle_force(r, b, 0.0, obstacle).force_base
         self._histogram = lambda r, b, yaw: polar_histogram(r, b, yaw, vfh)
         self.store = ReactionStore(self.params)
-        self.dropped = 0
+        self.dropped: Dict[str, int] = {}
         qos10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         qos5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos10)
@@ -80,9 +81,6 @@ class PerceptionNode(Node):
         self.pub_perception = self.create_publisher(String, 'perception', qos10)
         self.timer = self.create_timer(self.params.period_s, self._tick)
         self.last: Optional[object] = None
-
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ inputs
     def _on_odom(self, msg: Odometry) -> None:
@@ -109,9 +107,7 @@ class PerceptionNode(Node):
         try:
             data = payloads.decode('detections', msg.data)
         except PayloadError as error:
-            self.dropped += 1
-            self.get_logger().warning(f'dropped detections ({self.dropped}): {error}',
-                                      throttle_duration_sec=5.0)
+            self._drop('detections', error)
             return
         objects = tuple(ObjectSeen(
             object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
@@ -126,9 +122,7 @@ class PerceptionNode(Node):
         try:
             data = payloads.decode('behaviour_state', msg.data)
         except PayloadError as error:
-            self.dropped += 1
-            self.get_logger().warning(f'dropped behaviour_state ({self.dropped}): {error}',
-                                      throttle_duration_sec=5.0)
+            self._drop('behaviour_state', error)
             return
         self.store.set_engaged(data.get('object_id'))
 

@@ -31,6 +31,7 @@ from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.negotiation_node import (declare_params, decode_behaviour, latched_qos,
                                             robot_id_of, team_qos, TEAM_TOPIC)
+from omni_mm.nodes.node_tools import AgentNodeTools, LOG_THROTTLE_S
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rclpy.node import Node
@@ -49,10 +50,9 @@ STREAM_TYPES = {
 #: behaviour states in which the robot is expected to make progress
 MOVING_STATES = ('fix_target', 'search', 'approach', 'carry')
 LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
-LOG_THROTTLE_S = 5.0
 
 
-class WatchdogNode(Node):
+class WatchdogNode(AgentNodeTools, Node):
     """Malfunction detector of one robot (see the module documentation)."""
 
     def __init__(self, **kwargs) -> None:
@@ -89,14 +89,6 @@ class WatchdogNode(Node):
         self.get_logger().info(
             f'watching {", ".join(self.params.streams) or "no stream"} of {self.robot}; '
             f'worst detection latency {self.params.worst_latency_s:.3f} s')
-
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _drop(self, what: str, error: Exception) -> None:
-        self.dropped[what] = self.dropped.get(what, 0) + 1
-        self.get_logger().warning(f'dropped {what} ({self.dropped[what]}): {error}',
-                                  throttle_duration_sec=LOG_THROTTLE_S)
 
     # ------------------------------------------------------------------ inputs
     def _heard_cb(self, stream: str):
