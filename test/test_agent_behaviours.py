@@ -388,3 +388,47 @@ def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side
     m.step(0.4, snap(t=0.4, pose=crossed, objects=[view]), middle)
     later = m.step(0.5, snap(t=0.5, pose=crossed, objects=[view]), middle).reference
     assert np.array(later.base_target) == pytest.approx(target)
+
+
+def _carrying_leader(goal, **memory):
+    # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
+    m = machine(carry_plan=False)
+    fields = dict(object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+                  object_centre=(4.4, 1.0), grasped=True)
+    fields.update(memory)
+    at(m, 'carry', **fields)
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
+    out = None
+    for k in range(4):
+        out = m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0),
+                                         objects=[view]), leader)
+    return m, out
+
+
+def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_reports_it():
+    m, out = _carrying_leader(goal=(9.0, 1.0))          # the way is through the partner
+    assert m.state == 'carry' and out.state['progress_ok'] is False
+    assert 'back through the partners' in out.state['reason']
+    assert out.reference.xd_d == (0.0, 0.0)
+    m, out = _carrying_leader(goal=(-5.0, 1.0))         # the way is away from it: leads
+    assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
+    # once the lead has changed hands in this transport, the leader leads on its own way
+    m, out = _carrying_leader(goal=(9.0, 1.0), took_over=True)
+    assert out.state['progress_ok'] is True and out.reference.xd_d[0] > 0.05
+
+
+def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
+    m = machine(carry_plan=False, lead_out_m=2.0)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
+    out = m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
+    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
+    assert m.state == 'carry' and m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert out.reference.xd_d[0] < -0.05 and 'away from the partners' in m.m.reason
