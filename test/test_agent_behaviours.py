@@ -393,8 +393,8 @@ def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side
 def _carrying_leader(goal, **memory):
     # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
     m = machine(carry_plan=False)
-    fields = dict(object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-                  object_centre=(4.4, 1.0), grasped=True)
+    fields = {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': (3.6, 1.0),
+              'object_centre': (4.4, 1.0), 'grasped': True}
     fields.update(memory)
     at(m, 'carry', **fields)
     view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
