@@ -415,9 +415,6 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
     assert out.reference.xd_d == (0.0, 0.0)
     m, out = _carrying_leader(goal=(-5.0, 1.0))         # the way is away from it: leads
     assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
-    # once the lead has changed hands in this transport, the leader leads on its own way
-    m, out = _carrying_leader(goal=(9.0, 1.0), took_over=True)
-    assert out.state['progress_ok'] is True and out.reference.xd_d[0] > 0.05
 
 
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
@@ -432,3 +429,10 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     assert m.state == 'carry' and m.m.lead_out == pytest.approx((1.0, 1.0))
     assert out.reference.xd_d[0] < -0.05 and 'away from the partners' in m.m.reason
+    # the lead coming back to it later in the same transport: no second lead-out
+    m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[view]),
+           dataclasses.replace(leader, role='follower'))
+    assert m.state == 'comply'
+    m.step(1.3, snap(t=1.3, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
+    m.step(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
+    assert m.state == 'carry' and m.m.lead_out is None

@@ -3,7 +3,9 @@
 name: two_objects
 description: >-
   THESIS ch. VI: three robots and two two-carrier bars; conflicts over ends are resolved
-  deterministically, one pair carries first and the bars are delivered one after the other.
+  deterministically, one pair carries first and the bars are delivered one after the other,
+  side by side in the delivery area (the first bar on the floor is an obstacle to the second
+  team).
 seed: 1
 time_limit_s: 400
 world:
@@ -17,4 +19,4 @@ robots:
 objects:
   - {id: bar1, pose: [6.0, 3.0, 0.0], length_m: 1.6, mass_kg: 6.0, carriers: 2}
   - {id: bar2, pose: [3.0, 7.0, 1.2], length_m: 1.4, mass_kg: 5.0, carriers: 2}
-goal: {position: [10.0, 10.0], tolerance_m: 0.6}
+goal: {position: [10.0, 10.0], tolerance_m: 1.5}   # a delivery area: room for both bars

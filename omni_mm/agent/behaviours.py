@@ -177,14 +177,15 @@ class ActionSelectionParams:
                                        'moved this much', unit='m', low=0.0, dynamic=True)
     carry_plan: bool = param(True, 'the carrying leader follows a planned path around the '
                              'remembered echoes to the goal (false: straight)', dynamic=True)
-    carry_back_cos: float = param(0.7, "a transport's first leader whose way points back "
-                                  "along the object (cosine to the partners' side above this) "
-                                  'holds and reports blocked: it does not push its partners, '
-                                  'the lead changes hands (above 1: never)', low=-1.0, high=1.01,
+    carry_back_cos: float = param(0.7, 'a carrying leader whose way points back along the '
+                                  "object (cosine to the partners' side above this) holds and "
+                                  'reports blocked: it does not push its partners, the lead '
+                                  'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
-    lead_out_m: float = param(3.0, 'a robot taking over the lead first leads the team this far '
-                              'straight away from its partners (out of what blocked the old '
-                              'leader), then plans to the goal', unit='m', low=0.0,
+    lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
+                              'the team this far straight away from its partners (out of what '
+                              'blocked the old leader), then plans to the goal', unit='m',
+                              low=0.0,
                               dynamic=True)
 
     def __post_init__(self) -> None:
@@ -322,7 +323,7 @@ class _Memory:
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
-    took_over: bool = False         # this transport changed leaders: no more holding back
+    took_over: bool = False         # this transport changed leaders once: no more lead-out
     approach_final: bool = False
     approach_via: Optional[Tuple[float, float]] = None
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
@@ -487,7 +488,10 @@ class BehaviourMachine:
                 want = 'carry' if assignment.role == 'leader' else 'comply'
                 if want != m.state:
                     self._go(t, want, f'role switched to {assignment.role}')
-                    m.lead_out_pending = want == 'carry' and self.params.lead_out_m > 0.0
+                    # the lead-out only at the transport's first change of leader: later ones
+                    # would undo each other when the carriers' plans disagree about the way
+                    m.lead_out_pending = want == 'carry' and self.params.lead_out_m > 0.0 \
+                        and not m.took_over
                     m.took_over = True
             release = (team and assignment.phase == 'release') or (
                 not team and self._delivered(percept))
@@ -548,7 +552,7 @@ class BehaviourMachine:
         if state == 'approach':
             m.approach_final, m.approach_via, m.approach_side = False, None, None
         if state == 'grasp':
-            m.took_over = False     # a new transport: its first leader may hold back
+            m.took_over = False     # a new transport
         m.release_back = None
         if state not in ('carry', 'comply'):
             m.carry_yaw = None
@@ -1040,11 +1044,8 @@ class BehaviourMachine:
                 # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
                 # the leader stop and go tick by tick
                 limit = p.carry_back_cos - (0.3 if m.carry_backward else 0.0)
-                # only the transport's first leader holds: once the lead has changed hands
-                # (the team's plans disagree about the way), the leader leads on its own plan,
-                # pushing if need be, rather than handing the lead back and forth
                 m.carry_backward = bool(
-                    far and not m.took_over and back is not None
+                    far and back is not None
                     and float(np.linalg.norm(way)) > 1e-6 and float(_unit(way) @ back) > limit)
                 if m.carry_backward:
                     # the way goes back through the partners: hold (do not push them), report
