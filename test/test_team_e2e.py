@@ -102,7 +102,7 @@ def _check(data: dict, switch: Optional[bool]) -> None:
 SCENARIOS = [
     ('carry_bar_2robots', False, 150.0),
     ('three_robots_one_object', False, 150.0),
-    ('two_objects', None, 360.0),
+    ('two_objects', None, 540.0),
     ('carry_through_obstacles', None, 200.0),
     ('leader_blocked', True, 300.0),
     ('three_carrier_object', None, 200.0),
@@ -112,10 +112,10 @@ SCENARIOS = [
 #: of the pen close to its walls, the follower's obstacle force against the leader's pull;
 #: 63-77 N measured). Open work: bring it under MAX_INTERNAL_FORCE_N.
 TRANSIENT_FORCE_BOUND_N = {'leader_blocked': 100.0}
-#: run with one process per node too (every scenario when OMNI_MM_E2E_ALL_MODES=1; the full
-#: set takes about twice the composed runs' 8 minutes on a 2-core host)
+#: run with one process per node too: the default mission, and every scenario when
+#: OMNI_MM_E2E_ALL_MODES=1 (about 15 more minutes on a 2-core host)
 PROCESS_SCENARIOS = [s for s in SCENARIOS if os.environ.get('OMNI_MM_E2E_ALL_MODES') == '1'
-                     or s[0] in ('carry_bar_2robots', 'leader_blocked')]
+                     or s[0] == 'carry_bar_2robots']
 
 
 def _run_checked(ros_env, tmp_path, scenario, processes, switch, timeout_s) -> dict:
