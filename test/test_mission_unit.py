@@ -239,6 +239,15 @@ def test_verdicts_of_failure(policy, collisions, t, expected):
     assert (verdict[0] if verdict else None) == expected
 
 
+def test_a_collision_event_names_what_was_touched():
+    trace = MissionTrace(_facts())
+    ws = _world_state(3.0, collisions=1)
+    ws['robots'][0]['touching'] = ['obstacle:pillar']
+    trace.world_state(ws)
+    texts = [e['text'] for e in trace.events if e['kind'] == 'collision']
+    assert texts == ['robot1 collided with obstacle:pillar (1 in all)']
+
+
 def test_goal_and_object_reached_criteria():
     trace = MissionTrace(_facts('goal_reached', objects=()))
     trace.world_state(_world_state(1.0))

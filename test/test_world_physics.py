@@ -312,3 +312,21 @@ def test_contact_broadphase_changes_nothing():
         np.testing.assert_array_equal(a.qd, b.qd)
     assert fast.tracker.collisions == slow.tracker.collisions
     assert min(slow.tracker.collisions.values()) >= 1  # every robot made a contact
+
+
+def test_a_bar_put_down_against_its_carrier_is_no_collision_but_driving_into_it_is():
+    w = _pair()
+    assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0]
+    # test set-up: the lifted bar swung across robot2's footprint (lifted bars touch nothing)
+    r2 = w.robot('robot2')
+    w.bars[0].pose[:] = (r2.q[0], r2.q[1], math.pi / 2)
+    assert w.grasp('robot1', False)[0] and w.grasp('robot2', False)[0]
+    w.step()
+    assert 'object:bar1' in w.tracker.touching('robot2')
+    assert w.tracker.collisions['robot2'] == 0
+    # robot2 faces -x; the contact resolver put it on one side of the bar: away is that side
+    away = math.copysign(1.0, r2.q[0] - w.bars[0].pose[0])
+    run(w, 100, {'robot2': (-0.4 * away, 0.0, 0.0)})     # backs off the bar
+    assert w.tracker.touching('robot2') == []
+    run(w, 150, {'robot2': (0.4 * away, 0.0, 0.0)})      # and drives back into it
+    assert w.tracker.collisions['robot2'] == 1

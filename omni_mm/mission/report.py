@@ -256,7 +256,11 @@ class MissionTrace:
             collisions = len(collisions)
         collisions = _number(collisions)
         if collisions is not None and int(collisions) > track.collisions:
-            self._event('collision', f'{rid} collided ({int(collisions)} in all)', robot=rid)
+            touching = r.get('touching')
+            what = f' with {", ".join(map(str, touching))}' \
+                if isinstance(touching, list) and touching else ''
+            self._event('collision', f'{rid} collided{what} ({int(collisions)} in all)',
+                        robot=rid)
             track.collisions = int(collisions)
         clearance = _number(r.get('min_clearance_m'))
         if clearance is not None:

@@ -93,9 +93,14 @@ class ContactTracker:
         self._touching: Set[Tuple[str, str]] = set()
 
     def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
-               size, walls: bool, slop: float, clearance_mask: np.ndarray) -> None:
+               size, walls: bool, slop: float, clearance_mask: np.ndarray,
+               uncounted: Sequence[str] = ()) -> None:
         """
         Register the contacts of one instant.
+
+        New contacts with a shape in ``uncounted`` are taken as they are, not as collisions (a
+        bar just put down against its carrier: nothing moved into anything); once ended, a new
+        contact with it counts again.
 
         :param shapes: a key per static column of :func:`static_distances` (``obstacle:id``,
             ``object:id``, ``wall:left`` ...)
@@ -123,8 +128,9 @@ class ContactTracker:
             for i, j in zip(iu[0][gap_rr[iu] <= slop], iu[1][gap_rr[iu] <= slop]):
                 touching.add((self.ids[i], 'robot:' + self.ids[j]))
                 touching.add((self.ids[j], 'robot:' + self.ids[i]))
-        for rid, _ in touching - self._touching:
-            self.collisions[rid] += 1
+        for rid, shape in touching - self._touching:
+            if shape not in uncounted:
+                self.collisions[rid] += 1
         self._touching = touching
 
     def touching(self, robot_id: str) -> List[str]:

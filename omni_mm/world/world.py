@@ -380,6 +380,9 @@ class World:
         bar.update_lift()
         if was and not bar.lifted:
             self._update_bar_boxes()
+            # the bar lands where it was held: touching a carrier's footprint is not a
+            # collision of that carrier (it did not move into the bar)
+            self._contacts_update(uncounted=(f'object:{bar.id}',))
 
     # ---------------------------------------------------------------------------- actuation
     def _targets(self, robot: Robot) -> Tuple[Optional[np.ndarray], bool]:
@@ -517,12 +520,12 @@ class World:
         np.fill_diagonal(pair, math.inf)
         return start, static, pair
 
-    def _contacts_update(self) -> None:
+    def _contacts_update(self, uncounted: Sequence[str] = ()) -> None:
         pos = np.array([r.q[:2] for r in self.robots])
         radii = np.array([r.radius for r in self.robots])
         self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
                             self.scenario.size_m, self.scenario.walls,
-                            self.params.contact_slop_m, self._clearance_mask)
+                            self.params.contact_slop_m, self._clearance_mask, uncounted)
 
     def _check_grasps(self) -> None:
         for robot in self.robots:
