@@ -185,8 +185,7 @@ class ActionSelectionParams:
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal', unit='m',
-                              low=0.0,
-                              dynamic=True)
+                              low=0.0, dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field and the lengths of the optional points."""
