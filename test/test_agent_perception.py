@@ -151,12 +151,13 @@ def test_echoes_of_the_object_worked_on_are_not_obstacles(engaged, mine, mode):
     np.testing.assert_allclose(snap.echoes, [[1.0, 3.0]], atol=1e-12)
 
 
-@pytest.mark.parametrize('engaged', [None, 'bar2'])
-def test_a_bar_nobody_works_on_is_an_obstacle(engaged):
-    # a released or delivered bar on the floor: the robot must keep off it
+@pytest.mark.parametrize('state, engaged', [('search', None), ('approach', 'bar2'),
+                                            ('release', 'bar1')])
+def test_a_bar_nobody_works_on_is_an_obstacle(state, engaged):
+    # a delivered bar on the floor, another object's, or the one just let go: keep off it
     store = _store()
     _bar_across_echo(store)
-    store.set_engaged(engaged)
+    store.set_behaviour(state, engaged)
     snap = perceive(store, 0.0, 'robot1', linear_law())
     np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)  # pushed off it (+y)
     assert snap.closest_range_m == pytest.approx(0.5)

@@ -155,6 +155,15 @@ class ReactionStore:
         """Name the object the behaviour layer works on now (None: none)."""
         self.engaged = object_id or None
 
+    def set_behaviour(self, state: Optional[str], object_id: Optional[str]) -> None:
+        """
+        Take the behaviour layer's state and object (a ``behaviour_state`` payload).
+
+        Once let go (state ``release``) the bar is an obstacle to step back from; while still
+        held it stays masked as this robot's (``mine``).
+        """
+        self.set_engaged(None if state == 'release' else object_id)
+
     def masked_objects(self) -> Tuple[ObjectSeen, ...]:
         """
         Return the objects whose echoes are not obstacles (``mask_objects``).

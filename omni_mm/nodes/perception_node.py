@@ -124,7 +124,7 @@ class PerceptionNode(AgentNodeTools, Node):
         except PayloadError as error:
             self._drop('behaviour_state', error)
             return
-        self.store.set_engaged(data.get('object_id'))
+        self.store.set_behaviour(data.get('state'), data.get('object_id'))
 
     # ------------------------------------------------------------------ sampling
     def _tick(self) -> None:
