@@ -1,6 +1,7 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """Perception and reaction module against hand-computed cases (no ROS)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -162,3 +163,20 @@ def test_a_bar_nobody_works_on_is_an_obstacle(state, engaged):
     np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)  # pushed off it (+y)
     assert snap.closest_range_m == pytest.approx(0.5)
     assert [1.0, 1.5] in np.round(np.array(snap.echoes), 9).tolist()
+
+
+@pytest.mark.parametrize('approach_mask_m, masked', [(0.5, False), (0.9, True), (0.0, True)])
+def test_an_object_approached_is_masked_only_near_the_point_approached(approach_mask_m, masked):
+    # the echo (1.0, 1.5) is 0.80 m from grasp point 1 (1.8, 1.45): the rest of the bar lying
+    # on the floor stays an obstacle while the robot goes to that end (0: the whole bar)
+    store = _store(approach_mask_m=approach_mask_m)
+    _bar_across_echo(store)
+    store.set_behaviour('approach', 'bar1', 1)
+    snap = perceive(store, 0.0, 'robot1', linear_law())
+    if masked:
+        assert snap.f_obs == (0.0, 0.0)
+    else:
+        np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)
+    # once held, the whole bar is this robot's, whatever the point
+    store.objects['bar1'] = dataclasses.replace(store.objects['bar1'], mine=True)
+    assert perceive(store, 0.0, 'robot1', linear_law()).f_obs == (0.0, 0.0)

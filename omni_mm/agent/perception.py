@@ -30,6 +30,8 @@ ForceLaw = Callable[[np.ndarray, np.ndarray], Sequence[float]]
 #: polar histogram: (ranges (K,), bearings in base_link (K,), yaw) -> density per world sector
 Histogram = Callable[[np.ndarray, np.ndarray, float], Sequence[float]]
 
+XY = Tuple[float, float]
+
 
 @dataclass(frozen=True)
 class PerceptionParams:
@@ -54,9 +56,12 @@ class PerceptionParams:
     object_mask_m: float = param(0.3, 'echoes this close to a masked object are the object, '
                                  'not an obstacle (0: keep them)', unit='m', low=0.0)
     mask_objects: str = param('engaged', "whose echoes are masked: 'engaged' (the object the "
-                              'behaviour layer approaches, holds or releases, and any object '
-                              "this robot holds) or 'all' known objects",
-                              choices=('engaged', 'all'))
+                              'behaviour layer approaches or holds, and any object this robot '
+                              "holds) or 'all' known objects", choices=('engaged', 'all'))
+    approach_mask_m: float = param(0.8, 'an object approached but not yet held is masked only '
+                                   'this close to the grasp point approached (the rest of it is '
+                                   'an obstacle to keep off); 0: the whole object', unit='m',
+                                   low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
     echo_damping_ns_per_m: float = param(25.0, 'damper added to F_obs along the echoes within '
                                          'echo_damping_range_m (0: the law alone)',
@@ -150,31 +155,46 @@ class ReactionStore:
         self._stamp: Dict[str, float] = {}
         self.objects: Dict[str, ObjectSeen] = {}
         self.engaged: Optional[str] = None
+        self.engaged_point: Optional[int] = None
 
     def set_engaged(self, object_id: Optional[str]) -> None:
         """Name the object the behaviour layer works on now (None: none)."""
         self.engaged = object_id or None
 
-    def set_behaviour(self, state: Optional[str], object_id: Optional[str]) -> None:
+    def set_behaviour(self, state: Optional[str], object_id: Optional[str],
+                      grasp_index: Optional[int] = None) -> None:
         """
-        Take the behaviour layer's state and object (a ``behaviour_state`` payload).
+        Take the behaviour layer's state, object and grasp point (a ``behaviour_state``).
 
         Once let go (state ``release``) the bar is an obstacle to step back from; while still
         held it stays masked as this robot's (``mine``).
         """
         self.set_engaged(None if state == 'release' else object_id)
+        self.engaged_point = grasp_index if self.engaged is not None else None
 
-    def masked_objects(self) -> Tuple[ObjectSeen, ...]:
+    def masked_objects(self) -> Tuple[Tuple[XY, XY], ...]:
         """
-        Return the objects whose echoes are not obstacles (``mask_objects``).
+        Return the segments whose echoes are not obstacles (``mask_objects``), (a, b) each.
 
-        With ``engaged`` (the default) any other object on the floor is an obstacle like the
-        rest: a robot that released a bar, or searches past a delivered one, keeps off it.
+        With ``engaged`` (the default) a held object is masked whole, one approached only
+        around the grasp point approached (a point segment, masked within
+        ``approach_mask_m``), and any other object on the floor is an obstacle like the rest:
+        a robot that released a bar, or searches past a delivered one, keeps off it.
         """
-        objects = sorted(self.objects.values(), key=lambda o: o.object_id)
-        if self.params.mask_objects == 'all':
-            return tuple(objects)
-        return tuple(o for o in objects if o.mine or o.object_id == self.engaged)
+        out = []
+        for o in sorted(self.objects.values(), key=lambda o: o.object_id):
+            ends = (tuple(o.grasp_points[0]), tuple(o.grasp_points[-1]))
+            if self.params.mask_objects == 'all' or o.mine:
+                out.append(ends)
+            elif o.object_id == self.engaged:
+                k = self.engaged_point
+                if self.params.approach_mask_m <= 0.0 or k is None or \
+                        not 0 <= k < len(o.grasp_points):
+                    out.append(ends)
+                else:
+                    point = tuple(o.grasp_points[k])
+                    out.append((point, point))
+        return tuple(out)
 
     def update(self, name: str, stamp_s: float, value: Any) -> None:
         """Store ``value`` as the latest ``name`` sample, stamped ``stamp_s`` (s)."""
@@ -300,15 +320,16 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
 
 
-def mask_objects(odom: Odom, scan: Scan, objects: Sequence[ObjectSeen], mask_m: float,
-                 ring_radius_m: float = 0.0) -> Scan:
+def mask_objects(odom: Odom, scan: Scan, segments: Sequence[Tuple[XY, XY]], mask_m: float,
+                 ring_radius_m: float = 0.0, point_mask_m: Optional[float] = None) -> Scan:
     """
-    Return ``scan`` with the echoes of known objects removed (set to ``inf``).
+    Return ``scan`` with the echoes of masked objects removed (set to ``inf``).
 
-    An echo within ``mask_m`` of the segment through an object's grasp points is the object
-    the robot is going to grasp or carries, not an obstacle the reflex should push away from.
+    An echo within ``mask_m`` of one of the ``segments`` (the line through a held object's
+    grasp points) is the object, not an obstacle the reflex should push away from; for a point
+    segment (a == b: the grasp point approached) within ``point_mask_m`` (default ``mask_m``).
     """
-    if mask_m <= 0.0 or not objects:
+    if mask_m <= 0.0 or not segments:
         return scan
     ranges = np.asarray(scan.ranges, dtype=float).copy()
     mask = scan.echo_mask()
@@ -318,9 +339,10 @@ def mask_objects(odom: Odom, scan: Scan, objects: Sequence[ObjectSeen], mask_m: 
     r = np.where(mask, ranges, 0.0) + ring_radius_m
     points = np.column_stack([odom.x + r * np.cos(b), odom.y + r * np.sin(b)])
     drop = np.zeros(len(ranges), dtype=bool)
-    for obj in objects:
-        ends = np.asarray(obj.grasp_points, dtype=float)
-        drop |= _segment_distance(points, ends[0], ends[-1]) <= mask_m
+    for a, b in segments:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        radius = mask_m if point_mask_m is None or np.any(a != b) else point_mask_m
+        drop |= _segment_distance(points, a, b) <= radius
     ranges[drop & mask] = math.inf
     return dataclasses.replace(scan, ranges=tuple(float(v) for v in ranges))
 
@@ -470,7 +492,8 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     vfh: Tuple[float, ...] = ()
     echoes: Tuple[Tuple[float, float], ...] = ()
     if odom is not None and scan is not None:
-        scan = mask_objects(odom, scan, store.masked_objects(), p.object_mask_m, ring_radius_m)
+        scan = mask_objects(odom, scan, store.masked_objects(), p.object_mask_m, ring_radius_m,
+                            p.approach_mask_m or None)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
             force = obstacle_force_world(odom, scan, law) + echo_damping_world(

@@ -124,7 +124,8 @@ class PerceptionNode(AgentNodeTools, Node):
         except PayloadError as error:
             self._drop('behaviour_state', error)
             return
-        self.store.set_behaviour(data.get('state'), data.get('object_id'))
+        self.store.set_behaviour(data.get('state'), data.get('object_id'),
+                                 data.get('grasp_index'))
 
     # ------------------------------------------------------------------ sampling
     def _tick(self) -> None:
