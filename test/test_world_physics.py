@@ -330,3 +330,17 @@ def test_a_bar_put_down_against_its_carrier_is_no_collision_but_driving_into_it_
     assert w.tracker.touching('robot2') == []
     run(w, 150, {'robot2': (0.4 * away, 0.0, 0.0)})      # and drives back into it
     assert w.tracker.collisions['robot2'] == 1
+
+
+def test_touching_the_bar_one_holds_is_handling_not_a_collision():
+    w = _pair()
+    assert w.grasp('robot1', True)[0] and not w.bars[0].lifted      # 1 of 2 carriers
+    r1 = w.robot('robot1')
+    # test set-up: the bar on the floor moved against robot1's footprint (its grasp holds)
+    w.bars[0].pose[:] = (r1.q[0] + 0.3, r1.q[1], math.pi / 2)
+    w._update_bar_boxes()
+    w.step()
+    assert 'object:bar1' in w.tracker.touching('robot1')
+    assert w.tracker.collisions['robot1'] == 0
+    run(w, 250, {'robot2': (0.4, 0.0, 0.0)})        # robot2 (facing -x) drives into it
+    assert w.tracker.collisions['robot2'] >= 1

@@ -8,7 +8,7 @@ contact), for all robots at once. A contact pair (robot, shape) that was apart a
 collision *event* (rising edge), counted per robot by :class:`ContactTracker`.
 """
 
-from typing import Dict, List, Sequence, Set, Tuple
+from typing import Collection, Dict, List, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -94,13 +94,13 @@ class ContactTracker:
 
     def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
                size, walls: bool, slop: float, clearance_mask: np.ndarray,
-               uncounted: Sequence[str] = ()) -> None:
+               uncounted: Collection[Tuple[str, str]] = ()) -> None:
         """
         Register the contacts of one instant.
 
-        New contacts with a shape in ``uncounted`` are taken as they are, not as collisions (a
-        bar just put down against its carrier: nothing moved into anything); once ended, a new
-        contact with it counts again.
+        New contacts of a (robot id, shape) pair in ``uncounted`` are taken as they are, not
+        as collisions: a robot touching the bar it holds handles it, and a bar put down against
+        its carrier did not move into anything. Once ended, a new contact counts again.
 
         :param shapes: a key per static column of :func:`static_distances` (``obstacle:id``,
             ``object:id``, ``wall:left`` ...)
@@ -128,9 +128,9 @@ class ContactTracker:
             for i, j in zip(iu[0][gap_rr[iu] <= slop], iu[1][gap_rr[iu] <= slop]):
                 touching.add((self.ids[i], 'robot:' + self.ids[j]))
                 touching.add((self.ids[j], 'robot:' + self.ids[i]))
-        for rid, shape in touching - self._touching:
-            if shape not in uncounted:
-                self.collisions[rid] += 1
+        for pair in touching - self._touching:
+            if pair not in uncounted:
+                self.collisions[pair[0]] += 1
         self._touching = touching
 
     def touching(self, robot_id: str) -> List[str]:

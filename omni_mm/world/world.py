@@ -15,7 +15,7 @@ produce the same trajectory.
 
 import dataclasses
 import math
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Collection, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -382,7 +382,7 @@ class World:
             self._update_bar_boxes()
             # the bar lands where it was held: touching a carrier's footprint is not a
             # collision of that carrier (it did not move into the bar)
-            self._contacts_update(uncounted=(f'object:{bar.id}',))
+            self._contacts_update(extra={(r.id, f'object:{bar.id}') for r in self.robots})
 
     # ---------------------------------------------------------------------------- actuation
     def _targets(self, robot: Robot) -> Tuple[Optional[np.ndarray], bool]:
@@ -520,7 +520,10 @@ class World:
         np.fill_diagonal(pair, math.inf)
         return start, static, pair
 
-    def _contacts_update(self, uncounted: Sequence[str] = ()) -> None:
+    def _contacts_update(self, extra: Collection[Tuple[str, str]] = ()) -> None:
+        # a robot's contact with the bar it holds is handling, not a collision
+        uncounted = {(r.id, f'object:{r.grasp[0]}') for r in self.robots
+                     if r.grasp is not None} | set(extra)
         pos = np.array([r.q[:2] for r in self.robots])
         radii = np.array([r.radius for r in self.robots])
         self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
