@@ -1067,11 +1067,18 @@ class BehaviourMachine:
         return self._track(t, percept, ee_target, speed, mode, None)
 
     def _partners_side(self, percept: PerceptionSnapshot) -> Optional[np.ndarray]:
-        """Return the unit direction from this carrier's end effector to the object centre."""
-        m = self.m
-        if m.object_centre is None or percept.ee is None:
+        """
+        Return the unit direction along the object toward the partners, or None.
+
+        An end carrier stands beyond its end on the object's axis, so the object (and the
+        partners) continue from its platform through its end effector: the direction comes
+        from the robot's own odometry and joints. (The object's detected pose would go stale
+        behind a leader facing the way: the detector looks ahead.) None for a carrier between
+        the ends.
+        """
+        if self.m.grasp_interior or percept.ee is None:
             return None
-        side = _unit(np.array(m.object_centre, dtype=float) - np.array(percept.ee, dtype=float))
+        side = _unit(np.array(percept.ee, dtype=float) - np.array(percept.pose[:2], dtype=float))
         return side if side.any() else None
 
     def _via(self, t: float, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
