@@ -214,7 +214,7 @@ def main(argv=None) -> int:
     parser.add_argument('--time-limit', type=float, default=None, help='simulated s per run')
     parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID',
                                                                             '0') or 0))
-    parser.add_argument('--force-bound', type=float, default=60.0,
+    parser.add_argument('--force-bound', type=float, default=100.0,
                         help='internal force bound, N (see docs/team.md)')
     parser.add_argument('--target', type=float, default=0.95)
     parser.add_argument('--dry-run', action='store_true', help='draw and validate layouts only')

@@ -89,7 +89,9 @@ def test_a_crash_is_reported_once_with_its_exit_code(tmp_path):
 
 
 def test_stop_escalates_sigint_sigterm_sigkill_and_leaves_no_process(tmp_path):
-    sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=1.0, sigterm_wait_s=1.0,
+    # the polite child needs its SIGINT grace to exit on a loaded 2-core host (1 s was seen
+    # too short once in a full-suite run); the stubborn ones use all of theirs anyway
+    sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=3.0, sigterm_wait_s=1.0,
                      sigkill_wait_s=2.0)
     with sup:
         polite = sup.start(_spec(tmp_path, 'polite', 'normal'))
@@ -110,7 +112,7 @@ def test_stop_escalates_sigint_sigterm_sigkill_and_leaves_no_process(tmp_path):
         assert not _alive(child.pid), child.name
         assert child.summary()['crashed'] is False
     assert _wait_for(lambda: not _alive(grandchild), 5.0), 'grandchild outlived the runner'
-    assert elapsed < 1.0 + 1.0 + 2.0 + 3.0  # bounded by the configured waits (plus slack)
+    assert elapsed < 3.0 + 1.0 + 2.0 + 3.0  # bounded by the configured waits (plus slack)
 
 
 def test_sigkilled_child_leaves_no_shared_memory_but_shared_ports_survive(tmp_path):

@@ -18,7 +18,7 @@ from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import load_default_robot_params, World
 
-BOUND_N = 60.0     # the internal-force bound stated in docs/team.md
+BOUND_N = 60.0     # the internal-force target of docs/team.md (the e2e bound is 100 N)
 
 
 def _pair() -> World:
