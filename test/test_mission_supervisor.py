@@ -4,6 +4,7 @@
 import fcntl
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import textwrap
@@ -165,3 +166,19 @@ def test_hurry_cuts_the_waits_short(tmp_path, fast):
         assert time.monotonic() - started < 10.0
     assert deaf.returncode == -9
     assert ('SIGINT' in deaf.signals) is (not fast)
+
+
+def test_children_stop_at_sigint_even_when_the_runner_ignores_it(tmp_path):
+    # a runner started in the background of a non-interactive shell has SIGINT ignored, which
+    # its children would inherit (and so stop only at SIGTERM)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=5.0, sigterm_wait_s=1.0,
+                         sigkill_wait_s=2.0)
+        with sup:
+            polite = sup.start(_spec(tmp_path, 'polite', 'normal'))
+            assert _wait_for(lambda: _ready(polite))
+            sup.stop_all()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert polite.signals == ['SIGINT'] and polite.returncode == 0

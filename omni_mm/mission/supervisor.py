@@ -70,6 +70,12 @@ class Child:
                 'log': str(self.log_path) if self.log_path else None}
 
 
+def _default_signals() -> None:
+    """Reset SIGINT and SIGTERM to their default actions (in a child, before exec)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _signal_name(signum: int) -> str:
     try:
         return signal.Signals(signum).name
@@ -217,10 +223,15 @@ class Supervisor:
             log_path = self.log_dir / (spec.name.strip('/').replace('/', '.') + '.log')
             out = open(log_path, 'wb')
             self._logs.append(out)
+        # A runner started in the background of a non-interactive shell has SIGINT ignored,
+        # and an ignored signal is inherited across exec: its children would then stop only at
+        # SIGTERM. Give them the default dispositions back (only then: the hook runs between
+        # fork and exec, and only calls signal()).
+        ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
         process = subprocess.Popen(
             list(spec.argv), env=dict(spec.env) if spec.env is not None else None,
             stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT if out else None,
-            start_new_session=True)
+            start_new_session=True, preexec_fn=_default_signals if ignored else None)
         child = Child(spec=spec, process=process, log_path=log_path, started_s=time.monotonic())
         self.children.append(child)
         return child
