@@ -90,8 +90,8 @@ def test_a_crash_is_reported_once_with_its_exit_code(tmp_path):
 
 
 def test_stop_escalates_sigint_sigterm_sigkill_and_leaves_no_process(tmp_path):
-    # the polite child needs its SIGINT grace to exit on a loaded 2-core host (1 s was seen
-    # too short once in a full-suite run); the stubborn ones use all of theirs anyway
+    # 3 s of SIGINT grace leaves the polite child room on a loaded 2-core host; the stubborn
+    # ones use all of theirs anyway
     sup = Supervisor(log_dir=tmp_path / 'logs', sigint_wait_s=3.0, sigterm_wait_s=1.0,
                      sigkill_wait_s=2.0)
     with sup:
