@@ -118,16 +118,17 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.get_logger().info('parameters changed')
 
     def _on_perception(self, msg: String) -> None:
-        try:
-            self.percept = snapshot_from_payload(payloads.decode('perception', msg.data))
-        except PayloadError as error:
-            self._drop('perception', error)
+        percept = self._decode('perception', msg.data,
+                               lambda text: snapshot_from_payload(payloads.decode('perception',
+                                                                                  text)))
+        if percept is not None:
+            self.percept = percept
 
     def _on_assignment(self, msg: String) -> None:
-        try:
-            self.assignment = Assignment.from_payload(payloads.decode('assignment', msg.data))
-        except PayloadError as error:
-            self._drop('assignment', error)
+        assignment = self._decode('assignment', msg.data, lambda text: Assignment.from_payload(
+            payloads.decode('assignment', text)))
+        if assignment is not None:
+            self.assignment = assignment
 
     def _on_team(self, msg: String) -> None:
         # Objects other robots work on (their heartbeats) or delivered: not approached alone.

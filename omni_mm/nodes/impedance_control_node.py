@@ -24,7 +24,6 @@ from omni_mm.agent.reference import (
 from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
@@ -104,10 +103,9 @@ class ImpedanceControlNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg: String) -> None:
-        try:
-            ref = reference_from_payload(payloads.decode('reference', msg.data))
-        except PayloadError as error:
-            self._drop('reference', error)
+        ref = self._decode('reference', msg.data,
+                           lambda text: reference_from_payload(payloads.decode('reference', text)))
+        if ref is None:
             return
         if self.reference is None or ref.mode != self.reference.mode:
             self.need_reset = self.need_reset or self.reference is None

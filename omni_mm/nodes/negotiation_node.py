@@ -13,9 +13,8 @@ messages are dropped, counted and logged (throttled): never fatal.
 """
 
 import dataclasses
-import json
 import sys
-from typing import Any, Dict, Optional
+from typing import Dict, Optional
 
 from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
@@ -23,7 +22,7 @@ from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
-from omni_mm.nodes.node_tools import AgentNodeTools, LOG_THROTTLE_S
+from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, LOG_THROTTLE_S
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rcl_interfaces.msg import ParameterDescriptor
@@ -83,26 +82,6 @@ def goal_from_scenario(params: NegotiationParams, scenario: str) -> NegotiationP
                                goal_set=True, goal_tolerance_m=float(sc.goal.tolerance_m))
 
 
-def decode_behaviour(text: str) -> Dict[str, Any]:
-    """
-    Decode a ``behaviour_state`` payload (schema-checked when the schema is installed).
-
-    :raises PayloadError: when the text is not a valid behaviour state
-    """
-    try:
-        return payloads.decode('behaviour_state', text)
-    except PayloadError as error:
-        if 'unknown payload kind' not in str(error):
-            raise
-    try:  # no schema installed: a minimal local check
-        data = json.loads(text)
-    except (TypeError, ValueError) as error:
-        raise PayloadError(f'behaviour_state: invalid JSON: {error}') from None
-    if not isinstance(data, dict) or not isinstance(data.get('state'), str):
-        raise PayloadError('behaviour_state: expected an object with a string "state"')
-    return data
-
-
 class NegotiationNode(AgentNodeTools, Node):
     """Team negotiation of one robot (see the module documentation)."""
 
@@ -159,38 +138,30 @@ class NegotiationNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_team(self, msg: String) -> None:
-        try:
-            message = tm.decode(msg.data)
-        except PayloadError as error:
-            self._drop('team message', error)
+        message = self._decode('team message', msg.data, tm.decode)
+        if message is None:
             return
         self.core.receive(message, self._now())
         self._flush()
 
     def _on_perception(self, msg: String) -> None:
-        try:
-            data = payloads.decode('perception', msg.data)
-        except PayloadError as error:
-            self._drop('perception', error)
+        data = self._decode('perception', msg.data)
+        if data is None:
             return
         sightings, pose = ng.sightings_from_perception(data, self.params.default_carriers)
         self.core.observe(sightings, self._now(), pose=pose)
         self._flush()
 
     def _on_behaviour(self, msg: String) -> None:
-        try:
-            data = decode_behaviour(msg.data)
-        except PayloadError as error:
-            self._drop('behaviour_state', error)
+        data = self._decode('behaviour_state', msg.data, decode_behaviour)
+        if data is None:
             return
         self.core.behaviour(ng.behaviour_from_payload(data), self._now())
         self._flush()
 
     def _on_watchdog(self, msg: String) -> None:
-        try:
-            data = payloads.decode('watchdog_state', msg.data)
-        except PayloadError as error:
-            self._drop('watchdog_state', error)
+        data = self._decode('watchdog_state', msg.data)
+        if data is None:
             return
         own_fault = any(not f['name'].startswith('partner/') for f in data['faults'])
         self.core.watchdog(bool(data['tripped']), bool(data['blocked']), self._now(),

@@ -1,6 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-What every agent node does the same way: read its clock in seconds, drop bad input.
+What every agent node does the same way: read its clock in seconds, decode or drop its input.
 
 A mixin for :class:`rclpy.node.Node` subclasses (perception, action_selection,
 impedance_control, watchdog, negotiation). Dropped inputs are counted per kind in
@@ -8,10 +8,34 @@ impedance_control, watchdog, negotiation). Dropped inputs are counted per kind i
 payload never stops a node.
 """
 
-from typing import Dict
+import json
+from typing import Any, Callable, Dict, Optional
+
+from omni_mm.io import payloads
+from omni_mm.io.payloads import PayloadError
 
 #: one warning per kind of dropped input at most this often, s
 LOG_THROTTLE_S = 5.0
+
+
+def decode_behaviour(text: str) -> Dict[str, Any]:
+    """
+    Decode a ``behaviour_state`` payload (schema-checked when the schema is installed).
+
+    :raises PayloadError: when the text is not a valid behaviour state
+    """
+    try:
+        return payloads.decode('behaviour_state', text)
+    except PayloadError as error:
+        if 'unknown payload kind' not in str(error):
+            raise
+    try:  # no schema installed: a minimal local check
+        data = json.loads(text)
+    except (TypeError, ValueError) as error:
+        raise PayloadError(f'behaviour_state: invalid JSON: {error}') from None
+    if not isinstance(data, dict) or not isinstance(data.get('state'), str):
+        raise PayloadError('behaviour_state: expected an object with a string "state"')
+    return data
 
 
 class AgentNodeTools:
@@ -21,6 +45,20 @@ class AgentNodeTools:
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _decode(self, what: str, text: str,
+                decode: Optional[Callable[[str], Any]] = None) -> Any:
+        """
+        Return ``text`` decoded, or None when it is dropped (counted and logged as ``what``).
+
+        :param decode: the decoder (default: the ``what`` payload schema); a
+            :class:`~omni_mm.io.payloads.PayloadError` it raises drops the input
+        """
+        try:
+            return decode(text) if decode is not None else payloads.decode(what, text)
+        except PayloadError as error:
+            self._drop(what, error)
+            return None
 
     def _drop(self, what: str, error: Exception) -> None:
         if not hasattr(self, 'dropped'):

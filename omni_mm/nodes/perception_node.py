@@ -25,7 +25,7 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes.agent_params import declare_dataclass
-from omni_mm.nodes.node_tools import AgentNodeTools
+from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -104,10 +104,8 @@ class PerceptionNode(AgentNodeTools, Node):
             range_min=msg.range_min, range_max=msg.range_max))
 
     def _on_detections(self, msg: String) -> None:
-        try:
-            data = payloads.decode('detections', msg.data)
-        except PayloadError as error:
-            self._drop('detections', error)
+        data = self._decode('detections', msg.data)
+        if data is None:
             return
         objects = tuple(ObjectSeen(
             object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
@@ -119,10 +117,8 @@ class PerceptionNode(AgentNodeTools, Node):
                           Detections(stamp_s=float(data['stamp_s']), objects=objects))
 
     def _on_behaviour(self, msg: String) -> None:
-        try:
-            data = payloads.decode('behaviour_state', msg.data)
-        except PayloadError as error:
-            self._drop('behaviour_state', error)
+        data = self._decode('behaviour_state', msg.data, decode_behaviour)
+        if data is None:
             return
         self.store.set_behaviour(data.get('state'), data.get('object_id'),
                                  data.get('grasp_index'))

@@ -29,9 +29,9 @@ from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
-from omni_mm.nodes.negotiation_node import (declare_params, decode_behaviour, latched_qos,
+from omni_mm.nodes.negotiation_node import (declare_params, latched_qos,
                                             robot_id_of, team_qos, TEAM_TOPIC)
-from omni_mm.nodes.node_tools import AgentNodeTools, LOG_THROTTLE_S
+from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, LOG_THROTTLE_S
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rclpy.node import Node
@@ -106,10 +106,8 @@ class WatchdogNode(AgentNodeTools, Node):
     def _on_behaviour(self, msg: String) -> None:
         now = self._now()
         self.core.heard('behaviour_state', now)
-        try:
-            data = decode_behaviour(msg.data)
-        except PayloadError as error:
-            self._drop('behaviour_state', error)
+        data = self._decode('behaviour_state', msg.data, decode_behaviour)
+        if data is None:
             return
         # a robot at its target (a carrying leader arriving) stops legitimately
         moving = data.get('state') in MOVING_STATES and data.get('mode', 'kinematic') != \
@@ -117,19 +115,15 @@ class WatchdogNode(AgentNodeTools, Node):
         self.core.commanded(moving, now)
 
     def _on_assignment(self, msg: String) -> None:
-        try:
-            data = payloads.decode('assignment', msg.data)
-        except PayloadError as error:
-            self._drop('assignment', error)
+        data = self._decode('assignment', msg.data)
+        if data is None:
             return
         carrying = data['phase'] in ('grasp', 'transport')
         self.core.set_partners(data['partners'] if carrying else (), self._now())
 
     def _on_team(self, msg: String) -> None:
-        try:
-            message = tm.decode(msg.data)
-        except PayloadError as error:
-            self._drop('team message', error)
+        message = self._decode('team message', msg.data, tm.decode)
+        if message is None:
             return
         if message.sender == self.robot:
             return
