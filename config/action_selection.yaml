@@ -59,4 +59,5 @@
     carry_offset_step_m: 0.4    # leader's platform target renewed when its place moved this, m
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
+    dock_align_m: 3.0           # not fitting at the goal: arrive turned, this last bit straight, m
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m

@@ -436,3 +436,92 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     m.step(1.3, snap(t=1.3, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     m.step(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     assert m.state == 'carry' and m.m.lead_out is None
+
+
+@pytest.mark.parametrize('goal, fits', [((6.0, 5.0), True), ((1.0, 5.0), False)])
+def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area(goal, fits):
+    # the leader stands 1.4 m from the object centre, its partner as far on the other side:
+    # with the goal 1 m from the wall x = 0 the leader's straight place (-0.4, 5) is outside,
+    # so the place turns about the goal (15 degree steps, nearer side first) until both fit
+    m, out = _carrying_leader(goal=goal)
+    target = np.array(out.reference.base_target if fits else m.m.dock[1])
+    offset = target - np.array(goal)
+    assert float(np.linalg.norm(offset)) == pytest.approx(1.4, abs=1e-6)
+    if fits:
+        assert offset == pytest.approx((-1.4, 0.0), abs=1e-6)
+        return
+    margin = m.params.map_inflate_m
+    for place in (target, np.array(goal) - offset):
+        assert margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin
+    turn = math.degrees(math.acos(float(offset @ np.array([-1.0, 0.0])) / 1.4))
+    assert turn == pytest.approx(75.0, abs=1e-6)     # the smallest 15-degree turn that fits
+    assert target[1] < goal[1]                         # on the side of the leader (y = 1)
+
+
+def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):
+    # this robot holds the right end (5.2, 1) of a bar centred at (4.4, 1): it pulls toward +x
+    m = machine(carry_plan=False)
+    at(m, 'carry', object_id='bar1', grasp_index=1, grasp_point=(5.2, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_index=1, grasp_point=(5.2, 1.0))
+    ee = (pose[0] - REACH, pose[1])
+    outs = [m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=pose, ee=ee, objects=[view]),
+                   leader) for k in range(steps)]
+    return m, outs[-1]
+
+
+def test_a_leader_that_would_not_fit_arrives_turned_along_a_straight_last_stretch():
+    # pulling toward a goal 1 m from the wall x = 10: its place (10.4, 3) is outside; the
+    # place turns 75 degrees (to the leader's side, y < 3) and the leader first makes for the
+    # entry dock_align_m before it, so the last stretch is straight along the turned place
+    m, out = _pulling_leader(goal=(9.0, 3.0))
+    entry, place = (np.array(v) for v in m.m.dock)
+    goal = np.array((9.0, 3.0))
+    assert float(np.linalg.norm(place - goal)) == pytest.approx(1.4, abs=1e-6)
+    assert place[0] <= 10.0 - m.params.map_inflate_m and place[1] < 3.0
+    u = (place - goal) / 1.4
+    assert entry == pytest.approx(place - m.params.dock_align_m * u)
+    assert out.reference.base_target == pytest.approx(tuple(entry))
+    # at the entry: the place next
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 3.0), grasp_index=1, grasp_point=(5.2, 1.0))
+    pose = (float(entry[0]), float(entry[1]), 0.0)
+    out = m.step(2.0, snap(t=2.0, pose=pose, ee=(pose[0] - REACH, pose[1]), objects=[view]),
+                 leader)
+    assert out.reference.base_target == pytest.approx(tuple(place))
+
+
+def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():
+    # the goal such that the leader's place is where it stands: no progress to make, but the
+    # transport goes on (the object not at the goal): after twice the progress window, blocked
+    m, out = _pulling_leader(goal=(4.4, 1.0))
+    assert out.state['progress_ok'] is True
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=(4.4, 1.0), grasp_index=1, grasp_point=(5.2, 1.0))
+    window = m.params.progress_window_s
+    for t in np.arange(1.5, 1.5 + 2.0 * window + 1.0, 0.5):
+        out = m.step(float(t), snap(t=float(t), pose=(5.8, 1.0, 0.0), ee=(5.2, 1.0),
+                                    objects=[view]), leader)
+    assert out.state['progress_ok'] is False and m.state == 'carry'
+
+
+def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
+    # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
+    m = machine(carry_plan=False, lead_out_m=3.0)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=(4.4, 3.0), grasp_point=(3.6, 1.0))
+    for k in range(2):
+        m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0), objects=[view]),
+               leader)
+    assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending

@@ -182,9 +182,15 @@ class ActionSelectionParams:
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
+    dock_align_m: float = param(3.0, 'when the team does not fit at the goal as it arrives '
+                                '(a wall, an obstacle), the leader makes for a turned place '
+                                'that fits, its last stretch this long straight along that '
+                                'place so the object trails into line', unit='m', low=0.0,
+                                dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
-                              'blocked the old leader), then plans to the goal', unit='m',
+                              'blocked the old leader), then plans to the goal; not when '
+                              'the object is already this close to the goal', unit='m',
                               low=0.0, dynamic=True)
 
     def __post_init__(self) -> None:
@@ -323,6 +329,9 @@ class _Memory:
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
     took_over: bool = False         # this transport changed leaders once: no more lead-out
+    dock: Optional[Tuple[np.ndarray, np.ndarray]] = None   # (entry, place): turned arrival
+    dock_entered: bool = False      # the leader passed the dock's entry point
+    parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     approach_final: bool = False
     approach_via: Optional[Tuple[float, float]] = None
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
@@ -368,6 +377,7 @@ class BehaviourMachine:
         self.params = params
         self.robot = robot
         self.m = _Memory()
+        self._now_s = 0.0
         #: objects another team works on (set by the node from the team heartbeats): not
         #: approached alone
         self.claimed: frozenset = frozenset()
@@ -403,6 +413,7 @@ class BehaviourMachine:
                 self._go(t, 'wait_data', 'perception not ok: stale ' + ','.join(percept.stale))
             return self._decide(t, percept, self._hold(percept), None, None)
         pos = np.array(percept.pose[:2])
+        self._now_s = t
         self._remember(t, percept)
         if m.echo_map is None:
             m.echo_map = EchoMap(p.search_area_m, p.map_resolution_m, p.map_inflate_m,
@@ -546,6 +557,7 @@ class BehaviourMachine:
             m.ref_xy = None
         if state == 'carry':
             m.carry_offset = None
+            m.dock, m.dock_entered, m.parked_since_s = None, False, None
         m.carry_stalled = m.carry_backward = False
         m.lead_out, m.lead_out_pending = None, False
         if state == 'approach':
@@ -701,11 +713,76 @@ class BehaviourMachine:
             # offset follows the formation's turns in steps, each a new target to plan for)
             offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
             near = float(np.linalg.norm(np.array(m.object_centre) - goal)) < p.slow_down_m
-            if m.carry_offset is None or near or \
-                    float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
+            if m.dock is None and (m.carry_offset is None or near or float(
+                    np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m):
                 m.carry_offset = offset
-            return goal + m.carry_offset
+            pos = np.array(percept.pose[:2])
+            if m.dock is None:
+                fitted = self._fitting_offset(goal, m.carry_offset, pos)
+                if float(np.linalg.norm(fitted - m.carry_offset)) < 1e-9:
+                    return goal + m.carry_offset
+                # the place does not fit: arrive turned (kept until the lead changes)
+                u = _unit(fitted)
+                entry = goal + fitted - p.dock_align_m * u
+                blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
+                m.dock = (entry, goal + fitted)
+                m.dock_entered = not self._place_free(entry, blocked)
+                m.reason = 'the team does not fit at the goal as it is: arriving turned'
+            entry, place = m.dock
+            # the entry first (unless not free, or the leader is already nearer the place):
+            # the last dock_align_m straight along the turned place's direction, so that the
+            # object trails into line behind the leader
+            if not m.dock_entered and (
+                    float(np.linalg.norm(place - pos)) <= p.dock_align_m
+                    or float(np.linalg.norm(entry - pos)) <= p.standoff_reached_m):
+                m.dock_entered = True
+            if not m.dock_entered:
+                return entry
+            if near:
+                # the object close to the goal, never quite in line: the last bit a
+                # translation of the formation as it is, where that fits
+                blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
+                if self._place_free(goal + offset, blocked) and (
+                        m.grasp_interior or self._place_free(goal - offset, blocked)):
+                    return goal + offset
+            return place
         return None
+
+    def _place_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> bool:
+        """Return whether a platform fits at ``xy``: inside the area, off remembered echoes."""
+        p = self.params
+        margin = p.map_inflate_m
+        x0, y0, x1, y1 = p.search_area_m
+        if not (x0 + margin <= xy[0] <= x1 - margin and y0 + margin <= xy[1] <= y1 - margin):
+            return False
+        return blocked is None or not bool(blocked[self.m.echo_map.cell(xy)])
+
+    def _fitting_offset(self, goal: np.ndarray, offset: np.ndarray,
+                        pos: np.ndarray) -> np.ndarray:
+        """
+        Return the leader's place relative to the goal, turned about it until the team fits.
+
+        With the object centre on the goal, the leader stands at ``goal + offset`` and (an end
+        carrier) its partner about at ``goal - offset``. Near a wall or an obstacle that place
+        may not exist: the smallest turn of the offset (15 degree steps, the side nearer the
+        leader first) that puts both places in free space is the target instead; the
+        partners comply, so the object swings into the place that fits. Unchanged if nothing
+        fits.
+        """
+        m = self.m
+        blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
+        for step in range(13):
+            candidates = []
+            for sign in ((1.0,) if step in (0, 12) else (1.0, -1.0)):
+                a = sign * step * math.pi / 12.0
+                c, s = math.cos(a), math.sin(a)
+                turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
+                if self._place_free(goal + turned, blocked) and (
+                        m.grasp_interior or self._place_free(goal - turned, blocked)):
+                    candidates.append(turned)
+            if candidates:
+                return min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
+        return offset
 
     def _standoff(self, pos: Optional[np.ndarray] = None) -> np.ndarray:
         """
@@ -820,7 +897,7 @@ class BehaviourMachine:
         if m.state == 'carry':
             # a carrying leader does not manoeuvre alone with the object: it reports no
             # progress (the team switches roles) and keeps following its planned way
-            m.carry_stalled = m.carry_backward or (
+            m.carry_stalled = m.carry_backward or m.carry_stalled or (
                 not near and m.progress.stalled(t, p.progress_window_s))
             m.at_target = near
             return
@@ -1025,6 +1102,26 @@ class BehaviourMachine:
                 # turning with the object (formation), slow near echoes
                 m.theta_d = self._formation_theta(percept)
                 back = self._partners_side(percept)
+                # at its place with the transport still on (the object short of the goal:
+                # the team arrived askew) for twice the progress window: blocked, the lead
+                # changes hands (the team's progress is the negotiation's: it releases at
+                # the goal)
+                final = m.dock is None or m.dock_entered
+                if not final or float(np.linalg.norm(base_target - pos)) > \
+                        2.0 * p.goal_tolerance_m:
+                    m.parked_since_s = None
+                elif m.parked_since_s is None:
+                    m.parked_since_s = t
+                m.carry_stalled = m.parked_since_s is not None and \
+                    t - m.parked_since_s > 2.0 * p.progress_window_s
+                if m.carry_stalled:
+                    m.reason = 'at its place but the object is not at the goal: blocked'
+                goal = self._delivery_goal(assignment)
+                if m.lead_out_pending and (m.object_centre is None or goal is None or float(
+                        np.linalg.norm(np.array(m.object_centre) - goal)) <= p.lead_out_m):
+                    # close to the goal, leading away would undo the transport: the new
+                    # leader goes for the goal at once
+                    m.lead_out_pending = False
                 if m.lead_out_pending and back is not None:
                     out = pos - p.lead_out_m * back
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
