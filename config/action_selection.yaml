@@ -52,12 +52,12 @@
     announce: at_end            # found | at_end | off
     grasp_retry_s: 1.0
     standoff_reached_m: 0.3     # platform at its standoff (or way point) within this, m
-    approach_clearance_m: 0.55  # platform centre kept this far from a floor object's axis, m
+    approach_clearance_m: 0.7   # platform centre kept this far from a floor object's axis, m
     release_back_m: 0.5         # after a release, step back this far from the object, m
     release_back_s: 4.0         # longest step back, s
     carry_mask_m: 1.1           # carrying: echoes this close to a partner's grasp point are it
     carry_offset_step_m: 0.4    # leader's platform target renewed when its place moved this, m
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
-    dock_align_m: 3.0           # not fitting at the goal: arrive turned, this last bit straight, m
+    dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m

@@ -438,13 +438,14 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
-@pytest.mark.parametrize('goal, fits', [((6.0, 5.0), True), ((1.0, 5.0), False)])
+@pytest.mark.parametrize('goal, fits', [((6.0, 8.0), True), ((1.0, 8.0), False)])
 def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area(goal, fits):
-    # the leader stands 1.4 m from the object centre, its partner as far on the other side:
-    # with the goal 1 m from the wall x = 0 the leader's straight place (-0.4, 5) is outside,
-    # so the place turns about the goal (15 degree steps, nearer side first) until both fit
+    # the leader stands 1.4 m from the object centre, its partner as far on the other side;
+    # with the goal 1 m from the wall x = 0 the leader's place (-0.4, 8) is outside (margin
+    # map_inflate_m), so the place turns about the goal (15 degree steps, nearer side first)
+    # until both fit
     m, out = _carrying_leader(goal=goal)
-    target = np.array(out.reference.base_target if fits else m.m.dock[1])
+    target = np.array(out.reference.base_target)
     offset = target - np.array(goal)
     assert float(np.linalg.norm(offset)) == pytest.approx(1.4, abs=1e-6)
     if fits:
@@ -473,27 +474,17 @@ def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):
     return m, outs[-1]
 
 
-def test_a_leader_that_would_not_fit_arrives_turned_along_a_straight_last_stretch():
-    # pulling toward a goal 1 m from the wall x = 10: its place (10.4, 3) is outside; the
-    # place turns 75 degrees (to the leader's side, y < 3) and the leader first makes for the
-    # entry dock_align_m before it, so the last stretch is straight along the turned place
-    m, out = _pulling_leader(goal=(9.0, 3.0))
-    entry, place = (np.array(v) for v in m.m.dock)
-    goal = np.array((9.0, 3.0))
-    assert float(np.linalg.norm(place - goal)) == pytest.approx(1.4, abs=1e-6)
-    assert place[0] <= 10.0 - m.params.map_inflate_m and place[1] < 3.0
-    u = (place - goal) / 1.4
-    assert entry == pytest.approx(place - m.params.dock_align_m * u)
-    assert out.reference.base_target == pytest.approx(tuple(entry))
-    # at the entry: the place next
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 3.0), grasp_index=1, grasp_point=(5.2, 1.0))
-    pose = (float(entry[0]), float(entry[1]), 0.0)
-    out = m.step(2.0, snap(t=2.0, pose=pose, ee=(pose[0] - REACH, pose[1]), objects=[view]),
-                 leader)
-    assert out.reference.base_target == pytest.approx(tuple(place))
+def test_close_to_the_goal_the_leader_steers_the_object_like_a_trailer():
+    # the leader holds the right end (5.2, 1) of a bar centred at (4.4, 1), its partner's end
+    # F = (3.6, 1). With the goal 1.4 m off, it heads beyond the goal on the line from F
+    # through the goal, 1.4 m (its distance to the centre) past it
+    m, out = _pulling_leader(goal=(5.4, 2.0))
+    line = np.array((5.4, 2.0)) - np.array((3.6, 1.0))
+    expected = np.array((5.4, 2.0)) + 1.4 * line / np.linalg.norm(line)
+    assert out.reference.base_target == pytest.approx(tuple(expected))
+    # its rest: the centre on the goal (the target is where it stands)
+    m, out = _pulling_leader(goal=(4.4, 1.0))
+    assert out.reference.base_target == pytest.approx((5.8, 1.0))
 
 
 def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():
@@ -525,3 +516,26 @@ def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
         m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0), objects=[view]),
                leader)
     assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending
+
+
+@pytest.mark.parametrize('start', [(2.0, 1.2), (2.0, 0.7), (5.0, 3.0), (5.0, -1.0), (8.0, 1.5),
+                                   (3.0, 2.5), (7.0, -0.5)])
+def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
+    # a bar on the floor from (4.2, 1) to (5.8, 1), the robot going to its +x end from all
+    # around (beyond the other end too): every leg before the last keeps approach_clearance_m
+    # from the bar, the last (from beside the end to the standoff on the axis) ends at the
+    # standoff, beyond the end
+    from omni_mm.agent.behaviours import _segment_gap
+    m = machine()
+    task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
+    pose = (start[0], start[1], 0.0)
+    m.step(0.0, snap(t=0.0, pose=pose, objects=[bar()]), task)
+    m.step(0.1, snap(t=0.1, pose=pose, objects=[bar()]), task)
+    assert m.state == 'approach'
+    standoff = np.array((5.8 + REACH, 1.0))
+    way = [np.array(start)] + [np.array(v) for v in (m.m.approach_via or ())] + [standoff]
+    ends = (np.array((4.2, 1.0)), np.array((5.8, 1.0)))
+    clearance = m.params.approach_clearance_m
+    for a, b in zip(way[:-2], way[1:-1]):
+        assert _segment_gap(a, b, *ends) >= clearance - 1e-9, (start, way)
+    assert _segment_gap(way[-2], way[-1], *ends) >= 0.5 * REACH - 1e-9, (start, way)

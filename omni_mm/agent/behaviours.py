@@ -161,7 +161,7 @@ class ActionSelectionParams:
                                       'around the object) within this; then the end '
                                       'effector goes to the end', unit='m', low=0.01,
                                       dynamic=True)
-    approach_clearance_m: float = param(0.55, 'the platform passes at least this far from '
+    approach_clearance_m: float = param(0.7, 'the platform passes at least this far from '
                                         'the object lying on the floor (its centre to the '
                                         'object axis)', unit='m', low=0.0, dynamic=True)
     release_back_m: float = param(0.5, 'after releasing, the platform steps back this far from '
@@ -182,11 +182,10 @@ class ActionSelectionParams:
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
-    dock_align_m: float = param(3.0, 'when the team does not fit at the goal as it arrives '
-                                '(a wall, an obstacle), the leader makes for a turned place '
-                                'that fits, its last stretch this long straight along that '
-                                'place so the object trails into line', unit='m', low=0.0,
-                                dynamic=True)
+    dock_radius_m: float = param(2.0, 'with the object centre this close to the goal, a '
+                                 'carrying end leader steers the object like a trailer: it '
+                                 'heads beyond the goal on the line from the far end through '
+                                 'it', unit='m', low=0.0, dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal; not when '
@@ -329,11 +328,9 @@ class _Memory:
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
     took_over: bool = False         # this transport changed leaders once: no more lead-out
-    dock: Optional[Tuple[np.ndarray, np.ndarray]] = None   # (entry, place): turned arrival
-    dock_entered: bool = False      # the leader passed the dock's entry point
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     approach_final: bool = False
-    approach_via: Optional[Tuple[float, float]] = None
+    approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
     grasp_interior: bool = False    # the grasp point is not an end (objects of N >= 3)
     approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
@@ -557,7 +554,7 @@ class BehaviourMachine:
             m.ref_xy = None
         if state == 'carry':
             m.carry_offset = None
-            m.dock, m.dock_entered, m.parked_since_s = None, False, None
+            m.parked_since_s = None
         m.carry_stalled = m.carry_backward = False
         m.lead_out, m.lead_out_pending = None, False
         if state == 'approach':
@@ -709,43 +706,28 @@ class BehaviourMachine:
             goal = self._delivery_goal(assignment)
             if goal is None or m.object_centre is None:
                 return None
+            pos = np.array(percept.pose[:2])
+            centre = np.array(m.object_centre)
             # the platform moves the whole formation: the object centre to the goal (the
             # offset follows the formation's turns in steps, each a new target to plan for)
-            offset = np.array(percept.pose[:2]) - np.array(m.object_centre)
-            near = float(np.linalg.norm(np.array(m.object_centre) - goal)) < p.slow_down_m
-            if m.dock is None and (m.carry_offset is None or near or float(
-                    np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m):
+            offset = pos - centre
+            near = float(np.linalg.norm(centre - goal)) < p.slow_down_m
+            if m.carry_offset is None or near or \
+                    float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
-            pos = np.array(percept.pose[:2])
-            if m.dock is None:
-                fitted = self._fitting_offset(goal, m.carry_offset, pos)
-                if float(np.linalg.norm(fitted - m.carry_offset)) < 1e-9:
-                    return goal + m.carry_offset
-                # the place does not fit: arrive turned (kept until the lead changes)
-                u = _unit(fitted)
-                entry = goal + fitted - p.dock_align_m * u
-                blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
-                m.dock = (entry, goal + fitted)
-                m.dock_entered = not self._place_free(entry, blocked)
-                m.reason = 'the team does not fit at the goal as it is: arriving turned'
-            entry, place = m.dock
-            # the entry first (unless not free, or the leader is already nearer the place):
-            # the last dock_align_m straight along the turned place's direction, so that the
-            # object trails into line behind the leader
-            if not m.dock_entered and (
-                    float(np.linalg.norm(place - pos)) <= p.dock_align_m
-                    or float(np.linalg.norm(entry - pos)) <= p.standoff_reached_m):
-                m.dock_entered = True
-            if not m.dock_entered:
-                return entry
-            if near:
-                # the object close to the goal, never quite in line: the last bit a
-                # translation of the formation as it is, where that fits
-                blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
-                if self._place_free(goal + offset, blocked) and (
-                        m.grasp_interior or self._place_free(goal - offset, blocked)):
-                    return goal + offset
-            return place
+            if float(np.linalg.norm(centre - goal)) <= p.dock_radius_m and \
+                    not m.grasp_interior and percept.ee is not None:
+                # close to the goal, an end carrier steers the object like a trailer: the far
+                # end F only slides along the object, so a sideways move turns the object
+                # about F. Heading for the point beyond the goal on the line from F through
+                # it (as far as the leader is from the centre) both turns and pulls; its only
+                # rest is the centre on the goal
+                far_end = 2.0 * centre - np.array(percept.ee, dtype=float)
+                line = goal - far_end
+                if float(np.linalg.norm(line)) > 1e-6:
+                    place = float(np.linalg.norm(offset)) * _unit(line)
+                    return goal + self._fitting_offset(goal, place, pos)
+            return goal + self._fitting_offset(goal, m.carry_offset, pos)
         return None
 
     def _place_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> bool:
@@ -812,12 +794,17 @@ class BehaviourMachine:
 
         The object lies on the floor (an obstacle the perception masks): when the straight way
         passes closer than ``approach_clearance_m`` to it, go first beside the end, on the
-        robot's side of the object axis.
+        robot's side of the object axis; when the way there passes too close as well (the
+        robot starts beyond the other end), beside the other end before that.
         """
         m, p = self.m, self.params
-        if m.approach_via is not None:
-            if float(np.linalg.norm(np.array(m.approach_via) - pos)) > p.standoff_reached_m:
-                return np.array(m.approach_via)
+        if m.approach_via:
+            head = np.array(m.approach_via[0])
+            if float(np.linalg.norm(head - pos)) > p.standoff_reached_m:
+                return head
+            m.approach_via = m.approach_via[1:]
+            if m.approach_via:
+                return np.array(m.approach_via[0])
             m.approach_via, m.approach_final = None, True   # beside the end: then straight
             return standoff
         if m.object_centre is None or m.grasp_point is None or m.grasp_interior:
@@ -832,9 +819,13 @@ class BehaviourMachine:
         normal = np.array([-out[1], out[0]])
         side = 1.0 if float(normal @ (pos - centre)) >= 0.0 else -1.0
         gap = float(np.linalg.norm(standoff - gp))
-        via = gp + 0.5 * gap * out + side * (p.approach_clearance_m + 0.1) * normal
-        m.approach_via = (float(via[0]), float(via[1]))
-        return via
+        lateral = side * (p.approach_clearance_m + 0.1) * normal
+        via = gp + 0.5 * gap * out + lateral
+        route = [via]
+        if _segment_gap(pos, via, gp, far) < p.approach_clearance_m:
+            route.insert(0, far - 0.5 * gap * out + lateral)
+        m.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
+        return route[0]
 
     def _formation_theta(self, percept: PerceptionSnapshot) -> Optional[float]:
         """Return the heading keeping the platform's place relative to the carried object."""
@@ -1106,9 +1097,7 @@ class BehaviourMachine:
                 # the team arrived askew) for twice the progress window: blocked, the lead
                 # changes hands (the team's progress is the negotiation's: it releases at
                 # the goal)
-                final = m.dock is None or m.dock_entered
-                if not final or float(np.linalg.norm(base_target - pos)) > \
-                        2.0 * p.goal_tolerance_m:
+                if float(np.linalg.norm(base_target - pos)) > 2.0 * p.goal_tolerance_m:
                     m.parked_since_s = None
                 elif m.parked_since_s is None:
                     m.parked_since_s = t
@@ -1134,7 +1123,12 @@ class BehaviourMachine:
                         else np.array(m.lead_out)
                     return self._track_base(t, percept, goal, speed * self._speed_ratio(percept),
                                             mode, base_target)
-                goal = self._via(t, pos, base_target) if p.carry_plan else base_target
+                # close to the goal the way is the short straight steer (a grid path's first
+                # step, 45-degree quantised, read as going back through the partners)
+                docking = m.object_centre is not None and goal is not None and float(
+                    np.linalg.norm(np.array(m.object_centre) - goal)) <= p.dock_radius_m
+                goal = self._via(t, pos, base_target) if p.carry_plan and not docking \
+                    else base_target
                 way = goal - pos
                 far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
                 # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
@@ -1150,6 +1144,9 @@ class BehaviourMachine:
                     m.reason = 'the way to the goal goes back through the partners: holding'
                     m.base_ref = pos.copy()
                     return self._track_base(t, percept, pos, 0.0, mode, base_target)
+                if not m.carry_stalled:
+                    m.reason = 'steering the object onto the goal' if docking else \
+                        'leading to the goal'
                 speed *= self._speed_ratio(percept)
                 return self._track_base(t, percept, goal, speed, mode, base_target)
             if m.state in PLANNED:
