@@ -539,3 +539,35 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     for a, b in zip(way[:-2], way[1:-1]):
         assert _segment_gap(a, b, *ends) >= clearance - 1e-9, (start, way)
     assert _segment_gap(way[-2], way[-1], *ends) >= 0.5 * REACH - 1e-9, (start, way)
+
+
+def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points():
+    # going round to the far end the end effector does not get nearer the end for a while;
+    # the distance left is the way through the way points, so moving along them is progress
+    m = machine()
+    task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
+    start = (2.0, 1.2, 0.0)
+    m.step(0.0, snap(t=0.0, pose=start, objects=[bar()]), task)
+    m.step(0.1, snap(t=0.1, pose=start, objects=[bar()]), task)
+    first = np.array(m.m.approach_via[0])
+    left = m._target_distance(snap(t=0.1, pose=start, objects=[bar()]))
+    step = np.array(start[:2]) + 0.5 * (first - np.array(start[:2]))
+    moved = (float(step[0]), float(step[1]), 0.0)
+    later = m._target_distance(snap(t=0.2, pose=moved, objects=[bar()]))
+    assert left - later == pytest.approx(0.5 * float(np.linalg.norm(first - start[:2])), rel=1e-6)
+
+
+def test_a_follower_releasing_holds_its_end_effector_where_it_is_not_at_its_comply_anchor():
+    # complying, the reference is the anchor where complying started (the admittance moves
+    # the controller's reference); at the release the hold is the end effector as it is
+    m = machine()
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[bar()]), FOLLOWER)
+    anchor = np.array(m.m.ref_xy)
+    moved = (7.0, 5.0, 0.0)      # carried far from where complying started
+    assert m.state == 'comply' and float(np.linalg.norm(anchor - (7.0 + REACH, 5.0))) > 3.0
+    out = m.step(2.0, snap(t=2.0, pose=moved, objects=[bar()]),
+                 dataclasses.replace(FOLLOWER, phase='release'))
+    assert m.state == 'release'
+    assert out.reference.x_d == pytest.approx((7.0 + REACH, 5.0))

@@ -182,6 +182,9 @@ class ActionSelectionParams:
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
+    formation_tau_s: float = param(1.0, "time constant of the low-pass on the object's yaw "
+                                   'that a carrier turns its heading with (0: none)', unit='s',
+                                   low=0.0, dynamic=True)
     dock_radius_m: float = param(2.0, 'with the object centre this close to the goal, a '
                                  'carrying end leader steers the object like a trailer: it '
                                  'heads beyond the goal on the line from the far end through '
@@ -324,6 +327,8 @@ class _Memory:
     carry_offset: Optional[np.ndarray] = None
     carry_stalled: bool = False
     carry_yaw: Optional[Tuple[float, float]] = None
+    formation_yaw: float = 0.0      # the object's yaw, low-passed, rad
+    formation_t: float = 0.0
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
@@ -547,10 +552,14 @@ class BehaviourMachine:
         m = self.m
         if state not in STATES:
             raise ValueError(state)
+        prev = m.state
         m.state, m.since_s, m.reason = state, t, reason
         m.progress.reset(t)
         m.at_target = False
-        if state in ('approach', 'fix_target', 'search', 'carry', 'wait_data'):
+        if state in ('approach', 'fix_target', 'search', 'carry', 'wait_data') or (
+                prev == 'comply' and state != 'comply'):
+            # (leaving comply: its reference was the anchor where complying started, far
+            # behind; a follower releasing held there and drove its arm back toward it)
             m.ref_xy = None
         if state == 'carry':
             m.carry_offset = None
@@ -836,7 +845,16 @@ class BehaviourMachine:
         yaw = float(obj.pose[2])
         if m.carry_yaw is None or m.theta_d is None:
             m.carry_yaw = (yaw, m.theta_d if m.theta_d is not None else percept.pose[2])
-        return m.carry_yaw[1] + wrap(yaw - m.carry_yaw[0])
+            m.formation_yaw, m.formation_t = yaw, self._now_s
+        # the object's yaw low-passed (formation_tau_s): the detections come in steps (5 Hz)
+        # and late, and a carrier turning with every step swings its platform about its end
+        # effector, which turns the object again (the formation oscillated, 0-30 N, ~1.5 s)
+        dt = max(0.0, self._now_s - m.formation_t)
+        m.formation_t = self._now_s
+        tau = self.params.formation_tau_s
+        gain = 1.0 if tau <= 0.0 else min(1.0, dt / tau)
+        m.formation_yaw = m.formation_yaw + gain * wrap(yaw - m.formation_yaw)
+        return m.carry_yaw[1] + wrap(m.formation_yaw - m.carry_yaw[0])
 
     def _map_echoes(self, percept: PerceptionSnapshot) -> Tuple[Tuple[float, float], ...]:
         """Return the echoes for the echo memory: while carrying, without the partners."""
@@ -862,7 +880,14 @@ class BehaviourMachine:
         pos = np.array(percept.pose[:2])
         state = self.m.avoid.resume if self.m.state == 'avoid' else self.m.state
         if state == 'approach' and self.m.grasp_point is not None:
-            return float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
+            ee_left = float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
+            if not self.m.approach_via:
+                return ee_left
+            # round the object on the floor: progress is along the way points (the end
+            # effector may not get nearer the end meanwhile)
+            way = [pos] + [np.array(v) for v in self.m.approach_via] + [target]
+            return float(sum(np.linalg.norm(b - a) for a, b in zip(way[:-1], way[1:]))) + \
+                float(np.linalg.norm(target - np.array(self.m.grasp_point)))
         planned = (state in PLANNED and self.params.plan_paths) or (
             state == 'carry' and self.params.carry_plan)
         if planned and self.m.keeper is not None:
