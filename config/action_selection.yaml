@@ -19,6 +19,7 @@
     lead_max_m: 0.4
     goal_tolerance_m: 0.25
     grasp_tolerance_m: 0.08
+    grasp_close_m: 0.03         # close the gripper this near the point (or after grasp_retry_s), m
     approach_radius_m: 1.5
     standoff_m: 0.0             # 0: the arm reach at start
     face_motion: true

@@ -571,3 +571,23 @@ def test_a_follower_releasing_holds_its_end_effector_where_it_is_not_at_its_comp
                  dataclasses.replace(FOLLOWER, phase='release'))
     assert m.state == 'release'
     assert out.reference.x_d == pytest.approx((7.0 + REACH, 5.0))
+
+
+def test_the_gripper_closes_once_the_end_effector_has_settled_on_its_point():
+    # in the grasp phase the end effector 6 cm from its point: no request yet (the grasp
+    # spring would pull it in with 90 N); within grasp_close_m: requested; and after
+    # grasp_retry_s whatever the gap
+    def run(ee_gap, t_end):
+        m = machine()
+        at(m, 'grasp', **TAKEN_END)
+        m.m.since_s = 0.0
+        requests = []
+        for t in np.arange(0.1, t_end, 0.1):
+            ee = (END0[0] - ee_gap, END0[1])
+            out = m.step(float(t), snap(t=float(t), pose=(ee[0] - REACH, ee[1], 0.0), ee=ee,
+                                        objects=[bar()]), GRASP)
+            requests.append(out.grasp_request)
+        return requests
+    assert True not in run(0.06, 0.9)
+    assert run(0.02, 0.3)[0] is True
+    assert True in run(0.06, 1.5)

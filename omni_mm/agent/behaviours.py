@@ -89,6 +89,9 @@ class ActionSelectionParams:
                                     unit='m', low=0.01, dynamic=True)
     grasp_tolerance_m: float = param(0.08, 'the end effector is at an object end within this',
                                      unit='m', low=0.001, dynamic=True)
+    grasp_close_m: float = param(0.03, 'the gripper closes when the end effector is this close '
+                                 'to its point (or grasp_retry_s after the grasp phase began)',
+                                 unit='m', low=0.0, dynamic=True)
     approach_radius_m: float = param(1.5, 'below this distance to the end, approach slowly',
                                      unit='m', low=0.0, dynamic=True)
     standoff_m: float = param(0.0, 'platform distance from the end it grasps, along the '
@@ -492,7 +495,12 @@ class BehaviourMachine:
                              f'transport as {assignment.role}')
                 elif not team:
                     self._go(t, 'carry', 'carrying alone')
-            elif t - m.last_grasp_request_s >= p.grasp_retry_s:
+            elif t - m.last_grasp_request_s >= p.grasp_retry_s and (
+                    self._ee_close(percept, p.grasp_close_m)
+                    or t - m.since_s >= p.grasp_retry_s):
+                # closed once the end effector has settled on the point: the grasp spring
+                # pulls it the rest of the way (1500 N/m: 84 N from 5.6 cm off, seen as a
+                # spike on the bar at the grasp), or after grasp_retry_s whatever the gap
                 grasp_request = True
                 m.last_grasp_request_s = t
         if m.state in ('carry', 'comply'):
@@ -660,6 +668,11 @@ class BehaviourMachine:
             return False
         d = math.hypot(percept.ee[0] - gp[0], percept.ee[1] - gp[1])
         return d <= self.params.grasp_tolerance_m * slack
+
+    def _ee_close(self, percept: PerceptionSnapshot, distance_m: float) -> bool:
+        gp = self.m.grasp_point
+        return gp is not None and percept.ee is not None and math.hypot(
+            percept.ee[0] - gp[0], percept.ee[1] - gp[1]) <= distance_m
 
     def _lone_carry(self, percept: PerceptionSnapshot) -> bool:
         obj = self._object(percept, self.m.object_id)
