@@ -523,8 +523,8 @@ def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
 def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     # a bar on the floor from (4.2, 1) to (5.8, 1), the robot going to its +x end from all
     # around (beyond the other end too): every leg before the last keeps approach_clearance_m
-    # from the bar, the last (from beside the end to the standoff on the axis) ends at the
-    # standoff, beyond the end
+    # from the bar, the last (from beside the standoff to the standoff on the axis) stays as
+    # far beyond the end as the standoff
     from omni_mm.agent.behaviours import _segment_gap
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
@@ -538,7 +538,7 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     clearance = m.params.approach_clearance_m
     for a, b in zip(way[:-2], way[1:-1]):
         assert _segment_gap(a, b, *ends) >= clearance - 1e-9, (start, way)
-    assert _segment_gap(way[-2], way[-1], *ends) >= 0.5 * REACH - 1e-9, (start, way)
+    assert _segment_gap(way[-2], way[-1], *ends) >= REACH - 1e-6, (start, way)
 
 
 def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points():
@@ -591,3 +591,20 @@ def test_the_gripper_closes_once_the_end_effector_has_settled_on_its_point():
     assert True not in run(0.06, 0.9)
     assert run(0.02, 0.3)[0] is True
     assert True in run(0.06, 1.5)
+
+
+def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
+    # far from the end the obstacle force bends the reference (gain 1); on the last stretch
+    # (the end effector onto the end, the object masked) and holding there it does not
+    # (gain 0), and the payload carries it through the schema to impedance_control
+    from omni_mm.agent.reference import reference_from_payload
+    m = machine()
+    task = dataclasses.replace(LEADER, phase='approach', grasp_index=0, grasp_point=END0)
+    far = m.step(0.0, snap(t=0.0, pose=(1.0, 1.0, 0.0), objects=[bar()]), task)
+    assert m.state == 'approach' and far.reference.obstacle_gain == 1.0
+    near = None
+    for k in range(1, 4):
+        near = m.step(0.1 * k, snap(t=0.1 * k, pose=(3.45, 1.0, 0.0), objects=[bar()]), task)
+    assert m.m.approach_final and near.reference.obstacle_gain == 0.0
+    text = payloads.encode('reference', near.reference.to_payload(0.3, m.state))
+    assert reference_from_payload(payloads.decode('reference', text)).obstacle_gain == 0.0

@@ -34,7 +34,7 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 """
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -245,6 +245,7 @@ class ReferenceOut:
     theta_d: Optional[float] = None
     base_offset: Optional[Tuple[float, float]] = None
     base_target: Optional[Tuple[float, float]] = None
+    obstacle_gain: float = 1.0
 
     def to_payload(self, stamp_s: float, behaviour: str) -> Dict[str, Any]:
         """Return the ``reference`` payload."""
@@ -254,7 +255,7 @@ class ReferenceOut:
                 'x_d': xy(self.x_d), 'xd_d': xy(self.xd_d), 'xdd_d': xy(self.xdd_d),
                 'theta_d': None if self.theta_d is None else float(self.theta_d),
                 'base_offset': xy(self.base_offset), 'base_target': xy(self.base_target),
-                'behaviour': behaviour}
+                'obstacle_gain': float(self.obstacle_gain), 'behaviour': behaviour}
 
 
 @dataclass(frozen=True)
@@ -553,6 +554,11 @@ class BehaviourMachine:
             self._avoid_step(t, percept)
 
         ref = self._reference(t, percept, assignment)
+        if m.state in ('at_end', 'grasp') or (
+                m.state == 'approach' and m.approach_final and not m.approach_via):
+            # the end effector onto its point: the object is masked from the obstacle force,
+            # so another obstacle's force would bend the reference (and the platform) into it
+            ref = replace(ref, obstacle_gain=0.0)
         return self._decide(t, percept, ref, grasp_request, announce)
 
     # ------------------------------------------------------------------ transitions
@@ -822,7 +828,9 @@ class BehaviourMachine:
         m, p = self.m, self.params
         if m.approach_via:
             head = np.array(m.approach_via[0])
-            if float(np.linalg.norm(head - pos)) > p.standoff_reached_m:
+            # reached within half the standoff tolerance: the margins here are tenths of a
+            # metre (the platform 0.3 m off the point beside the end touched the bar)
+            if float(np.linalg.norm(head - pos)) > 0.5 * p.standoff_reached_m:
                 return head
             m.approach_via = m.approach_via[1:]
             if m.approach_via:
@@ -833,19 +841,23 @@ class BehaviourMachine:
             return standoff     # an interior point's standoff is on the robot's side
         gp, centre = np.array(m.grasp_point), np.array(m.object_centre)
         far = 2.0 * centre - gp
-        if _segment_gap(pos, standoff, gp, far) >= p.approach_clearance_m:
+        gap = float(np.linalg.norm(standoff - gp))
+        # a way ending at the standoff comes as close as the standoff is: only a way passing
+        # closer than that (or than the clearance) goes round
+        if _segment_gap(pos, standoff, gp, far) >= min(p.approach_clearance_m, 0.9 * gap):
             return standoff
         out = _unit(gp - centre)
         if not out.any():
             return standoff
         normal = np.array([-out[1], out[0]])
         side = 1.0 if float(normal @ (pos - centre)) >= 0.0 else -1.0
-        gap = float(np.linalg.norm(standoff - gp))
         lateral = side * (p.approach_clearance_m + 0.1) * normal
-        via = gp + 0.5 * gap * out + lateral
+        # beside the standoff (as far beyond the end as it): the last leg is square to the
+        # axis, beyond the end all along
+        via = gp + gap * out + lateral
         route = [via]
         if _segment_gap(pos, via, gp, far) < p.approach_clearance_m:
-            route.insert(0, far - 0.5 * gap * out + lateral)
+            route.insert(0, far - gap * out + lateral)
         m.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
         return route[0]
 

@@ -56,6 +56,7 @@ class TrackedReference:
     xdd_d: Tuple[float, float]
     theta_d: Optional[float]
     base_offset: Optional[Tuple[float, float]]
+    obstacle_gain: float = 1.0
 
 
 def reference_from_payload(data: Mapping[str, Any]) -> TrackedReference:
@@ -64,7 +65,8 @@ def reference_from_payload(data: Mapping[str, Any]) -> TrackedReference:
     return TrackedReference(
         stamp_s=float(data['stamp_s']), mode=data['mode'], x_d=tuple(data['x_d']),
         xd_d=tuple(data['xd_d']), xdd_d=tuple(data['xdd_d']), theta_d=data.get('theta_d'),
-        base_offset=None if offset is None else tuple(offset))
+        base_offset=None if offset is None else tuple(offset),
+        obstacle_gain=float(data.get('obstacle_gain', 1.0)))
 
 
 def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: bool,

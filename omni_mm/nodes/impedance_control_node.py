@@ -201,6 +201,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         r = self.reference
         f_obs = np.array(self.f_obs[:2]) if now - self.f_obs[2] <= self.params.force_timeout_s \
             else np.zeros(2)
+        f_obs = f_obs * r.obstacle_gain
         f_wrist = np.array(self.f_wrist[:2]) \
             if now - self.f_wrist[2] <= self.params.wrench_timeout_s else np.zeros(2)
         ref = Reference(x_d=np.array(r.x_d), xd_d=np.array(r.xd_d), xdd_d=np.array(r.xdd_d),
