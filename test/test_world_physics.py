@@ -332,6 +332,36 @@ def test_a_bar_put_down_against_its_carrier_is_no_collision_but_driving_into_it_
     assert w.tracker.collisions['robot2'] == 1
 
 
+def test_touching_the_bar_just_let_go_is_handling_within_the_release_grace():
+    # a carrier stepping back from the bar it has just put down may touch it again within
+    # release_grace_s (still handling it); a touch after that counts
+    w = _pair()
+    grace = w.params.release_grace_s
+    dt = w.params.step_s
+    assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0]
+    r2 = w.robot('robot2')
+    w.bars[0].pose[:] = (r2.q[0], r2.q[1], math.pi / 2)
+    assert w.grasp('robot1', False)[0] and w.grasp('robot2', False)[0]
+    w.step()
+    away = math.copysign(1.0, r2.q[0] - w.bars[0].pose[0])
+    released = w.time_s
+    for _ in range(int(grace / dt)):                          # off it
+        run(w, 1, {'robot2': (-0.4 * away, 0.0, 0.0)})
+        if not w.tracker.touching('robot2'):
+            break
+    assert w.tracker.touching('robot2') == []
+    for _ in range(int(grace / dt)):                          # and back against it at once
+        run(w, 1, {'robot2': (0.4 * away, 0.0, 0.0)})
+        if w.tracker.touching('robot2'):
+            break
+    assert 'object:bar1' in w.tracker.touching('robot2')
+    assert w.time_s - released <= grace
+    assert w.tracker.collisions['robot2'] == 0
+    run(w, int(1.5 * grace / dt), {'robot2': (-0.4 * away, 0.0, 0.0)})
+    run(w, int(2.0 * grace / dt), {'robot2': (0.4 * away, 0.0, 0.0)})   # much later: counts
+    assert w.tracker.collisions['robot2'] == 1
+
+
 def test_touching_the_bar_one_holds_is_handling_not_a_collision():
     w = _pair()
     assert w.grasp('robot1', True)[0] and not w.bars[0].lifted      # 1 of 2 carriers

@@ -165,6 +165,7 @@ class World:
         self.obstacles: List[Obstacle] = list(sc.obstacles)
         self.events_fired: List[str] = []
         self._lift_times: Dict[str, float] = {}
+        self._released: Dict[Tuple[str, str], float] = {}   # (robot, object key) -> time
         self.tracker = contacts.ContactTracker([r.id for r in self.robots])
         rp0 = self.robots[0].params
         son = {f: getattr(rp0.sonar, f) for f in ('count', 'fov_rad', 'min_range_m',
@@ -374,6 +375,7 @@ class World:
     def _release(self, robot: Robot) -> None:
         bar = self.bars[self.bar_index[robot.grasp[0]]]
         bar.holders[robot.grasp[1]] = None
+        self._released[(robot.id, f'object:{bar.id}')] = self.time_s
         robot.grasp = None
         robot.f_ee = np.zeros(2)
         was = bar.lifted
@@ -524,6 +526,9 @@ class World:
         # a robot's contact with the bar it holds is handling, not a collision
         uncounted = {(r.id, f'object:{r.grasp[0]}') for r in self.robots
                      if r.grasp is not None} | set(extra)
+        # and so is a touch of the bar it let go within release_grace_s (stepping back)
+        uncounted |= {pair for pair, t in self._released.items()
+                      if self.time_s - t <= self.params.release_grace_s}
         pos = np.array([r.q[:2] for r in self.robots])
         radii = np.array([r.radius for r in self.robots])
         self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
