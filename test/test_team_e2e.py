@@ -27,8 +27,8 @@ import pytest
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 
 #: the stated bound on the internal force on a carried object, N (docs/team.md: the leader's
-#: force guard stops it at 40 N of wrist force; formation oscillations while carrying reach
-#: 34-79 N peaks in the runs measured, 60 N is the target not yet met in every run)
+#: force guard stops it at 40 N of wrist force; single spikes reach 65-89 N in the runs
+#: measured, 60 N is the target not met in every run)
 MAX_INTERNAL_FORCE_N = 100.0
 SIM_PARAMS = ('step_s:=0.05', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
 
