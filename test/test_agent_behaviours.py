@@ -390,6 +390,12 @@ def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side
     assert np.array(later.base_target) == pytest.approx(target)
 
 
+#: a bar lifted by two carriers, centred at (4.4, 1) along x: ends (3.6, 1) and (5.2, 1)
+HELD_BAR = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
+                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+
+
 def _carrying_leader(goal, **memory):
     # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
     m = machine(carry_plan=False)
@@ -397,9 +403,7 @@ def _carrying_leader(goal, **memory):
               'object_centre': (4.4, 1.0), 'grasped': True}
     fields.update(memory)
     at(m, 'carry', **fields)
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
+    view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
     out = None
     for k in range(4):
@@ -421,9 +425,7 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     m = machine(carry_plan=False, lead_out_m=2.0)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
+    view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
     out = m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
@@ -464,9 +466,7 @@ def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):
     m = machine(carry_plan=False)
     at(m, 'carry', object_id='bar1', grasp_index=1, grasp_point=(5.2, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
+    view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=goal, grasp_index=1, grasp_point=(5.2, 1.0))
     ee = (pose[0] - REACH, pose[1])
     outs = [m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=pose, ee=ee, objects=[view]),
@@ -492,9 +492,7 @@ def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_
     # transport goes on (the object not at the goal): after twice the progress window, blocked
     m, out = _pulling_leader(goal=(4.4, 1.0))
     assert out.state['progress_ok'] is True
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
+    view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=(4.4, 1.0), grasp_index=1, grasp_point=(5.2, 1.0))
     window = m.params.progress_window_s
     for t in np.arange(1.5, 1.5 + 2.0 * window + 1.0, 0.5):
@@ -508,9 +506,7 @@ def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
     m = machine(carry_plan=False, lead_out_m=3.0)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
-    view = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
-                      grasp_points=((3.6, 1.0), (5.2, 1.0)), taken=(True, True), age_s=0.0,
-                      distance_m=1.4, nearest_free=None)
+    view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=(4.4, 3.0), grasp_point=(3.6, 1.0))
     for k in range(2):
         m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0), objects=[view]),

@@ -669,11 +669,7 @@ class BehaviourMachine:
                 and not self.m.grasped and self.m.state == 'approach')
 
     def _ee_at_end(self, percept: PerceptionSnapshot, slack: float = 1.0) -> bool:
-        gp = self.m.grasp_point
-        if gp is None or percept.ee is None:
-            return False
-        d = math.hypot(percept.ee[0] - gp[0], percept.ee[1] - gp[1])
-        return d <= self.params.grasp_tolerance_m * slack
+        return self._ee_close(percept, self.params.grasp_tolerance_m * slack)
 
     def _ee_close(self, percept: PerceptionSnapshot, distance_m: float) -> bool:
         gp = self.m.grasp_point
@@ -739,12 +735,12 @@ class BehaviourMachine:
             # the platform moves the whole formation: the object centre to the goal (the
             # offset follows the formation's turns in steps, each a new target to plan for)
             offset = pos - centre
-            near = float(np.linalg.norm(centre - goal)) < p.slow_down_m
-            if m.carry_offset is None or near or \
+            to_goal_m = float(np.linalg.norm(centre - goal))
+            if m.carry_offset is None or to_goal_m < p.slow_down_m or \
                     float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
-            if float(np.linalg.norm(centre - goal)) <= p.dock_radius_m and \
-                    not m.grasp_interior and percept.ee is not None:
+            if to_goal_m <= p.dock_radius_m and not m.grasp_interior and \
+                    percept.ee is not None:
                 # close to the goal, an end carrier steers the object like a trailer: the far
                 # end F only slides along the object, so a sideways move turns the object
                 # about F. Heading for the point beyond the goal on the line from F through
@@ -938,7 +934,7 @@ class BehaviourMachine:
         if m.state == 'carry':
             # a carrying leader does not manoeuvre alone with the object: it reports no
             # progress (the team switches roles) and keeps following its planned way
-            m.carry_stalled = m.carry_backward or m.carry_stalled or (
+            m.carry_stalled = m.carry_backward or (
                 not near and m.progress.stalled(t, p.progress_window_s))
             m.at_target = near
             return
@@ -1156,8 +1152,9 @@ class BehaviourMachine:
                 if m.carry_stalled:
                     m.reason = 'at its place but the object is not at the goal: blocked'
                 goal = self._delivery_goal(assignment)
-                if m.lead_out_pending and (m.object_centre is None or goal is None or float(
-                        np.linalg.norm(np.array(m.object_centre) - goal)) <= p.lead_out_m):
+                to_goal_m = math.inf if m.object_centre is None or goal is None else float(
+                    np.linalg.norm(np.array(m.object_centre) - goal))
+                if m.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out_m):
                     # close to the goal, leading away would undo the transport: the new
                     # leader goes for the goal at once
                     m.lead_out_pending = False
@@ -1175,8 +1172,7 @@ class BehaviourMachine:
                                             mode, base_target)
                 # close to the goal the way is the short straight steer (a grid path's first
                 # step, 45-degree quantised, read as going back through the partners)
-                docking = m.object_centre is not None and goal is not None and float(
-                    np.linalg.norm(np.array(m.object_centre) - goal)) <= p.dock_radius_m
+                docking = to_goal_m <= p.dock_radius_m
                 goal = self._via(t, pos, base_target) if p.carry_plan and not docking \
                     else base_target
                 way = goal - pos
