@@ -932,10 +932,10 @@ class BehaviourMachine:
         m.progress.update(t, dist, p.min_progress_m)
         near = dist < 2.0 * p.goal_tolerance_m
         if m.state == 'carry':
-            # a carrying leader does not manoeuvre alone with the object: it reports no
-            # progress (the team switches roles) and keeps following its planned way
-            m.carry_stalled = m.carry_backward or (
-                not near and m.progress.stalled(t, p.progress_window_s))
+            # a carrying leader does not manoeuvre alone with the object (no avoidance
+            # here): the carry reference says when it is blocked (its way goes back through
+            # the partners, or it is parked at its place short of the goal) and the team
+            # switches roles
             m.at_target = near
             return
         if near or not m.progress.stalled(t, p.progress_window_s):
