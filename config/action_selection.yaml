@@ -41,6 +41,7 @@
     map_resolution_m: 0.2       # echo memory used to go around obstacles
     map_inflate_m: 0.55
     map_memory_s: 300.0
+    map_forget_keep_m: 0.3      # echoes on a sonar axis seen free since are forgotten (not the end)
     map_clearance_m: 0.6        # beyond the inflation, paths pay more the closer to echoes
     map_clearance_cost: 4.0     # extra cost factor at the inflation edge
     path_switch_ratio: 0.75     # a new plan replaces the kept path only if this much cheaper

@@ -325,6 +325,27 @@ def test_a_straight_free_way_needs_no_path_and_progress_counts_along_the_path():
     assert keeper.remaining_length((1.0, 1.0)) > 7.0 + 2.0     # the detour over the wall
 
 
+def test_the_echo_memory_forgets_what_a_sonar_axis_has_since_seen_free():
+    from omni_mm.agent.local_map import EchoMap
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.2, 0.55, 100.0)
+    emap.add(0.0, _wall(4.0, 0.0, 3.0))    # e.g. another robot that was there
+    # an axis seen free through the wall at y = 1 (the robot left), one ending on the wall's
+    # echo at y = 2.5 (it is still there), one outside the area (ignored)
+    emap.forget([(1.0, 1.0, 7.0, 1.0), (1.0, 2.5, 4.0, 2.5), (-5.0, 1.0, -1.0, 1.0)], 0.3)
+    seen = emap.seen >= 0.0
+    assert not seen[emap.cell((4.0, 1.0))]
+    assert seen[emap.cell((4.0, 2.5))] and seen[emap.cell((4.0, 0.8))]
+    assert seen.sum() == 15    # the wall's 16 cells less the one on the free axis
+    # the machine forgets first, then remembers the present echoes (negative: never forgets)
+    for keep, remembered in ((0.3, False), (-1.0, True)):
+        m = machine(goal_xy=(8.0, 1.0), map_forget_keep_m=keep)
+        m.step(0.0, dataclasses.replace(snap(), echoes=tuple(_wall(4.0, 0.0, 3.0))))
+        m.step(0.5, dataclasses.replace(snap(t=0.5), free_rays=((1.3, 1.0, 7.0, 1.0),)))
+        emap = m.m.echo_map
+        assert bool(emap.seen[emap.cell((4.0, 1.0))] >= 0.0) is remembered
+        assert emap.seen[emap.cell((4.0, 2.5))] >= 0.0
+
+
 def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_turns():
     m = machine(goal_xy=(9.0, 1.0))
     m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))

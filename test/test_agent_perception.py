@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 from omni_mm.agent.perception import (
-    Detections, echoes_world, Joints, nearest_free_end, ObjectSeen, Odom, perceive,
-    PerceptionParams, ReactionStore, Scan, sector_of, sector_picture, snapshot_from_payload)
+    Detections, echoes_world, free_rays_world, Joints, nearest_free_end, ObjectSeen, Odom,
+    perceive, PerceptionParams, ReactionStore, Scan, sector_of, sector_picture,
+    snapshot_from_payload)
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
@@ -43,6 +44,31 @@ def test_echoes_in_world_frame():
     np.testing.assert_allclose(pts, [[1.0, 3.0], [1.0, 1.5]], atol=1e-12)
     pts = echoes_world(ODOM, scan(), ring_radius_m=0.2)
     np.testing.assert_allclose(pts, [[1.0, 3.2], [1.0, 1.3]], atol=1e-12)
+
+
+def test_free_rays_run_to_the_echo_or_the_range_limit():
+    rays = free_rays_world(ODOM, scan(ranges=(1.0, INF, 0.5, 3.0)), ring_radius_m=0.2)
+    # sensor 0 (world +y) to its echo, sensor 1 (world -x) without an echo and sensor 3
+    # (world +x) beyond range_max both to range_max (2 m), sensor 2 (world -y) to its echo
+    np.testing.assert_allclose(rays, [[1.0, 2.2, 1.0, 3.2], [0.8, 2.0, -1.2, 2.0],
+                                      [1.0, 1.8, 1.0, 1.3], [1.2, 2.0, 3.2, 2.0]], atol=1e-12)
+    # a reading that is not a number, or -inf (too close, REP 117), says nothing
+    rays = free_rays_world(ODOM, scan(ranges=(math.nan, -INF, 0.5, INF)))
+    np.testing.assert_allclose(rays, [[1.0, 2.0, 1.0, 1.5], [1.0, 2.0, 3.0, 2.0]], atol=1e-12)
+
+
+def test_a_masked_echo_still_ends_its_free_ray():
+    # the bar worked on is masked from the force and the echoes, but what lies behind it is
+    # not seen: its ray stops at it
+    store = _store()
+    _bar_across_echo(store)
+    store.set_engaged('bar1')
+    snap = perceive(store, 0.0, 'robot1', linear_law())
+    assert snap.f_obs == (0.0, 0.0)
+    np.testing.assert_allclose(snap.free_rays[2], [1.0, 2.0, 1.0, 1.5], atol=1e-12)
+    back = snapshot_from_payload(snap.to_payload())
+    assert back.free_rays == snap.free_rays
+    assert payloads.decode('perception', payloads.encode('perception', snap.to_payload()))
 
 
 def test_sector_picture_hand_computed():
@@ -153,9 +179,10 @@ def test_echoes_of_the_object_worked_on_are_not_obstacles(engaged, mine, mode):
 
 
 @pytest.mark.parametrize('state, engaged', [('search', None), ('approach', 'bar2'),
-                                            ('release', 'bar1')])
+                                            ('release', 'bar1'), ('avoid', 'bar1')])
 def test_a_bar_nobody_works_on_is_an_obstacle(state, engaged):
-    # a delivered bar on the floor, another object's, or the one just let go: keep off it
+    # a delivered bar on the floor, another object's, the one just let go, or the one whose
+    # approach is suspended for an avoidance (going round must not cut through it): keep off
     store = _store()
     _bar_across_echo(store)
     store.set_behaviour(state, engaged)

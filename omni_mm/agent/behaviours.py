@@ -133,6 +133,10 @@ class ActionSelectionParams:
     map_inflate_m: float = param(0.55, 'planned paths keep this far from remembered echoes',
                                  unit='m', low=0.0)
     map_memory_s: float = param(300.0, 'echoes are remembered this long', unit='s', low=0.0)
+    map_forget_keep_m: float = param(0.3, 'a remembered echo is forgotten where a sonar axis '
+                                     'has since been seen free, except this close to the '
+                                     "reading's end (negative: never forgotten by sight)",
+                                     unit='m')
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
                                    low=0.0)
@@ -428,6 +432,9 @@ class BehaviourMachine:
         if m.keeper is None:
             m.keeper = PathKeeper(p.replan_period_s, p.path_switch_ratio)
         m.keeper.period_s, m.keeper.switch_ratio = p.replan_period_s, p.path_switch_ratio
+        if p.map_forget_keep_m >= 0.0:
+            # what was seen free is forgotten first (another robot passed), then the echoes
+            m.echo_map.forget(percept.free_rays, p.map_forget_keep_m)
         m.echo_map.add(t, self._map_echoes(percept))
         if m.ee_offset_base is None:
             yaw = percept.pose[2]

@@ -81,6 +81,31 @@ class EchoMap:
             if 0 <= i < self.nx and 0 <= j < self.ny:
                 self.seen[i, j] = t
 
+    def forget(self, rays: Sequence[Sequence[float]], keep_m: float) -> None:
+        """
+        Forget the echoes remembered on stretches since seen free.
+
+        Each ray is ``(x0, y0, x1, y1)``, a sensor's axis seen free from (x0, y0) to its echo
+        or its range limit (x1, y1). The cells along it are cleared up to ``keep_m`` short of
+        its end, so the cells of a present echo, and its neighbours for the range noise, are
+        kept. A sonar reading is the nearest echo across its cone, so its axis is free up to
+        the reading. This is how another robot that passed, or a bar since carried away,
+        leaves the memory (the raytrace clearing of occupancy grids): kept for
+        ``memory_s`` they would block the way long after they left.
+        """
+        if not len(rays):
+            return
+        step = 0.5 * self.res
+        for x0, y0, x1, y1 in rays:
+            length = math.hypot(x1 - x0, y1 - y0) - keep_m
+            if length <= 0.0:
+                continue
+            s = np.arange(0.0, length, step) / (length + keep_m)
+            i = ((x0 + s * (x1 - x0) - self.xmin) / self.res).astype(int)
+            j = ((y0 + s * (y1 - y0) - self.ymin) / self.res).astype(int)
+            inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+            self.seen[i[inside], j[inside]] = -math.inf
+
     def blocked(self, t: float) -> np.ndarray:
         """Return the inflated occupancy at time ``t``, bool, shape (nx, ny)."""
         occ = self.seen >= t - self.memory_s

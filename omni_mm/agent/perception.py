@@ -167,9 +167,11 @@ class ReactionStore:
         Take the behaviour layer's state, object and grasp point (a ``behaviour_state``).
 
         Once let go (state ``release``) the bar is an obstacle to step back from; while still
-        held it stays masked as this robot's (``mine``).
+        held it stays masked as this robot's (``mine``). While the approach is suspended for an
+        avoidance (state ``avoid``) the bar on the floor is an obstacle too: going round or
+        backing off must keep off all of it, the part near the point approached included.
         """
-        self.set_engaged(None if state == 'release' else object_id)
+        self.set_engaged(None if state in ('release', 'avoid') else object_id)
         self.engaged_point = grasp_index if self.engaged is not None else None
 
     def masked_objects(self) -> Tuple[Tuple[XY, XY], ...]:
@@ -254,6 +256,26 @@ def echoes_world(odom: Odom, scan: Scan, ring_radius_m: float = 0.0) -> np.ndarr
     r = np.asarray(scan.ranges, dtype=float)[mask] + ring_radius_m
     b = scan.bearings()[mask] + odom.yaw
     return np.column_stack([odom.x + r * np.cos(b), odom.y + r * np.sin(b)])
+
+
+def free_rays_world(odom: Odom, scan: Scan, ring_radius_m: float = 0.0) -> np.ndarray:
+    """
+    Return the stretch of each sensor's axis seen free, world frame, shape (K, 4).
+
+    Each row is ``(x0, y0, x1, y1)``: from the sensor on the ring to its echo, or to
+    ``range_max`` when it has none (``inf``). What the echo memory remembered there has gone
+    (another robot that passed, a bar since carried away). Readings that are not numbers or
+    are ``-inf`` (too close, REP 117) say nothing and are left out. Take it from the scan
+    before any object is masked: a masked object's echo still ends its ray, what lies behind
+    it is not seen.
+    """
+    r = np.asarray(scan.ranges, dtype=float)
+    valid = (np.isfinite(r) & (r >= 0.0)) | (r == math.inf)
+    r = np.minimum(np.where(r == math.inf, scan.range_max, r), scan.range_max)[valid]
+    b = scan.bearings()[valid] + odom.yaw
+    c, s = np.cos(b), np.sin(b)
+    r0, r1 = ring_radius_m, ring_radius_m + r
+    return np.column_stack([odom.x + r0 * c, odom.y + r0 * s, odom.x + r1 * c, odom.y + r1 * s])
 
 
 def obstacle_force_world(odom: Odom, scan: Scan, law: ForceLaw) -> np.ndarray:
@@ -384,6 +406,8 @@ class PerceptionSnapshot:
     objects: Tuple[ObjectView, ...]
     vfh: Tuple[float, ...] = ()
     echoes: Tuple[Tuple[float, float], ...] = ()
+    #: each sensor's axis seen free, (x0, y0, x1, y1) in the world (:func:`free_rays_world`)
+    free_rays: Tuple[Tuple[float, float, float, float], ...] = ()
 
     def to_payload(self) -> Dict[str, Any]:
         """Return the JSON-ready ``perception`` payload (msg_schemas/perception.schema.json)."""
@@ -416,6 +440,7 @@ class PerceptionSnapshot:
             } for o in self.objects],
             'vfh': [float(v) for v in self.vfh],
             'echoes': [[float(p[0]), float(p[1])] for p in self.echoes],
+            'free_rays': [[float(v) for v in ray] for ray in self.free_rays],
         }
 
 
@@ -442,7 +467,8 @@ def snapshot_from_payload(data: Mapping[str, Any]) -> PerceptionSnapshot:
             distance_m=float(o['distance_m']), nearest_free=o['nearest_free'])
             for o in data['objects']),
         vfh=tuple(float(v) for v in data.get('vfh', ())),
-        echoes=tuple((float(p[0]), float(p[1])) for p in data.get('echoes', ())))
+        echoes=tuple((float(p[0]), float(p[1])) for p in data.get('echoes', ())),
+        free_rays=tuple(tuple(float(v) for v in ray) for ray in data.get('free_rays', ())))
 
 
 def nearest_free_end(position: Sequence[float], obj: ObjectSeen) -> Optional[int]:
@@ -491,7 +517,10 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     sector_ranges = tuple([math.inf] * p.sectors)
     vfh: Tuple[float, ...] = ()
     echoes: Tuple[Tuple[float, float], ...] = ()
+    free_rays: Tuple[Tuple[float, float, float, float], ...] = ()
     if odom is not None and scan is not None:
+        free_rays = tuple(tuple(float(v) for v in ray)
+                          for ray in free_rays_world(odom, scan, ring_radius_m))
         scan = mask_objects(odom, scan, store.masked_objects(), p.object_mask_m, ring_radius_m,
                             p.approach_mask_m or None)
         scan_fresh = 'sonar' not in stale
@@ -525,4 +554,4 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
         twist=twist, q_arm=q_arm, qd_arm=qd_arm, ee=ee, f_obs=f_obs, closest_range_m=closest,
         closest_bearing_rad=closest_bearing, sector_ranges=sector_ranges,
         free_range_m=p.free_range_m, objects=tuple(objects), vfh=vfh,
-        echoes=echoes)
+        echoes=echoes, free_rays=free_rays)
