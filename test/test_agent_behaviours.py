@@ -346,6 +346,29 @@ def test_the_echo_memory_forgets_what_a_sonar_axis_has_since_seen_free():
         assert emap.seen[emap.cell((4.0, 2.5))] >= 0.0
 
 
+def test_forgetting_clears_exactly_the_cells_each_ray_crosses_short_of_its_end():
+    # a reference, one ray at a time: samples half a cell apart from the start, up to keep_m
+    # short of the end; the map clears them all at once
+    from omni_mm.agent.local_map import EchoMap
+    rng = np.random.default_rng(7)
+    rays = np.column_stack([rng.uniform(-1.0, 11.0, (40, 2)), rng.uniform(-1.0, 11.0, (40, 2))])
+    rays[:5, 2:] = rays[:5, :2] + 0.1     # shorter than keep_m: nothing cleared
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.1, 0.55, 100.0)
+    emap.seen[:] = 0.0
+    emap.forget(rays, 0.3)
+    expected = np.zeros((emap.nx, emap.ny), dtype=bool)
+    for x0, y0, x1, y1 in rays:
+        length = math.hypot(x1 - x0, y1 - y0)
+        for d in np.arange(0.0, length - 0.3, 0.05):
+            f = d / length
+            i, j = int((x0 + f * (x1 - x0)) / 0.1), int((y0 + f * (y1 - y0)) / 0.1)
+            if 0 <= i < emap.nx and 0 <= j < emap.ny:
+                expected[i, j] = True
+    assert expected.sum() > 500
+    np.testing.assert_array_equal(emap.seen == -math.inf, expected)
+    emap.forget([], 0.3)     # no rays: nothing happens
+
+
 def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_turns():
     m = machine(goal_xy=(9.0, 1.0))
     m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))

@@ -93,18 +93,22 @@ class EchoMap:
         leaves the memory (the raytrace clearing of occupancy grids): kept for
         ``memory_s`` they would block the way long after they left.
         """
-        if not len(rays):
+        r = np.asarray(rays, dtype=float).reshape(-1, 4)
+        length = np.hypot(r[:, 2] - r[:, 0], r[:, 3] - r[:, 1]) - keep_m
+        r, length = r[length > 0.0], length[length > 0.0]
+        if not len(r):
             return
+        # every ray's samples at once, half a cell apart from its start (this runs every tick
+        # for every robot: a loop over the 16 rays took six times as long)
         step = 0.5 * self.res
-        for x0, y0, x1, y1 in rays:
-            length = math.hypot(x1 - x0, y1 - y0) - keep_m
-            if length <= 0.0:
-                continue
-            s = np.arange(0.0, length, step) / (length + keep_m)
-            i = ((x0 + s * (x1 - x0) - self.xmin) / self.res).astype(int)
-            j = ((y0 + s * (y1 - y0) - self.ymin) / self.res).astype(int)
-            inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-            self.seen[i[inside], j[inside]] = -math.inf
+        count = np.ceil(length / step).astype(int)
+        ray = np.repeat(np.arange(len(r)), count)
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        s = (k * step) / (length + keep_m)[ray]
+        i = ((r[ray, 0] + s * (r[ray, 2] - r[ray, 0]) - self.xmin) / self.res).astype(int)
+        j = ((r[ray, 1] + s * (r[ray, 3] - r[ray, 1]) - self.ymin) / self.res).astype(int)
+        inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        self.seen[i[inside], j[inside]] = -math.inf
 
     def blocked(self, t: float) -> np.ndarray:
         """Return the inflated occupancy at time ``t``, bool, shape (nx, ny)."""
