@@ -10,7 +10,9 @@ checked with the simulator's own validation (an impossible layout is redrawn), a
     mission --scenario VARIANT.yaml --seed N --report R.json --quiet [--processes|--composed]
 
 Each report is classified: ``success`` or a failure class (below), so every failure is
-explained in the output. Prints one table and writes ``summary.json`` in ``--out``.
+explained in the output; a failure's line (and its ``detail`` in the summary) also lists its
+collisions and the objects over the force bound, with their simulated times. Prints one table
+and writes ``summary.json`` in ``--out``.
 
 A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
 and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
@@ -144,6 +146,19 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
     return label
 
 
+def failure_detail(report: Optional[Mapping[str, Any]], force_bound_n: float) -> str:
+    """Say where a run went wrong: its collisions and over-bound forces, with simulated times."""
+    if not report:
+        return ''
+    parts = [f'{e.get("text")} at {e.get("t_s")} s' for e in report.get('events') or ()
+             if e.get('kind') == 'collision']
+    for oid, obj in sorted((report.get('objects') or {}).items()):
+        force = obj.get('max_internal_force_n', 0.0)
+        if force > force_bound_n:
+            parts.append(f'{oid} {force:.0f} N at {obj.get("max_internal_force_s")} s')
+    return '; '.join(parts)
+
+
 def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_timeout_s: float,
             domain_id: int, time_limit_s: Optional[float],
             sim_params: Tuple[str, ...] = ()) -> Tuple[Optional[dict], Optional[int], float]:
@@ -248,11 +263,14 @@ def main(argv=None) -> int:
             report, code, wall = run_one(mission, scenario, seed, out, mode, opts.wall_timeout,
                                          opts.domain_id, opts.time_limit, sim_params)
             label = classify(report, code, opts.force_bound)
+            detail = failure_detail(report, opts.force_bound)
             rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
                          'sim_time_s': report.get('sim_time_s') if report else None,
-                         'reason': report.get('reason') if report else None})
+                         'reason': report.get('reason') if report else None,
+                         'detail': detail})
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
-                  + (f'  ({rows[-1]["reason"]})' if label != 'success' else ''), flush=True)
+                  + (f'  ({rows[-1]["reason"]}{"; " if detail else ""}{detail})'
+                     if label != 'success' else ''), flush=True)
     summary = summarise(rows)
     (out / 'summary.json').write_text(json.dumps(
         {'mode': mode, 'sim_params': sim_params, 'runs': rows, 'families': summary}, indent=2))

@@ -42,7 +42,8 @@ def _facts(criterion='all_delivered', objects=(('bar1', 1),)):
                          object_lengths_m=(1.6,)[:len(objects)])
 
 
-def _world_state(t, *, delivered=False, grasp=None, collisions=0, estop=False, pose1=None):
+def _world_state(t, *, delivered=False, grasp=None, collisions=0, estop=False, pose1=None,
+                 force=1.5):
     x = 1.0 + 0.3 * t
     return {
         'version': 1, 'stamp_s': t, 'step': int(t / 0.02),
@@ -54,7 +55,7 @@ def _world_state(t, *, delivered=False, grasp=None, collisions=0, estop=False, p
              'min_clearance_m': None, 'distance_m': 0.0, 'grasping': None, 'estop': False}],
         'objects': [{'id': 'bar1', 'pose': [3.0 + 0.1 * t, 3.0, 0.0], 'carriers': 1,
                      'lifted': bool(grasp), 'delivered': delivered,
-                     'delivery_time_s': t if delivered else None, 'internal_force_n': 1.5,
+                     'delivery_time_s': t if delivered else None, 'internal_force_n': force,
                      'grasp_points': [[2.2, 3.0], [3.8, 3.0]], 'holders': [None, None],
                      'carried_by': ['robot1'] if grasp else []}]}
 
@@ -197,7 +198,7 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert report['objects']['bar1'] == {
         'delivered': True, 'delivery_time_s': 5.0, 'carriers': ['robot1'],
         'carriers_required': 1, 'found_s': 1.0, 'negotiated_s': 1.1,
-        'max_internal_force_n': 1.5}
+        'max_internal_force_n': 1.5, 'max_internal_force_s': 0.0}
     assert report['robots']['robot1']['role'] == 'follower'
     assert report['robots']['robot1']['distance_m'] == pytest.approx(1.5)
     assert report['messages']['sent'] == 2 and report['messages']['dropped'] == 2
@@ -208,6 +209,15 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert [e['t_s'] for e in report['events']] == sorted(e['t_s'] for e in report['events'])
     png = draw(trace, report, tmp_path / 'm.png')
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
+
+
+def test_the_report_says_when_each_object_felt_its_peak_internal_force():
+    trace = MissionTrace(_facts(), trace_period_s=0.1)
+    for t, force in ((1.0, 2.0), (2.0, 40.0), (3.0, 39.0), (4.0, 10.0), (5.0, float('nan'))):
+        trace.world_state(_world_state(t, grasp=True, force=force))
+    obj = build_report(trace, outcome='time_limit', reason='-', wall_time_s=1.0,
+                       time_limit_s=5.0)['objects']['bar1']
+    assert obj['max_internal_force_n'] == 40.0 and obj['max_internal_force_s'] == 2.0
 
 
 def test_obstacles_of_scripted_events_are_recorded_and_drawn(tmp_path):

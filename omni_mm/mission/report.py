@@ -160,6 +160,8 @@ class ObjectTrack:
     pose: Optional[Tuple[float, float]] = None
     grasp_points: List[Tuple[float, float]] = dataclasses.field(default_factory=list)
     max_internal_force_n: float = 0.0
+    #: simulated time of that peak (with the events it says in which phase it came)
+    max_internal_force_s: Optional[float] = None
     internal_force_n: Optional[float] = None
 
 
@@ -307,8 +309,9 @@ class MissionTrace:
                 track.carriers.append(rid)
         force = _norm(o.get('internal_force_n'))
         track.internal_force_n = force
-        if force is not None:
-            track.max_internal_force_n = max(track.max_internal_force_n, force)
+        if force is not None and force > track.max_internal_force_n:
+            track.max_internal_force_n = force
+            track.max_internal_force_s = self.sim_time_s
         if o.get('lifted') is True and not track.lifted:
             self._event('lift', f'{oid} lifted', obj=oid)
         if isinstance(o.get('lifted'), bool):
@@ -525,6 +528,8 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
             'found_s': None if o.found_s is None else round(o.found_s, 3),
             'negotiated_s': None if o.negotiated_s is None else round(o.negotiated_s, 3),
             'max_internal_force_n': round(o.max_internal_force_n, 3),
+            'max_internal_force_s': (None if o.max_internal_force_s is None
+                                     else round(o.max_internal_force_s, 3)),
         }
     sent = sum(trace.messages_by_kind.values())
     report: Dict[str, Any] = {
