@@ -47,6 +47,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 import numpy as np
 from omni_mm.resources import config_path
 from omni_mm.world.scenario import load_scenario, ScenarioError
+from omni_mm.world.world import load_default_robot_params
 import yaml
 
 FAMILIES = ('carry_bar_2robots', 'three_robots_one_object', 'two_objects',
@@ -94,6 +95,7 @@ def make_variant(family: str, seed: int, folder: Path) -> Path:
     source = config_path('scenarios', f'{family}.yaml')
     data = yaml.safe_load(source.read_text(encoding='utf-8'))
     rng = np.random.default_rng([seed, sum(map(ord, family))])
+    radius = load_default_robot_params('two_link').body_radius_m
     last = None
     for draw in range(MAX_DRAWS):
         variant = randomised(data, rng)
@@ -102,7 +104,9 @@ def make_variant(family: str, seed: int, folder: Path) -> Path:
         path = folder / f'{family}_s{seed}.yaml'
         path.write_text(yaml.safe_dump(variant, sort_keys=False), encoding='utf-8')
         try:
-            load_scenario(path)
+            # the geometric checks need the body radius (without it they are skipped, and the
+            # mission refused an overlapping layout with exit code 2)
+            load_scenario(path, body_radius_m=radius)
             return path
         except ScenarioError as error:
             last = error

@@ -22,6 +22,15 @@ def test_variants_are_valid_and_differ_by_seed(family, tmp_path):
     assert a.robots == again.robots  # seeded
 
 
+def test_a_variant_is_one_the_mission_accepts(tmp_path):
+    # two_objects seed 13 first drew robot2 over robot1: a layout drawn is checked with the
+    # robots' body radius, as the simulator and the mission check it, and redrawn
+    from omni_mm.world.world import load_default_robot_params
+    radius = load_default_robot_params('two_link').body_radius_m
+    for seed in (12, 13):
+        load_scenario(bench.make_variant('two_objects', seed, tmp_path), body_radius_m=radius)
+
+
 def _report(**kw):
     base = {'success': False, 'outcome': 'time_limit', 'watchdog_trips': 0,
             'objects': {'bar1': {'delivered': False, 'found_s': 3.0, 'negotiated_s': 4.0,
