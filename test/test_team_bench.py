@@ -15,8 +15,9 @@ _SPEC.loader.exec_module(bench)
 
 @pytest.mark.parametrize('family', bench.FAMILIES)
 def test_variants_are_valid_and_differ_by_seed(family, tmp_path):
-    a = load_scenario(bench.make_variant(family, 1, tmp_path))
-    b = load_scenario(bench.make_variant(family, 2, tmp_path))
+    radius = bench.load_default_robot_params('two_link').body_radius_m
+    a = load_scenario(bench.make_variant(family, 1, tmp_path), body_radius_m=radius)
+    b = load_scenario(bench.make_variant(family, 2, tmp_path), body_radius_m=radius)
     again = load_scenario(bench.make_variant(family, 1, tmp_path / '..' / tmp_path.name))
     assert a.robots != b.robots
     assert a.robots == again.robots  # seeded
