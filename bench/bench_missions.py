@@ -46,8 +46,8 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 from omni_mm.resources import config_path
-from omni_mm.world.scenario import load_scenario, ScenarioError
-from omni_mm.world.world import load_default_robot_params
+from omni_mm.world.scenario import ScenarioError
+from omni_mm.world.world import load_checked_scenario
 import yaml
 
 FAMILIES = ('carry_bar_2robots', 'three_robots_one_object', 'two_objects',
@@ -95,7 +95,6 @@ def make_variant(family: str, seed: int, folder: Path) -> Path:
     source = config_path('scenarios', f'{family}.yaml')
     data = yaml.safe_load(source.read_text(encoding='utf-8'))
     rng = np.random.default_rng([seed, sum(map(ord, family))])
-    radius = load_default_robot_params('two_link').body_radius_m
     last = None
     for draw in range(MAX_DRAWS):
         variant = randomised(data, rng)
@@ -104,13 +103,17 @@ def make_variant(family: str, seed: int, folder: Path) -> Path:
         path = folder / f'{family}_s{seed}.yaml'
         path.write_text(yaml.safe_dump(variant, sort_keys=False), encoding='utf-8')
         try:
-            # the geometric checks need the body radius (without it they are skipped, and the
-            # mission refused an overlapping layout with exit code 2)
-            load_scenario(path, body_radius_m=radius)
+            load_checked_scenario(path)    # what the mission will accept
             return path
         except ScenarioError as error:
             last = error
     raise ScenarioError(f'{family} seed {seed}: no valid layout in {MAX_DRAWS} draws: {last}')
+
+
+def _over_bound(report: Mapping[str, Any], force_bound_n: float) -> List[Tuple[str, Any]]:
+    """Return the (id, entry) of the report's objects whose internal force exceeded the bound."""
+    return [(oid, obj) for oid, obj in sorted((report.get('objects') or {}).items())
+            if obj.get('max_internal_force_n', 0.0) > force_bound_n]
 
 
 def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
@@ -125,8 +128,7 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
     if report.get('success'):
         # delivered, but only a clean run counts: no collision, the force under its bound
         hits = sum(int(r.get('collisions') or 0) for r in (report.get('robots') or {}).values())
-        over = any(o.get('max_internal_force_n', 0.0) > force_bound_n
-                   for o in (report.get('objects') or {}).values())
+        over = bool(_over_bound(report, force_bound_n))
         if not hits and not over:
             return 'success'
         return 'delivered' + ('+collision' if hits else '') + ('+force' if over else '')
@@ -144,8 +146,7 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
                 label = state
     if report.get('watchdog_trips', 0):
         label += '+watchdog'
-    if any(o.get('max_internal_force_n', 0.0) > force_bound_n
-           for o in (report.get('objects') or {}).values()):
+    if _over_bound(report, force_bound_n):
         label += '+force'
     return label
 
@@ -156,10 +157,8 @@ def failure_detail(report: Optional[Mapping[str, Any]], force_bound_n: float) ->
         return ''
     parts = [f'{e.get("text")} at {e.get("t_s")} s' for e in report.get('events') or ()
              if e.get('kind') == 'collision']
-    for oid, obj in sorted((report.get('objects') or {}).items()):
-        force = obj.get('max_internal_force_n', 0.0)
-        if force > force_bound_n:
-            parts.append(f'{oid} {force:.0f} N at {obj.get("max_internal_force_s")} s')
+    parts += [f'{oid} {obj["max_internal_force_n"]:.0f} N at {obj.get("max_internal_force_s")} s'
+              for oid, obj in _over_bound(report, force_bound_n)]
     return '; '.join(parts)
 
 

@@ -5,6 +5,7 @@ import importlib.util
 from pathlib import Path
 
 from omni_mm.world.scenario import load_scenario
+from omni_mm.world.world import load_checked_scenario
 import pytest
 
 _SPEC = importlib.util.spec_from_file_location(
@@ -15,9 +16,8 @@ _SPEC.loader.exec_module(bench)
 
 @pytest.mark.parametrize('family', bench.FAMILIES)
 def test_variants_are_valid_and_differ_by_seed(family, tmp_path):
-    radius = bench.load_default_robot_params('two_link').body_radius_m
-    a = load_scenario(bench.make_variant(family, 1, tmp_path), body_radius_m=radius)
-    b = load_scenario(bench.make_variant(family, 2, tmp_path), body_radius_m=radius)
+    a = load_checked_scenario(bench.make_variant(family, 1, tmp_path))
+    b = load_checked_scenario(bench.make_variant(family, 2, tmp_path))
     again = load_scenario(bench.make_variant(family, 1, tmp_path / '..' / tmp_path.name))
     assert a.robots != b.robots
     assert a.robots == again.robots  # seeded
@@ -26,10 +26,8 @@ def test_variants_are_valid_and_differ_by_seed(family, tmp_path):
 def test_a_variant_is_one_the_mission_accepts(tmp_path):
     # two_objects seed 13 first drew robot2 over robot1: a layout drawn is checked with the
     # robots' body radius, as the simulator and the mission check it, and redrawn
-    from omni_mm.world.world import load_default_robot_params
-    radius = load_default_robot_params('two_link').body_radius_m
     for seed in (12, 13):
-        load_scenario(bench.make_variant('two_objects', seed, tmp_path), body_radius_m=radius)
+        load_checked_scenario(bench.make_variant('two_objects', seed, tmp_path))
 
 
 def _report(**kw):

@@ -95,7 +95,8 @@ class EchoMap:
         """
         r = np.asarray(rays, dtype=float).reshape(-1, 4)
         length = np.hypot(r[:, 2] - r[:, 0], r[:, 3] - r[:, 1]) - keep_m
-        r, length = r[length > 0.0], length[length > 0.0]
+        seen_free = length > 0.0
+        r, length = r[seen_free], length[seen_free]
         if not len(r):
             return
         # every ray's samples at once, half a cell apart from its start (this runs every tick

@@ -212,11 +212,10 @@ def _params_files(exe_name: str) -> List[str]:
 def _facts(path: str, criterion: Optional[str]) -> ScenarioFacts:
     # The simulator's own validation (schema and geometry, with its robots' body radius), so
     # that what the runner accepts is what the simulator accepts.
-    from omni_mm.world.scenario import load_scenario, ScenarioError
-    from omni_mm.world.world import load_default_robot_params
+    from omni_mm.world.scenario import ScenarioError
+    from omni_mm.world.world import load_checked_scenario
     try:
-        radius = load_default_robot_params('two_link').body_radius_m
-        sc = load_scenario(path, body_radius_m=radius)
+        sc = load_checked_scenario(path)
     except (ScenarioError, ConfigError) as error:
         raise UsageError(str(error)) from None
     chosen = criterion or getattr(sc, 'success', None) or default_criterion(

@@ -22,8 +22,7 @@ from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.world.params import SimulatorParams
-from omni_mm.world.scenario import load_scenario
-from omni_mm.world.world import load_default_robot_params, World
+from omni_mm.world.world import load_checked_scenario, World
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -52,8 +51,7 @@ class SimulatorNode(Node):
         """
         super().__init__('simulator', **kwargs)
         self.p = declare_dataclass(self, SimulatorParams)
-        radius = load_default_robot_params('two_link').body_radius_m
-        scenario = load_scenario(self.p.scenario, body_radius_m=radius)
+        scenario = load_checked_scenario(self.p.scenario)
         self.world = World(scenario, self.p)
         self.ids = self.world.robot_ids
         self._names = {r.id: cv.joint_names(r.n_arm) for r in self.world.robots}

@@ -22,7 +22,7 @@ import numpy as np
 from omni_mm.world import contacts, geometry, sensors
 from omni_mm.world.carrying import Bar
 from omni_mm.world.params import WorldParams
-from omni_mm.world.scenario import Event, Obstacle, Scenario, ScenarioError
+from omni_mm.world.scenario import Event, load_scenario, Obstacle, Scenario, ScenarioError
 
 WORLD_STATE_VERSION = 1
 DETECTIONS_VERSION = 1
@@ -54,6 +54,18 @@ def load_default_robot_params(arm: str):
         return model_params.load_robot_params(config_path('robot_3link.yaml'))
     except ValueError as error:
         raise ScenarioError(f'robot parameters for arm {arm!r}: {error}') from None
+
+
+def load_checked_scenario(path) -> Scenario:
+    """
+    Load a scenario as the simulator accepts it: schema and geometry, with the robots' body radius.
+
+    ``load_scenario`` without a radius skips the geometric checks; the simulator, the mission
+    runner and the mission benchmark all validate through here, so they accept the same files.
+
+    :raises ScenarioError: naming the file, the field and the problem
+    """
+    return load_scenario(path, body_radius_m=load_default_robot_params('two_link').body_radius_m)
 
 
 class Robot:
