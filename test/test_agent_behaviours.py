@@ -545,6 +545,40 @@ def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_
     assert out.state['progress_ok'] is False and m.state == 'carry'
 
 
+def _steering(m, leader, t, centre, pose):
+    view = dataclasses.replace(HELD_BAR, pose=(centre[0], centre[1], 0.0),
+                               grasp_points=((centre[0] - 0.8, centre[1]),
+                                             (centre[0] + 0.8, centre[1])))
+    ee = (pose[0] - REACH, pose[1])
+    return m.step(t, snap(t=t, pose=(pose[0], pose[1], 0.0), ee=ee, objects=[view]), leader)
+
+
+@pytest.mark.parametrize('moving', [False, True])
+def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_blocked(moving):
+    # the object 1 m from the goal (inside dock_radius_m), the leader's steer place far from
+    # where it stands (it presses toward it, a wall in the way): it never parks, but the object
+    # makes no progress for twice the progress window, so the lead must change hands. An
+    # object that does come closer (here 0.05 m/s) keeps it leading
+    m, out = _pulling_leader(goal=(5.4, 1.0))
+    leader = dataclasses.replace(LEADER, goal=(5.4, 1.0), grasp_index=1, grasp_point=(5.2, 1.0))
+    window = 2.0 * m.params.progress_window_s
+    seen = []
+    for t in np.arange(1.5, 1.5 + window + 1.5, 0.25):
+        shift = 0.05 * (t - 1.5) if moving else 0.0
+        centre = (4.4 + shift, 1.0)
+        out = _steering(m, leader, float(t), centre, (5.8 + shift, 1.3))
+        seen.append((float(t), out.state['progress_ok']))
+        assert m.state == 'carry'
+        assert float(np.linalg.norm(np.array(out.reference.base_target)
+                                    - np.array((5.8 + shift, 1.3)))) > 0.5   # never parked
+    if moving:
+        assert all(ok for _, ok in seen)
+        return
+    assert out.state['progress_ok'] is False and 'no closer to the goal' in out.state['reason']
+    first = min(t for t, ok in seen if not ok)
+    assert window <= first - 1.0 <= window + 0.5     # stalled since its first steering tick
+
+
 def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
     # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
     m = machine(carry_plan=False, lead_out_m=3.0)

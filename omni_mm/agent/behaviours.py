@@ -342,6 +342,7 @@ class _Memory:
     lead_out_pending: bool = False
     took_over: bool = False         # this transport changed leaders once: no more lead-out
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
+    dock_progress: _Progress = field(default_factory=_Progress)   # object to goal, docking
     approach_final: bool = False
     approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
@@ -585,6 +586,7 @@ class BehaviourMachine:
         if state == 'carry':
             m.carry_offset = None
             m.parked_since_s = None
+            m.dock_progress.reset(t)
         m.carry_stalled = m.carry_backward = False
         m.lead_out, m.lead_out_pending = None, False
         if state == 'approach':
@@ -1150,17 +1152,32 @@ class BehaviourMachine:
                 # the team arrived askew) for twice the progress window: blocked, the lead
                 # changes hands (the team's progress is the negotiation's: it releases at
                 # the goal)
+                window = 2.0 * p.progress_window_s
                 if float(np.linalg.norm(base_target - pos)) > 2.0 * p.goal_tolerance_m:
                     m.parked_since_s = None
                 elif m.parked_since_s is None:
                     m.parked_since_s = t
                 m.carry_stalled = m.parked_since_s is not None and \
-                    t - m.parked_since_s > 2.0 * p.progress_window_s
+                    t - m.parked_since_s > window
                 if m.carry_stalled:
                     m.reason = 'at its place but the object is not at the goal: blocked'
                 goal = self._delivery_goal(assignment)
                 to_goal_m = math.inf if m.object_centre is None or goal is None else float(
                     np.linalg.norm(np.array(m.object_centre) - goal))
+                # steering onto the goal, the object itself must come closer to it. Near a
+                # wall the steer place turns to fit (see _fitting_offset) and the leader can
+                # rest there, or press toward it, with the far end still off the line: a
+                # trailer is not backed into place, the partner at the other end leads
+                # instead (the "parked" test above misses this: the turned place jumps by
+                # 15-degree steps, and a pressed leader never reaches it)
+                if to_goal_m <= p.dock_radius_m:
+                    m.dock_progress.update(t, to_goal_m, p.min_progress_m)
+                    if m.dock_progress.stalled(t, window):
+                        m.carry_stalled = True
+                        m.reason = (f'steering: the object came no closer to the goal for '
+                                    f'{window:g} s: blocked')
+                else:
+                    m.dock_progress.reset(t)
                 if m.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out_m):
                     # close to the goal, leading away would undo the transport: the new
                     # leader goes for the goal at once
