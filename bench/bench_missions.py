@@ -12,7 +12,9 @@ checked with the simulator's own validation (an impossible layout is redrawn), a
 Each report is classified: ``success`` or a failure class (below), so every failure is
 explained in the output; a failure's line (and its ``detail`` in the summary) also lists its
 collisions and the objects over the force bound, with their simulated times. Prints one table
-and writes ``summary.json`` in ``--out``.
+(success, median mission time of the clean runs, the range of the runs' internal-force peaks,
+failing seeds) and writes ``summary.json`` in ``--out``: after every run (``complete`` false,
+so an interrupted sweep keeps what it measured) and at the end (``complete`` true).
 
 A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
 and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
@@ -197,13 +199,22 @@ def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_
     return report, code, wall
 
 
+def peak_force(report: Optional[Mapping[str, Any]]) -> Optional[float]:
+    """Return the largest internal force of a run over its objects, N (None: no report)."""
+    forces = [float(obj.get('max_internal_force_n', 0.0))
+              for obj in ((report or {}).get('objects') or {}).values()]
+    return max(forces) if forces else None
+
+
 def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
-    """Return per-family success rate, mission times and failure classes."""
+    """Return per-family success rate, mission times, force peaks and failure classes."""
     families: Dict[str, Any] = {}
     for row in rows:
         fam = families.setdefault(row['family'], {'runs': 0, 'success': 0, 'sim_times_s': [],
-                                                  'failures': {}})
+                                                  'forces_n': [], 'failures': {}})
         fam['runs'] += 1
+        if row.get('max_internal_force_n') is not None:
+            fam['forces_n'].append(row['max_internal_force_n'])
         if row['class'] == 'success':
             fam['success'] += 1
             if row['sim_time_s'] is not None:
@@ -212,10 +223,23 @@ def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
             fam['failures'].setdefault(row['class'], []).append(row['seed'])
     for fam in families.values():
         times = fam.pop('sim_times_s')
+        forces = fam.pop('forces_n')
+        # the range over the runs of each run's peak (every run, failed ones too)
+        fam['max_internal_force_n'] = ({'min': min(forces), 'max': max(forces)}
+                                       if forces else None)
         fam['success_rate'] = fam['success'] / fam['runs'] if fam['runs'] else 0.0
         fam['mission_time_s'] = ({'median': statistics.median(times), 'max': max(times),
                                   'mean': statistics.fmean(times)} if times else None)
     return families
+
+
+def write_summary(path: Path, mode: str, sim_params: Tuple[str, ...],
+                  rows: List[Dict[str, Any]], complete: bool) -> Dict[str, Any]:
+    """Write the sweep so far to ``path`` (``complete`` false while running); return it."""
+    summary = summarise(rows)
+    path.write_text(json.dumps({'mode': mode, 'sim_params': sim_params, 'complete': complete,
+                                'runs': rows, 'families': summary}, indent=2))
+    return summary
 
 
 def main(argv=None) -> int:
@@ -269,20 +293,23 @@ def main(argv=None) -> int:
             detail = failure_detail(report, opts.force_bound)
             rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
                          'sim_time_s': report.get('sim_time_s') if report else None,
+                         'max_internal_force_n': peak_force(report),
                          'reason': report.get('reason') if report else None,
                          'detail': detail})
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
                   + (f'  ({rows[-1]["reason"]}{"; " if detail else ""}{detail})'
                      if label != 'success' else ''), flush=True)
-    summary = summarise(rows)
-    (out / 'summary.json').write_text(json.dumps(
-        {'mode': mode, 'sim_params': sim_params, 'runs': rows, 'families': summary}, indent=2))
-    print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s}  failures')
+            # after every run, so that an interrupted sweep keeps what it measured
+            write_summary(out / 'summary.json', mode, sim_params, rows, complete=False)
+    summary = write_summary(out / 'summary.json', mode, sim_params, rows, complete=True)
+    print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s} {"peak force N":>13s}  '
+          'failures')
     ok = True
     for family, fam in summary.items():
-        t = fam['mission_time_s']
+        t, f = fam['mission_time_s'], fam['max_internal_force_n']
+        force = f'{f["min"]:.0f}-{f["max"]:.0f}' if f else '-'
         print(f'{family:28s} {fam["success"]:3d}/{fam["runs"]:<3d}  '
-              f'{(t["median"] if t else float("nan")):10.1f}  '
+              f'{(t["median"] if t else float("nan")):10.1f} {force:>13s}  '
               + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items())))
         ok = ok and fam['success_rate'] >= opts.target
     print(f'\nsummary: {out / "summary.json"}')

@@ -2,6 +2,7 @@
 """The mission benchmark's pure parts: randomised layouts stay valid, failures are classified."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 from omni_mm.world.scenario import load_scenario
@@ -63,21 +64,50 @@ def test_failures_are_classified(report, code, expected):
 
 
 def test_summary_counts_success_and_lists_failing_seeds():
-    rows = [{'family': 'f', 'seed': 1, 'class': 'success', 'sim_time_s': 10.0},
-            {'family': 'f', 'seed': 2, 'class': 'success', 'sim_time_s': 30.0},
-            {'family': 'f', 'seed': 3, 'class': 'hung', 'sim_time_s': None}]
+    rows = [{'family': 'f', 'seed': 1, 'class': 'success', 'sim_time_s': 10.0,
+             'max_internal_force_n': 12.0},
+            {'family': 'f', 'seed': 2, 'class': 'success', 'sim_time_s': 30.0,
+             'max_internal_force_n': 40.0},
+            {'family': 'f', 'seed': 3, 'class': 'hung', 'sim_time_s': None,
+             'max_internal_force_n': None},
+            {'family': 'f', 'seed': 4, 'class': 'delivered+force', 'sim_time_s': 50.0,
+             'max_internal_force_n': 101.0}]
     fam = bench.summarise(rows)['f']
-    assert fam['success'] == 2 and fam['runs'] == 3 and fam['failures'] == {'hung': [3]}
-    assert fam['mission_time_s']['median'] == 20.0
+    assert fam['success'] == 2 and fam['runs'] == 4
+    assert fam['failures'] == {'hung': [3], 'delivered+force': [4]}
+    assert fam['mission_time_s']['median'] == 20.0          # clean runs only
+    assert fam['max_internal_force_n'] == {'min': 12.0, 'max': 101.0}  # every run's peak
+    assert bench.summarise(rows[2:3])['f']['max_internal_force_n'] is None
 
 
-def test_a_failure_says_what_was_touched_and_when_the_force_peaked():
-    report = {'success': True, 'events': [
-        {'t_s': 10.9, 'kind': 'collision', 'text': 'robot2 collided with robot:robot3'},
-        {'t_s': 12.0, 'kind': 'grasp', 'text': 'robot1 grasped bar1'}],
-        'objects': {'bar1': {'max_internal_force_n': 30.0, 'max_internal_force_s': 40.0},
-                    'bar2': {'max_internal_force_n': 101.4, 'max_internal_force_s': 150.5}}}
-    assert bench.failure_detail(report, 100.0) == (
-        'robot2 collided with robot:robot3 at 10.9 s; bar2 101 N at 150.5 s')
-    assert bench.failure_detail({'success': True}, 100.0) == ''
-    assert bench.failure_detail(None, 100.0) == ''
+def test_a_runs_peak_force_is_the_largest_over_its_objects():
+    report = {'objects': {'bar1': {'max_internal_force_n': 30.0},
+                          'bar2': {'max_internal_force_n': 101.4}}}
+    assert bench.peak_force(report) == 101.4
+    assert bench.peak_force({'objects': {}}) is None and bench.peak_force(None) is None
+
+
+def test_the_summary_is_written_after_every_run_and_marked_complete_at_the_end(
+        tmp_path, monkeypatch):
+    # an interrupted sweep keeps what it measured: summary.json exists from the first run
+    mission = tmp_path / 'mission'
+    mission.write_text('#!/bin/sh\nexit 0\n')
+    mission.chmod(0o755)
+    seen = []
+
+    def fake_run(mission_path, scenario, seed, out, *args, **kwargs):
+        path = out / 'summary.json'
+        seen.append(json.loads(path.read_text())['complete'] if path.exists() else None)
+        return {'success': True, 'sim_time_s': 10.0 * seed,
+                'objects': {'bar1': {'max_internal_force_n': float(seed)}}}, 0, 0.1
+
+    monkeypatch.setattr(bench, 'run_one', fake_run)
+    monkeypatch.setattr(bench.shutil, 'which', lambda name: str(mission))
+    code = bench.main(['--families', 'carry_bar_2robots', '--seeds', '3',
+                       '--out', str(tmp_path / 'out')])
+    assert code == 0
+    assert seen == [None, False, False]
+    data = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert data['complete'] is True and len(data['runs']) == 3
+    peaks = data['families']['carry_bar_2robots']['max_internal_force_n']
+    assert peaks == {'min': 1.0, 'max': 3.0}
