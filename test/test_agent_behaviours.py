@@ -467,8 +467,8 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
 
 @pytest.mark.parametrize('took_over, angle_deg, holds', [
     (False, 38.0, True), (True, 38.0, False), (True, 10.0, True), (False, 60.0, False)])
-def test_once_the_lead_has_changed_hands_only_a_way_straight_back_holds(took_over, angle_deg,
-                                                                       holds):
+def test_once_the_lead_has_changed_hands_only_a_way_straight_back_holds(
+        took_over, angle_deg, holds):
     # the partners are at +x (back = +x). A way 38 degrees off the axis toward them holds a
     # first leader (cosine 0.79 > carry_back_cos 0.7); after a change of leader only a way
     # straight back (cosine above carry_back_cos_switched, 0.95) does: both carriers holding
