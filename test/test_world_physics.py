@@ -257,6 +257,27 @@ def test_relative_event_box_is_placed_and_turned_in_the_object_to_goal_frame():
     assert door.yaw == pytest.approx(math.pi / 2)
 
 
+def test_an_event_obstacle_waits_until_no_robot_stands_where_it_appears():
+    # a wall due at 0.1 s right across the robot at (6, 2): it does not appear on the robot
+    # (which would count as a collision it could not avoid); once the robot has moved off,
+    # it appears at the next step, placed anew relative to the object
+    events = [{'id': 'wall', 'trigger': {'time_s': 0.1}, 'action': 'add_obstacle',
+               'obstacle': {'box': {'center': [0.0, 0.0], 'size': [0.2, 1.0], 'yaw': 0.0}},
+               'relative_to': {'object': 'bar1', 'ahead_m': 1.0}}]
+    bar = {'id': 'bar1', 'pose': [5.0, 2.0, 0.0], 'length_m': 1.0, 'mass_kg': 3.0,
+           'carriers': 2}
+    w = World(scenario([(6.0, 2.3, 0.0)], objects=[bar], goal=(9.0, 2.0), events=events),
+              WorldParams())
+    run(w, 10)
+    assert w.events_fired == [] and w.obstacles == []
+    assert w.world_state()['robots'][0]['collisions'] == 0
+    w.robot('robot1').q[1] = 4.0          # moved away (teleported for the test)
+    run(w, 1)
+    assert w.events_fired == ['wall']
+    assert w.obstacles[-1].center == pytest.approx((6.0, 2.0))
+    assert w.world_state()['robots'][0]['collisions'] == 0
+
+
 def _sonar_driven_run(seed, steps=60):
     """Run a trivial sonar-reactive controller; return the world_state JSON sequence."""
     obstacles = [{'id': 'pillar', 'circle': {'center': [4.5, 5.0], 'radius': 0.4}}]

@@ -22,7 +22,8 @@ import numpy as np
 from omni_mm.world import contacts, geometry, sensors
 from omni_mm.world.carrying import Bar
 from omni_mm.world.params import WorldParams
-from omni_mm.world.scenario import Event, load_scenario, Obstacle, Scenario, ScenarioError
+from omni_mm.world.scenario import Event, load_scenario, Obstacle, obstacle_distance, Scenario, \
+    ScenarioError
 
 WORLD_STATE_VERSION = 1
 DETECTIONS_VERSION = 1
@@ -575,30 +576,43 @@ class World:
             else:
                 lifted = self._lift_times.get(ev.object_lifted)
                 due = lifted is not None and self.time_s >= lifted + ev.delay_s - 1e-9
-            if due:
-                self._apply_event(ev)
+            if due and self._apply_event(ev):
                 self.events_fired.append(ev.id)
 
-    def _apply_event(self, ev: Event) -> None:
+    def _placed(self, ev: Event) -> Obstacle:
+        """Return the obstacle an ``add_obstacle`` event adds, placed in the world now."""
+        ob = ev.obstacle
+        center = np.asarray(ob.center, dtype=float)
+        if ev.relative_to_object is not None:
+            bar = self.bars[self.bar_index[ev.relative_to_object]]
+            to_goal = np.asarray(self.scenario.goal.position) - bar.pose[:2]
+            norm = float(np.linalg.norm(to_goal))
+            u = to_goal / norm if norm > 1e-9 else np.array([1.0, 0.0])
+            v = np.array([-u[1], u[0]])
+            # the offset and the box's own centre and yaw are in the object->goal frame
+            center = bar.pose[:2] + (ev.ahead_m + center[0]) * u \
+                + (ev.lateral_m + center[1]) * v
+            ob = dataclasses.replace(ob, yaw=float(ob.yaw + math.atan2(u[1], u[0])))
+        return dataclasses.replace(ob, id=ev.id, center=(float(center[0]), float(center[1])))
+
+    def _apply_event(self, ev: Event) -> bool:
+        """
+        Apply a due event; return whether it happened.
+
+        An obstacle does not appear on a robot: while it would overlap a robot's body, the
+        event waits (it is tried again every step, placed anew), as a door does not close on
+        someone standing in it. A randomised layout drew the ``leader_blocked`` pen across the
+        follower, which counted as that robot's collision.
+        """
         if ev.action == 'remove_obstacle':
             self.obstacles = [o for o in self.obstacles if o.id != ev.target]
         else:
-            ob = ev.obstacle
-            center = np.asarray(ob.center, dtype=float)
-            if ev.relative_to_object is not None:
-                bar = self.bars[self.bar_index[ev.relative_to_object]]
-                to_goal = np.asarray(self.scenario.goal.position) - bar.pose[:2]
-                norm = float(np.linalg.norm(to_goal))
-                u = to_goal / norm if norm > 1e-9 else np.array([1.0, 0.0])
-                v = np.array([-u[1], u[0]])
-                # the offset and the box's own centre and yaw are in the object->goal frame
-                center = bar.pose[:2] + (ev.ahead_m + center[0]) * u \
-                    + (ev.lateral_m + center[1]) * v
-                ob = dataclasses.replace(ob, yaw=float(ob.yaw + math.atan2(u[1], u[0])))
-            self.obstacles.append(dataclasses.replace(ob, id=ev.id,
-                                                      center=(float(center[0]),
-                                                              float(center[1]))))
+            ob = self._placed(ev)
+            if any(obstacle_distance(r.q[:2], ob) < r.radius for r in self.robots):
+                return False
+            self.obstacles.append(ob)
         self._rebuild_static()
+        return True
 
     def arm_points(self, rid: str) -> np.ndarray:
         """Return the platform centre, the arm joints and the end effector, shape (n+2, 2)."""
