@@ -465,25 +465,6 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
     assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
 
 
-@pytest.mark.parametrize('took_over, angle_deg, holds', [
-    (False, 38.0, True), (True, 38.0, False), (True, 10.0, True), (False, 60.0, False)])
-def test_once_the_lead_has_changed_hands_only_a_way_straight_back_holds(
-        took_over, angle_deg, holds):
-    # the partners are at +x (back = +x). A way 38 degrees off the axis toward them holds a
-    # first leader (cosine 0.79 > carry_back_cos 0.7); after a change of leader only a way
-    # straight back (cosine above carry_back_cos_switched, 0.95) does: both carriers holding
-    # in turn for ways at an angle handed the lead back and forth until the time limit
-    a = math.radians(angle_deg)
-    way = 4.0 * np.array([math.cos(a), math.sin(a)])
-    goal = (3.0 + way[0] + 1.4, 1.0 + way[1])           # the leader's place is goal - 1.4 x
-    m, out = _carrying_leader(goal=goal, took_over=took_over)
-    assert m.state == 'carry'
-    assert out.state['progress_ok'] is (not holds)
-    assert ('back through the partners' in out.state['reason']) is holds
-    speed = float(np.linalg.norm(out.reference.xd_d))
-    assert (speed == 0.0) if holds else (speed > 0.05)
-
-
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
     m = machine(carry_plan=False, lead_out_m=2.0)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),

@@ -189,11 +189,6 @@ class ActionSelectionParams:
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
-    carry_back_cos_switched: float = param(0.95, 'carry_back_cos once the lead has changed '
-                                           'hands in this transport (the larger of the two '
-                                           'applies): only a way straight back through the '
-                                           'partners still holds', low=-1.0, high=1.01,
-                                           dynamic=True)
     formation_tau_s: float = param(1.0, "time constant of the low-pass on the object's yaw "
                                    'that a carrier turns its heading with (0: none)', unit='s',
                                    low=0.0, dynamic=True)
@@ -1207,15 +1202,8 @@ class BehaviourMachine:
                 way = goal - pos
                 far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
                 # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
-                # the leader stop and go tick by tick. Once the lead has changed hands, a way
-                # at an angle back along the object no longer holds: when both carriers' ways
-                # point back (the one that sees what blocks the team plans round it at 40
-                # degrees, the other, which does not, straight through it) each held in turn
-                # and the lead went back and forth every switch_hold_s (leader_blocked: 36
-                # switches in 400 s, never delivered)
-                limit = max(p.carry_back_cos, p.carry_back_cos_switched) if m.took_over \
-                    else p.carry_back_cos
-                limit -= 0.3 if m.carry_backward else 0.0
+                # the leader stop and go tick by tick
+                limit = p.carry_back_cos - (0.3 if m.carry_backward else 0.0)
                 m.carry_backward = bool(
                     far and back is not None
                     and float(np.linalg.norm(way)) > 1e-6 and float(_unit(way) @ back) > limit)
