@@ -484,6 +484,34 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
+@pytest.mark.parametrize('moving', [False, True])
+def test_a_lead_out_that_makes_no_progress_ends(moving):
+    # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
+    # ends the lead-out after progress_window_s and leads to the goal; moving out it keeps it
+    m = machine(carry_plan=False, lead_out_m=2.0)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    assert m.m.lead_out == pytest.approx((1.0, 1.0))
+    window = m.params.progress_window_s
+    reasons = []
+    for t in np.arange(1.2, 1.2 + window + 0.5, 0.1):
+        x = 3.0 - (0.1 * (t - 1.1) if moving else 0.0)        # 0.1 m/s out, or held
+        out = m.step(float(t), snap(t=float(t), pose=(x, 1.0, 0.0), ee=(x + REACH, 1.0),
+                                    objects=[HELD_BAR]), leader)
+        reasons.append(m.m.reason)
+    assert m.state == 'carry'
+    if moving:
+        assert m.m.lead_out is not None and out.reference.xd_d[0] < 0.0
+        return
+    # then it goes for the goal, which lies behind it through its partner: it holds (and the
+    # partner will lead), where it used to press toward the point out for the rest of the run
+    assert m.m.lead_out is None and 'away from the partners' in reasons[0]
+    assert 'back through the partners' in reasons[-1]
+
+
 @pytest.mark.parametrize('goal, fits', [((6.0, 8.0), True), ((1.0, 8.0), False)])
 def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area(goal, fits):
     # the leader stands 1.4 m from the object centre, its partner as far on the other side;

@@ -340,6 +340,7 @@ class _Memory:
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
+    lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     dock_progress: _Progress = field(default_factory=_Progress)   # object to goal, docking
@@ -1185,10 +1186,20 @@ class BehaviourMachine:
                 if m.lead_out_pending and back is not None:
                     out = pos - p.lead_out_m * back
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
+                    m.lead_out_progress.reset(t)
                     m.reason = f'new leader: out {p.lead_out_m} m away from the partners first'
-                if m.lead_out is not None and float(np.linalg.norm(
-                        np.array(m.lead_out) - pos)) <= p.standoff_reached_m:
-                    m.lead_out = None
+                if m.lead_out is not None:
+                    left = float(np.linalg.norm(np.array(m.lead_out) - pos))
+                    m.lead_out_progress.update(t, left, p.min_progress_m)
+                    if left <= p.standoff_reached_m:
+                        m.lead_out = None
+                    elif m.lead_out_progress.stalled(t, p.progress_window_s):
+                        # the way out is blocked (a wall, the world's edge: the point 3 m out
+                        # may lie beyond it): the lead-out ends and the leader plans to the
+                        # goal. Before, nothing ended it and no blocked was reported: the team
+                        # stood for the rest of the run (leader_blocked, 3 seeds of 20)
+                        m.lead_out = None
+                        m.reason = 'the way out is blocked: leading to the goal'
                 if m.lead_out is not None:
                     goal = self._via(t, pos, np.array(m.lead_out)) if p.carry_plan \
                         else np.array(m.lead_out)
