@@ -1197,7 +1197,7 @@ class BehaviourMachine:
                         # the way out is blocked (a wall, the world's edge: the point 3 m out
                         # may lie beyond it): the lead-out ends and the leader plans to the
                         # goal. Before, nothing ended it and no blocked was reported: the team
-                        # stood for the rest of the run (leader_blocked, 3 seeds of 20)
+                        # stood for the rest of the run (leader_blocked, 5 seeds of 18)
                         m.lead_out = None
                         m.reason = 'the way out is blocked: leading to the goal'
                 if m.lead_out is not None:
