@@ -111,3 +111,15 @@ def test_the_summary_is_written_after_every_run_and_marked_complete_at_the_end(
     assert data['complete'] is True and len(data['runs']) == 3
     peaks = data['families']['carry_bar_2robots']['max_internal_force_n']
     assert peaks == {'min': 1.0, 'max': 3.0}
+
+
+def test_a_failure_says_what_was_touched_and_when_the_force_peaked():
+    report = {'success': True, 'events': [
+        {'t_s': 10.9, 'kind': 'collision', 'text': 'robot2 collided with robot:robot3'},
+        {'t_s': 12.0, 'kind': 'grasp', 'text': 'robot1 grasped bar1'}],
+        'objects': {'bar1': {'max_internal_force_n': 30.0, 'max_internal_force_s': 40.0},
+                    'bar2': {'max_internal_force_n': 101.4, 'max_internal_force_s': 150.5}}}
+    assert bench.failure_detail(report, 100.0) == (
+        'robot2 collided with robot:robot3 at 10.9 s; bar2 101 N at 150.5 s')
+    assert bench.failure_detail({'success': True}, 100.0) == ''
+    assert bench.failure_detail(None, 100.0) == ''
