@@ -12,6 +12,7 @@
     lane_spacing_m: 3.0
     waypoint_tolerance_m: 0.5
     waypoint_timeout_s: 60.0
+    waypoint_taken_m: 0.5
     cruise_speed_mps: 0.4
     approach_speed_mps: 0.2
     carry_speed_mps: 0.15

@@ -8,7 +8,7 @@ import numpy as np
 from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
-from omni_mm.agent.search import coverage_waypoints, shrink
+from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
@@ -229,6 +229,45 @@ def test_runtime_goal_change_restarts_the_task():
     m.set_params(dataclasses.replace(m.params, goal_xy=(3.0, 3.0)))
     m.step(0.1, snap(t=0.1))
     assert m.state == 'fix_target'
+
+
+def test_a_search_waypoint_another_robot_stands_on_is_skipped():
+    m = machine()
+    m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+    first = m.m.waypoint
+    w = np.array(m.m.waypoints[first])
+    # an echo 1 m from the waypoint leaves it; one 0.3 m from it (a robot there) skips it
+    m.step(0.1, dataclasses.replace(snap(t=0.1, pose=(5.0, 5.0, 0.0)),
+                                    echoes=(tuple(w + (1.0, 0.0)),)))
+    assert m.m.waypoint == first
+    m.step(0.2, dataclasses.replace(snap(t=0.2, pose=(5.0, 5.0, 0.0)),
+                                    echoes=(tuple(w + (0.0, 0.3)),)))
+    assert m.m.waypoint != first and 'taken' in m.m.reason
+    off = machine(waypoint_taken_m=0.0)
+    off.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+    first = off.m.waypoint
+    off.step(0.1, dataclasses.replace(snap(t=0.1, pose=(5.0, 5.0, 0.0)),
+                                      echoes=(tuple(np.array(off.m.waypoints[first])),)))
+    assert off.m.waypoint == first
+
+
+def test_robots_of_one_mission_search_with_their_own_patterns():
+    params = ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0), seed=3)
+
+    def pattern(robot):
+        m = BehaviourMachine(params, robot)
+        m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+        return tuple(m.m.waypoints)
+
+    # one seed for the whole mission, different patterns for its robots (the seed's own
+    # pattern is the same for all of them)
+    assert pattern('robot1') != pattern('robot2')
+    assert pattern('robot1') == pattern('robot1')
+    assert robot_seed(3, 'robot1') != robot_seed(3, 'robot2')
+    differ = sum(coverage_waypoints((0, 0, 10, 10), 3.0, robot_seed(s, 'robot1'))
+                 != coverage_waypoints((0, 0, 10, 10), 3.0, robot_seed(s, 'robot2'))
+                 for s in range(1, 21))
+    assert differ >= 14
 
 
 @pytest.mark.parametrize('seed', range(8))

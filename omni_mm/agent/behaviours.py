@@ -42,7 +42,7 @@ import numpy as np
 
 from omni_mm.agent.local_map import EchoMap, lookahead, PathKeeper
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
-from omni_mm.agent.search import coverage_waypoints, shrink
+from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.params import ConfigError, param, validate
 
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
@@ -58,7 +58,8 @@ class ActionSelectionParams:
 
     period_s: float = param(0.05, 'behaviour tick period', unit='s', low=0.005, high=1.0)
     robot_id: str = param('', 'robot id (empty: the node namespace without the slash)')
-    seed: int = param(1, 'seed of the search pattern', low=0)
+    seed: int = param(1, 'seed of the search pattern (combined with the robot id: robots of '
+                      'one mission search differently)', low=0)
     goal_xy: Tuple[float, ...] = param((), 'fixed target of the platform in map (empty: '
                                        'search for objects)', unit='m', dynamic=True)
     delivery_goal_xy: Tuple[float, ...] = param((), 'where a lone carrier delivers an object '
@@ -74,6 +75,9 @@ class ActionSelectionParams:
                                         unit='m', low=0.01, dynamic=True)
     waypoint_timeout_s: float = param(60.0, 'a search waypoint not reached by then is skipped',
                                       unit='s', low=1.0, dynamic=True)
+    waypoint_taken_m: float = param(0.5, 'a search waypoint with a sonar echo this close to it '
+                                    '(another robot stands there, or an obstacle) is skipped '
+                                    '(0: never)', unit='m', low=0.0, dynamic=True)
     cruise_speed_mps: float = param(0.4, 'reference speed while searching or going to a '
                                     'target', unit='m/s', low=0.0, low_open=True, high=3.0,
                                     dynamic=True)
@@ -556,7 +560,7 @@ class BehaviourMachine:
 
         # ---------------------------------------------------------- motion
         if m.state == 'search':
-            self._advance_waypoint(t, pos)
+            self._advance_waypoint(t, pos, percept)
         if m.state in MOVING:
             self._check_progress(t, percept)
         if m.state == 'avoid':
@@ -608,7 +612,7 @@ class BehaviourMachine:
             return
         if not m.waypoints:
             m.waypoints = coverage_waypoints(shrink(p.search_area_m, p.search_margin_m),
-                                             p.lane_spacing_m, p.seed)
+                                             p.lane_spacing_m, robot_seed(p.seed, self.robot))
             m.waypoint = self._nearest_waypoint()
         m.waypoint_since_s = t
         self._go(t, 'search', reason + ': search')
@@ -705,7 +709,7 @@ class BehaviourMachine:
                 and math.hypot(c[0] - goal[0], c[1] - goal[1]) <= self.params.goal_tolerance_m)
 
     # ------------------------------------------------------------------ search
-    def _advance_waypoint(self, t: float, pos: np.ndarray) -> None:
+    def _advance_waypoint(self, t: float, pos: np.ndarray, percept: PerceptionSnapshot) -> None:
         m, p = self.m, self.params
         if not m.waypoints:
             return
@@ -714,6 +718,20 @@ class BehaviourMachine:
         timed_out = t - m.waypoint_since_s > p.waypoint_timeout_s
         if reached or timed_out:
             self._next_waypoint(t, 'reached' if reached else 'timed out')
+        elif self._waypoint_taken(w, percept):
+            # something stands on the waypoint: most often another robot heading there too.
+            # Two robots going for one point swerve across each other's way until they touch
+            # (three_robots_one_object, seed 10: 17 s of it); the robot that sees the other
+            # there gives the point up (both may: each then goes on with its own pattern)
+            self._next_waypoint(t, 'taken')
+
+    def _waypoint_taken(self, w: Sequence[float], percept: PerceptionSnapshot) -> bool:
+        """Return whether a present sonar echo lies within ``waypoint_taken_m`` of ``w``."""
+        reach = self.params.waypoint_taken_m
+        if reach <= 0.0 or not percept.echoes:
+            return False
+        pts = np.asarray(percept.echoes, dtype=float).reshape(-1, 2)
+        return bool(np.min(np.hypot(pts[:, 0] - w[0], pts[:, 1] - w[1])) < reach)
 
     def _next_waypoint(self, t: float, why: str) -> None:
         m = self.m

@@ -5,18 +5,28 @@ Random search for objects: a seeded boustrophedon coverage of the world.
 A *random search* that wanders in circles misses most of the world; a coverage pattern whose
 lanes are one detector footprint apart sees all of it. The seed chooses the starting corner and
 the sweep axis (eight patterns), so two robots with different seeds search differently and a run
-is reproducible. Waypoints that turn out to be unreachable are skipped by the behaviour layer.
+is reproducible. Every robot of a mission gets the mission's seed: :func:`robot_seed` combines
+it with the robot id, so robots that start side by side do not draw one pattern and drive to
+one first waypoint (they did: three_robots_one_object, seed 10). Waypoints that turn out to be
+unreachable, or taken by another robot, are skipped by the behaviour layer.
 
 Pure Python + numpy.
 """
 
 import math
-from typing import List, Sequence, Tuple
+from typing import List, Sequence, Tuple, Union
+import zlib
 
 import numpy as np
 
 
-def coverage_waypoints(area: Sequence[float], spacing_m: float, seed: int,
+def robot_seed(seed: int, robot: str) -> Tuple[int, int]:
+    """Return the seed of ``robot``'s pattern: the mission seed and a checksum of its id."""
+    return int(seed), zlib.crc32(robot.encode('utf-8'))
+
+
+def coverage_waypoints(area: Sequence[float], spacing_m: float,
+                       seed: Union[int, Sequence[int]],
                        start: Sequence[float] = None) -> List[Tuple[float, float]]:
     """
     Return the lane end points of a boustrophedon sweep of ``area``.
@@ -24,6 +34,7 @@ def coverage_waypoints(area: Sequence[float], spacing_m: float, seed: int,
     :param area: (xmin, ymin, xmax, ymax) of the region to cover, m
     :param spacing_m: distance between lanes (about twice the detector range), m
     :param seed: chooses the sweep axis and, when ``start`` is None, the starting corner
+        (an int, or a sequence of ints such as :func:`robot_seed`)
     :param start: when given, start at the corner nearest to this point (the axis stays seeded)
     :returns: waypoints in the world frame, visiting every lane end once
     """
