@@ -523,6 +523,89 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
+def test_a_holding_leader_tells_the_way_it_would_take():
+    m, out = _carrying_leader(goal=(9.0, 1.0))          # holds: its way is through the partner
+    way = np.array(out.state['way'])
+    assert way[0] == pytest.approx((3.0, 1.0)) and way[-1][0] > 3.0
+    assert float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1))) <= \
+        m.params.share_way_m + 1e-6
+    payloads.encode('behaviour_state', out.state)   # valid against its schema
+    m, out = _carrying_leader(goal=(-5.0, 1.0))         # leads: nothing to hand over
+    assert out.state['way'] == []
+    m, out = _carrying_leader(goal=(9.0, 1.0))
+    m.set_params(dataclasses.replace(m.params, share_way_m=0.0))
+    out = m.step(1.5, snap(t=1.5, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
+                 dataclasses.replace(LEADER, goal=(9.0, 1.0), grasp_point=(3.6, 1.0)))
+    assert out.state['progress_ok'] is False and out.state['way'] == []
+
+
+#: the way the partner at (5.8, 1) would take out of a pen open toward -x: back 2 m, 2 m to
+#: the side, then on toward +x round the pen
+HANDED_WAY = ((5.8, 1.0), (3.8, 1.0), (3.8, 3.0), (7.0, 3.0))
+
+
+def _taking_over(way, echoes=()):
+    m = machine(carry_plan=False, lead_out_m=2.0)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0), way=way)
+    for t in (1.0, 1.1):
+        out = m.step(t, dataclasses.replace(snap(t=t, pose=(3.0, 1.0, 0.0),
+                                                 objects=[HELD_BAR]), echoes=echoes), leader)
+    return m, out, leader
+
+
+def test_a_new_leader_pulls_the_old_leader_along_the_way_it_handed_over():
+    # this robot (3, 1) holds the left end; the old leader stands off the right end at
+    # (5.8, 1): the team is 2.8 m long
+    m, out, leader = _taking_over(HANDED_WAY)
+    assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending
+    assert m.m.shared_way == list(HANDED_WAY)
+    assert 'pulling the old leader along its way' in m.m.reason
+    assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 1e-6
+    assert out.state['progress_ok'] is True
+    # the old leader at (3.8, 1.5), on the way's turn to +y: this robot, 2.8 m ahead along
+    # it at (3.8, 4.3) and facing back (-y), pulls toward +y (not round the corner: the
+    # trailer would cut it)
+    turned = m.step(1.2, snap(t=1.2, pose=(3.8, 4.3, -math.pi / 2), ee=(3.8, 4.3 - REACH),
+                              objects=[HELD_BAR]), leader)
+    assert turned.reference.xd_d[1] > 0.05 and turned.reference.xd_d[1] > 4 * abs(
+        turned.reference.xd_d[0])
+    assert m.m.shared_way is not None
+    # the old leader at the turn to +x: its way turns away from the team's axis (+y) and
+    # the handed-over way ends; its own way to the goal (9, 5) is free: it leads
+    m.step(1.3, snap(t=1.3, pose=(3.8, 5.8, -math.pi / 2), ee=(3.8, 5.8 - REACH),
+                     objects=[HELD_BAR]), leader)
+    assert m.m.shared_way is None
+
+
+def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
+    # pulled along +y, the old leader (2.8 m behind this robot) nears the way's turn to +x at
+    # (3.8, 3): the handed-over way ends there, not before
+    m, _, leader = _taking_over(HANDED_WAY)
+    ended = None
+    for k, y in enumerate(np.arange(4.3, 6.2, 0.1)):
+        t = 1.2 + 0.1 * k
+        m.step(t, snap(t=t, pose=(3.8, float(y), -math.pi / 2), ee=(3.8, float(y) - REACH),
+                       objects=[HELD_BAR]), leader)
+        if m.m.shared_way is None:
+            ended = float(y)
+            break
+    assert ended is not None and 2.6 <= ended - 2.8 <= 3.1, ended   # the old leader: y
+
+
+def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_taken():
+    wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # across y 0.4 .. 1.6 at x = 2
+    m, out, _ = _taking_over(HANDED_WAY, echoes=wall)
+    assert m.m.shared_way is None and m.m.lead_out is not None   # the lead-out, as before
+    assert 'the way handed over is blocked here' in m.m.reason
+    m, out, _ = _taking_over(())                                 # nothing handed over
+    assert m.m.shared_way is None and m.m.lead_out == pytest.approx((1.0, 1.0))
+    # a way that does not start away from this robot is not taken either
+    m, out, _ = _taking_over(((5.8, 1.0), (7.8, 1.0)))
+    assert m.m.shared_way is None and 'does not start away from this robot' in m.m.reason
+
+
 @pytest.mark.parametrize('moving', [False, True])
 def test_a_lead_out_that_makes_no_progress_ends(moving):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it

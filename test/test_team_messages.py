@@ -26,6 +26,8 @@ BODIES = [
     tm.Blocked('robot1/bar1/1', 'bar1', 'no_progress', True),
     tm.Blocked(None, None, 'cleared', False),
     tm.RoleSwitch('robot1/bar1/1', 'bar1', 'robot1', 'robot2', 'blocked'),
+    tm.RoleSwitch('robot1/bar1/1', 'bar1', 'robot1', 'robot2', 'blocked',
+                  ((1.0, 2.0), (1.5, 2.25))),
     tm.Done('robot1/bar1/1', 'bar1'),
     tm.Heartbeat(None, 'idle', None, 'none', False, False),
     tm.Heartbeat('robot1/bar1/1', 'transport', 'bar1', 'leader', True, False),
@@ -90,6 +92,12 @@ def test_encode_refuses_a_bad_body():
         tm.encode(_message(tm.Reject('c', 'bar1', 'because', None)))
     with pytest.raises(PayloadError):
         tm.encode(_message(tm.Bid('c', 'bar1', (float('nan'),))))
+    with pytest.raises(PayloadError):     # a way longer than MAX_WAY_POINTS
+        tm.encode(_message(tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked', tuple(
+            (0.1 * k, 0.0) for k in range(tm.MAX_WAY_POINTS + 1)))))
+    with pytest.raises(PayloadError):
+        tm.encode(_message(tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked',
+                                         ((0.0, 1.0, 2.0),))))
 
 
 def test_addressing():

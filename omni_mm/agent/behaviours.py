@@ -43,6 +43,7 @@ import numpy as np
 from omni_mm.agent.local_map import EchoMap, lookahead, PathKeeper
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
+from omni_mm.agent.team_messages import MAX_WAY_POINTS
 from omni_mm.params import ConfigError, param, validate
 
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
@@ -50,6 +51,9 @@ STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_
 MOVING = ('fix_target', 'search', 'approach', 'carry')
 PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (plan_paths)
 AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
+SHARED_WAY_STEP_M = 0.25   # a shared way's points are at least this far apart, m
+MAX_SHARED_WAY = MAX_WAY_POINTS   # and at most this many (team_message, role_switch)
+SHARED_WAY_COS = 0.5   # a way handed over is led while it runs within 60 deg of the team's axis
 
 
 @dataclass(frozen=True)
@@ -205,6 +209,11 @@ class ActionSelectionParams:
                               'blocked the old leader), then plans to the goal; not when '
                               'the object is already this close to the goal', unit='m',
                               low=0.0, dynamic=True)
+    share_way_m: float = param(10.0, 'a leader holding because its way goes back through its '
+                               'partners hands this much of that way to the partner taking '
+                               'the lead, which pulls it along that way where its own echo '
+                               'memory finds the places free (0: never)', unit='m', low=0.0,
+                               dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field and the lengths of the optional points."""
@@ -227,6 +236,7 @@ class Assignment:
     goal: Optional[Tuple[float, float]] = None
     phase: str = 'idle'
     stamp_s: float = 0.0
+    way: Tuple[Tuple[float, float], ...] = ()   # the old leader's way, given with the lead
 
     @classmethod
     def from_payload(cls, data: Mapping[str, Any]) -> 'Assignment':
@@ -239,7 +249,8 @@ class Assignment:
                    partners=tuple(data.get('partners') or ()),
                    goal=None if goal is None else (float(goal[0]), float(goal[1])),
                    phase=data.get('phase', 'idle') or 'idle',
-                   stamp_s=float(data.get('stamp_s', 0.0)))
+                   stamp_s=float(data.get('stamp_s', 0.0)),
+                   way=tuple((float(w[0]), float(w[1])) for w in data.get('way') or ()))
 
 
 @dataclass(frozen=True)
@@ -346,6 +357,11 @@ class _Memory:
     lead_out_pending: bool = False
     lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
+    way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
+    shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
+    shared_way: Optional[List[Tuple[float, float]]] = None   # ... the old leader pulled along it
+    object_length_m: float = 0.0    # first to last grasp point of the object held
+    shared_progress: _Progress = field(default_factory=_Progress)   # length left on it
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     dock_progress: _Progress = field(default_factory=_Progress)   # object to goal, docking
     approach_final: bool = False
@@ -378,6 +394,42 @@ def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> 
         if 0.0 <= u <= 1.0 and 0.0 <= w <= 1.0:
             return 0.0
     return min(point(a, c, d), point(b, c, d), point(c, a, b), point(d, a, b))
+
+
+def _arc_lengths(way: Sequence[Tuple[float, float]]) -> np.ndarray:
+    """Return the arc length at each point of a polyline, m (0 first)."""
+    pts = np.asarray(way, dtype=float).reshape(-1, 2)
+    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
+
+
+def _along(way: Sequence[Tuple[float, float]], arc: np.ndarray, s: float) -> Tuple[float, float]:
+    """Return the point of a polyline at arc length ``s`` (clipped to its ends)."""
+    pts = np.asarray(way, dtype=float)
+    s = min(max(float(s), 0.0), float(arc[-1]))
+    return (float(np.interp(s, arc, pts[:, 0])), float(np.interp(s, arc, pts[:, 1])))
+
+
+def _direction(way: Sequence[Tuple[float, float]], arc: np.ndarray, s: float,
+               span: float = 0.3) -> np.ndarray:
+    """Return the unit direction of a polyline at ``s`` (over the next ``span`` metres)."""
+    a = min(float(s), float(arc[-1]) - span) if arc[-1] > span else 0.0
+    d = np.array(_along(way, arc, a + span)) - np.array(_along(way, arc, a))
+    return _unit(d)
+
+
+def _project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndarray) -> float:
+    """Return the arc length of the polyline point closest to ``point``."""
+    pts = np.asarray(way, dtype=float)
+    best, best_s = math.inf, 0.0
+    for k in range(len(pts) - 1):
+        a, b = pts[k], pts[k + 1]
+        v = b - a
+        den = float(v @ v)
+        u = 0.0 if den < 1e-12 else min(1.0, max(0.0, float((point - a) @ v) / den))
+        d = float(np.linalg.norm(point - (a + u * v)))
+        if d < best:
+            best, best_s = d, float(arc[k] + u * math.sqrt(den))
+    return best_s
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -527,6 +579,8 @@ class BehaviourMachine:
                     m.lead_out_pending = want == 'carry' and self.params.lead_out_m > 0.0 \
                         and not m.took_over
                     m.took_over = True
+                    if want == 'carry' and self.params.share_way_m > 0.0:
+                        m.shared_pending = assignment.way
             release = (team and assignment.phase == 'release') or (
                 not team and self._delivered(percept))
             if team and assignment.phase == 'release':
@@ -594,6 +648,7 @@ class BehaviourMachine:
             m.dock_progress.reset(t)
         m.carry_stalled = m.carry_backward = False
         m.lead_out, m.lead_out_pending = None, False
+        m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
             m.approach_final, m.approach_via, m.approach_side = False, None, None
         if state == 'grasp':
@@ -644,6 +699,9 @@ class BehaviourMachine:
         axis = _unit(np.array(pts[-1], dtype=float) - np.array(pts[0], dtype=float)) \
             if len(pts) >= 2 else np.zeros(2)
         m.object_axis = (float(axis[0]), float(axis[1])) if axis.any() else None
+        m.object_length_m = float(np.linalg.norm(np.array(pts[-1], dtype=float)
+                                                 - np.array(pts[0], dtype=float))) \
+            if len(pts) >= 2 else 0.0
         m.grasp_interior = m.grasp_index is not None and 0 < m.grasp_index < len(pts) - 1
 
     def _refresh_object(self, percept: PerceptionSnapshot) -> None:
@@ -1201,11 +1259,21 @@ class BehaviourMachine:
                     # close to the goal, leading away would undo the transport: the new
                     # leader goes for the goal at once
                     m.lead_out_pending = False
+                if m.shared_pending and back is not None:
+                    self._take_shared_way(t, percept, back)
+                if m.shared_way is not None:
+                    via = self._shared_via(t, percept, back)
+                    if via is not None:
+                        return self._track_base(t, percept, via,
+                                                speed * self._speed_ratio(percept), mode,
+                                                base_target)
                 if m.lead_out_pending and back is not None:
                     out = pos - p.lead_out_m * back
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
                     m.lead_out_progress.reset(t)
-                    m.reason = f'new leader: out {p.lead_out_m} m away from the partners first'
+                    note = f' ({m.reason})' if 'not taken' in m.reason else ''
+                    m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
+                        f'first{note}'
                 if m.lead_out is not None:
                     left = float(np.linalg.norm(np.array(m.lead_out) - pos))
                     m.lead_out_progress.update(t, left, p.min_progress_m)
@@ -1236,9 +1304,11 @@ class BehaviourMachine:
                 m.carry_backward = bool(
                     far and back is not None
                     and float(np.linalg.norm(way)) > 1e-6 and float(_unit(way) @ back) > limit)
+                m.way_out = self._way_to_share(pos, base_target) if m.carry_backward else ()
                 if m.carry_backward:
                     # the way goes back through the partners: hold (do not push them), report
-                    # blocked; the partner on that side, whose way it is, takes the lead
+                    # blocked; the partner on that side, whose way it is, takes the lead (and
+                    # is told this way: way_out)
                     m.carry_stalled = True
                     m.reason = 'the way to the goal goes back through the partners: holding'
                     m.base_ref = pos.copy()
@@ -1258,6 +1328,123 @@ class BehaviourMachine:
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _way_to_share(self, pos: np.ndarray, target: np.ndarray
+                      ) -> Tuple[Tuple[float, float], ...]:
+        """
+        Return the first ``share_way_m`` of this leader's way to ``target``, from ``pos``.
+
+        The kept path when there is one (else the straight line), resampled at least
+        ``SHARED_WAY_STEP_M`` apart, at most ``MAX_SHARED_WAY`` points.
+        """
+        m, p = self.m, self.params
+        if p.share_way_m <= 0.0:
+            return ()
+        path = m.keeper.remaining(pos) if m.keeper is not None and p.carry_plan else None
+        pts = [tuple(map(float, w)) for w in path] if path else \
+            [tuple(map(float, pos)), tuple(map(float, target))]
+        out = [pts[0]]
+        left = p.share_way_m
+        for a, b in zip(pts[:-1], pts[1:]):
+            seg = math.hypot(b[0] - a[0], b[1] - a[1])
+            if seg >= left:
+                s = left / seg if seg > 0.0 else 0.0
+                out.append((a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])))
+                break
+            left -= seg
+            if math.hypot(b[0] - out[-1][0], b[1] - out[-1][1]) >= SHARED_WAY_STEP_M:
+                out.append(b)
+        if len(out) > MAX_SHARED_WAY:
+            keep = np.linspace(0, len(out) - 1, MAX_SHARED_WAY).round().astype(int)
+            out = [out[k] for k in keep]
+        return tuple((round(x, 3), round(y, 3)) for x, y in out) if len(out) >= 2 else ()
+
+    def _far_carrier(self, percept: PerceptionSnapshot, back: np.ndarray
+                     ) -> Tuple[np.ndarray, float]:
+        """
+        Return where the carrier at the far end of the object stands, and its distance.
+
+        From this robot's own odometry and joints: its end effector, the object's length
+        along ``back``, and a partner standing off its end as far as this robot does (the
+        detector looks ahead, so behind a leader the object's detected pose goes stale).
+        """
+        pos = np.array(percept.pose[:2], dtype=float)
+        ee = np.array(percept.ee, dtype=float)
+        far = ee + (self.m.object_length_m + float(np.linalg.norm(ee - pos))) * back
+        return far, float(np.linalg.norm(far - pos))
+
+    def _take_shared_way(self, t: float, percept: PerceptionSnapshot, back: np.ndarray) -> None:
+        """
+        Take the way the old leader handed over: lead the old leader along its own way.
+
+        The old leader held because its way (planned on its own echo memory, which sees what
+        blocked it) goes back through this robot. This robot now pulls it along that way:
+        it heads for the way's point ahead of the old leader plus the team's length along the
+        way's direction there, so the old leader, trailing, goes where it planned (a towed
+        trailer follows its hitch; moving the way over to start here instead, the team did not
+        translate with it and the trailer was dragged round the pen's corner). It is taken
+        when the way starts away from this robot and the places it puts this robot are free in
+        this robot's own echo memory: that is how the two memories agree. In the seeds that
+        deadlocked (leader_blocked) the carrier inside the pen planned out of its mouth, the
+        other, not seeing the pen, straight through it, and each held in turn (36 switches in
+        400 s).
+        """
+        m = self.m
+        way, m.shared_pending = [tuple(map(float, w)) for w in m.shared_pending], ()
+        _, reach = self._far_carrier(percept, back)
+        arc = _arc_lengths(way)
+        if len(way) < 2 or arc[-1] < 1e-6:
+            return
+        places = [np.array(_along(way, arc, s)) + reach * _direction(way, arc, s)
+                  for s in np.arange(0.0, arc[-1], SHARED_WAY_STEP_M)]
+        if float(_direction(way, arc, 0.0) @ -back) < SHARED_WAY_COS:
+            m.reason = 'the way handed over does not start away from this robot: not taken'
+            return
+        if m.echo_map is not None:
+            blocked = m.echo_map.blocked(t)
+            if not all(m.echo_map.line_free(t, a, b, blocked)
+                       for a, b in zip(places[:-1], places[1:])):
+                m.reason = 'the way handed over is blocked here: not taken'
+                return
+        m.shared_way = way
+        m.shared_progress.reset(t)
+        m.lead_out_pending = False
+        m.reason = f'new leader: pulling the old leader along its way ({arc[-1]:.1f} m)'
+
+    def _shared_via(self, t: float, percept: PerceptionSnapshot, back: Optional[np.ndarray]
+                    ) -> Optional[np.ndarray]:
+        """
+        Return where the platform heads for on the handed-over way, or None when it ends.
+
+        It ends when the old leader is at its end, when it makes no progress for
+        ``progress_window_s``, and where the way turns away from the team's axis (cosine
+        below ``SHARED_WAY_COS``): the old leader's way then goes forward for it, and the lead
+        goes back to it (this robot's own way there holds, or leads if it is free).
+        """
+        m, p = self.m, self.params
+        way = m.shared_way
+        pos = np.array(percept.pose[:2], dtype=float)
+        if back is None:
+            return None
+        far, reach = self._far_carrier(percept, back)
+        arc = _arc_lengths(way)
+        s = _project(way, arc, far)
+        m.shared_progress.update(t, arc[-1] - s, p.min_progress_m)
+        why = None
+        if arc[-1] - s <= p.standoff_reached_m:
+            why = 'the old leader is at the end of its way'
+        elif m.shared_progress.stalled(t, p.progress_window_s):
+            why = 'no progress along the way handed over'
+        elif float(_direction(way, arc, s) @ -back) < SHARED_WAY_COS:
+            why = 'the way handed over turns away from the team'
+        if why is not None:
+            m.shared_way = None
+            m.reason = why + ': own way'
+            return None
+        ahead = min(s + p.path_lookahead_m, arc[-1])
+        target = np.array(_along(way, arc, ahead)) + reach * _direction(way, arc, ahead)
+        step = target - pos
+        return pos + _unit(step) * min(float(np.linalg.norm(step)), p.slow_down_m + p.lead_max_m)
 
     def _partners_side(self, percept: PerceptionSnapshot) -> Optional[np.ndarray]:
         """
@@ -1455,6 +1642,7 @@ class BehaviourMachine:
             'avoid_level': AVOID_LEVELS[m.avoid.level] if m.state == 'avoid' else 0,
             'waypoint': m.waypoint if m.state == 'search' else None,
             'objects_found': list(m.found),
+            'way': [[x, y] for x, y in m.way_out],
         }
         return Decision(reference=ref, state=state, grasp_request=grasp_request,
                         announce=announce)

@@ -140,6 +140,7 @@ class BehaviourInput:
     grasped: bool = False
     blocked: bool = False
     delivered: bool = False
+    way: Tuple[XY, ...] = ()    # holding leader: the way it would take (handed over)
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,7 @@ class Assignment:
     partners: Tuple[str, ...] = ()
     goal: Optional[XY] = None
     phase: str = 'idle'
+    way: Tuple[XY, ...] = ()    # new leader: the way the old leader handed over with the lead
 
     def to_dict(self, stamp_s: float) -> Dict[str, object]:
         """Return the JSON-ready ``assignment`` payload."""
@@ -162,7 +164,8 @@ class Assignment:
                 'object_id': self.object_id, 'grasp_index': self.grasp_index,
                 'grasp_point': list(self.grasp_point) if self.grasp_point else None,
                 'role': self.role, 'leader': self.leader, 'partners': list(self.partners),
-                'goal': list(self.goal) if self.goal else None, 'phase': self.phase}
+                'goal': list(self.goal) if self.goal else None, 'phase': self.phase,
+                'way': [list(w) for w in self.way]}
 
 
 def sightings_from_perception(data: Mapping[str, object], default_carriers: int = 2
@@ -195,15 +198,23 @@ def behaviour_from_payload(data: Mapping[str, object]) -> BehaviourInput:
     Return what negotiation needs from a decoded ``behaviour_state`` payload.
 
     ``at_end``: the state is ``at_end`` or ``grasp``; ``blocked``: ``progress_ok`` is false (or
-    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present.
+    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present;
+    ``way``: the way a holding leader would take (read defensively: a point that is not two
+    finite numbers drops the way).
     """
     state = str(data.get('state', 'idle'))
     object_id = data.get('object_id')
     blocked = bool(data.get('blocked', False)) or data.get('progress_ok', True) is False
+    try:
+        way = tuple((float(w[0]), float(w[1])) for w in data.get('way') or ())
+        if not all(math.isfinite(v) for w in way for v in w):
+            way = ()
+    except (TypeError, ValueError, IndexError, KeyError):
+        way = ()
     return BehaviourInput(state=state, object_id=str(object_id) if object_id else None,
                           at_end=state in ('at_end', 'grasp'),
                           grasped=bool(data.get('grasped', False)), blocked=blocked,
-                          delivered=bool(data.get('delivered', False)))
+                          delivered=bool(data.get('delivered', False)), way=way)
 
 
 def best_assignment(bids: Mapping[str, Sequence[Optional[float]]], carriers: int
@@ -336,6 +347,7 @@ class _Task:
     last_ready_s: float = -math.inf
     blocked_since_s: Optional[float] = None
     switched_s: float = -math.inf
+    way: Tuple[XY, ...] = ()    # handed over with the lead to this robot
 
 
 @dataclass
@@ -409,7 +421,8 @@ class Negotiation:
         partners = tuple(sorted(c.robot for c in t.carriers if c.robot != self.robot))
         return Assignment(robot=self.robot, object_id=t.object_id, grasp_index=t.grasp_index,
                           grasp_point=t.grasp_point, role=t.role, leader=t.leader,
-                          partners=partners, goal=t.goal, phase=t.phase)
+                          partners=partners, goal=t.goal, phase=t.phase,
+                          way=t.way if t.role == 'leader' else ())
 
     @property
     def state(self) -> str:
@@ -954,6 +967,7 @@ class Negotiation:
             return False
         t.leader = s.new_leader
         t.role = 'leader' if s.new_leader == self.robot else 'follower'
+        t.way = tuple(s.way) if t.role == 'leader' else ()
         t.blocked_since_s = None
         t.switched_s = now_s
         self.role_switches += 1
@@ -1085,11 +1099,14 @@ class Negotiation:
         if new is None:
             self._events.append(f'leader blocked on {t.object_id}: no follower can take over')
             return
-        t.leader, t.role = new, 'follower'
+        t.leader, t.role, t.way = new, 'follower', ()
         t.switched_s = now_s
         self.role_switches += 1
+        # the way this leader would take (its behaviour holds because it goes back through
+        # the partners) goes with the lead: the new leader leads the team along it
+        way = () if self._wd_fault else self._behaviour.way[:tm.MAX_WAY_POINTS]
         self._repeat(tm.BROADCAST, RoleSwitch(t.cfp_id, t.object_id, self.robot, new,
-                                              'fault' if self._wd_fault else 'blocked'),
+                                              'fault' if self._wd_fault else 'blocked', way),
                      now_s)
         self._events.append(f'leader blocked on {t.object_id}: role switch to {new}')
 

@@ -29,6 +29,7 @@ BROADCAST = '*'
 SCHEMA_KIND = 'team_message'
 
 XY = Tuple[float, float]
+MAX_WAY_POINTS = 32   # points of a way handed over with the lead (role_switch)
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,7 @@ class RoleSwitch:
     old_leader: str
     new_leader: str
     reason: str
+    way: Tuple[XY, ...] = ()    # the old leader's way (world points), for the new leader
 
 
 @dataclass(frozen=True)
