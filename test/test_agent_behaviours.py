@@ -594,6 +594,15 @@ def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
     assert ended is not None and 2.6 <= ended - 2.8 <= 3.1, ended   # the old leader: y
 
 
+def test_a_handed_over_way_ends_where_the_new_leaders_memory_finds_it_blocked_ahead():
+    m, _, leader = _taking_over(HANDED_WAY)
+    assert m.m.shared_way is not None
+    wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # seen now, 1 m ahead
+    m.step(1.2, dataclasses.replace(snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
+                                    echoes=wall), leader)
+    assert m.m.shared_way is None
+
+
 def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_taken():
     wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # across y 0.4 .. 1.6 at x = 2
     m, out, _ = _taking_over(HANDED_WAY, echoes=wall)

@@ -1395,8 +1395,10 @@ class BehaviourMachine:
         arc = _arc_lengths(way)
         if len(way) < 2 or arc[-1] < 1e-6:
             return
+        # the places over the team's length ahead (farther on the way turns, the team with it,
+        # and the places are checked as it goes)
         places = [np.array(_along(way, arc, s)) + reach * _direction(way, arc, s)
-                  for s in np.arange(0.0, arc[-1], SHARED_WAY_STEP_M)]
+                  for s in np.arange(0.0, min(arc[-1], reach) + 1e-9, SHARED_WAY_STEP_M)]
         if float(_direction(way, arc, 0.0) @ -back) < SHARED_WAY_COS:
             m.reason = 'the way handed over does not start away from this robot: not taken'
             return
@@ -1417,7 +1419,8 @@ class BehaviourMachine:
         Return where the platform heads for on the handed-over way, or None when it ends.
 
         It ends when the old leader is at its end, when it makes no progress for
-        ``progress_window_s``, and where the way turns away from the team's axis (cosine
+        ``progress_window_s``, where this robot's own echo memory finds the next stretch
+        blocked, and where the way turns away from the team's axis (cosine
         below ``SHARED_WAY_COS``): the old leader's way then goes forward for it, and the lead
         goes back to it (this robot's own way there holds, or leads if it is free).
         """
@@ -1444,7 +1447,12 @@ class BehaviourMachine:
         ahead = min(s + p.path_lookahead_m, arc[-1])
         target = np.array(_along(way, arc, ahead)) + reach * _direction(way, arc, ahead)
         step = target - pos
-        return pos + _unit(step) * min(float(np.linalg.norm(step)), p.slow_down_m + p.lead_max_m)
+        via = pos + _unit(step) * min(float(np.linalg.norm(step)), p.slow_down_m + p.lead_max_m)
+        if m.echo_map is not None and not m.echo_map.line_free(t, pos, via):
+            m.shared_way = None
+            m.reason = 'the way handed over is blocked ahead: own way'
+            return None
+        return via
 
     def _partners_side(self, percept: PerceptionSnapshot) -> Optional[np.ndarray]:
         """
