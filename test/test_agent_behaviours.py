@@ -594,6 +594,18 @@ def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
     assert ended is not None and 2.6 <= ended - 2.8 <= 3.1, ended   # the old leader: y
 
 
+def test_the_assignment_payload_carries_the_way_handed_over():
+    from omni_mm.agent.negotiation import Assignment as TeamAssignment
+    sent = TeamAssignment(robot='robot1', object_id='bar1', grasp_index=0,
+                          grasp_point=(3.6, 1.0), role='leader', leader='robot1',
+                          partners=('robot2',), goal=(9.0, 5.0), phase='transport',
+                          way=HANDED_WAY)
+    text = payloads.encode('assignment', sent.to_dict(1.0))
+    got = Assignment.from_payload(payloads.decode('assignment', text))
+    assert got.way == HANDED_WAY and got.role == 'leader'
+    assert Assignment.from_payload({'role': 'leader'}).way == ()      # an older payload
+
+
 def test_a_handed_over_way_ends_where_the_new_leaders_memory_finds_it_blocked_ahead():
     m, _, leader = _taking_over(HANDED_WAY)
     assert m.m.shared_way is not None
