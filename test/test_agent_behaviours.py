@@ -539,6 +539,18 @@ def test_a_holding_leader_tells_the_way_it_would_take():
     assert out.state['progress_ok'] is False and out.state['way'] == []
 
 
+def test_the_way_told_is_the_kept_path_to_that_target_only():
+    m = machine()
+    m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
+    m.m.keeper.path = [(3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 1.0)]
+    m.m.keeper.target = (9.0, 1.0)
+    way = m._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 1.0]))
+    assert way == ((3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 3.0))   # its first 10 m
+    # a kept path to another target (left over from the lead-out, say) is not told
+    way = m._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 2.0]))
+    assert way == ((3.0, 1.0), pytest.approx((9.0, 2.0)))
+
+
 #: the way the partner at (5.8, 1) would take out of a pen open toward -x: back 2 m, 2 m to
 #: the side, then on toward +x round the pen
 HANDED_WAY = ((5.8, 1.0), (3.8, 1.0), (3.8, 3.0), (7.0, 3.0))

@@ -1340,7 +1340,10 @@ class BehaviourMachine:
         m, p = self.m, self.params
         if p.share_way_m <= 0.0:
             return ()
-        path = m.keeper.remaining(pos) if m.keeper is not None and p.carry_plan else None
+        kept = m.keeper is not None and p.carry_plan and m.keeper.target is not None and \
+            math.hypot(m.keeper.target[0] - target[0], m.keeper.target[1] - target[1]) <= \
+            p.map_resolution_m
+        path = m.keeper.remaining(pos) if kept else None   # (a path to another target: no)
         pts = [tuple(map(float, w)) for w in path] if path else \
             [tuple(map(float, pos)), tuple(map(float, target))]
         out = [pts[0]]
