@@ -65,4 +65,4 @@
     formation_tau_s: 1.0        # carriers turn with the object's yaw low-passed this much, s
     dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m
-    share_way_m: 10.0           # a holding leader hands this much of its way to the new leader, m
+    share_way_m: 0.0            # a holding leader hands this much of its way to the new leader, m (0: off)

@@ -479,9 +479,9 @@ HELD_BAR = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
                       distance_m=1.4, nearest_free=None)
 
 
-def _carrying_leader(goal, **memory):
+def _carrying_leader(goal, share_way_m=0.0, **memory):
     # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
-    m = machine(carry_plan=False)
+    m = machine(carry_plan=False, share_way_m=share_way_m)
     fields = {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': (3.6, 1.0),
               'object_centre': (4.4, 1.0), 'grasped': True}
     fields.update(memory)
@@ -524,15 +524,15 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
 
 
 def test_a_holding_leader_tells_the_way_it_would_take():
-    m, out = _carrying_leader(goal=(9.0, 1.0))          # holds: its way is through the partner
+    m, out = _carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)   # holds: way through partner
     way = np.array(out.state['way'])
     assert way[0] == pytest.approx((3.0, 1.0)) and way[-1][0] > 3.0
     assert float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1))) <= \
         m.params.share_way_m + 1e-6
     payloads.encode('behaviour_state', out.state)   # valid against its schema
-    m, out = _carrying_leader(goal=(-5.0, 1.0))         # leads: nothing to hand over
+    m, out = _carrying_leader(goal=(-5.0, 1.0), share_way_m=10.0)   # leads: nothing to tell
     assert out.state['way'] == []
-    m, out = _carrying_leader(goal=(9.0, 1.0))
+    m, out = _carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)
     m.set_params(dataclasses.replace(m.params, share_way_m=0.0))
     out = m.step(1.5, snap(t=1.5, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
                  dataclasses.replace(LEADER, goal=(9.0, 1.0), grasp_point=(3.6, 1.0)))
@@ -540,7 +540,7 @@ def test_a_holding_leader_tells_the_way_it_would_take():
 
 
 def test_the_way_told_is_the_kept_path_to_that_target_only():
-    m = machine()
+    m = machine(share_way_m=10.0)
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.keeper.path = [(3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 1.0)]
     m.m.keeper.target = (9.0, 1.0)
@@ -556,8 +556,8 @@ def test_the_way_told_is_the_kept_path_to_that_target_only():
 HANDED_WAY = ((5.8, 1.0), (3.8, 1.0), (3.8, 3.0), (7.0, 3.0))
 
 
-def _taking_over(way, echoes=()):
-    m = machine(carry_plan=False, lead_out_m=2.0)
+def _taking_over(way, echoes=(), share_way_m=10.0):
+    m = machine(carry_plan=False, lead_out_m=2.0, share_way_m=share_way_m)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
     leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0), way=way)
@@ -633,6 +633,8 @@ def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_take
     assert m.m.shared_way is None and m.m.lead_out is not None   # the lead-out, as before
     assert 'the way handed over is blocked here' in m.m.reason
     m, out, _ = _taking_over(())                                 # nothing handed over
+    assert m.m.shared_way is None and m.m.lead_out == pytest.approx((1.0, 1.0))
+    m, out, _ = _taking_over(HANDED_WAY, share_way_m=0.0)        # off (the default)
     assert m.m.shared_way is None and m.m.lead_out == pytest.approx((1.0, 1.0))
     # a way that does not start away from this robot is not taken either
     m, out, _ = _taking_over(((5.8, 1.0), (7.8, 1.0)))

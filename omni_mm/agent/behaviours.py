@@ -209,10 +209,11 @@ class ActionSelectionParams:
                               'blocked the old leader), then plans to the goal; not when '
                               'the object is already this close to the goal', unit='m',
                               low=0.0, dynamic=True)
-    share_way_m: float = param(10.0, 'a leader holding because its way goes back through its '
+    share_way_m: float = param(0.0, 'a leader holding because its way goes back through its '
                                'partners hands this much of that way to the partner taking '
                                'the lead, which pulls it along that way where its own echo '
-                               'memory finds the places free (0: never)', unit='m', low=0.0,
+                               'memory finds the places free (0: never; off by default: see '
+                               'docs/team.md, the way handed over)', unit='m', low=0.0,
                                dynamic=True)
 
     def __post_init__(self) -> None:
