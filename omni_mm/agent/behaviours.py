@@ -52,7 +52,6 @@ MOVING = ('fix_target', 'search', 'approach', 'carry')
 PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (plan_paths)
 AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
 SHARED_WAY_STEP_M = 0.25   # a shared way's points are at least this far apart, m
-MAX_SHARED_WAY = MAX_WAY_POINTS   # and at most this many (team_message, role_switch)
 SHARED_WAY_COS = 0.5   # a way handed over is led while it runs within 60 deg of the team's axis
 
 
@@ -1260,8 +1259,9 @@ class BehaviourMachine:
                     # close to the goal, leading away would undo the transport: the new
                     # leader goes for the goal at once
                     m.lead_out_pending = False
+                refused = None
                 if m.shared_pending and back is not None:
-                    self._take_shared_way(t, percept, back)
+                    refused = self._take_shared_way(t, percept, back)
                 if m.shared_way is not None:
                     via = self._shared_via(t, percept, back)
                     if via is not None:
@@ -1272,7 +1272,7 @@ class BehaviourMachine:
                     out = pos - p.lead_out_m * back
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
                     m.lead_out_progress.reset(t)
-                    note = f' ({m.reason})' if 'not taken' in m.reason else ''
+                    note = f' ({refused})' if refused else ''
                     m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
                         f'first{note}'
                 if m.lead_out is not None:
@@ -1336,7 +1336,7 @@ class BehaviourMachine:
         Return the first ``share_way_m`` of this leader's way to ``target``, from ``pos``.
 
         The kept path when there is one (else the straight line), resampled at least
-        ``SHARED_WAY_STEP_M`` apart, at most ``MAX_SHARED_WAY`` points.
+        ``SHARED_WAY_STEP_M`` apart, at most ``MAX_WAY_POINTS`` (role_switch).
         """
         m, p = self.m, self.params
         if p.share_way_m <= 0.0:
@@ -1358,8 +1358,8 @@ class BehaviourMachine:
             left -= seg
             if math.hypot(b[0] - out[-1][0], b[1] - out[-1][1]) >= SHARED_WAY_STEP_M:
                 out.append(b)
-        if len(out) > MAX_SHARED_WAY:
-            keep = np.linspace(0, len(out) - 1, MAX_SHARED_WAY).round().astype(int)
+        if len(out) > MAX_WAY_POINTS:
+            keep = np.linspace(0, len(out) - 1, MAX_WAY_POINTS).round().astype(int)
             out = [out[k] for k in keep]
         return tuple((round(x, 3), round(y, 3)) for x, y in out) if len(out) >= 2 else ()
 
@@ -1377,7 +1377,8 @@ class BehaviourMachine:
         far = ee + (self.m.object_length_m + float(np.linalg.norm(ee - pos))) * back
         return far, float(np.linalg.norm(far - pos))
 
-    def _take_shared_way(self, t: float, percept: PerceptionSnapshot, back: np.ndarray) -> None:
+    def _take_shared_way(self, t: float, percept: PerceptionSnapshot, back: np.ndarray
+                         ) -> Optional[str]:
         """
         Take the way the old leader handed over: lead the old leader along its own way.
 
@@ -1391,31 +1392,32 @@ class BehaviourMachine:
         this robot's own echo memory: that is how the two memories agree. In the seeds that
         deadlocked (leader_blocked) the carrier inside the pen planned out of its mouth, the
         other, not seeing the pen, straight through it, and each held in turn (36 switches in
-        400 s).
+        400 s). Returns why the way was not taken (None: taken, or nothing to take).
         """
         m = self.m
         way, m.shared_pending = [tuple(map(float, w)) for w in m.shared_pending], ()
-        _, reach = self._far_carrier(percept, back)
         arc = _arc_lengths(way)
         if len(way) < 2 or arc[-1] < 1e-6:
-            return
-        # the places over the team's length ahead (farther on the way turns, the team with it,
-        # and the places are checked as it goes)
-        places = [np.array(_along(way, arc, s)) + reach * _direction(way, arc, s)
-                  for s in np.arange(0.0, min(arc[-1], reach) + 1e-9, SHARED_WAY_STEP_M)]
+            return None
         if float(_direction(way, arc, 0.0) @ -back) < SHARED_WAY_COS:
             m.reason = 'the way handed over does not start away from this robot: not taken'
-            return
+            return m.reason
+        # the places over the team's length ahead (farther on the way turns, the team with it,
+        # and the places are checked as it goes)
+        _, reach = self._far_carrier(percept, back)
+        places = [np.array(_along(way, arc, s)) + reach * _direction(way, arc, s)
+                  for s in np.arange(0.0, min(arc[-1], reach) + 1e-9, SHARED_WAY_STEP_M)]
         if m.echo_map is not None:
             blocked = m.echo_map.blocked(t)
             if not all(m.echo_map.line_free(t, a, b, blocked)
                        for a, b in zip(places[:-1], places[1:])):
                 m.reason = 'the way handed over is blocked here: not taken'
-                return
+                return m.reason
         m.shared_way = way
         m.shared_progress.reset(t)
         m.lead_out_pending = False
         m.reason = f'new leader: pulling the old leader along its way ({arc[-1]:.1f} m)'
+        return None
 
     def _shared_via(self, t: float, percept: PerceptionSnapshot, back: Optional[np.ndarray]
                     ) -> Optional[np.ndarray]:
