@@ -126,6 +126,16 @@ def test_bad_input_is_one_error_line_exit_2_and_starts_nothing(
     assert not (tmp_path / 'started').exists(), 'a process was started on bad input'
 
 
+def test_an_unknown_executor_is_bad_input_before_anything_starts(
+        tmp_path, scenario_file, fake_exe_dir, capsys, monkeypatch):
+    monkeypatch.setenv('OMNI_MM_EXECUTOR', 'multi')
+    rc = mission.main(['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert lines == ["error: OMNI_MM_EXECUTOR='multi': expected one of events, single"]
+    assert not (tmp_path / 'started').exists(), 'a process was started on bad input'
+
+
 def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir):
     opts = mission.make_parser().parse_args(
         ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir), '--seed', '7',

@@ -243,6 +243,11 @@ class Plan:
         except ConfigError as error:
             raise UsageError(str(error)) from None
         self.opts = opts
+        from omni_mm.nodes.runner import executor_choice
+        try:
+            self.executor = executor_choice()   # the runner's, and (inherited) its children's
+        except ConfigError as error:
+            raise UsageError(str(error)) from None
         self.facts = _facts(opts.scenario, opts.success)
         for path, what, suffixes in ((opts.report, 'report', ('.json',)),
                                      (opts.record, 'record', ('.mcap',)),
@@ -355,11 +360,12 @@ def _write_json(path: Path, data: dict) -> None:
 def _watch(plan: Plan, executor, trace: MissionTrace, supervisor: Supervisor,
            signals: _Signals, progress: Progress, wall0: float):
     """Spin until the mission is decided; return ``(outcome, reason, failure or None)``."""
+    from omni_mm.nodes.runner import spin_for
     p = plan.params
     last_sim, last_advance = -1.0, time.monotonic()
     next_shm = time.monotonic()
     while True:
-        executor.spin_once(timeout_sec=p.spin_period_s)
+        spin_for(executor, p.spin_period_s)
         now = time.monotonic()
         if signals.count:
             return 'interrupted', f'interrupted by {signals.name}', None
@@ -392,11 +398,11 @@ def run(plan: Plan) -> int:
     """Run the planned mission; return the exit code (0 success, 1 failure)."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from omni_mm.mission.recorder import McapRecorder
     from omni_mm.nodes.mission_monitor import MissionMonitorNode, share_dirs
+    from omni_mm.nodes.runner import make_executor
 
     p, opts = plan.params, plan.opts
     log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix='omni_mm_mission_'))
@@ -419,7 +425,7 @@ def run(plan: Plan) -> int:
         node = MissionMonitorNode(trace, recorder=recorder, context=context,
                                   discovery_period_s=p.discovery_period_s,
                                   record_depth=p.record_depth)
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context=context)
         executor.add_node(node)
         supervisor = Supervisor(log_dir=log_dir, sigint_wait_s=p.sigint_wait_s,
                                 sigterm_wait_s=p.sigterm_wait_s, sigkill_wait_s=p.sigkill_wait_s)
@@ -443,8 +449,9 @@ def run(plan: Plan) -> int:
                     outcome, reason = 'error', f'internal error of the runner: {error!r}'
                 wall_end = time.monotonic()
                 drain_until = wall_end + p.drain_s
+                from omni_mm.nodes.runner import spin_for
                 while time.monotonic() < drain_until:
-                    executor.spin_once(timeout_sec=min(p.spin_period_s, p.drain_s))
+                    spin_for(executor, min(p.spin_period_s, p.drain_s))
                 progress.update(wall_end, trace.sim_time_s, status_text(
                     trace.phase(), trace.delivered(), len(trace.objects), trace.roles()),
                     force=True)
@@ -460,7 +467,8 @@ def run(plan: Plan) -> int:
             if context.ok():
                 rclpy.shutdown(context=context)
     wall_time_s = (wall_end or time.monotonic()) - wall0
-    extra = {'mode': plan.mode, 'realtime': bool(opts.realtime), 'domain_id': plan.domain_id,
+    extra = {'mode': plan.mode, 'realtime': bool(opts.realtime), 'executor': plan.executor,
+             'domain_id': plan.domain_id,
              'nodes': [c.summary() for c in supervisor.children], 'logs_dir': str(log_dir),
              'removed_shm_files': list(supervisor.removed_shm)}
     if failure is not None:

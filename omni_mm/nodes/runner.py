@@ -6,8 +6,17 @@ A node is built from a factory so that a bad parameter or scenario (``ConfigErro
 which ``ScenarioError`` is a kind) becomes one ``error:`` line and exit code 2, and Ctrl-C at
 any moment — even while the nodes are still being constructed — ends the process cleanly
 with exit code 0.
+
+The executor is rclpy's ``EventsExecutor`` (``rclpy.experimental``) unless the environment
+variable ``OMNI_MM_EXECUTOR`` says ``single`` (rclpy's ``SingleThreadedExecutor``). Both run
+every callback in the spinning thread, one at a time. The events executor dispatches from C++
+instead of rebuilding a Python wait set for every callback: a lockstep mission used about a
+fifth of the CPU time with it (docs/benchmarks.md). It is spun in bounded slices
+(:func:`spin_until_shutdown`): in the rclpy 9.1 wheels, its ``spin()`` — an unbounded wait —
+neither ran a lone node's timers nor returned on Ctrl-C, while bounded waits do both.
 """
 
+import os
 import signal
 import sys
 from typing import Callable, List, Optional, Sequence, Tuple, Type
@@ -17,12 +26,50 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.task import Future
+
+#: the environment variable that chooses the executor: ``events`` (default) or ``single``
+EXECUTOR_ENV = 'OMNI_MM_EXECUTOR'
+EXECUTORS = ('events', 'single')
+#: longest wait of one slice of :func:`spin_until_shutdown`, s (wall time)
+SPIN_SLICE_S = 0.5
+
+
+def executor_choice() -> str:
+    """Return the executor named by :data:`EXECUTOR_ENV`; raise ``ConfigError`` if unknown."""
+    choice = os.environ.get(EXECUTOR_ENV, '').strip().lower() or EXECUTORS[0]
+    if choice not in EXECUTORS:
+        raise ConfigError(f'{EXECUTOR_ENV}={os.environ.get(EXECUTOR_ENV)!r}: expected one of '
+                          f'{", ".join(EXECUTORS)}')
+    return choice
+
+
+def make_executor(context=None):
+    """Return the executor :func:`executor_choice` names, for ``context`` (default: global)."""
+    if executor_choice() == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_for(executor, seconds: float) -> None:
+    """Run every callback that becomes ready within ``seconds`` of wall time, then return."""
+    # spin_once runs one callback; a never-done future makes this spin for the whole slice
+    executor.spin_until_future_complete(Future(), timeout_sec=max(0.0, seconds))
+
+
+def spin_until_shutdown(executor, context=None) -> None:
+    """Spin until ``context`` (default: the global one) shuts down, in bounded slices."""
+    from rclpy.utilities import get_default_context
+    context = context or get_default_context()
+    while context.ok():
+        spin_for(executor, SPIN_SLICE_S)
 
 
 def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] = None,
               errors: Tuple[Type[BaseException], ...] = (ConfigError,)) -> int:
     """
-    Run the nodes that ``factory`` builds in one single-threaded executor until shutdown.
+    Run the nodes that ``factory`` builds in one executor (:func:`make_executor`) until shutdown.
 
     :param factory: builds the nodes (after ``rclpy.init``)
     :param args: command-line arguments for ``rclpy.init`` (``None``: ``sys.argv``)
@@ -36,14 +83,14 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] =
     signal.signal(signal.SIGINT, lambda signum, frame: None)
     rclpy.init(args=args)
     nodes: List[Node] = []
-    executor: Optional[SingleThreadedExecutor] = None
+    executor = None
     code = 0
     try:
+        executor = make_executor()
         nodes = list(factory())
-        executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(executor)
     except errors as error:
         print(f'error: {error}', file=sys.stderr)
         code = 2
