@@ -298,6 +298,12 @@ def test_the_real_simulator_alone_runs_to_its_time_limit_and_is_recorded(tmp_pat
                   '/robot2/joint_states', '/robot1/sonar'):
         assert counts.get(topic, 0) > 0, topic
     assert {t: n for t, n in report['recording']['topics'].items() if n} == counts
+    # the simulator is held paused until the runner hears every topic it publishes, so the
+    # report and the recording have the run from its first step: world states at 10 Hz
+    # (config/simulator.yaml), a /clock per step
+    assert report['world_states'] >= 10.0 * report['sim_time_s'] - 1
+    assert counts['/sim/world_state'] >= 10.0 * report['sim_time_s'] - 1
+    assert counts['/clock'] >= 5 * counts['/sim/world_state']
 
 
 @pytest.mark.skipif(not _installed('simulator', 'agent'), reason='agent not installed')

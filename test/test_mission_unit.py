@@ -145,6 +145,7 @@ def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir):
     assert [s.name for s in specs] == ['simulator', 'robot1/agent']
     assert '-p' in specs[0].argv and 'real_time_factor:=1.0' in specs[0].argv
     assert 'lockstep:=true' in specs[0].argv and 'seed:=7' in specs[0].argv
+    assert 'start_paused:=true' in specs[0].argv      # held until the runner hears it
     assert '__ns:=/robot1' in specs[1].argv and 'use_sim_time:=true' in specs[1].argv
     assert specs[1].env['ROS_DOMAIN_ID'] == '42'
     assert specs[1].env['ROS_AUTOMATIC_DISCOVERY_RANGE']

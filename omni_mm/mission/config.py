@@ -34,6 +34,11 @@ class MissionParams:
         'simulated time then runs 2-4x faster than the host schedules the nodes, so the '
         'real-time 0.2 s limits would be 0.05-0.1 s of wall time and trip on scheduling '
         'jitter (0 keeps config/watchdog.yaml)', unit='s', low=0.0)
+    hold_start_s: float = param(
+        10.0, 'the simulator starts paused and is resumed once the runner hears it (its '
+        'world state, and every topic it publishes when recording), or after this much wall '
+        'time: nothing is stepped before the report and the recording listen (0: not held)',
+        unit='s', low=0.0)
     startup_timeout_s: float = param(
         60.0, 'wall time allowed until the first world state arrives', unit='s', low=0.0,
         low_open=True)

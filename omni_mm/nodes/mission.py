@@ -304,6 +304,8 @@ class Plan:
             # At rtf 0 a lockstep step is taken in the callback of the last answer; the
             # simulator's timer only times a round out (measured: 1 ms polls ~40 % of a core).
             sim += ['-p', f'poll_period_s:={self.params.fast_poll_period_s}']
+        if self.params.hold_start_s > 0.0:
+            sim += ['-p', 'start_paused:=true']   # resumed once the runner hears it (_watch)
         for item in self.sim_params:
             sim += ['-p', item]
         specs = [ChildSpec('simulator', sim, env)]
@@ -357,16 +359,27 @@ def _write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
-def _watch(plan: Plan, executor, trace: MissionTrace, supervisor: Supervisor,
+def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervisor,
            signals: _Signals, progress: Progress, wall0: float):
     """Spin until the mission is decided; return ``(outcome, reason, failure or None)``."""
     from omni_mm.nodes.runner import spin_for
     p = plan.params
     last_sim, last_advance = -1.0, time.monotonic()
     next_shm = time.monotonic()
+    held = p.hold_start_s > 0.0
     while True:
         spin_for(executor, p.spin_period_s)
         now = time.monotonic()
+        if held:
+            heard = node.simulator_heard()
+            if heard and node.resume_simulator():
+                held = False
+            elif now - wall0 > p.hold_start_s:
+                held = False
+                what = 'offers no /sim/resume' if heard else 'was not heard'
+                progress.message(f'the simulator {what} within hold_start_s '
+                                 f'({p.hold_start_s:g} s): asked to resume anyway')
+                node.resume_simulator()
         if signals.count:
             return 'interrupted', f'interrupted by {signals.name}', None
         exited = supervisor.poll()
@@ -441,7 +454,7 @@ def run(plan: Plan) -> int:
                 if plan.skipped:
                     progress.message(f'not installed, not started: {", ".join(plan.skipped)}')
                 try:
-                    outcome, reason, failure = _watch(plan, executor, trace, supervisor,
+                    outcome, reason, failure = _watch(plan, executor, node, trace, supervisor,
                                                       signals, progress, wall0)
                 except Exception as error:  # noqa: B902 - any bug still ends in a report
                     import traceback

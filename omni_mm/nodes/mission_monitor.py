@@ -22,6 +22,7 @@ from omni_mm.mission.report import MissionTrace
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray, String
+from std_srvs.srv import Trigger
 
 
 def share_dirs() -> List[Path]:
@@ -79,7 +80,9 @@ class MissionMonitorNode(Node):
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(String, '/sim/world_state', self._on_world_state, reliable)
+        self._world_sub = self.create_subscription(String, '/sim/world_state',
+                                                   self._on_world_state, reliable)
+        self._resume = self.create_client(Trigger, '/sim/resume')
         self.create_subscription(String, '/team/messages', self._on_team, reliable)
         for rid in trace.facts.robots:
             self.create_subscription(String, f'/{rid}/assignment',
@@ -94,6 +97,30 @@ class MissionMonitorNode(Node):
                                      lambda m, r=rid: trace.e_stop(r, bool(m.data)), latched)
         if recorder is not None:
             self.create_timer(discovery_period_s, self.discover)
+
+    def simulator_heard(self) -> bool:
+        """
+        Return whether the runner hears the simulator: every subscription it needs is matched.
+
+        The world state; when recording, every topic the simulator publishes too (the
+        recording subscriptions come with discovery, :meth:`discover`).
+        """
+        if self._world_sub.get_publisher_count() == 0:
+            return False
+        if self.recorder is None or not self.recording:
+            return True
+        topics = [t for t, _ in self.get_topic_names_and_types()
+                  if t not in self.unrecordable and any(
+                      i.node_name == 'simulator' for i in self.get_publishers_info_by_topic(t))]
+        return bool(topics) and all(
+            t in self._raw_subs and self._raw_subs[t].get_publisher_count() > 0 for t in topics)
+
+    def resume_simulator(self) -> bool:
+        """Ask the simulator to resume (``/sim/resume``); return whether the request went out."""
+        if not self._resume.service_is_ready():
+            return False
+        self._resume.call_async(Trigger.Request())
+        return True
 
     def _on_world_state(self, msg: String) -> None:
         # Ground truth from the simulator at every step: parsed, not schema-checked (the
