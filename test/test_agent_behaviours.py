@@ -408,6 +408,79 @@ def test_forgetting_clears_exactly_the_cells_each_ray_crosses_short_of_its_end()
     emap.forget([], 0.3)     # no rays: nothing happens
 
 
+def test_keep_off_zones_block_the_cells_near_their_segments_until_replaced():
+    from omni_mm.agent.local_map import EchoMap
+    emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.1, 0.55, 100.0, clearance_m=0.6,
+                   clearance_cost=4.0)
+    emap.keep_off([((3.0, 5.0), (6.0, 5.0), 1.0), ((8.0, 8.0), (8.0, 8.0), 0.5)])
+    cx, cy = np.meshgrid(0.05 + 0.1 * np.arange(100), 0.05 + 0.1 * np.arange(100),
+                         indexing='ij')
+    seg = np.hypot(cx - np.clip(cx, 3.0, 6.0), cy - 5.0) <= 1.0
+    disc = np.hypot(cx - 8.0, cy - 8.0) <= 0.5
+    np.testing.assert_array_equal(emap.blocked(0.0), seg | disc)     # no echoes: the zones
+    cost = emap.cost(0.0)
+    assert np.all(cost[seg | disc] == emap.blocked_cost) and np.all(cost[~(seg | disc)] == 1.0)
+    assert emap.in_zone((4.5, 5.9)) and not emap.in_zone((4.5, 6.2))
+    assert emap.in_zone((8.3, 8.3)) and not emap.in_zone((1.9, 5.0))
+    emap.keep_off([])
+    assert not emap.blocked(0.0).any() and not emap.in_zone((4.5, 5.0))
+
+
+def held(centre=(4.5, 1.0), object_id='bar2', age_s=0.0, taken=(True, True)):
+    """Return a 1.6 m bar along x that other robots hold."""
+    return dataclasses.replace(bar(taken=taken, centre=centre), object_id=object_id,
+                               age_s=age_s)
+
+
+def test_the_way_goes_around_an_object_others_carry():
+    # the bar across the straight way to the target, invisible to the sonar (lifted)
+    m = machine(goal_xy=(8.0, 1.0))
+    m.step(0.0, snap(pose=(1.0, 1.0, 0.0), objects=[held()]))
+    assert m.state == 'fix_target'
+    path = m.m.keeper.path
+    assert path, 'no path around the zone'
+    pts = np.array(path)
+    gap = np.hypot(pts[:, 0] - np.clip(pts[:, 0], 3.7, 5.3), pts[:, 1] - 1.0)
+    assert gap.min() >= m.params.keep_off_m - m.params.map_resolution_m, gap.min()
+    # keep_off_m 0, or the robot's own object: straight through, no path
+    for m in (machine(goal_xy=(8.0, 1.0), keep_off_m=0.0), machine(goal_xy=(8.0, 1.0))):
+        if m.params.keep_off_m > 0.0:
+            m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
+            m.m.object_id = 'bar2'
+        m.step(0.05, snap(t=0.05, pose=(1.0, 1.0, 0.0), objects=[held()]))
+        assert m.m.keeper.path is None
+
+
+@pytest.mark.parametrize('case, obj, zones', [
+    ('held by others', held(), 1),
+    ('one end held (a team forming)', held(taken=(True, False)), 1),
+    ('nobody holds it', held(taken=(False, False)), 0),
+    ('seen too long ago (it moves while carried)', held(age_s=2.5), 0),
+])
+def test_which_objects_are_kept_off(case, obj, zones):
+    m = machine()
+    m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+    assert len(m._keep_off_zones(snap(pose=(5.0, 5.0, 0.0), objects=[obj]))) == zones
+
+
+def test_a_search_waypoint_where_a_team_carries_is_skipped():
+    m = machine()
+    m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+    first = m.m.waypoint
+    w = m.m.waypoints[first]
+    m.step(0.1, snap(t=0.1, pose=(5.0, 5.0, 0.0), objects=[held(centre=(w[0] + 1.0, w[1]))]))
+    assert m.state == 'search'
+    assert m.m.waypoint != first and 'taken' in m.m.reason
+    # and not where the team no longer is (memory older than keep_off_age_s)
+    m = machine()
+    m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
+    first = m.m.waypoint
+    w = m.m.waypoints[first]
+    m.step(0.1, snap(t=0.1, pose=(5.0, 5.0, 0.0),
+                     objects=[held(centre=(w[0] + 1.0, w[1]), age_s=3.0)]))
+    assert m.m.waypoint == first
+
+
 def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_turns():
     m = machine(goal_xy=(9.0, 1.0))
     m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))

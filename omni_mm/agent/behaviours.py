@@ -81,6 +81,13 @@ class ActionSelectionParams:
     waypoint_taken_m: float = param(0.5, 'a search waypoint with a sonar echo this close to it '
                                     '(another robot stands there, or an obstacle) is skipped '
                                     '(0: never)', unit='m', low=0.0, dynamic=True)
+    keep_off_m: float = param(1.6, 'radius of the zone kept off around an object others hold '
+                              '(about the segment through its grasp points: the carriers '
+                              'stand within it), planned around and its search waypoints '
+                              'skipped (0: off)', unit='m', low=0.0, high=5.0, dynamic=True)
+    keep_off_age_s: float = param(2.0, 'an object held by others and seen this long ago or '
+                                  'less is kept off (it moves while carried)', unit='s',
+                                  low=0.0, low_open=True, dynamic=True)
     cruise_speed_mps: float = param(0.4, 'reference speed while searching or going to a '
                                     'target', unit='m/s', low=0.0, low_open=True, high=3.0,
                                     dynamic=True)
@@ -613,6 +620,7 @@ class BehaviourMachine:
             self._start_task(t, 'team: done')
 
         # ---------------------------------------------------------- motion
+        m.echo_map.keep_off(self._keep_off_zones(percept))
         if m.state == 'search':
             self._advance_waypoint(t, pos, percept)
         if m.state in MOVING:
@@ -784,12 +792,47 @@ class BehaviourMachine:
             self._next_waypoint(t, 'taken')
 
     def _waypoint_taken(self, w: Sequence[float], percept: PerceptionSnapshot) -> bool:
-        """Return whether a present sonar echo lies within ``waypoint_taken_m`` of ``w``."""
+        """
+        Return whether the waypoint ``w`` is taken.
+
+        It is when it lies in a keep-off zone (:meth:`_keep_off_zones`), or a present sonar
+        echo lies within ``waypoint_taken_m`` of it.
+        """
+        if self.m.echo_map is not None and self.m.echo_map.in_zone(w):
+            return True
         reach = self.params.waypoint_taken_m
         if reach <= 0.0 or not percept.echoes:
             return False
         pts = np.asarray(percept.echoes, dtype=float).reshape(-1, 2)
         return bool(np.min(np.hypot(pts[:, 0] - w[0], pts[:, 1] - w[1])) < reach)
+
+    def _keep_off_zones(self, percept: PerceptionSnapshot
+                        ) -> List[Tuple[Tuple[float, float], Tuple[float, float], float]]:
+        """
+        Return the zones to keep off: around every object other robots hold.
+
+        An object with a grasp point taken, other than this robot's own, seen within
+        ``keep_off_age_s``: the segments through its grasp points, ``keep_off_m`` wide on
+        each side. The sonar does not see a lifted bar, and a carrier is only an echo among
+        others, so a robot that searches or is released would otherwise plan straight
+        through a carrying team (three_robots_one_object, seeds 11 and 17: the spare searcher
+        touched the carrying follower). The planner goes around the zones, the search skips
+        waypoints inside them (a team at work there), and a robot inside one plans its way
+        out (entering a cell costs, leaving it does not).
+        """
+        p, m = self.params, self.m
+        if p.keep_off_m <= 0.0:
+            return []
+        zones = []
+        for obj in percept.objects:
+            if obj.object_id == m.object_id or not any(obj.taken) or \
+                    obj.age_s > p.keep_off_age_s or not obj.grasp_points:
+                continue
+            pts = [tuple(float(v) for v in g) for g in obj.grasp_points]
+            if len(pts) == 1:
+                pts = pts * 2
+            zones += [(a, b, p.keep_off_m) for a, b in zip(pts[:-1], pts[1:])]
+        return zones
 
     def _next_waypoint(self, t: float, why: str) -> None:
         m = self.m

@@ -16,6 +16,10 @@ where the obstacle reflex would push the robot back.
 plan replaces the kept one only when the kept one is blocked or the new one is clearly cheaper,
 so the plan does not flip between the two sides of an obstacle from one replanning to the next.
 
+:meth:`EchoMap.keep_off` adds zones the agent knows of without seeing them in its echoes (a bar
+carried by other robots: the sonar does not see lifted bars), blocked like inflated echoes
+until the next call.
+
 Pure Python + numpy.
 """
 
@@ -62,6 +66,8 @@ class EchoMap:
         self._ring = sorted(((i, j, math.hypot(i, j) * self.res)
                              for i in range(-r, r + 1) for j in range(-r, r + 1)
                              if math.hypot(i, j) * self.res <= reach), key=lambda o: o[2])
+        self._zones: Optional[np.ndarray] = None     # keep-off cells, bool (nx, ny)
+        self._centres: Optional[Tuple[np.ndarray, np.ndarray]] = None
 
     def cell(self, xy: Sequence[float]) -> Tuple[int, int]:
         """Return the (clipped) cell of a world point."""
@@ -111,13 +117,47 @@ class EchoMap:
         inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
         self.seen[i[inside], j[inside]] = -math.inf
 
+    def keep_off(self, zones: Sequence[Tuple[Sequence[float], Sequence[float], float]]) -> None:
+        """
+        Set the keep-off zones, replacing the previous ones (an empty list clears them).
+
+        Each zone is ``(a, b, radius_m)``: the cells whose centre lies within ``radius_m`` of
+        the segment a-b (a disc when a == b). They count as blocked in :meth:`blocked`, and
+        cost ``blocked_cost`` in :meth:`cost`, whatever the echoes say.
+        """
+        if not zones:
+            self._zones = None
+            return
+        if self._centres is None:
+            xs = self.xmin + (np.arange(self.nx) + 0.5) * self.res
+            ys = self.ymin + (np.arange(self.ny) + 0.5) * self.res
+            self._centres = tuple(np.meshgrid(xs, ys, indexing='ij'))
+        cx, cy = self._centres
+        mask = np.zeros((self.nx, self.ny), dtype=bool)
+        for a, b, radius in zones:
+            ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+            dx, dy = bx - ax, by - ay
+            length2 = dx * dx + dy * dy
+            if length2 > 0.0:
+                s = np.clip(((cx - ax) * dx + (cy - ay) * dy) / length2, 0.0, 1.0)
+            else:
+                s = 0.0
+            mask |= np.hypot(cx - ax - s * dx, cy - ay - s * dy) <= float(radius)
+        self._zones = mask
+
+    def in_zone(self, xy: Sequence[float]) -> bool:
+        """Return whether a world point's cell is in a keep-off zone."""
+        return self._zones is not None and bool(self._zones[self.cell(xy)])
+
     def blocked(self, t: float) -> np.ndarray:
-        """Return the inflated occupancy at time ``t``, bool, shape (nx, ny)."""
+        """Return the inflated occupancy at time ``t`` (keep-off zones too), bool, (nx, ny)."""
         occ = self.seen >= t - self.memory_s
         out = np.zeros_like(occ)
         for di, dj in self._offsets:
             src = occ[max(0, -di):self.nx - max(0, di), max(0, -dj):self.ny - max(0, dj)]
             out[max(0, di):self.nx - max(0, -di), max(0, dj):self.ny - max(0, -dj)] |= src
+        if self._zones is not None:
+            out |= self._zones
         return out
 
     def distance(self, t: float) -> np.ndarray:
@@ -147,6 +187,8 @@ class EchoMap:
             x = np.clip((self.inflate_m + self.clearance_m - d) / self.clearance_m, 0.0, 1.0)
             out += self.clearance_cost * x * x
         out[d <= self.inflate_m] = self.blocked_cost
+        if self._zones is not None:
+            out[self._zones] = self.blocked_cost
         return out
 
     def path_cost(self, t: float, path: Sequence[Sequence[float]],
