@@ -426,6 +426,24 @@ def test_keep_off_zones_block_the_cells_near_their_segments_until_replaced():
     assert not emap.blocked(0.0).any() and not emap.in_zone((4.5, 5.0))
 
 
+def test_closest_on_segment_against_dense_sampling():
+    from omni_mm.agent.local_map import closest_on_segment
+    assert closest_on_segment((1.0, 2.0), (0.0, 0.0), (4.0, 0.0)) == pytest.approx((0.25, 2.0))
+    assert closest_on_segment((-3.0, 4.0), (0.0, 0.0), (4.0, 0.0)) == pytest.approx((0.0, 5.0))
+    assert closest_on_segment((7.0, 4.0), (0.0, 0.0), (4.0, 0.0)) == pytest.approx((1.0, 5.0))
+    assert closest_on_segment((1.0, 1.0), (2.0, 2.0), (2.0, 2.0)) == pytest.approx(
+        (0.0, math.sqrt(2.0)))
+    rng = np.random.default_rng(3)
+    u = np.linspace(0.0, 1.0, 20001)
+    for _ in range(20):
+        p, a, b = rng.uniform(-5.0, 5.0, (3, 2))
+        pts = a + u[:, None] * (b - a)
+        d = np.hypot(*(pts - p).T)
+        got_u, got_d = closest_on_segment(p, a, b)
+        assert got_d == pytest.approx(d.min(), abs=1e-6)
+        assert got_u == pytest.approx(u[np.argmin(d)], abs=1e-3)
+
+
 def held(centre=(4.5, 1.0), object_id='bar2', age_s=0.0, taken=(True, True)):
     """Return a 1.6 m bar along x that other robots hold."""
     return dataclasses.replace(bar(taken=taken, centre=centre), object_id=object_id,

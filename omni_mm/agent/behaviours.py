@@ -40,7 +40,7 @@ from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.local_map import EchoMap, lookahead, PathKeeper
+from omni_mm.agent.local_map import closest_on_segment, EchoMap, lookahead, PathKeeper
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.agent.team_messages import MAX_WAY_POINTS
@@ -388,10 +388,7 @@ class _Memory:
 def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
     """Return the smallest distance between the segments ab and cd (2-D)."""
     def point(p: np.ndarray, s: np.ndarray, e: np.ndarray) -> float:
-        v = e - s
-        den = float(v @ v)
-        u = 0.0 if den < 1e-12 else min(1.0, max(0.0, float((p - s) @ v) / den))
-        return float(np.linalg.norm(p - (s + u * v)))
+        return closest_on_segment(p, s, e)[1]
     r, s = b - a, d - c
     den = float(r[0] * s[1] - r[1] * s[0])
     if abs(den) > 1e-12:
@@ -426,16 +423,11 @@ def _direction(way: Sequence[Tuple[float, float]], arc: np.ndarray, s: float,
 
 def _project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndarray) -> float:
     """Return the arc length of the polyline point closest to ``point``."""
-    pts = np.asarray(way, dtype=float)
     best, best_s = math.inf, 0.0
-    for k in range(len(pts) - 1):
-        a, b = pts[k], pts[k + 1]
-        v = b - a
-        den = float(v @ v)
-        u = 0.0 if den < 1e-12 else min(1.0, max(0.0, float((point - a) @ v) / den))
-        d = float(np.linalg.norm(point - (a + u * v)))
+    for k in range(len(way) - 1):
+        u, d = closest_on_segment(point, way[k], way[k + 1])
         if d < best:
-            best, best_s = d, float(arc[k] + u * math.sqrt(den))
+            best, best_s = d, float(arc[k] + u * (arc[k + 1] - arc[k]))
     return best_s
 
 

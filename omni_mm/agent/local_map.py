@@ -253,6 +253,21 @@ class EchoMap:
         return path
 
 
+def closest_on_segment(point: Sequence[float], a: Sequence[float],
+                       b: Sequence[float]) -> Tuple[float, float]:
+    """
+    Return ``(u, distance)``: where on the segment a-b the point is closest, and how far.
+
+    ``u`` in [0, 1] from a to b (0 for a degenerate segment); distance in m.
+    """
+    ax, ay = float(a[0]), float(a[1])
+    vx, vy = float(b[0]) - ax, float(b[1]) - ay
+    px, py = float(point[0]) - ax, float(point[1]) - ay
+    den = vx * vx + vy * vy
+    u = 0.0 if den < 1e-12 else min(1.0, max(0.0, (px * vx + py * vy) / den))
+    return u, math.hypot(px - u * vx, py - u * vy)
+
+
 def lookahead(path: Sequence[Tuple[float, float]], position: Sequence[float],
               distance_m: float) -> Tuple[float, float]:
     """Return the first path point at least ``distance_m`` from ``position`` (or the last)."""
