@@ -253,6 +253,7 @@ def test_ctrl_c_mid_run_leaves_no_process_behind(setup, monkeypatch, ros_env):
             time.sleep(0.05)
         assert len(pids) == 2, 'the fakes did not start'
         assert all(_alive(pid) for pid in pids)
+        signalled = time.time()
         runner.send_signal(signal.SIGINT)
         out, _ = runner.communicate(timeout=60.0)
     finally:
@@ -268,7 +269,13 @@ def test_ctrl_c_mid_run_leaves_no_process_behind(setup, monkeypatch, ros_env):
     assert agent['signals'] == ['SIGINT', 'SIGTERM', 'SIGKILL']
     assert agent['exit_code'] == -9
     assert report['removed_shm_files'], 'the SIGKILLed agent left shared memory behind'
-    assert not [f for f in report['removed_shm_files'] if (Path('/dev/shm') / f).exists()]
+    # removed, so none of them still dates from before the run's end. A participant still
+    # sending to the dead agent's port (its lease has not run out) opens the port again and so
+    # creates its file anew: that one is younger than the signal, and not the agent's leak
+    # (seen with missions of other domains running on the host)
+    left = [f for f in report['removed_shm_files'] if (Path('/dev/shm') / f).exists()
+            and (Path('/dev/shm') / f).stat().st_ctime < signalled]
+    assert not left, left
 
 
 def _installed(*names):

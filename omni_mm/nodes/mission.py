@@ -366,20 +366,22 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
     p = plan.params
     last_sim, last_advance = -1.0, time.monotonic()
     next_shm = time.monotonic()
-    held = p.hold_start_s > 0.0
+    held, warned, resumed_at = p.hold_start_s > 0.0, False, None
     while True:
         spin_for(executor, p.spin_period_s)
         now = time.monotonic()
         if held:
             heard = node.simulator_heard()
-            if heard and node.resume_simulator():
-                held = False
-            elif now - wall0 > p.hold_start_s:
-                held = False
-                what = 'offers no /sim/resume' if heard else 'was not heard'
-                progress.message(f'the simulator {what} within hold_start_s '
-                                 f'({p.hold_start_s:g} s): asked to resume anyway')
-                node.resume_simulator()
+            late = now - wall0 > p.hold_start_s
+            if late and not heard and not warned:
+                warned = True
+                progress.message(f'the simulator was not heard within hold_start_s '
+                                 f'({p.hold_start_s:g} s): resuming it anyway')
+            if (heard or late) and node.resume_simulator():
+                held, resumed_at = False, now
+        elif resumed_at is not None and trace.world_states == 0 and now - resumed_at > 2.0:
+            node.resume_simulator()     # the request was lost: again (a resume is idempotent)
+            resumed_at = now
         if signals.count:
             return 'interrupted', f'interrupted by {signals.name}', None
         exited = supervisor.poll()
