@@ -7,6 +7,7 @@ handling is per process) with a hard time-out, so a spin that never returns fail
 instead of hanging it.
 """
 
+import select
 import signal
 import subprocess
 import sys
@@ -68,17 +69,26 @@ def test_a_lone_timer_runs_and_a_shutdown_ends_the_spin(executor, ros_env):
 @pytest.mark.parametrize('executor', runner.EXECUTORS)
 def test_ctrl_c_ends_the_spin_with_exit_code_0(executor, ros_env):
     proc = _child(ros_env, executor, 'run')
-    deadline = time.monotonic() + 20.0
-    seen = ''
-    while 'tick 2' not in seen and time.monotonic() < deadline:   # spinning, timer running
-        line = proc.stdout.readline()
-        if not line:
-            break
-        seen += line
-    assert 'tick 2' in seen, f'the timer did not run: {seen!r}'
-    proc.send_signal(signal.SIGINT)
-    code, _, err = _finish(proc)
-    assert code == 0, err
+    try:
+        deadline = time.monotonic() + 20.0
+        seen = ''
+        while 'tick 2' not in seen:                 # spinning, its timer running
+            left = deadline - time.monotonic()
+            # a bounded wait: a child whose timer never runs prints nothing
+            if left <= 0.0 or not select.select([proc.stdout], [], [], left)[0]:
+                break
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen += line
+        assert 'tick 2' in seen, f'the timer did not run: {seen!r}'
+        proc.send_signal(signal.SIGINT)
+        code, _, err = _finish(proc)
+        assert code == 0, err
+    finally:
+        if proc.poll() is None:     # never leave a spinning child behind
+            proc.kill()
+            proc.communicate()
 
 
 def test_an_unknown_executor_is_one_error_line_and_exit_code_2(ros_env):
