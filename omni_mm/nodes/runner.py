@@ -11,9 +11,10 @@ The executor is rclpy's ``EventsExecutor`` (``rclpy.experimental``) unless the e
 variable ``OMNI_MM_EXECUTOR`` says ``single`` (rclpy's ``SingleThreadedExecutor``). Both run
 every callback in the spinning thread, one at a time. The events executor dispatches from C++
 instead of rebuilding a Python wait set for every callback: a lockstep mission needed about
-half the CPU time per simulated second with it (0.52, docs/benchmarks.md). It is spun in bounded slices
-(:func:`spin_until_shutdown`): in the rclpy 9.1 wheels, its ``spin()`` — an unbounded wait —
-neither ran a lone node's timers nor returned on Ctrl-C, while bounded waits do both.
+half the CPU time per simulated second with it (0.52, docs/benchmarks.md). It is spun in
+bounded slices (:func:`spin_until_shutdown`): in the rclpy 9.1 wheels, its ``spin()`` — an
+unbounded wait — neither ran a lone node's timers nor returned on Ctrl-C, while bounded waits
+do both.
 """
 
 import os
