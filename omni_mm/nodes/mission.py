@@ -417,7 +417,7 @@ def run(plan: Plan) -> int:
 
     from omni_mm.mission.recorder import McapRecorder
     from omni_mm.nodes.mission_monitor import MissionMonitorNode, share_dirs
-    from omni_mm.nodes.runner import make_executor
+    from omni_mm.nodes.runner import make_executor, spin_for
 
     p, opts = plan.params, plan.opts
     log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix='omni_mm_mission_'))
@@ -464,7 +464,6 @@ def run(plan: Plan) -> int:
                     outcome, reason = 'error', f'internal error of the runner: {error!r}'
                 wall_end = time.monotonic()
                 drain_until = wall_end + p.drain_s
-                from omni_mm.nodes.runner import spin_for
                 while time.monotonic() < drain_until:
                     spin_for(executor, min(p.spin_period_s, p.drain_s))
                 progress.update(wall_end, trace.sim_time_s, status_text(
