@@ -14,7 +14,8 @@
     waypoint_timeout_s: 60.0
     waypoint_taken_m: 0.5
     keep_off_m: 1.6             # zone kept off around an object others hold, m (0: off)
-    keep_off_age_s: 2.0         # ... seen this long ago or less, s
+    keep_off_age_s: 2.0         # ... seen (or its carriers heard) this long ago or less, s
+    keep_off_ahead_m: 3.0       # without a task, also this much of a carrying team's way, m
     cruise_speed_mps: 0.4
     approach_speed_mps: 0.2
     carry_speed_mps: 0.15

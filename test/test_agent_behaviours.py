@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 from omni_mm.agent.behaviours import (
-    ActionSelectionParams, Assignment, BehaviourMachine, STATES)
+    ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.io import payloads
@@ -497,6 +497,70 @@ def test_a_search_waypoint_where_a_team_carries_is_skipped():
     m.step(0.1, snap(t=0.1, pose=(5.0, 5.0, 0.0),
                      objects=[held(centre=(w[0] + 1.0, w[1]), age_s=3.0)]))
     assert m.m.waypoint == first
+
+
+def heard(m, t, *carriers, object_id='bar2', state='transport'):
+    """Give ``m`` the heartbeat positions of a team (robot2, robot3, ...) heard at ``t``."""
+    for i, xy in enumerate(carriers):
+        m.peers[f'robot{i + 2}'] = PeerSighting(t_s=t, xy=xy, object_id=object_id,
+                                                state=state)
+
+
+def test_a_team_heard_but_not_seen_is_kept_off_with_the_way_it_goes():
+    # two carriers 2 m apart on y = 4, the goal up and to the right: not in the detector's view
+    m = machine(delivery_goal_xy=(8.0, 8.0))
+    m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
+    heard(m, 0.0, (4.0, 4.0), (6.0, 4.0))
+    zones = m._keep_off_zones(snap(pose=(1.0, 1.0, 0.0)))
+    r = m.params.keep_off_m
+    assert zones[0] == ((4.0, 4.0), (6.0, 4.0), r)
+    # the first keep_off_ahead_m of the way from the team's centre toward the goal
+    (a, b, radius), = zones[1:]
+    assert a == pytest.approx((5.0, 4.0)) and radius == r
+    assert b == pytest.approx((5.0 + 0.6 * 3.0, 4.0 + 0.8 * 3.0))
+    m.m.echo_map.keep_off(zones)
+    assert m.m.echo_map.in_zone((3.0, 4.0)) and m.m.echo_map.in_zone((6.6, 7.8))
+    assert not m.m.echo_map.in_zone((8.5, 7.5))       # past the way kept off
+    assert not m.m.echo_map.in_zone((1.0, 1.0))
+
+
+@pytest.mark.parametrize('case, setup, zones', [
+    ('a carrying team, this robot without a task', lambda m: None, 2),
+    ('the team stands at its object (grasp): no way yet',
+     lambda m: heard(m, 0.0, (4.0, 4.0), (6.0, 4.0), state='grasp'), 1),
+    ('a team on its way to the ends (approach)',
+     lambda m: heard(m, 0.0, (4.0, 4.0), (6.0, 4.0), state='approach'), 0),
+    ('heard too long ago', lambda m: heard(m, -2.5, (4.0, 4.0), (6.0, 4.0)), 0),
+    ("this robot's own team", lambda m: setattr(m.m, 'object_id', 'bar2'), 0),
+    ('this robot carries another object: the team, not its way',
+     lambda m: setattr(m.m, 'object_id', 'bar1'), 1),
+    ('one carrier heard: a disc about it', lambda m: m.peers.pop('robot3'), 2),
+    ('three carriers: every pair, and the way',
+     lambda m: heard(m, 0.0, (4.0, 4.0), (6.0, 4.0), (5.0, 5.0)), 4),
+    ('keep_off_ahead_m 0: the team only',
+     lambda m: setattr(m, 'params', dataclasses.replace(m.params, keep_off_ahead_m=0.0)), 1),
+    ('keep_off_m 0: nothing',
+     lambda m: setattr(m, 'params', dataclasses.replace(m.params, keep_off_m=0.0)), 0),
+])
+def test_which_teams_heard_are_kept_off(case, setup, zones):
+    m = machine(delivery_goal_xy=(8.0, 8.0))
+    m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
+    heard(m, 0.0, (4.0, 4.0), (6.0, 4.0))
+    setup(m)
+    assert len(m._keep_off_zones(snap(pose=(1.0, 1.0, 0.0)))) == zones, case
+
+
+def test_the_way_goes_around_a_team_heard_but_not_seen():
+    # the carriers' platforms across the straight way to the target, no object in view
+    m = machine(goal_xy=(8.0, 1.0))
+    heard(m, 0.0, (4.5, 0.2), (4.5, 1.8), state='grasp')
+    m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
+    assert m.state == 'fix_target'
+    path = m.m.keeper.path
+    assert path, 'no path around the team'
+    pts = np.array(path)
+    gap = np.hypot(pts[:, 0] - 4.5, pts[:, 1] - np.clip(pts[:, 1], 0.2, 1.8))
+    assert gap.min() >= m.params.keep_off_m - m.params.map_resolution_m, gap.min()
 
 
 def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_turns():

@@ -169,6 +169,33 @@ def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, e
     assert good.successful and node.machine.params.cruise_speed_mps == 0.3
 
 
+def test_action_selection_keeps_the_heartbeat_positions_of_the_others(ros_context, executor):
+    from omni_mm.agent import team_messages as tm
+    from omni_mm.nodes.action_selection_node import ActionSelectionNode
+    from omni_mm.nodes.negotiation_node import team_qos
+    node = ActionSelectionNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter('goal_xy', value=[5.0, 1.0])])
+    peer = Node('fake_team', context=ros_context)
+    executor.add_node(node)
+    executor.add_node(peer)
+    pub = peer.create_publisher(String, '/team/messages', team_qos())
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    seq = iter(range(1, 100))
+
+    def send(sender, position, state='transport', text=None):
+        body = tm.Heartbeat('robot2/bar1/1', state, 'bar1', 'leader', False, False, position)
+        pub.publish(String(data=text or tm.encode(tm.TeamMessage(
+            sender=sender, receiver='*', seq=next(seq), stamp_s=1.0, body=body))))
+    send('robot3', None)                      # no position: nothing to keep off
+    send('robot1', (7.0, 7.0))                # its own heartbeat (NS is /robot1)
+    send('robot4', None, text='{"kind": "heartbeat"')      # malformed: dropped
+    send('robot2', (3.0, 4.0))                # last: in order on one reliable publisher
+    assert spin_until(executor, lambda: 'robot2' in node.machine.peers, 5.0)
+    seen = node.machine.peers['robot2']
+    assert seen.xy == (3.0, 4.0) and seen.object_id == 'bar1' and seen.state == 'transport'
+    assert set(node.machine.peers) == {'robot2'}
+
+
 def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
     from omni_mm.nodes.agent import make_nodes
     from omni_mm.nodes.simulator_node import SimulatorNode

@@ -31,6 +31,7 @@ BODIES = [
     tm.Done('robot1/bar1/1', 'bar1'),
     tm.Heartbeat(None, 'idle', None, 'none', False, False),
     tm.Heartbeat('robot1/bar1/1', 'transport', 'bar1', 'leader', True, False),
+    tm.Heartbeat('robot1/bar1/1', 'transport', 'bar1', 'follower', False, False, (3.5, -1.25)),
 ]
 
 
@@ -71,6 +72,12 @@ def _valid():
     (lambda d: d['body'].pop('revision'), 'revision'),
     (lambda d: d['body'].update(grasp_index=-1), 'grasp_index'),
     (lambda d: d.update(kind='bid'), 'body'),  # accept body under the bid kind
+    (lambda d: d.update(kind='heartbeat', body={
+        'cfp_id': None, 'state': 'idle', 'object_id': None, 'role': 'none', 'blocked': False,
+        'fault': False, 'position': [1.0]}), 'position'),
+    (lambda d: d.update(kind='heartbeat', body={
+        'cfp_id': None, 'state': 'idle', 'object_id': None, 'role': 'none', 'blocked': False,
+        'fault': False, 'position': ['x', 2.0]}), 'position'),
 ])
 def test_invalid_messages_raise_payload_error(change, where):
     data = _valid()

@@ -576,13 +576,16 @@ def test_heartbeats_carry_the_state_and_time_out():
     core.tick(0.0)
     (hb,) = core.take_outbox()
     assert hb.kind == 'heartbeat' and hb.body.state == 'idle'
+    assert hb.body.position is None      # not known before the first perception
     core.receive(_msg('robot2', tm.Heartbeat(None, 'idle', None, 'none', False, False), 1, 0.0),
                  0.0)
     assert core.alive_peers(0.5) == ['robot2'] and core.alive_peers(1.5) == []
     core.tick(0.1)
     assert core.take_outbox() == []
+    core.set_pose((2.5, -1.0, 0.3))
     core.tick(0.2)
-    assert [m.kind for m in core.take_outbox()] == ['heartbeat']
+    (hb,) = core.take_outbox()
+    assert hb.kind == 'heartbeat' and hb.body.position == (2.5, -1.0)   # where it is
 
 
 def test_perception_and_behaviour_payloads_are_read_defensively():

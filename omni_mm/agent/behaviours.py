@@ -86,8 +86,13 @@ class ActionSelectionParams:
                               'stand within it), planned around and its search waypoints '
                               'skipped (0: off)', unit='m', low=0.0, high=5.0, dynamic=True)
     keep_off_age_s: float = param(2.0, 'an object held by others and seen this long ago or '
-                                  'less is kept off (it moves while carried)', unit='s',
+                                  'less is kept off (it moves while carried); the same for a '
+                                  'heartbeat position of another robot', unit='s',
                                   low=0.0, low_open=True, dynamic=True)
+    keep_off_ahead_m: float = param(3.0, 'a robot without a task also keeps off this much of '
+                                    'the way from a carrying team (its heartbeat positions) '
+                                    'toward the delivery goal (0: only the team itself)',
+                                    unit='m', low=0.0, high=20.0, dynamic=True)
     cruise_speed_mps: float = param(0.4, 'reference speed while searching or going to a '
                                     'target', unit='m/s', low=0.0, low_open=True, high=3.0,
                                     dynamic=True)
@@ -431,6 +436,20 @@ def _project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndar
     return best_s
 
 
+#: the team phases (of a heartbeat) in which a team stands at or carries its object
+WORKING_STATES = ('grasp', 'transport')
+
+
+@dataclass(frozen=True)
+class PeerSighting:
+    """Another robot's latest heartbeat that said where it is."""
+
+    t_s: float                  # when it was heard (s)
+    xy: Tuple[float, float]     # its position (world, m)
+    object_id: Optional[str]    # the object its task is about
+    state: str                  # its team phase (negotiation state)
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > 1e-9 else np.zeros_like(v)
@@ -448,6 +467,9 @@ class BehaviourMachine:
         #: objects another team works on (set by the node from the team heartbeats): not
         #: approached alone
         self.claimed: frozenset = frozenset()
+        #: the latest heartbeat of every other robot that said where it is (set by the node):
+        #: the teams at work are kept off (:meth:`_keep_off_zones`)
+        self.peers: Dict[str, PeerSighting] = {}
 
     # ------------------------------------------------------------------ public
     @property
@@ -801,16 +823,24 @@ class BehaviourMachine:
     def _keep_off_zones(self, percept: PerceptionSnapshot
                         ) -> List[Tuple[Tuple[float, float], Tuple[float, float], float]]:
         """
-        Return the zones to keep off: around every object other robots hold.
+        Return the zones to keep off: around every team at work but this robot's own.
 
-        An object with a grasp point taken, other than this robot's own, seen within
-        ``keep_off_age_s``: the segments through its grasp points, ``keep_off_m`` wide on
-        each side. The sonar does not see a lifted bar, and a carrier is only an echo among
-        others, so a robot that searches or is released would otherwise plan straight
-        through a carrying team (three_robots_one_object, seeds 11 and 17: the spare searcher
-        touched the carrying follower). The planner goes around the zones, the search skips
-        waypoints inside them (a team at work there), and a robot inside one plans its way
-        out (entering a cell costs, leaving it does not).
+        - An object with a grasp point taken, other than this robot's own, seen within
+          ``keep_off_age_s``: the segments through its grasp points.
+        - The robots of another team that grasp or carry (their heartbeat positions, heard
+          within ``keep_off_age_s``): the segments between them. For a robot without a task
+          (searching, released), also the first ``keep_off_ahead_m`` of the way from a
+          carrying team's centre toward the delivery goal: where the team goes next.
+
+        Every zone is ``keep_off_m`` wide on each side. The sonar does not see a lifted bar,
+        and a carrier is only an echo among others, so a robot that searches or is released
+        would otherwise plan straight through a carrying team (three_robots_one_object, seeds
+        11 and 17: the spare searcher touched the carrying follower). The detector alone
+        sees 4 m ahead of the robot: a searcher that crossed in front of a team it did not
+        see stood in the leader's way and the lead changed hands (three_robots_one_object,
+        the fixed layout, about one run in three). The planner goes around the zones, the
+        search skips waypoints inside them (a team at work there), and a robot inside one
+        plans its way out (entering a cell costs, leaving it does not).
         """
         p, m = self.params, self.m
         if p.keep_off_m <= 0.0:
@@ -824,6 +854,28 @@ class BehaviourMachine:
             if len(pts) == 1:
                 pts = pts * 2
             zones += [(a, b, p.keep_off_m) for a, b in zip(pts[:-1], pts[1:])]
+        teams: Dict[str, List[PeerSighting]] = {}
+        for rid, s in sorted(self.peers.items()):
+            if rid != self.robot and s.object_id is not None and \
+                    s.object_id != m.object_id and s.state in WORKING_STATES and \
+                    self._now_s - s.t_s <= p.keep_off_age_s:
+                teams.setdefault(s.object_id, []).append(s)
+        goal = self._delivery_goal(None)
+        for members in teams.values():
+            pts = [s.xy for s in members]
+            # every pair: two carriers are one segment, three a triangle about the object
+            zones += [(pts[i], pts[j], p.keep_off_m) for i in range(len(pts))
+                      for j in range(i + 1, len(pts))] or [(pts[0], pts[0], p.keep_off_m)]
+            carrying = any(s.state == 'transport' for s in members)
+            if carrying and m.object_id is None and goal is not None and \
+                    p.keep_off_ahead_m > 0.0:
+                centre = np.mean(np.array(pts), axis=0)
+                way = goal - centre
+                length = float(np.linalg.norm(way))
+                if length > 1e-6:
+                    end = centre + min(length, p.keep_off_ahead_m) * way / length
+                    zones.append(((float(centre[0]), float(centre[1])),
+                                  (float(end[0]), float(end[1])), p.keep_off_m))
         return zones
 
     def _next_waypoint(self, t: float, why: str) -> None:

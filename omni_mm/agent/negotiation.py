@@ -524,7 +524,8 @@ class Negotiation:
                 cfp_id=cfp_id, state=self.state, object_id=t.object_id if t else (
                     self._auction.object_id if self._auction else None),
                 role=t.role if t else 'none', blocked=self._team_blocked(),
-                fault=self._wd_fault), now_s)
+                fault=self._wd_fault,
+                position=self._position()), now_s)
             self._next_heartbeat_s = now_s + p.heartbeat_period_s
         if self._bid is not None and now_s >= self._bid.expires_s:
             self._bid = None
@@ -580,6 +581,12 @@ class Negotiation:
 
     def _blocked_now(self) -> bool:
         return bool(self._behaviour.blocked or self._wd_blocked or self._wd_tripped)
+
+    def _position(self) -> Optional[XY]:
+        # where this robot is, for the heartbeat (mm are enough: others keep off its team)
+        if self._pose is None:
+            return None
+        return (round(self._pose[0], 3), round(self._pose[1], 3))
 
     def _team_blocked(self) -> bool:
         # Blocked is a transport notion (it moves the lead): a robot slowing down at its end

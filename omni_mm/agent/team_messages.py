@@ -169,6 +169,7 @@ class Heartbeat:
     role: str
     blocked: bool
     fault: bool
+    position: Optional[XY] = None   # the sender, world frame (m): others keep off its team
 
 
 Body = Union[ObjectFound, CallForProposals, Bid, Award, Accept, Reject, Ready, StartTransport,

@@ -15,7 +15,8 @@ import dataclasses
 import sys
 from typing import Any, Dict, Optional
 
-from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine, \
+    PeerSighting
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
@@ -36,6 +37,8 @@ TEAM_TOPIC = '/team/messages'
 CLAIMING_STATES = ('approach', 'grasp', 'transport', 'release')
 #: a claim not renewed by a heartbeat for this long lapses, s (heartbeats every 0.08 s)
 CLAIM_MEMORY_S = 1.0
+#: heartbeat positions kept before the silent senders are forgotten (a bound on the memory)
+MAX_PEERS = 64
 
 
 def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, Any]) -> str:
@@ -143,6 +146,16 @@ class ActionSelectionNode(AgentNodeTools, Node):
         if message.kind == 'heartbeat' and body.object_id and \
                 body.state in CLAIMING_STATES:
             self.team_seen[body.object_id] = self._now()
+        if message.kind == 'heartbeat' and body.position is not None:
+            # where the others are: a team at work is kept off (BehaviourMachine.peers)
+            now = self._now()
+            peers = self.machine.peers
+            peers[message.sender] = PeerSighting(
+                t_s=now, xy=(float(body.position[0]), float(body.position[1])),
+                object_id=body.object_id, state=body.state)
+            if len(peers) > MAX_PEERS:   # senders come and go: forget the long silent ones
+                for rid in [r for r, s in peers.items() if now - s.t_s > CLAIM_MEMORY_S]:
+                    del peers[rid]
         elif message.kind == 'done':
             self.team_done.add(body.object_id)
 
