@@ -659,6 +659,58 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
     assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
 
 
+def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0)):
+    """Step ``m``, leading bar1 (left end, partner at +x) toward ``goal``; return the outputs."""
+    at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
+    return [m.step(t0 + 0.1 * k, snap(t=t0 + 0.1 * k, pose=pose, objects=[HELD_BAR]), leader)
+            for k in range(steps)]
+
+
+def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_end():
+    # the goal 34 degrees off the way back through the partner (cosine 0.83): the leader moves
+    # across the object's axis toward the way's side (+y), turning the object about its far
+    # end; it does not hold, nor report blocked, nor push its partner (no motion along +x)
+    m = machine(carry_plan=False)
+    out = _leading(m, goal=(9.0, 5.0))[-1]
+    assert m.state == 'carry' and out.state['progress_ok'] is True
+    assert 'swinging' in out.state['reason'] and m.m.swinging
+    assert out.reference.xd_d[1] > 0.05
+    pos, back, way = np.array([3.0, 1.0]), np.array([1.0, 0.0]), np.array([4.6, 2.6])
+    heading = m._swing(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0)), way, back) - pos
+    assert heading[0] == pytest.approx(0.0, abs=1e-12) and heading[1] > 0.0   # across only
+    # the goal on the other side: down (the area reaching below, else the arc leaves it)
+    for area, swings in (((0.0, -5.0, 10.0, 10.0), True), ((0.0, 0.0, 10.0, 10.0), False)):
+        m = BehaviourMachine(ActionSelectionParams(search_area_m=area, carry_plan=False),
+                             'robot1')
+        below = _leading(m, goal=(9.0, -3.0))[-1]
+        assert m.m.swinging is swings and (below.reference.xd_d[1] < -0.05) is swings
+    # swing_cos at carry_back_cos: never; straight back: holds (the way through the partner)
+    for m, goal in ((machine(carry_plan=False, swing_cos=0.7), (9.0, 5.0)),
+                    (machine(carry_plan=False), (9.0, 1.5))):
+        out = _leading(m, goal=goal)[-1]
+        assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
+        assert 'back through the partners' in out.state['reason']
+
+
+def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
+    # a wall 0.8 m above the leader, on the side it would swing to: it holds
+    m = machine(carry_plan=False)
+    m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
+    m.m.echo_map.add(0.9, [(x, 1.8) for x in np.arange(2.0, 4.01, 0.1)])
+    out = _leading(m, goal=(9.0, 5.0))[-1]
+    assert out.state['progress_ok'] is False and not m.m.swinging
+    # free, but the robot does not move (something the sonar missed): the way does not turn,
+    # and after progress_window_s the swing stops and the leader holds (the lead changes hands)
+    m = machine(carry_plan=False)
+    window = m.params.progress_window_s
+    outs = _leading(m, goal=(9.0, 5.0), steps=int((window + 1.0) / 0.1))
+    assert 'swinging' in outs[0].state['reason']
+    assert outs[-1].state['progress_ok'] is False and not m.m.swinging
+    assert 'back through the partners' in outs[-1].state['reason']
+
+
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
     m = machine(carry_plan=False, lead_out_m=2.0)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
@@ -800,7 +852,8 @@ def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_take
 def test_a_lead_out_that_makes_no_progress_ends(moving):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
     # ends the lead-out after progress_window_s and leads to the goal; moving out it keeps it
-    m = machine(carry_plan=False, lead_out_m=2.0)
+    # (no swing: the goal lies 34 degrees off the way back)
+    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
     leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))

@@ -208,6 +208,15 @@ class ActionSelectionParams:
                                   'reports blocked: it does not push its partners, the lead '
                                   'changes hands (above 1: never)', low=-1.0, high=1.01,
                                   dynamic=True)
+    swing_cos: float = param(0.95, 'a carrying leader whose way goes back along the object at '
+                             "an angle (cosine to the partners' side above carry_back_cos, "
+                             'below this) swings the team about its far end toward the '
+                             'way instead of holding, where its echo memory finds the arc '
+                             'free (at most carry_back_cos: never)', low=-1.0, high=1.0,
+                             dynamic=True)
+    swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
+                                 'be free in its echo memory (and inside the area)', unit='m',
+                                 low=0.0, low_open=True, dynamic=True)
     formation_tau_s: float = param(1.0, "time constant of the low-pass on the object's yaw "
                                    'that a carrier turns its heading with (0: none)', unit='s',
                                    low=0.0, dynamic=True)
@@ -365,6 +374,9 @@ class _Memory:
     formation_yaw: float = 0.0      # the object's yaw, low-passed, rad
     formation_t: float = 0.0
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
+    swing_progress: _Progress = field(default_factory=_Progress)   # way·back, swinging
+    swinging: bool = False          # ... or swings the team about its far end toward the way
+    swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
     lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
@@ -436,6 +448,9 @@ def _project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndar
     return best_s
 
 
+#: a swinging leader's way must turn by this much (cosine to the partners' side) per
+#: progress_window_s, or the swing stops (BehaviourMachine._swing)
+SWING_MIN_PROGRESS = 0.02
 #: the team phases (of a heartbeat) in which a team stands at or carries its object
 WORKING_STATES = ('grasp', 'transport')
 
@@ -668,7 +683,7 @@ class BehaviourMachine:
             m.carry_offset = None
             m.parked_since_s = None
             m.dock_progress.reset(t)
-        m.carry_stalled = m.carry_backward = False
+        m.carry_stalled = m.carry_backward = m.swinging = False
         m.lead_out, m.lead_out_pending = None, False
         m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
@@ -1393,6 +1408,17 @@ class BehaviourMachine:
                     far and back is not None
                     and float(np.linalg.norm(way)) > 1e-6 and float(_unit(way) @ back) > limit)
                 m.way_out = self._way_to_share(pos, base_target) if m.carry_backward else ()
+                # (not while docking: the steer line there is the trailer's own way in)
+                m.swinging = m.swinging and m.carry_backward and not docking
+                swing = self._swing(t, percept, way, back) if m.carry_backward and \
+                    not docking else None
+                if swing is not None:
+                    m.way_out = ()
+                    m.reason = 'the way goes back along the object at an angle: swinging ' \
+                        'the team about its far end toward it'
+                    return self._track_base(t, percept, swing,
+                                            speed * self._speed_ratio(percept), mode,
+                                            base_target)
                 if m.carry_backward:
                     # the way goes back through the partners: hold (do not push them), report
                     # blocked; the partner on that side, whose way it is, takes the lead (and
@@ -1416,6 +1442,64 @@ class BehaviourMachine:
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _swing(self, t: float, percept: PerceptionSnapshot, way: np.ndarray,
+               back: np.ndarray) -> Optional[np.ndarray]:
+        """
+        Return where a leader whose way goes back at an angle heads to swing the team, or None.
+
+        The carriers are pins on the object and a complying partner moves only with the force
+        along it (the team is a towed trailer): a leader moving across the object's axis turns
+        the object about the far end and pushes nobody. So a leader whose way points back
+        along the object at an angle (cosine to the partners' side between ``carry_back_cos``
+        and ``swing_cos``) moves across the axis on its way's side until its way no longer
+        points back (``carry_back_cos`` less the hysteresis), then leads along it. Only where
+        the first ``swing_check_m`` of the arc about the far end is free in its echo memory
+        and inside the area, and while the way turns: a swing whose cosine has come down by
+        less than ``SWING_MIN_PROGRESS`` over ``progress_window_s`` stops, and the leader
+        holds for another window (the lead changes hands). Straight back (cosine above
+        ``swing_cos``) it holds as before: that is the way through the partner, which a
+        carrier that does not see what blocks its partner plans (leader_blocked: the carrier
+        at the pen's mouth plans round the pen 39 degrees back along the object, the other
+        straight through the pen; each held in turn).
+        """
+        m, p = self.m, self.params
+        c = float(_unit(way) @ back)
+        if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
+                t - m.swing_refused_s < p.progress_window_s:
+            m.swinging = False
+            return None
+        across = way - (way @ back) * back
+        if float(np.linalg.norm(across)) < 1e-9:
+            m.swinging = False
+            return None
+        across = _unit(across)
+        if not m.swinging:
+            m.swing_progress.reset(t)
+        m.swing_progress.update(t, c, SWING_MIN_PROGRESS)
+        if m.swinging and m.swing_progress.stalled(t, p.progress_window_s):
+            m.swinging, m.swing_refused_s = False, t
+            return None
+        pos = np.array(percept.pose[:2], dtype=float)
+        far, reach = self._far_carrier(percept, back)
+        if reach < 1e-6:
+            m.swinging = False
+            return None
+        # the arc about the far end, from here, on the way's side
+        r = pos - far
+        turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
+        arc = [pos]
+        for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
+            ca, sa = math.cos(turn * a), math.sin(turn * a)
+            arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
+        blocked = m.echo_map.blocked(t) if m.echo_map is not None else None
+        if not all(self._place_free(q, blocked) for q in arc[1:]) or (
+                m.echo_map is not None and not all(
+                    m.echo_map.line_free(t, a, b, blocked) for a, b in zip(arc[:-1], arc[1:]))):
+            m.swinging = False
+            return None
+        m.swinging = True
+        return pos + across * (p.slow_down_m + p.lead_max_m)
 
     def _way_to_share(self, pos: np.ndarray, target: np.ndarray
                       ) -> Tuple[Tuple[float, float], ...]:
