@@ -189,6 +189,11 @@ def test_action_selection_keeps_the_heartbeat_positions_of_the_others(ros_contex
     send('robot3', None)                      # no position: nothing to keep off
     send('robot1', (7.0, 7.0))                # its own heartbeat (NS is /robot1)
     send('robot4', None, text='{"kind": "heartbeat"')      # malformed: dropped
+    nan = json.loads(tm.encode(tm.TeamMessage(sender='robot5', receiver='*', seq=1, stamp_s=1.0,
+                                              body=tm.Heartbeat(None, 'idle', None, 'none',
+                                                                False, False, (1.0, 1.0)))))
+    nan['body']['position'] = [float('nan'), 1.0]
+    send('robot5', None, text=json.dumps(nan))               # NaN: dropped
     send('robot2', (3.0, 4.0))                # last: in order on one reliable publisher
     assert spin_until(executor, lambda: 'robot2' in node.machine.peers, 5.0)
     seen = node.machine.peers['robot2']

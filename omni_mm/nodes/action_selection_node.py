@@ -146,6 +146,8 @@ class ActionSelectionNode(AgentNodeTools, Node):
         if message.kind == 'heartbeat' and body.object_id and \
                 body.state in CLAIMING_STATES:
             self.team_seen[body.object_id] = self._now()
+        elif message.kind == 'done':
+            self.team_done.add(body.object_id)
         if message.kind == 'heartbeat' and body.position is not None:
             # where the others are: a team at work is kept off (BehaviourMachine.peers)
             now = self._now()
@@ -156,8 +158,6 @@ class ActionSelectionNode(AgentNodeTools, Node):
             if len(peers) > MAX_PEERS:   # senders come and go: forget the long silent ones
                 for rid in [r for r, s in peers.items() if now - s.t_s > CLAIM_MEMORY_S]:
                     del peers[rid]
-        elif message.kind == 'done':
-            self.team_done.add(body.object_id)
 
     def _claimed(self, now: float) -> frozenset:
         fresh = {o for o, s in self.team_seen.items() if now - s <= CLAIM_MEMORY_S}
