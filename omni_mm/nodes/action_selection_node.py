@@ -167,11 +167,15 @@ class ActionSelectionNode(AgentNodeTools, Node):
         if self.percept is None:
             return
         now = self._now()
-        before = self.machine.state
+        before, why = self.machine.state, self.machine.m.reason
         self.machine.claimed = self._claimed(now)
         decision = self.machine.step(now, self.percept, self.assignment)
         if self.machine.state != before:
             self.get_logger().info(f'{before} -> {self.machine.state}: {self.machine.m.reason}')
+        elif before == 'carry' and self.machine.m.reason != why:
+            # how the leader leads (holds, swings, leads out, steers): one line per change
+            self.get_logger().info(f'carry: {self.machine.m.reason}',
+                                   throttle_duration_sec=0.5)
         try:
             self.pub_reference.publish(String(data=payloads.encode(
                 'reference', decision.reference.to_payload(now, self.machine.state))))
