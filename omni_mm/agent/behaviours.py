@@ -1409,9 +1409,9 @@ class BehaviourMachine:
                     and float(np.linalg.norm(way)) > 1e-6 and float(_unit(way) @ back) > limit)
                 m.way_out = self._way_to_share(pos, base_target) if m.carry_backward else ()
                 # (not while docking: the steer line there is the trailer's own way in)
-                m.swinging = m.swinging and m.carry_backward and not docking
                 swing = self._swing(t, percept, way, back) if m.carry_backward and \
                     not docking else None
+                m.swinging = swing is not None
                 if swing is not None:
                     m.way_out = ()
                     m.reason = 'the way goes back along the object at an angle: swinging ' \
@@ -1448,6 +1448,8 @@ class BehaviourMachine:
         """
         Return where a leader whose way goes back at an angle heads to swing the team, or None.
 
+        ``m.swinging`` says whether it swung on the previous tick (the caller sets it).
+
         The carriers are pins on the object and a complying partner moves only with the force
         along it (the team is a towed trailer): a leader moving across the object's axis turns
         the object about the far end and pushes nobody. So a leader whose way points back
@@ -1467,23 +1469,20 @@ class BehaviourMachine:
         c = float(_unit(way) @ back)
         if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
                 t - m.swing_refused_s < p.progress_window_s:
-            m.swinging = False
             return None
         across = way - (way @ back) * back
         if float(np.linalg.norm(across)) < 1e-9:
-            m.swinging = False
             return None
         across = _unit(across)
         if not m.swinging:
             m.swing_progress.reset(t)
         m.swing_progress.update(t, c, SWING_MIN_PROGRESS)
         if m.swinging and m.swing_progress.stalled(t, p.progress_window_s):
-            m.swinging, m.swing_refused_s = False, t
+            m.swing_refused_s = t
             return None
         pos = np.array(percept.pose[:2], dtype=float)
         far, reach = self._far_carrier(percept, back)
         if reach < 1e-6:
-            m.swinging = False
             return None
         # the arc about the far end, from here, on the way's side
         r = pos - far
@@ -1496,9 +1495,7 @@ class BehaviourMachine:
         if not all(self._place_free(q, blocked) for q in arc[1:]) or (
                 m.echo_map is not None and not all(
                     m.echo_map.line_free(t, a, b, blocked) for a, b in zip(arc[:-1], arc[1:]))):
-            m.swinging = False
             return None
-        m.swinging = True
         return pos + across * (p.slow_down_m + p.lead_max_m)
 
     def _way_to_share(self, pos: np.ndarray, target: np.ndarray
