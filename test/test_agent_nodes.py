@@ -140,17 +140,28 @@ def _percept_payload(t: float):
     return perceive(store, t, 'robot1', None, ee_of=lambda q: (q[0] + 0.6, q[1])).to_payload()
 
 
-def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, executor):
+def _action_selection_fed(ros_context, executor, peer_name, topic, qos):
+    """
+    Return an action_selection node (target (5, 1)), a peer node and its publisher on ``topic``.
+
+    Both nodes are on ``executor``; the publisher is matched before this returns.
+    """
     from omni_mm.nodes.action_selection_node import ActionSelectionNode
     node = ActionSelectionNode(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter('goal_xy', value=[5.0, 1.0])])
-    peer = Node('fake_perception', context=ros_context)
+    peer = Node(peer_name, context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
+    pub = peer.create_publisher(String, topic, qos)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    return node, peer, pub
+
+
+def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, executor):
+    node, peer, pub = _action_selection_fed(ros_context, executor, 'fake_perception',
+                                            f'{NS}/perception', 10)
     refs = Collect(peer, String, f'{NS}/reference')
     states = Collect(peer, String, f'{NS}/behaviour_state')
-    pub = peer.create_publisher(String, f'{NS}/perception', 10)
-    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
 
     def tick():
         pub.publish(String(data=payloads.encode(
@@ -171,15 +182,9 @@ def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, e
 
 def test_action_selection_keeps_the_heartbeat_positions_of_the_others(ros_context, executor):
     from omni_mm.agent import team_messages as tm
-    from omni_mm.nodes.action_selection_node import ActionSelectionNode
     from omni_mm.nodes.negotiation_node import team_qos
-    node = ActionSelectionNode(context=ros_context, namespace=NS, parameter_overrides=[
-        Parameter('goal_xy', value=[5.0, 1.0])])
-    peer = Node('fake_team', context=ros_context)
-    executor.add_node(node)
-    executor.add_node(peer)
-    pub = peer.create_publisher(String, '/team/messages', team_qos())
-    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    node, _, pub = _action_selection_fed(ros_context, executor, 'fake_team', '/team/messages',
+                                         team_qos())
     seq = iter(range(1, 100))
 
     def send(sender, position, state='transport', text=None):
