@@ -231,3 +231,26 @@ def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
     assert robot['collisions'] == 0
     assert math.dist(robot['pose'][:2], goal['position']) <= goal['tolerance_m']
     assert world['stamp_s'] < world['time_limit_s']
+
+
+def test_change_log_says_each_change_once_and_the_latest_one_late_rather_than_never():
+    from omni_mm.nodes.node_tools import ChangeLog
+    log = ChangeLog(0.5)
+    assert log.due(0.0, 'holding') == 'holding'
+    assert log.due(0.1, 'holding') is None                 # no change: nothing to say
+    assert log.due(0.2, 'swinging') is None                # a change within the period waits
+    assert log.due(0.3, 'leading') is None
+    assert log.due(0.6, 'leading') == 'leading'            # ... and the latest is said after it
+    assert log.due(5.0, 'leading') is None                 # said once
+    assert log.due(5.1, 'holding') == 'holding'            # the period has long passed
+    assert log.due(5.2, 'leading') is None
+    assert log.due(5.4, 'holding') is None                 # changed back before it was said
+    assert log.due(9.0, 'holding') is None
+    log.said(10.0, 'steering')                             # said by a state-change line
+    assert log.due(10.1, 'steering') is None
+    assert log.due(10.2, 'holding') is None
+    assert log.due(10.5, 'holding') == 'holding'
+    with pytest.raises(ValueError):
+        ChangeLog(float('nan'))
+    with pytest.raises(ValueError):
+        ChangeLog(-1.0)

@@ -13,6 +13,7 @@ changed at run time (``ros2 param set``), validated against
 
 import dataclasses
 import sys
+import time
 from typing import Any, Dict, Optional
 
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine, \
@@ -21,7 +22,7 @@ from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
-from omni_mm.nodes.node_tools import AgentNodeTools
+from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog
 from omni_mm.nodes.perception_node import robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
@@ -39,6 +40,8 @@ CLAIMING_STATES = ('approach', 'grasp', 'transport', 'release')
 CLAIM_MEMORY_S = 1.0
 #: heartbeat positions kept before the silent senders are forgotten (a bound on the memory)
 MAX_PEERS = 64
+#: at most one 'carry: <reason>' log line per this wall-clock period, s
+CARRY_LOG_PERIOD_S = 0.5
 
 
 def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, Any]) -> str:
@@ -94,6 +97,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
             self.params = scenario_params(self.params, scenario)
         self.robot = robot_id_of(self, self.params.robot_id)
         self.machine = BehaviourMachine(self.params, self.robot)
+        self.carry_log = ChangeLog(CARRY_LOG_PERIOD_S)   # 'carry: <reason>' lines, wall s
         on_change(self, ActionSelectionParams, lambda: self.params, self._apply)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -167,15 +171,19 @@ class ActionSelectionNode(AgentNodeTools, Node):
         if self.percept is None:
             return
         now = self._now()
-        before, why = self.machine.state, self.machine.m.reason
+        before = self.machine.state
         self.machine.claimed = self._claimed(now)
         decision = self.machine.step(now, self.percept, self.assignment)
+        wall_s = time.monotonic()
         if self.machine.state != before:
             self.get_logger().info(f'{before} -> {self.machine.state}: {self.machine.m.reason}')
-        elif before == 'carry' and self.machine.m.reason != why:
-            # how the leader leads (holds, swings, leads out, steers): one line per change
-            self.get_logger().info(f'carry: {self.machine.m.reason}',
-                                   throttle_duration_sec=0.5)
+            self.carry_log.said(wall_s, self.machine.m.reason)
+        elif before == 'carry':
+            # how the leader leads (holds, swings, leads out, steers): a line per change, at
+            # most one per CARRY_LOG_PERIOD_S, the latest one said late rather than never
+            line = self.carry_log.due(wall_s, self.machine.m.reason)
+            if line is not None:
+                self.get_logger().info(f'carry: {line}')
         try:
             self.pub_reference.publish(String(data=payloads.encode(
                 'reference', decision.reference.to_payload(now, self.machine.state))))

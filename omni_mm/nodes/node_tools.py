@@ -38,6 +38,36 @@ def decode_behaviour(text: str) -> Dict[str, Any]:
     return data
 
 
+class ChangeLog:
+    """
+    Say a changing value at most once per ``period_s``, and never lose the latest change.
+
+    rclpy's ``throttle_duration_sec`` drops a line said within the period of the one before
+    and never says it later: of a reason that changed twice in 0.5 s the log kept the first,
+    and a leader that then led for 36 s still read "holding" in it. Here a change within the
+    period waits, and :meth:`due` returns it on the first call after the period if it still
+    differs from what was said last.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        if not float(period_s) >= 0.0:
+            raise ValueError(f'ChangeLog: period_s must be a number >= 0 s, got {period_s!r}')
+        self.period_s = float(period_s)
+        self._said: Optional[str] = None
+        self._said_s = -float('inf')
+
+    def said(self, now_s: float, value: str) -> None:
+        """Record ``value`` as said at ``now_s`` (by another line, e.g. a state change)."""
+        self._said, self._said_s = value, now_s
+
+    def due(self, now_s: float, value: str) -> Optional[str]:
+        """Return ``value`` if it is to be said now (and record it), else None."""
+        if value == self._said or now_s - self._said_s < self.period_s:
+            return None
+        self.said(now_s, value)
+        return value
+
+
 class AgentNodeTools:
     """Mixin: ``_now()`` in seconds (simulated time with ``use_sim_time``), ``_drop()``."""
 
