@@ -13,8 +13,9 @@ Each report is classified: ``success`` or a failure class (below), so every fail
 explained in the output; a failure's line (and its ``detail`` in the summary) also lists its
 collisions and the objects over the force bound, with their simulated times. Prints one table
 (success, median mission time of the clean runs, the range of the runs' internal-force peaks,
-failing seeds) and writes ``summary.json`` in ``--out``: after every run (``complete`` false,
-so an interrupted sweep keeps what it measured) and at the end (``complete`` true).
+the median and largest number of role switches of a run, failing seeds) and writes
+``summary.json`` in ``--out``: after every run (``complete`` false, so an interrupted sweep
+keeps what it measured) and at the end (``complete`` true).
 
 A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
 and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
@@ -206,15 +207,25 @@ def peak_force(report: Optional[Mapping[str, Any]]) -> Optional[float]:
     return max(forces) if forces else None
 
 
+def role_switches(report: Optional[Mapping[str, Any]]) -> Optional[int]:
+    """Return how many ``role_switch`` messages a run's team sent (None: no report)."""
+    if not report:
+        return None
+    return int(((report.get('messages') or {}).get('by_kind') or {}).get('role_switch', 0))
+
+
 def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
-    """Return per-family success rate, mission times, force peaks and failure classes."""
+    """Return per-family success rate, mission times, force peaks, switches, failure classes."""
     families: Dict[str, Any] = {}
     for row in rows:
         fam = families.setdefault(row['family'], {'runs': 0, 'success': 0, 'sim_times_s': [],
-                                                  'forces_n': [], 'failures': {}})
+                                                  'forces_n': [], 'switches': [],
+                                                  'failures': {}})
         fam['runs'] += 1
         if row.get('max_internal_force_n') is not None:
             fam['forces_n'].append(row['max_internal_force_n'])
+        if row.get('role_switches') is not None:
+            fam['switches'].append(row['role_switches'])
         if row['class'] == 'success':
             fam['success'] += 1
             if row['sim_time_s'] is not None:
@@ -224,6 +235,11 @@ def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
     for fam in families.values():
         times = fam.pop('sim_times_s')
         forces = fam.pop('forces_n')
+        switches = fam.pop('switches')
+        # how often the lead changed hands in a run (every run with a report): a team that
+        # holds in turn shows here before it shows as a failure
+        fam['role_switches'] = ({'median': statistics.median(switches), 'max': max(switches)}
+                                if switches else None)
         # the range over the runs of each run's peak (every run, failed ones too)
         fam['max_internal_force_n'] = ({'min': min(forces), 'max': max(forces)}
                                        if forces else None)
@@ -294,6 +310,7 @@ def main(argv=None) -> int:
             rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
                          'sim_time_s': report.get('sim_time_s') if report else None,
                          'max_internal_force_n': peak_force(report),
+                         'role_switches': role_switches(report),
                          'reason': report.get('reason') if report else None,
                          'detail': detail})
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
@@ -302,14 +319,16 @@ def main(argv=None) -> int:
             # after every run, so that an interrupted sweep keeps what it measured
             write_summary(out / 'summary.json', mode, sim_params, rows, complete=False)
     summary = write_summary(out / 'summary.json', mode, sim_params, rows, complete=True)
-    print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s} {"peak force N":>13s}  '
-          'failures')
+    print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s} {"peak force N":>13s} '
+          f'{"switches":>9s}  failures')
     ok = True
     for family, fam in summary.items():
         t, f = fam['mission_time_s'], fam['max_internal_force_n']
         force = f'{f["min"]:.0f}-{f["max"]:.0f}' if f else '-'
+        sw = fam['role_switches']
+        switched = f'{sw["median"]:g}/{sw["max"]}' if sw else '-'
         print(f'{family:28s} {fam["success"]:3d}/{fam["runs"]:<3d}  '
-              f'{(t["median"] if t else float("nan")):10.1f} {force:>13s}  '
+              f'{(t["median"] if t else float("nan")):10.1f} {force:>13s} {switched:>9s}  '
               + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items())))
         ok = ok and fam['success_rate'] >= opts.target
     print(f'\nsummary: {out / "summary.json"}')

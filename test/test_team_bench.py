@@ -72,12 +72,22 @@ def test_summary_counts_success_and_lists_failing_seeds():
              'max_internal_force_n': None},
             {'family': 'f', 'seed': 4, 'class': 'delivered+force', 'sim_time_s': 50.0,
              'max_internal_force_n': 101.0}]
+    for row, switches in zip(rows, (0, 3, None, 9)):
+        row['role_switches'] = switches
     fam = bench.summarise(rows)['f']
     assert fam['success'] == 2 and fam['runs'] == 4
     assert fam['failures'] == {'hung': [3], 'delivered+force': [4]}
     assert fam['mission_time_s']['median'] == 20.0          # clean runs only
     assert fam['max_internal_force_n'] == {'min': 12.0, 'max': 101.0}  # every run's peak
+    assert fam['role_switches'] == {'median': 3, 'max': 9}   # every run with a report
     assert bench.summarise(rows[2:3])['f']['max_internal_force_n'] is None
+    assert bench.summarise(rows[2:3])['f']['role_switches'] is None
+
+
+def test_a_runs_role_switches_come_from_its_message_counts():
+    assert bench.role_switches({'messages': {'by_kind': {'role_switch': 4, 'bid': 9}}}) == 4
+    assert bench.role_switches({'messages': {'by_kind': {}}}) == 0
+    assert bench.role_switches(None) is None
 
 
 def test_a_runs_peak_force_is_the_largest_over_its_objects():
