@@ -67,6 +67,8 @@
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
     swing_cos: 0.95             # ... at an angle (cosine below this) it swings the team instead
     swing_check_m: 1.5          # ... where this much of its arc is free, m
+    straddle_check_m: 1.0       # a leader whose next this much of way drags the object across an echo pulls straight out first, m (0: off)
+    straddle_half_width_m: 0.3  # ... checked over a band this wide each side (the partner platform), m
     formation_tau_s: 1.0        # carriers turn with the object's yaw low-passed this much, s
     dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m

@@ -659,11 +659,11 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
     assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
 
 
-def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0)):
+def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0), partners=('robot2',)):
     """Step ``m``, leading bar1 (left end, partner at +x) toward ``goal``; return the outputs."""
     at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0), partners=partners)
     return [m.step(t0 + 0.1 * k, snap(t=t0 + 0.1 * k, pose=pose, objects=[HELD_BAR]), leader)
             for k in range(steps)]
 
@@ -709,6 +709,66 @@ def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
     assert 'swinging' in outs[0].state['reason']
     assert outs[-1].state['progress_ok'] is False and not m.m.swinging
     assert 'back through the partners' in outs[-1].state['reason']
+
+
+def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
+    # the leader (3, 1) leads bar1 (partner at +x, its platform about (5.8, 1)) up toward
+    # (3, 9). A wall at x = 4.6 from y = 1.9 up stands beside the object (0.9 m off its axis):
+    # leading up now would put the wall between the leader and its partner (the object and
+    # the partner's platform, straddle_half_width_m each side, dragged across its end)
+    def lead(*walls, partners=('robot2',), **params):
+        m = machine(carry_plan=False, **params)
+        m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
+        for wall in walls:
+            m.m.echo_map.add(0.9, wall)
+        return m, _leading(m, goal=(3.0, 9.0), partners=partners)[-1]
+
+    beside = _wall(4.6, 1.9, 3.5)
+    m, out = lead()                                     # nothing there: leads up
+    assert out.state['progress_ok'] is True and out.reference.xd_d[1] > 0.05
+    assert out.state['reason'] == 'leading to the goal'
+    m, out = lead(beside)                               # pulls the team straight out first
+    assert out.state['progress_ok'] is True
+    assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 0.02
+    assert 'pulling the team straight out' in out.state['reason']
+    m, out = lead(beside, straddle_check_m=0.0)         # the check off: leads up as before
+    assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
+    m, out = lead(beside, partners=('robot2', 'robot3'))   # three carriers: no check
+    assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
+    m, out = lead(beside, _wall(1.7, 0.2, 2.0))        # no room behind it: leads as before
+    assert out.state['progress_ok'] is True and out.reference.xd_d[1] > 0.05
+    assert out.state['reason'] == 'leading to the goal'
+    m, out = lead(_wall(4.6, 0.4, 3.5))                 # already across the wall: no help here
+    assert out.state['progress_ok'] is True and out.reference.xd_d[1] > 0.05
+    m, out = lead(beside, straddle_half_width_m=0.0)    # a thin band slips past the wall's end
+    assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
+    # with hysteresis: 0.9 m further out (wall 2.5 m ahead of the leader, object 1.6 m) the
+    # way 1 m ahead is clear, 1.5 m ahead it is not: a leader that was pulling out goes on
+    m, _ = lead(beside)
+    here = snap(t=2.0, pose=(2.1, 1.0, 0.0), objects=[HELD_BAR])
+    way, back = np.array([2.1, 9.0]), np.array([1.0, 0.0])
+    assert m.m.straddling
+    assert m._straddle(2.0, here, way, back) == pytest.approx((1.1, 1.0))
+    m.m.straddling = False
+    assert m._straddle(2.0, here, way, back) is None and not m.m.straddling
+    with pytest.raises(ConfigError):
+        ActionSelectionParams(straddle_check_m=-1.0)
+
+
+def test_echo_cells_grown_by_one_cell_close_a_diagonal_wall():
+    # a wall at 45 degrees, one echo per cell: a sampled line could pass between two diagonal
+    # neighbours; the grown cells (occupied) do not let it, the inflated map is not needed
+    from omni_mm.agent.local_map import EchoMap
+    grid = EchoMap((0.0, 0.0, 4.0, 4.0), 0.2, 0.5, 100.0)
+    grid.add(0.0, [(1.0 + 0.2 * k + 0.1, 1.0 + 0.2 * k + 0.1) for k in range(10)])
+    occ = grid.occupied(0.0)
+    assert int(occ.sum()) > 10 and bool(occ[grid.cell((1.1, 1.1))])
+    across = ((1.05, 2.95), (3.05, 0.95))       # through the corner two wall cells share
+    assert grid.line_free(0.0, *across, grid.seen >= 0.0)              # the raw cells: slips
+    assert not grid.line_free(0.0, *across, occ)
+    assert grid.line_free(0.0, (0.3, 3.5), (0.3, 0.3), occ)           # beside it
+    assert not bool(occ[grid.cell((3.6, 0.4))])
+    assert not grid.occupied(200.0).any()                              # forgotten
 
 
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():

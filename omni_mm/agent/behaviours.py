@@ -217,6 +217,16 @@ class ActionSelectionParams:
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
+    straddle_check_m: float = param(1.0, 'a carrying leader whose next stretch of way (this '
+                                    'long) would put a remembered echo between it and the '
+                                    'carrier at the far end (the object would straddle an '
+                                    'obstacle) pulls the team straight away from its partners '
+                                    'first, where there is room (0: no check)', unit='m',
+                                    low=0.0, dynamic=True)
+    straddle_half_width_m: float = param(0.3, 'half the width of the band from a carrying '
+                                         "leader's place to its far partner that must be "
+                                         "free of echoes (the partner platform's radius)",
+                                         unit='m', low=0.0, dynamic=True)
     formation_tau_s: float = param(1.0, "time constant of the low-pass on the object's yaw "
                                    'that a carrier turns its heading with (0: none)', unit='s',
                                    low=0.0, dynamic=True)
@@ -376,6 +386,7 @@ class _Memory:
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     swing_progress: _Progress = field(default_factory=_Progress)   # way·back, swinging
     swinging: bool = False          # ... or swings the team about its far end toward the way
+    straddling: bool = False        # ... or its way would drag the object across an echo
     swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
@@ -451,6 +462,9 @@ def _project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndar
 #: a swinging leader's way must turn by this much (cosine to the partners' side) per
 #: progress_window_s, or the swing stops (BehaviourMachine._swing)
 SWING_MIN_PROGRESS = 0.02
+#: a leader that pulled the team out for the object's sake leads along its way again
+#: only when the way is clear this many times straddle_check_m ahead
+STRADDLE_HYSTERESIS = 1.5
 #: the team phases (of a heartbeat) in which a team stands at or carries its object
 WORKING_STATES = ('grasp', 'transport')
 
@@ -683,7 +697,7 @@ class BehaviourMachine:
             m.carry_offset = None
             m.parked_since_s = None
             m.dock_progress.reset(t)
-        m.carry_stalled = m.carry_backward = m.swinging = False
+        m.carry_stalled = m.carry_backward = m.swinging = m.straddling = False
         m.lead_out, m.lead_out_pending = None, False
         m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
@@ -1427,6 +1441,14 @@ class BehaviourMachine:
                     m.reason = 'the way to the goal goes back through the partners: holding'
                     m.base_ref = pos.copy()
                     return self._track_base(t, percept, pos, 0.0, mode, base_target)
+                # (a pair only: a middle carrier stands beside the object, outside the band)
+                if not docking and back is not None and assignment is not None and \
+                        len(assignment.partners) == 1:
+                    out = self._straddle(t, percept, goal, back)
+                    if out is not None:
+                        return self._track_base(t, percept, out,
+                                                speed * self._speed_ratio(percept), mode,
+                                                base_target)
                 if not m.carry_stalled:
                     m.reason = 'steering the object onto the goal' if docking else \
                         'leading to the goal'
@@ -1497,6 +1519,67 @@ class BehaviourMachine:
                     m.echo_map.line_free(t, a, b, blocked) for a, b in zip(arc[:-1], arc[1:]))):
             return None
         return pos + across * (p.slow_down_m + p.lead_max_m)
+
+    def _straddle(self, t: float, percept: PerceptionSnapshot, goal: np.ndarray,
+                  back: np.ndarray) -> Optional[np.ndarray]:
+        """
+        Return where a leader heads instead of ``goal`` so the object straddles nothing, or None.
+
+        The object and the carrier at its far end trail the leader like a towed trailer. A
+        leader that turns round an obstacle's end before the trailer is clear of it drags the
+        object across the obstacle and its partner into it (leader_blocked: the carrier
+        outside the pen's mouth led round the pen's side while its partner was still inside,
+        the object ended across the side wall and the team pressed against the pen for the
+        rest of the run). So where the band (``straddle_half_width_m`` each side: the
+        partner's platform) from the leader's place ``straddle_check_m`` along its way to the
+        far carrier crosses a remembered echo (the echo cells, not inflated) while the band
+        from where it stands does not, the leader first pulls the team straight away from its
+        partners, along the object, where that place is free and the object stays clear; with
+        no room for that it leads along its way as before. (Holding there instead, the
+        carriers held in turn: leader_blocked seeds 9 and 10 deadlocked, the robot inside the
+        pen finding no room to pull, the other its way back through it.) Once it has pulled,
+        it leads along its way only when the band is clear ``STRADDLE_HYSTERESIS`` times as
+        far ahead.
+        None: the way keeps the object clear, the check is off, or the object already
+        straddles an echo (then nothing here mends it). For a pair of carriers only (the
+        caller): a middle carrier stands beside the object, outside the band, and a team of
+        three pulled back put it against a pillar (three_carrier_object seed 12).
+        """
+        m, p = self.m, self.params
+        was, m.straddling = m.straddling, False
+        if p.straddle_check_m <= 0.0 or m.echo_map is None:
+            return None
+        pos = np.array(percept.pose[:2], dtype=float)
+        step = goal - pos
+        if float(np.linalg.norm(step)) < 1e-6:
+            return None
+        far, _ = self._far_carrier(percept, back)
+        occ = m.echo_map.occupied(t)
+        if not self._band_free(t, pos, far, occ):
+            return None
+        # with hysteresis: once it has pulled out, the way must be clear half as far again
+        # before it leads along it (else it pulled and led by turns, tick by tick)
+        reach = p.straddle_check_m * (STRADDLE_HYSTERESIS if was else 1.0)
+        ahead = pos + _unit(step) * min(float(np.linalg.norm(step)), reach)
+        if self._band_free(t, ahead, far, occ):
+            return None
+        m.straddling = True
+        out = pos - back * p.straddle_check_m
+        blocked = m.echo_map.blocked(t)
+        if self._place_free(out, blocked) and m.echo_map.line_free(t, pos, out, blocked) and \
+                self._band_free(t, out, far, occ):
+            m.reason = 'the way would put an obstacle between the partners: pulling the ' \
+                'team straight out first'
+            return out
+        return None
+
+    def _band_free(self, t: float, a: np.ndarray, b: np.ndarray, occ: np.ndarray) -> bool:
+        """Return whether the band ``straddle_half_width_m`` about a-b crosses no echo cell."""
+        d = b - a
+        n = np.array([-d[1], d[0]])
+        n = _unit(n) * self.params.straddle_half_width_m if n.any() else n
+        return all(self.m.echo_map.line_free(t, a + k * n, b + k * n, occ)
+                   for k in ((0.0,) if not n.any() else (0.0, -1.0, 1.0)))
 
     def _way_to_share(self, pos: np.ndarray, target: np.ndarray
                       ) -> Tuple[Tuple[float, float], ...]:

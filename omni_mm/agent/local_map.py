@@ -30,6 +30,10 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 
+#: a cell and its eight neighbours (EchoMap.occupied)
+NEIGHBOURS = tuple((i, j) for i in (-1, 0, 1) for j in (-1, 0, 1))
+
+
 class EchoMap:
     """Occupancy grid of remembered echoes over a rectangular area."""
 
@@ -149,13 +153,27 @@ class EchoMap:
         """Return whether a world point's cell is in a keep-off zone."""
         return self._zones is not None and bool(self._zones[self.cell(xy)])
 
-    def blocked(self, t: float) -> np.ndarray:
-        """Return the inflated occupancy at time ``t`` (keep-off zones too), bool, (nx, ny)."""
-        occ = self.seen >= t - self.memory_s
+    def _grown(self, occ: np.ndarray, offsets: Sequence[Tuple[int, int]]) -> np.ndarray:
+        """Return ``occ`` shifted by every cell offset and or-ed (a dilation), bool."""
         out = np.zeros_like(occ)
-        for di, dj in self._offsets:
+        for di, dj in offsets:
             src = occ[max(0, -di):self.nx - max(0, di), max(0, -dj):self.ny - max(0, dj)]
             out[max(0, di):self.nx - max(0, -di), max(0, dj):self.ny - max(0, -dj)] |= src
+        return out
+
+    def occupied(self, t: float) -> np.ndarray:
+        """
+        Return the remembered echo cells at time ``t``, grown by one cell, bool, (nx, ny).
+
+        Not inflated and without keep-off zones: what a thin thing (a carried object) must not
+        cross. The one-cell growth closes the gaps between diagonal neighbours of a wall's
+        face, which a sampled line could slip through.
+        """
+        return self._grown(self.seen >= t - self.memory_s, NEIGHBOURS)
+
+    def blocked(self, t: float) -> np.ndarray:
+        """Return the inflated occupancy at time ``t`` (keep-off zones too), bool, (nx, ny)."""
+        out = self._grown(self.seen >= t - self.memory_s, self._offsets)
         if self._zones is not None:
             out |= self._zones
         return out
