@@ -1551,7 +1551,8 @@ class BehaviourMachine:
             return None
         pos = np.array(percept.pose[:2], dtype=float)
         step = goal - pos
-        if float(np.linalg.norm(step)) < 1e-6:
+        length = float(np.linalg.norm(step))
+        if length < 1e-6:
             return None
         far, _ = self._far_carrier(percept, back)
         occ = m.echo_map.occupied(t)
@@ -1560,7 +1561,7 @@ class BehaviourMachine:
         # with hysteresis: once it has pulled out, the way must be clear half as far again
         # before it leads along it (else it pulled and led by turns, tick by tick)
         reach = p.straddle_check_m * (STRADDLE_HYSTERESIS if was else 1.0)
-        ahead = pos + _unit(step) * min(float(np.linalg.norm(step)), reach)
+        ahead = pos + step / length * min(length, reach)
         if self._band_free(t, ahead, far, occ):
             return None
         m.straddling = True
@@ -1576,10 +1577,11 @@ class BehaviourMachine:
     def _band_free(self, t: float, a: np.ndarray, b: np.ndarray, occ: np.ndarray) -> bool:
         """Return whether the band ``straddle_half_width_m`` about a-b crosses no echo cell."""
         d = b - a
-        n = np.array([-d[1], d[0]])
-        n = _unit(n) * self.params.straddle_half_width_m if n.any() else n
+        if not d.any():
+            return self.m.echo_map.line_free(t, a, b, occ)
+        n = _unit(np.array([-d[1], d[0]])) * self.params.straddle_half_width_m
         return all(self.m.echo_map.line_free(t, a + k * n, b + k * n, occ)
-                   for k in ((0.0,) if not n.any() else (0.0, -1.0, 1.0)))
+                   for k in (0.0, -1.0, 1.0))
 
     def _way_to_share(self, pos: np.ndarray, target: np.ndarray
                       ) -> Tuple[Tuple[float, float], ...]:
