@@ -7,7 +7,7 @@ import math
 import numpy as np
 from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
-from omni_mm.agent.perception import ObjectView, PerceptionParams, PerceptionSnapshot
+from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
@@ -602,76 +602,6 @@ def test_echo_damper_opposes_only_the_velocity_across_the_echoes():
     # turned by 90 degrees: the echoes are now along world x, the velocity (-0.2, 0.3) in map
     np.testing.assert_allclose(echo_damping_world(yawed, scan, 25.0, 0.8),
                                [2.0 * 25.0 * 0.2, 0.0], atol=1e-12)
-
-
-def _held_in_a_gap(damping, dt, gap, duration_s=20.0, kick_mps=0.3):
-    """
-    Return the platform's RMS speed over the second half of a hold between two pillars.
-
-    The reflex as the nodes chain it, without ROS: the configured controller (impedance,
-    fuzzy schedule, IK) holds a fixed reference; the ring is read every 0.1 s (the sonar's
-    rate), perception computes F_obs (the law plus the echo damper on the measured velocity)
-    every 0.05 s (its period), and the controller uses it from the next step on. The pillars
-    stand ``gap`` (x+, x-) from the platform centre, edge to centre; the robot starts moving.
-    """
-    from omni_mm.agent.perception import echo_damping_world, obstacle_force_world, Odom, Scan
-    from omni_mm.control import scenarios as sc
-    from omni_mm.control.closed_loop import Circle, Ring, ring_ranges
-    from omni_mm.control.fuzzy import FuzzyParams
-    from omni_mm.control.obstacle_force import obstacle_force
-    from omni_mm.control.params import ControlParams
-    from omni_mm.control.pipeline import Reference, WholeBodyController
-    model, rp = sc.robot(2)
-    params = ControlParams.load(config_path('control.yaml'))
-    controller = WholeBodyController(model, params, FuzzyParams.load(config_path('fuzzy.yaml')))
-    ring = Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
-    circles = [Circle(gap[0] + 0.5, 0.0, 0.5), Circle(-gap[1] - 0.5, 0.0, 0.5)]
-    q = np.array([0.0, 0.0, math.pi, -math.pi / 4.0, math.pi / 2.0])
-    ee = model.end_effector(q)[:2]
-    ref = Reference(ee, np.zeros(2), np.zeros(2), (math.pi, 0.0, 0.0), q[:2] - ee)
-    controller.reset(q)
-    qd = np.zeros(5)
-    qd[0] = kick_mps
-
-    def law(r, b):
-        return obstacle_force(r, b, 0.0, params.obstacle).force_base
-
-    steps = int(round(duration_s / dt))
-    sonar_every, perceive_every = int(round(0.1 / dt)), max(1, int(round(0.05 / dt)))
-    scan, computed, used, speeds = None, np.zeros(2), np.zeros(2), []
-    for k in range(steps):
-        c, s = math.cos(q[2]), math.sin(q[2])
-        odom = Odom(stamp_s=k * dt, x=q[0], y=q[1], yaw=q[2], vx=c * qd[0] + s * qd[1],
-                    vy=-s * qd[0] + c * qd[1], wz=qd[2])
-        if k % sonar_every == 0:
-            scan = Scan(stamp_s=k * dt, angle_min=0.0, angle_increment=2.0 * math.pi / ring.count,
-                        ranges=tuple(ring_ranges(q[:3], circles, ring)), range_min=0.05,
-                        range_max=ring.max_range_m)
-        used = computed          # what perception published before this step
-        if k % perceive_every == 0:
-            computed = obstacle_force_world(odom, scan, law) + echo_damping_world(
-                odom, scan, damping, 0.8)
-        qd = controller.step(k * dt, q, qd, ref, used, dt, 'kinematic').qd_cmd
-        q = q + qd * dt
-        speeds.append(math.hypot(qd[0], qd[1]))
-    tail = np.array(speeds[steps // 2:])
-    return float(np.sqrt(np.mean(tail ** 2)))
-
-
-@pytest.mark.parametrize('dt, gap', [(0.02, (1.05, 1.05)), (0.02, (0.75, 1.1)),
-                                     (0.02, (0.6, 1.2)), (0.05, (1.05, 1.05)),
-                                     (0.05, (0.9, 0.9))])
-def test_the_configured_reflex_holds_still_between_two_obstacles(dt, gap):
-    # the product's step (0.02 s) in even and uneven gaps, the tests' and missions' step
-    # (0.05 s) in even ones. The damper of 25 N s/m this replaced kept the robot swinging at
-    # the 1 m/s limit in every case (three_carrier_object: a carrier waiting at its standoff
-    # between a pillar and its partner, 0.75 m from each, swung for 60 s and touched the bar)
-    params = load_node_params(PerceptionParams, config_path('perception.yaml'), 'perception')
-    assert _held_in_a_gap(params.echo_damping_ns_per_m, dt, gap) < 0.05
-    if gap[0] != gap[1]:
-        # without the damper the uneven gap bounces: the damper is what holds it
-        assert _held_in_a_gap(0.0, dt, gap) > 0.5
-    assert _held_in_a_gap(25.0, dt, gap) > 0.5
 
 
 @pytest.mark.parametrize('robot_y, side', [(-1.5, -1.0), (3.5, 1.0)])

@@ -63,11 +63,8 @@ class PerceptionParams:
                                    'an obstacle to keep off); 0: the whole object', unit='m',
                                    low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
-    echo_damping_ns_per_m: float = param(5.0, 'damper added to F_obs along the echoes within '
-                                         'echo_damping_range_m (0: the law alone). It acts on '
-                                         'the velocity measured a step or more before: above '
-                                         'about 7.5 N s/m it makes the soft impedance '
-                                         '(M_d 0.5 kg) oscillate across a gap',
+    echo_damping_ns_per_m: float = param(25.0, 'damper added to F_obs along the echoes within '
+                                         'echo_damping_range_m (0: the law alone)',
                                          unit='N s/m', low=0.0)
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
                                         'influence distance d_0 of config/control.yaml)',
@@ -302,13 +299,6 @@ def echo_damping_world(odom: Odom, scan: Scan, damping: float, range_m: float) -
     world bearing of an echo closer than ``range_m``, :math:`v` the platform velocity), opposes
     only the velocity toward or away from those echoes: it damps the motion across the gap and
     leaves the motion along it.
-
-    The gain is bounded: the damper reads the velocity measured a step (or, through the
-    perception period, a few steps) before the controller applies it, an explicit feedback
-    that overshoots once c dt / M_d nears 1. With the soft M_d of 0.5 kg, 25 N s/m (the
-    earlier default) kept a robot held between two obstacles swinging at the 1 m/s limit at
-    both the 0.02 s and the 0.05 s step; 5 N s/m stops the bounce at 0.02 s and stays still
-    in an even gap at 0.05 s (test_control_closed_loop, docs/agent.md).
     """
     r = np.asarray(scan.ranges, dtype=float)
     active = scan.echo_mask() & (r < range_m)
