@@ -604,6 +604,23 @@ def test_echo_damper_opposes_only_the_velocity_across_the_echoes():
                                [2.0 * 25.0 * 0.2, 0.0], atol=1e-12)
 
 
+def test_the_gap_hold_benchmark_rests_out_of_reach_swings_within_and_rejects_bad_steps():
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        'bench_reflex_gap', Path(__file__).resolve().parent.parent / 'bench' /
+        'bench_reflex_gap.py')
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    # pillars 3 m away: no echo within the damper's range or the law's, the kick dies out
+    assert bench.held_in_a_gap(25.0, 0.05, (3.0, 3.0), duration_s=6.0) < 1e-3
+    # within reach, with the configured damper, the same kick keeps it swinging (what the
+    # benchmark measures, docs/agent.md): the function does see the pillars
+    assert bench.held_in_a_gap(25.0, 0.05, (1.05, 1.05), duration_s=6.0) > 0.5
+    with pytest.raises(ValueError, match='dt'):
+        bench.held_in_a_gap(5.0, 0.0, (1.0, 1.0))
+
+
 @pytest.mark.parametrize('robot_y, side', [(-1.5, -1.0), (3.5, 1.0)])
 def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side(robot_y, side):
     # a three-carrier bar along x: ends (4.2, 1) and (5.8, 1), middle (5, 1); the standoff of
