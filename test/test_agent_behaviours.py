@@ -614,8 +614,8 @@ def test_the_gap_hold_benchmark_rests_out_of_reach_swings_within_and_rejects_bad
     spec.loader.exec_module(bench)
     # pillars 3 m away: no echo within the damper's range or the law's, the kick dies out
     assert bench.held_in_a_gap(25.0, 0.05, (3.0, 3.0), duration_s=6.0) < 1e-3
-    # within reach, with the configured damper, the same kick keeps it swinging (what the
-    # benchmark measures, docs/agent.md): the function does see the pillars
+    # within reach the same kick keeps it swinging: a damper of 25 N s/m read a step late
+    # overshoots the soft impedance (what the benchmark measures, docs/agent.md)
     assert bench.held_in_a_gap(25.0, 0.05, (1.05, 1.05), duration_s=6.0) > 0.5
     with pytest.raises(ValueError, match='dt'):
         bench.held_in_a_gap(5.0, 0.0, (1.0, 1.0))
