@@ -4,16 +4,18 @@ How still the reflex holds a robot between two obstacles, by echo damper gain an
 
 The chain of the nodes without ROS: the configured controller (impedance, fuzzy schedule, IK;
 ``config/control.yaml``, ``config/fuzzy.yaml``) holds a fixed reference; the ring is read every
-0.1 s (the sonar's rate); perception's F_obs (the force law plus the echo damper
-``echo_damping_world`` on the measured velocity) is computed every 0.05 s (its period) and used
-by the controller from the next step on. Two pillars stand ``gap`` (x+, x-) from the platform
+0.1 s (the sonar's rate); perception's F_obs and echo damper matrix D
+(``echo_damping_matrix``) are computed every 0.05 s (its period) and used by the controller
+from the next step on, D integrated with the impedance filter (``step_damped``). The
+baseline, in the same run: the damper as it was before, a force -D v on the measured
+velocity added to F_obs (``--explicit``). Two pillars stand ``gap`` (x+, x-) from the platform
 centre (centre to edge); the robot starts at 0.3 m/s. The number is the platform's RMS speed
 over the second half of 20 s, m/s: 0 is a robot that came to rest, about 1 one that swings
 across the gap at the speed limit.
 
 Run: ``.venv/bin/python bench/bench_reflex_gap.py [--gains 0,5,25] [--steps 0.02,0.05]``.
-The row of the configured gain (``config/perception.yaml``) is marked. No timing: the loop is
-deterministic, so one run is the measurement.
+The rows of the configured gain (``config/perception.yaml``) are marked. No timing: the loop
+is deterministic, so one run is the measurement.
 """
 
 import argparse
@@ -23,7 +25,7 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.perception import (echo_damping_world, obstacle_force_world, Odom,
+from omni_mm.agent.perception import (echo_damping_matrix, obstacle_force_world, Odom,
                                       PerceptionParams, Scan)
 from omni_mm.control import scenarios as sc
 from omni_mm.control.closed_loop import Circle, Ring, ring_ranges
@@ -40,8 +42,13 @@ GAPS = ((1.05, 1.05), (0.9, 0.9), (0.75, 1.1), (0.6, 1.2))
 
 def held_in_a_gap(damping: float, dt: float, gap: Tuple[float, float],
                   duration_s: float = 20.0, kick_mps: float = 0.3,
-                  damping_range_m: float = 0.8) -> float:
-    """Return the platform's RMS speed over the second half of the hold, m/s."""
+                  damping_range_m: float = 0.8, explicit: bool = False) -> float:
+    """
+    Return the platform's RMS speed over the second half of the hold, m/s.
+
+    :param explicit: the damper as a force on the measured velocity added to F_obs (before)
+        instead of the matrix the impedance filter integrates (now)
+    """
     if not dt > 0.0 or duration_s < 2.0 * dt:
         raise ValueError(f'dt {dt!r} and duration_s {duration_s!r}: need 0 < 2 dt <= duration')
     model, rp = sc.robot(2)
@@ -62,7 +69,7 @@ def held_in_a_gap(damping: float, dt: float, gap: Tuple[float, float],
     steps = int(round(duration_s / dt))
     sonar_every = max(1, int(round(0.1 / dt)))
     perceive_every = max(1, int(round(0.05 / dt)))
-    scan, computed, speeds = None, np.zeros(2), []
+    scan, computed, speeds = None, (np.zeros(2), None), []
     for k in range(steps):
         c, s = math.cos(q[2]), math.sin(q[2])
         odom = Odom(stamp_s=k * dt, x=q[0], y=q[1], yaw=q[2], vx=c * qd[0] + s * qd[1],
@@ -74,9 +81,15 @@ def held_in_a_gap(damping: float, dt: float, gap: Tuple[float, float],
                         range_max=ring.max_range_m)
         used = computed          # what perception published before this step
         if k % perceive_every == 0:
-            computed = obstacle_force_world(odom, scan, law) + echo_damping_world(
-                odom, scan, damping, damping_range_m)
-        qd = controller.step(k * dt, q, qd, ref, used, dt, 'kinematic').qd_cmd
+            d = echo_damping_matrix(odom, scan, damping, damping_range_m)
+            f = obstacle_force_world(odom, scan, law)
+            if explicit:
+                v = np.array([c * odom.vx - s * odom.vy, s * odom.vx + c * odom.vy])
+                computed = (f - d @ v, None)
+            else:
+                computed = (f, d)
+        qd = controller.step(k * dt, q, qd, ref, used[0], dt, 'kinematic',
+                             echo_damping=used[1]).qd_cmd
         q = q + qd * dt
         speeds.append(math.hypot(qd[0], qd[1]))
     tail = np.array(speeds[steps // 2:])
@@ -98,12 +111,17 @@ def main(argv=None) -> int:
     configured = load_node_params(PerceptionParams, config_path('perception.yaml'),
                                   'perception')
     print('RMS platform speed over the last 10 s of a 20 s hold between two pillars, m/s')
-    print(f'{"step s":>7} {"gain N s/m":>11}  ' + '  '.join(f'{a:.2f}/{b:.2f}' for a, b in GAPS))
+    print(f'{"step s":>7} {"gain N s/m":>11} {"damper":>9}  '
+          + '  '.join(f'{a:.2f}/{b:.2f}' for a, b in GAPS))
     for dt in args.steps:
         for c in args.gains:
-            mark = '  <- configured' if c == configured.echo_damping_ns_per_m else ''
-            row = '  '.join(f'{held_in_a_gap(c, dt, g):9.2f}' for g in GAPS)
-            print(f'{dt:7.2f} {c:11.1f}  {row}{mark}', flush=True)
+            for explicit in (False, True):
+                mark = '  <- configured' if c == configured.echo_damping_ns_per_m and \
+                    not explicit else ''
+                row = '  '.join(f'{held_in_a_gap(c, dt, g, explicit=explicit):9.2f}'
+                                for g in GAPS)
+                kind = 'force' if explicit else 'filter'
+                print(f'{dt:7.2f} {c:11.1f} {kind:>9}  {row}{mark}', flush=True)
     return 0
 
 

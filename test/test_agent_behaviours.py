@@ -7,7 +7,7 @@ import math
 import numpy as np
 from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
-from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
+from omni_mm.agent.perception import ObjectView, PerceptionParams, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
 from omni_mm.io import payloads
 from omni_mm.params import ConfigError, load_node_params
@@ -586,25 +586,27 @@ def test_speed_drops_near_echoes_but_not_to_zero():
 
 
 def test_echo_damper_opposes_only_the_velocity_across_the_echoes():
-    from omni_mm.agent.perception import echo_damping_world, Odom, Scan
+    from omni_mm.agent.perception import echo_damping_matrix, Odom, Scan
     # echoes left and right (bearings +-90 deg) at 0.5 m; the platform moves diagonally
     ranges = [math.inf] * 16
     ranges[4] = ranges[12] = 0.5
     scan = Scan(stamp_s=0.0, angle_min=0.0, angle_increment=2.0 * math.pi / 16,
                 ranges=tuple(ranges), range_min=0.05, range_max=3.0)
     odom = Odom(stamp_s=0.0, x=0.0, y=0.0, yaw=0.0, vx=0.3, vy=0.2, wz=0.0)
-    f = echo_damping_world(odom, scan, 25.0, 0.8)
-    np.testing.assert_allclose(f, [0.0, -2.0 * 25.0 * 0.2], atol=1e-12)
+    d = echo_damping_matrix(odom, scan, 25.0, 0.8)
+    np.testing.assert_allclose(d, d.T)
+    np.testing.assert_allclose(-d @ [0.3, 0.2], [0.0, -2.0 * 25.0 * 0.2], atol=1e-12)
     far = Scan(**{**scan.__dict__, 'ranges': tuple(1.0 if math.isfinite(r) else r
                                                    for r in ranges)})
-    np.testing.assert_allclose(echo_damping_world(odom, far, 25.0, 0.8), [0.0, 0.0])
+    np.testing.assert_allclose(echo_damping_matrix(odom, far, 25.0, 0.8), np.zeros((2, 2)))
+    np.testing.assert_allclose(echo_damping_matrix(odom, scan, 0.0, 0.8), np.zeros((2, 2)))
     yawed = Odom(stamp_s=0.0, x=0.0, y=0.0, yaw=math.pi / 2.0, vx=0.3, vy=0.2, wz=0.0)
     # turned by 90 degrees: the echoes are now along world x, the velocity (-0.2, 0.3) in map
-    np.testing.assert_allclose(echo_damping_world(yawed, scan, 25.0, 0.8),
+    np.testing.assert_allclose(-echo_damping_matrix(yawed, scan, 25.0, 0.8) @ [-0.2, 0.3],
                                [2.0 * 25.0 * 0.2, 0.0], atol=1e-12)
 
 
-def test_the_gap_hold_benchmark_rests_out_of_reach_swings_within_and_rejects_bad_steps():
+def _gap_bench():
     import importlib.util
     from pathlib import Path
     spec = importlib.util.spec_from_file_location(
@@ -612,11 +614,32 @@ def test_the_gap_hold_benchmark_rests_out_of_reach_swings_within_and_rejects_bad
         'bench_reflex_gap.py')
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
+    return bench
+
+
+@pytest.mark.parametrize('dt, gap', [(0.02, (0.9, 0.9)), (0.02, (0.6, 1.2)),
+                                     (0.05, (1.05, 1.05)), (0.05, (0.75, 1.1))])
+def test_the_configured_reflex_holds_still_between_two_obstacles(dt, gap):
+    # the nodes' chain without ROS (bench/bench_reflex_gap.py): the echo damper integrated by
+    # the impedance filter holds the robot still at the product's step (0.02 s) and the
+    # missions' (0.05 s), in even and uneven gaps. Added to F_obs as a force on the measured
+    # velocity (as before) it swung across the gap at the 1 m/s limit in each of these
+    # (three_carrier_object seed 9: a carrier waiting at its standoff between a pillar and its
+    # partner swung for 60 s and touched the bar)
+    bench = _gap_bench()
+    c = load_node_params(PerceptionParams, config_path('perception.yaml'),
+                         'perception').echo_damping_ns_per_m
+    assert c > 0.0
+    assert bench.held_in_a_gap(c, dt, gap, duration_s=10.0) < 0.02
+    assert bench.held_in_a_gap(c, dt, gap, duration_s=10.0, explicit=True) > 0.5
+
+
+def test_the_gap_hold_benchmark_rests_out_of_reach_and_rejects_bad_steps():
+    bench = _gap_bench()
     # pillars 3 m away: no echo within the damper's range or the law's, the kick dies out
-    assert bench.held_in_a_gap(25.0, 0.05, (3.0, 3.0), duration_s=6.0) < 1e-3
-    # within reach the same kick keeps it swinging: a damper of 25 N s/m read a step late
-    # overshoots the soft impedance (what the benchmark measures, docs/agent.md)
-    assert bench.held_in_a_gap(25.0, 0.05, (1.05, 1.05), duration_s=6.0) > 0.5
+    for explicit in (False, True):
+        assert bench.held_in_a_gap(25.0, 0.05, (3.0, 3.0), duration_s=6.0,
+                                   explicit=explicit) < 1e-3
     with pytest.raises(ValueError, match='dt'):
         bench.held_in_a_gap(5.0, 0.0, (1.0, 1.0))
 

@@ -8,6 +8,7 @@ from builtin_interfaces.msg import Time
 from conftest import spin_until
 from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from omni_mm.agent.perception import Joints, Odom, perceive, PerceptionParams, ReactionStore
 from omni_mm.io import payloads
 import pytest
@@ -15,7 +16,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import Bool, String
+from std_msgs.msg import Bool, Float64MultiArray, String
 
 pytestmark = pytest.mark.ros
 
@@ -92,6 +93,20 @@ def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, 
     pub_js.publish(_joints(10.06))
     assert spin_until(executor, lambda: len(cmds.msgs) == 4 and len(twists.msgs) == 4, 5.0)
     assert twists.msgs[-1].linear.x == 0.0 and list(cmds.msgs[-1].velocity) == [0.0, 0.0]
+    # a malformed echo damper (not a 2x2 matrix, NaN, feeding energy in) is dropped, counted
+    # and named; the node keeps answering with the last good one
+    pub_stop.publish(Bool(data=False))
+    assert spin_until(executor, lambda: not node.e_stop, 5.0)
+    pub_damping = peer.create_publisher(Float64MultiArray, f'{NS}/obstacle_damping', 10)
+    assert spin_until(executor, lambda: pub_damping.get_subscription_count() > 0, 5.0)
+    for data in ([1.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 1.0], [-5.0, 0.0, 0.0, 1.0],
+                 [25.0, 0.0, 0.0, 0.0]):
+        pub_damping.publish(Float64MultiArray(data=data))
+    assert spin_until(executor, lambda: node.dropped.get('obstacle_damping', 0) == 3
+                      and node.echo_damping[0][0, 0] == 25.0, 5.0)
+    pub_odom.publish(_odom(10.08))
+    pub_js.publish(_joints(10.08))
+    assert spin_until(executor, lambda: len(cmds.msgs) == 5, 5.0)
     # run-time parameters are validated
     bad = node.set_parameters([Parameter('impedance_mass_kg', value=-1.0)])[0]
     assert not bad.successful and 'impedance_mass_kg' in bad.reason
@@ -106,6 +121,7 @@ def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
     executor.add_node(node)
     executor.add_node(peer)
     forces = Collect(peer, Vector3Stamped, f'{NS}/obstacle_force')
+    dampers = Collect(peer, Float64MultiArray, f'{NS}/obstacle_damping')
     percepts = Collect(peer, String, f'{NS}/perception')
     pubs = {name: peer.create_publisher(cls, f'{NS}/{name}', 10) for name, cls in
             (('odom', Odometry), ('joint_states', JointState), ('sonar', LaserScan))}
@@ -131,6 +147,11 @@ def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
     assert data['robot'] == 'robot1' and data['ok']
     assert abs(forces.msgs[-1].vector.y) < 1e-9 and forces.msgs[-1].header.frame_id == 'map'
     assert data['closest_range_m'] == pytest.approx(0.3)
+    # the echo damper along the echo's axis (x), for the impedance filter, N s/m
+    assert spin_until(executor, lambda: bool(dampers.msgs), 5.0)
+    c = node.params.echo_damping_ns_per_m
+    np.testing.assert_allclose(list(dampers.msgs[-1].data), [c, 0.0, 0.0, 0.0], atol=1e-9)
+    assert [d.size for d in dampers.msgs[-1].layout.dim] == [2, 2]
 
 
 def _percept_payload(t: float):

@@ -125,6 +125,74 @@ def test_critically_damped_filter_does_not_overshoot_and_offset_is_bounded():
     assert np.linalg.norm(e) <= 0.5 + 1e-12
 
 
+def _echo_damper(c, bearings):
+    u = np.array([[math.cos(b), math.sin(b)] for b in bearings])
+    return c * (u.T @ u)
+
+
+def test_damped_step_without_a_damper_is_the_backward_euler_step():
+    damped = ImpedanceFilter(0.5, 3.2, 5.0, method='exact')
+    implicit = ImpedanceFilter(0.5, 3.2, 5.0, method='implicit')
+    for f in ([4.0, -2.0], [0.0, 1.0], [-3.0, 0.5]):
+        a = damped.step_damped(f, 0.05, np.zeros((2, 2)), [0.0, 0.0])
+        b = implicit.step(f, 0.05)
+        for x, y in zip(a, b):
+            np.testing.assert_allclose(x, y, atol=1e-12)
+
+
+@pytest.mark.parametrize('c', [5.0, 25.0, 1e4])
+def test_damped_step_dissipates_along_the_echoes_and_leaves_the_motion_across(c):
+    # the discrete energy 1/2 M |e'|^2 + 1/2 K |e|^2 never grows (backward Euler with B, D >= 0)
+    # for any D dt / M (the explicit damper, a force on the velocity a step late, overshoots
+    # once D dt / M nears 1: 2.5 here at 25 N s/m)
+    m, k, dt = 0.5, 5.0, 0.05
+    filt = ImpedanceFilter(m, 0.0, k)
+    free = ImpedanceFilter(m, 0.0, k, method='implicit')
+    for f in (filt, free):
+        f.reset([0.2, -0.1], [0.8, 0.6])
+    d = _echo_damper(c, [0.0, math.pi])              # echoes ahead and behind, along x
+    energy = 0.5 * m * filt.ed @ filt.ed + 0.5 * k * filt.e @ filt.e
+    for step in range(100):
+        a = filt.step_damped([0.0, 0.0], dt, d, [0.0, 0.0])
+        b = free.step([0.0, 0.0], dt)
+        new = 0.5 * m * filt.ed @ filt.ed + 0.5 * k * filt.e @ filt.e
+        assert new <= energy + 1e-12
+        energy = new
+        if step == 0:       # along the echoes it brakes at once
+            assert 0.0 <= a[1][0] < b[1][0]
+        # across the echoes (y) the damper does nothing: the undamped backward-Euler step
+        assert a[0][1] == pytest.approx(b[0][1], abs=1e-12)
+        assert a[1][1] == pytest.approx(b[1][1], abs=1e-12)
+
+
+def test_damped_step_brakes_the_desired_motion_toward_an_echo():
+    # at rest on the desired path, the path moving at 0.4 m/s toward an echo ahead (x): the
+    # deviation's rate opposes it along x (it brakes the reference), and is zero along y
+    filt = ImpedanceFilter(0.5, 3.2, 5.0)
+    e, ed, _ = filt.step_damped([0.0, 0.0], 0.05, _echo_damper(25.0, [0.0]), [0.4, 0.3])
+    assert -0.4 < ed[0] < 0.0 and e[0] < 0.0
+    assert ed[1] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match='damping'):
+        filt.step_damped([0.0, 0.0], 0.05, [[1.0, 0.0]], [0.0, 0.0])
+    with pytest.raises(ValueError, match='dt'):
+        filt.step_damped([0.0, 0.0], 0.0, np.zeros((2, 2)), [0.0, 0.0])
+
+
+def test_damped_step_in_the_path_frame_keeps_each_axis_its_impedance():
+    # path along x: tangent (M 1, B 6.3, K 40), normal the scheduled (0.5, 3.2, 5); without a
+    # damper each axis is that axis' backward-Euler step
+    filt = ImpedanceFilter(0.5, 3.2, 5.0)
+    tangent = ImpedanceFilter(1.0, 6.3, 40.0, method='implicit')
+    normal = ImpedanceFilter(0.5, 3.2, 5.0, method='implicit')
+    for _ in range(20):
+        e, ed, _ = filt.step_damped([2.0, -3.0], 0.05, np.zeros((2, 2)), [0.3, 0.0],
+                                    tangent=[1.0, 0.0], tangent_impedance=(1.0, 6.3, 40.0))
+        et, _, _ = tangent.step([2.0, 2.0], 0.05)
+        en, _, _ = normal.step([-3.0, -3.0], 0.05)
+        assert e[0] == pytest.approx(et[0], abs=1e-12)
+        assert e[1] == pytest.approx(en[0], abs=1e-12)
+
+
 # ----------------------------------------------------------------------------- obstacle force
 def test_force_points_away_from_the_echo_and_rotates_into_the_world():
     p = ObstacleForceParams(law='linear', influence_m=1.0, spring_n_per_m=10.0)

@@ -7,8 +7,8 @@ The thesis' *perception* module samples position, velocity and sensors at a fixe
 :class:`ReactionStore` keeps the latest sample of every input with its stamp and tells which
 inputs are stale; :func:`perceive` turns one sampling instant into a :class:`PerceptionSnapshot`:
 the pose, the end effector, the sonar echoes and the obstacle force F_obs in the world frame
-(through an injected force law, the control library's in the node, plus an echo damper, see
-:func:`echo_damping_world`), a polar obstacle picture
+(through an injected force law, the control library's in the node) and the echo damper's
+matrix (:func:`echo_damping_matrix`), a polar obstacle picture
 (minimum range per world-frame sector, free or not), and the objects seen with their ends.
 
 Pure Python + numpy: time is an argument, no ROS import, no logging.
@@ -63,9 +63,10 @@ class PerceptionParams:
                                    'an obstacle to keep off); 0: the whole object', unit='m',
                                    low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
-    echo_damping_ns_per_m: float = param(25.0, 'damper added to F_obs along the echoes within '
-                                         'echo_damping_range_m (0: the law alone)',
-                                         unit='N s/m', low=0.0)
+    echo_damping_ns_per_m: float = param(25.0, 'damper along the echoes within '
+                                         'echo_damping_range_m, published as a matrix on '
+                                         'obstacle_damping for the impedance filter to '
+                                         'integrate (0: none)', unit='N s/m', low=0.0)
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
                                         'influence distance d_0 of config/control.yaml)',
                                         unit='m', low=0.0)
@@ -288,26 +289,30 @@ def obstacle_force_world(odom: Odom, scan: Scan, law: ForceLaw) -> np.ndarray:
     return rotation(odom.yaw) @ f_base
 
 
-def echo_damping_world(odom: Odom, scan: Scan, damping: float, range_m: float) -> np.ndarray:
+def echo_damping_matrix(odom: Odom, scan: Scan, damping: float, range_m: float) -> np.ndarray:
     r"""
-    Return the echo damper's force in the world frame, N, shape (2,).
+    Return the echo damper D = c \sum_k u_k u_k^T, (2, 2), world frame, N s/m.
 
     The repulsion is a spring on each echo; with the soft (fuzzy-scheduled) impedance, a
     robot between two obstacles is a light mass between two stiff springs with the damping
     chosen for the impedance alone: it oscillates across the gap (worse with the sonar's
-    delay). A damper on the same echoes, :math:`F_d = -c \sum_k u_k u_k^T v` (:math:`u_k` the
-    world bearing of an echo closer than ``range_m``, :math:`v` the platform velocity), opposes
-    only the velocity toward or away from those echoes: it damps the motion across the gap and
-    leaves the motion along it.
+    delay). The damper on the same echoes (:math:`u_k` the world bearing of an echo closer than
+    ``range_m``) opposes only the motion toward or away from them: it damps the motion across
+    the gap and leaves the motion along it. It is published as a matrix (``obstacle_damping``)
+    for impedance_control's filter to integrate with the deviation
+    (:meth:`omni_mm.control.impedance.ImpedanceFilter.step_damped`), not added to F_obs as a
+    force: a force -D v on the velocity measured before reaches the controller a step or more
+    late, an explicit feedback that overshoots once D dt / M_d nears 1; at 25 N s/m and the
+    soft M_d of 0.5 kg it swung a robot held between two pillars across the gap at the 1 m/s
+    limit at both the 0.02 s and the 0.05 s step (bench/bench_reflex_gap.py).
     """
     r = np.asarray(scan.ranges, dtype=float)
     active = scan.echo_mask() & (r < range_m)
     if damping <= 0.0 or not active.any():
-        return np.zeros(2)
+        return np.zeros((2, 2))
     b = scan.bearings()[active] + odom.yaw
     u = np.column_stack([np.cos(b), np.sin(b)])
-    v = rotation(odom.yaw) @ np.array([odom.vx, odom.vy])
-    return -damping * (u.T @ (u @ v))
+    return damping * (u.T @ u)
 
 
 def sector_picture(odom: Odom, scan: Scan, sectors: int,
@@ -408,6 +413,9 @@ class PerceptionSnapshot:
     echoes: Tuple[Tuple[float, float], ...] = ()
     #: each sensor's axis seen free, (x0, y0, x1, y1) in the world (:func:`free_rays_world`)
     free_rays: Tuple[Tuple[float, float, float, float], ...] = ()
+    #: the echo damper D (:func:`echo_damping_matrix`) as (D_xx, D_xy, D_yy), N s/m: published
+    #: on ``obstacle_damping`` for the impedance filter, not part of the JSON payload
+    echo_damping: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def to_payload(self) -> Dict[str, Any]:
         """Return the JSON-ready ``perception`` payload (msg_schemas/perception.schema.json)."""
@@ -513,6 +521,7 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     if ee_of is not None and odom is not None and joints is not None:
         ee = tuple(float(v) for v in ee_of(np.array(pose + q_arm, dtype=float))[:2])
     f_obs = (0.0, 0.0)
+    echo_damping = (0.0, 0.0, 0.0)
     closest, closest_bearing = None, None
     sector_ranges = tuple([math.inf] * p.sectors)
     vfh: Tuple[float, ...] = ()
@@ -525,9 +534,10 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
                             p.approach_mask_m or None)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
-            force = obstacle_force_world(odom, scan, law) + echo_damping_world(
-                odom, scan, p.echo_damping_ns_per_m, p.echo_damping_range_m)
-            f_obs = tuple(float(v) for v in force)
+            f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
+            damper = echo_damping_matrix(odom, scan, p.echo_damping_ns_per_m,
+                                         p.echo_damping_range_m)
+            echo_damping = (float(damper[0, 0]), float(damper[0, 1]), float(damper[1, 1]))
         sector_ranges = tuple(sector_picture(odom, scan, p.sectors, ring_radius_m))
         echoes = tuple((float(e[0]), float(e[1]))
                        for e in echoes_world(odom, scan, ring_radius_m))
@@ -551,7 +561,8 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
     ok = odom is not None and joints is not None and not ({'odom', 'joint_states'} & set(stale))
     return PerceptionSnapshot(
         stamp_s=now_s, robot=robot, ok=ok, stale=tuple(stale), ages=ages, pose=pose,
-        twist=twist, q_arm=q_arm, qd_arm=qd_arm, ee=ee, f_obs=f_obs, closest_range_m=closest,
+        twist=twist, q_arm=q_arm, qd_arm=qd_arm, ee=ee, f_obs=f_obs, echo_damping=echo_damping,
+        closest_range_m=closest,
         closest_bearing_rad=closest_bearing, sector_ranges=sector_ranges,
         free_range_m=p.free_range_m, objects=tuple(objects), vfh=vfh,
         echoes=echoes, free_rays=free_rays)

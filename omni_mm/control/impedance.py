@@ -9,12 +9,13 @@ every axis). Each step holds F constant over dt (zero-order hold) and advances t
 either exactly (matrix exponential of the 2x2 system, any dt) or by backward Euler
 (unconditionally stable, also for K_d = 0). The impedance may change from step to step (fuzzy
 scheduling); the deviation stays continuous. :meth:`ImpedanceFilter.step_path_frame` gives the
-tangent and the normal of the path their own impedance (anisotropic scheduling, chapter V).
+tangent and the normal of the path their own impedance (anisotropic scheduling, chapter V);
+:meth:`ImpedanceFilter.step_damped` adds the echo damper, integrated with the deviation.
 """
 
 import cmath
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -203,6 +204,54 @@ class ImpedanceFilter:
         ed = p10 * self.e + p11 * self.ed + gamma[1] * force
         self.e, self.ed = self._bound(e, ed)
         self.edd = (force - self.damping * ed - self.stiffness * e) / self.mass
+        return self.e, self.ed, self.edd
+
+    def step_damped(self, force: np.ndarray, dt: float, damping: np.ndarray,
+                    xd_d: np.ndarray, tangent: Optional[np.ndarray] = None,
+                    tangent_impedance: Optional[Tuple[float, float, float]] = None
+                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""
+        Advance the deviation with a damper D on the reference's velocity; return (e, ė, ë).
+
+        .. math::  M \ddot e + B \dot e + K e = F - D (\dot X_d + \dot e)
+
+        D (2x2, symmetric, positive semi-definite, N s/m, world frame) is the echo damper
+        (:func:`omni_mm.agent.perception.echo_damping_matrix`): it opposes the reference's
+        motion toward or away from close echoes, X_d's own velocity included (it brakes the
+        approach to an obstacle). M, B and K are the isotropic impedance of
+        :meth:`set_impedance`, or with ``tangent`` the path-frame one of
+        :meth:`step_path_frame`. Backward Euler over the coupled 4x4 system, so the step is
+        stable for any D dt / M: the damper applied as a force a step late (on the velocity
+        measured before) overshoots once D dt / M nears 1 and swung a robot held between two
+        obstacles at the speed limit (bench/bench_reflex_gap.py).
+        """
+        if not dt > 0.0:
+            raise ValueError(f'dt: must be > 0, got {dt}')
+        if self.dim != 2:
+            raise ValueError(f'step_damped: needs dim 2, got {self.dim}')
+        d = np.asarray(damping, dtype=float)
+        v_d = np.asarray(xd_d, dtype=float).reshape(-1)[:2]
+        force = np.asarray(force, dtype=float).reshape(2)
+        if d.shape != (2, 2) or not np.all(np.isfinite(d)) or not np.all(np.isfinite(v_d)):
+            raise ValueError(f'damping: expected a finite (2, 2) matrix, got {damping!r}')
+        m, b, k = (np.eye(2) * v for v in self.impedance)
+        if tangent is not None:
+            t = np.asarray(tangent, dtype=float).reshape(2)
+            length = math.hypot(t[0], t[1])
+            if not length > 0.0:
+                raise ValueError(f'tangent: must be a non-zero (2,) vector, got {tangent!r}')
+            t = t / length
+            rot = np.array([[t[0], t[1]], [-t[1], t[0]]])        # rows: t, n
+            mt, bt, kt = tangent_impedance
+            m, b, k = (rot.T @ np.diag([vt, vn]) @ rot for vt, vn in
+                       ((mt, self.mass), (bt, self.damping), (kt, self.stiffness)))
+        m_inv = np.linalg.inv(m)
+        eye = np.eye(2)
+        lhs = np.block([[eye, -dt * eye], [dt * m_inv @ k, eye + dt * m_inv @ (b + d)]])
+        rhs = np.concatenate([self.e, self.ed + dt * m_inv @ (force - d @ v_d)])
+        x = np.linalg.solve(lhs, rhs)
+        self.e, self.ed = self._bound(x[:2], x[2:])
+        self.edd = m_inv @ (force - d @ (v_d + self.ed) - b @ self.ed - k @ self.e)
         return self.e, self.ed, self.edd
 
     def reference(self, x_d: np.ndarray, xd_d: np.ndarray,

@@ -139,7 +139,8 @@ class WholeBodyController:
     def step(self, t: float, q: Sequence[float], qd: Sequence[float], ref: Reference,
              f_obs: Sequence[float], dt: float, mode: str = 'kinematic',
              f_wrist: Optional[Sequence[float]] = None,
-             closest_range: float = float('inf')) -> ControlOutput:
+             closest_range: float = float('inf'),
+             echo_damping: Optional[Sequence[Sequence[float]]] = None) -> ControlOutput:
         """
         Compute one tick's commands.
 
@@ -153,6 +154,9 @@ class WholeBodyController:
         :param f_wrist: force the carried object exerts on the end effector, (2,), N: moves
             the reference in ``comply``; feeds the internal-force guard in ``kinematic``
         :param closest_range: smallest sonar reading (an optional fuzzy input), m
+        :param echo_damping: the echo damper D, (2, 2) world frame, N s/m (perception's
+            ``obstacle_damping``): integrated with the impedance filter
+            (:meth:`ImpedanceFilter.step_damped`); None or zero: the filter alone
         :raises ValueError: on a wrong mode, shape or time step
         """
         if mode not in MODES:
@@ -181,7 +185,15 @@ class WholeBodyController:
                 v = np.asarray(ref.xd_d, dtype=float)[:2]
                 if math.hypot(v[0], v[1]) > 1e-9:
                     tangent = v
-        if tangent is None:
+        damper = None if echo_damping is None else np.asarray(echo_damping, dtype=float)
+        if damper is not None and (damper.shape != (2, 2) or not np.all(np.isfinite(damper))):
+            raise ValueError(f'echo_damping: expected a finite (2, 2) matrix, got '
+                             f'{echo_damping!r}')
+        if damper is not None and damper.any():
+            e, ed, edd = self.filter.step_damped(
+                f_obs, dt, damper, ref.xd_d, tangent,
+                self.fuzzy.along_path if tangent is not None else None)
+        elif tangent is None:
             e, ed, edd = self.filter.step(f_obs, dt)
         else:
             # anisotropic: the schedule acts on the path normal, the tangent stays stiff

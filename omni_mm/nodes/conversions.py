@@ -4,8 +4,9 @@ Message <-> core conversions shared by the nodes (the only place they are writte
 
 Small, stable functions: yaw <-> quaternion, time stamps, and the hardware-interface messages
 of docs/interfaces.md (``Odometry``, ``JointState``, ``LaserScan``, ``Twist``,
-``WrenchStamped``). Parameters are declared by :mod:`omni_mm.nodes.agent_params`. Core types
-are plain tuples and numpy arrays in SI units and radians; frames follow REP 105.
+``WrenchStamped``) and the echo damper's matrix (``Float64MultiArray``). Parameters are
+declared by :mod:`omni_mm.nodes.agent_params`. Core types are plain tuples and numpy arrays
+in SI units and radians; frames follow REP 105.
 """
 
 import math
@@ -16,6 +17,7 @@ from geometry_msgs.msg import Quaternion, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 AXLE_NAMES = ('axle_1', 'axle_2', 'axle_3')
 
@@ -166,3 +168,34 @@ def wrench_msg(stamp: Time, frame_id: str, force: Sequence[float],
     msg.wrench.force.y = float(force[1])
     msg.wrench.torque.z = float(torque_z)
     return msg
+
+
+def damping_matrix_msg(damping: Sequence[Sequence[float]]) -> Float64MultiArray:
+    """Return a 2x2 matrix (the echo damper D, N s/m) as a row-major Float64MultiArray."""
+    d = np.asarray(damping, dtype=float).reshape(2, 2)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='row', size=2, stride=4),
+                      MultiArrayDimension(label='col', size=2, stride=2)]
+    msg.data = [float(v) for v in d.ravel()]
+    return msg
+
+
+def damping_matrix(msg: Float64MultiArray) -> np.ndarray:
+    """
+    Return the 2x2 damping matrix of a row-major Float64MultiArray.
+
+    :raises ValueError: not 4 finite values, not symmetric, or not positive semi-definite
+        (a damper that feeds energy in), each named
+    """
+    data = np.asarray(list(msg.data), dtype=float)
+    if data.shape != (4,):
+        raise ValueError(f'obstacle_damping: expected 4 values (a 2x2 matrix), got {data.size}')
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f'obstacle_damping: values must be finite, got {data.tolist()}')
+    d = data.reshape(2, 2)
+    scale = max(1.0, float(np.abs(d).max()))
+    if abs(d[0, 1] - d[1, 0]) > 1e-9 * scale:
+        raise ValueError(f'obstacle_damping: not symmetric, {d.tolist()}')
+    if float(np.linalg.eigvalsh(d).min()) < -1e-9 * scale:
+        raise ValueError(f'obstacle_damping: not positive semi-definite, {d.tolist()}')
+    return d

@@ -3,7 +3,8 @@
 Impedance control node of one robot (fuzzy adaptive impedance, actuator controller).
 
 Subscribes ``joint_states``, ``odom``, ``reference`` (JSON), ``obstacle_force``,
-``wrist_wrench`` and ``e_stop`` (latched); publishes ``cmd_vel``, ``joint_commands`` and
+``obstacle_damping`` (the echo damper, a 2x2 Float64MultiArray integrated with the impedance
+filter), ``wrist_wrench`` and ``e_stop`` (latched); publishes ``cmd_vel``, ``joint_commands`` and
 ``impedance`` (Float64MultiArray [M_d, B_d, K_d]). With ``trigger: joint_states`` it answers
 every joint_states message with exactly one cmd_vel and one joint_commands stamped like it
 (lockstep); with ``trigger: timer`` it ticks every ``period_s``. The control law is
@@ -26,6 +27,7 @@ from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.io import payloads
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
+from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.perception_node import stamp_s, yaw_of
@@ -62,6 +64,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, qos)
         self.create_subscription(String, 'reference', self._on_reference, qos)
         self.create_subscription(Vector3Stamped, 'obstacle_force', self._on_force, qos)
+        self.create_subscription(Float64MultiArray, 'obstacle_damping', self._on_damping, qos)
         self.create_subscription(WrenchStamped, 'wrist_wrench', self._on_wrench, qos)
         self.create_subscription(Bool, 'e_stop', self._on_e_stop, latched)
         self.pub_cmd_vel = self.create_publisher(Twist, 'cmd_vel', qos)
@@ -73,6 +76,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.joints: Optional[JointState] = None
         self.pending: Optional[JointState] = None
         self.f_obs = (0.0, 0.0, -math.inf)
+        self.echo_damping = (np.zeros((2, 2)), -math.inf)
         self.f_wrist = (0.0, 0.0, -math.inf)
         self.need_reset = True
         self.last_stamp: Optional[float] = None
@@ -113,6 +117,12 @@ class ImpedanceControlNode(AgentNodeTools, Node):
 
     def _on_force(self, msg: Vector3Stamped) -> None:
         self.f_obs = (msg.vector.x, msg.vector.y, self._now())
+
+    def _on_damping(self, msg: Float64MultiArray) -> None:
+        try:
+            self.echo_damping = (cv.damping_matrix(msg), self._now())
+        except ValueError as error:
+            self._drop('obstacle_damping', error)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         self.f_wrist = (msg.wrench.force.x, msg.wrench.force.y, self._now())
@@ -202,12 +212,16 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         f_obs = np.array(self.f_obs[:2]) if now - self.f_obs[2] <= self.params.force_timeout_s \
             else np.zeros(2)
         f_obs = f_obs * r.obstacle_gain
+        damping, damping_s = self.echo_damping
+        damping = damping * r.obstacle_gain if now - damping_s <= self.params.force_timeout_s \
+            else None
         f_wrist = np.array(self.f_wrist[:2]) \
             if now - self.f_wrist[2] <= self.params.wrench_timeout_s else np.zeros(2)
         ref = Reference(x_d=np.array(r.x_d), xd_d=np.array(r.xd_d), xdd_d=np.array(r.xdd_d),
                         theta_d=r.theta_d,
                         base_offset=None if r.base_offset is None else np.array(r.base_offset))
-        out = self.controller.step(t, q, qd, ref, f_obs, dt, mode=mode, f_wrist=f_wrist)
+        out = self.controller.step(t, q, qd, ref, f_obs, dt, mode=mode, f_wrist=f_wrist,
+                                   echo_damping=damping)
         if now - self.last_impedance_s >= self.params.impedance_period_s:
             self.last_impedance_s = now
             msg = Float64MultiArray()

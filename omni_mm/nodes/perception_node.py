@@ -4,8 +4,10 @@ Perception node of one robot, sampling odom, joints, sonar and detections period
 
 Subscribes ``odom``, ``joint_states``, ``sonar``, ``detections`` and ``behaviour_state`` (which
 object the behaviour layer works on: its echoes are not obstacles); publishes ``obstacle_force``
-(geometry_msgs/Vector3Stamped, map frame, N) and ``perception`` (JSON ``perception``) every
-``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control library's law
+(geometry_msgs/Vector3Stamped, map frame, N), ``obstacle_damping`` (std_msgs/Float64MultiArray,
+the echo damper D as a row-major 2x2 matrix in the map frame, N s/m, for impedance_control's
+filter) and ``perception`` (JSON ``perception``) every ``period_s``. The logic is
+:mod:`omni_mm.agent.perception`; F_obs is the control library's law
 (:mod:`omni_mm.control.obstacle_force`), the VFH histogram its :mod:`omni_mm.control.vfh`.
 """
 
@@ -24,13 +26,14 @@ from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
+from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import String
+from std_msgs.msg import Float64MultiArray, String
 
 
 def stamp_s(stamp) -> float:
@@ -78,6 +81,7 @@ class PerceptionNode(AgentNodeTools, Node):
         self.create_subscription(String, 'detections', self._on_detections, qos5)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos5)
         self.pub_force = self.create_publisher(Vector3Stamped, 'obstacle_force', qos10)
+        self.pub_damping = self.create_publisher(Float64MultiArray, 'obstacle_damping', qos10)
         self.pub_perception = self.create_publisher(String, 'perception', qos10)
         self.timer = self.create_timer(self.params.period_s, self._tick)
         self.last: Optional[object] = None
@@ -135,6 +139,8 @@ class PerceptionNode(AgentNodeTools, Node):
         force.header.frame_id = 'map'
         force.vector.x, force.vector.y = float(snap.f_obs[0]), float(snap.f_obs[1])
         self.pub_force.publish(force)
+        dxx, dxy, dyy = snap.echo_damping
+        self.pub_damping.publish(cv.damping_matrix_msg(((dxx, dxy), (dxy, dyy))))
         try:
             text = payloads.encode('perception', snap.to_payload())
         except PayloadError as error:
