@@ -13,5 +13,5 @@
     mask_objects: engaged       # masked: the object worked on and those held (or: all)
     approach_mask_m: 0.8        # an object approached: masked only this close to its point, m
     stale_force_zero: true      # F_obs = 0 when the sonar scan is stale
-    echo_damping_ns_per_m: 25.0 # echo damper D (obstacle_damping), integrated by the impedance filter
+    echo_damping_ns_per_m: 25.0 # echo damper D (obstacle_damping), for the impedance filter
     echo_damping_range_m: 0.8   # echoes closer are damped (= control.yaml obstacle.influence_m)
