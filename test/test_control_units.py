@@ -446,6 +446,31 @@ def test_comply_mode_yields_to_the_wrist_force(model, params):
     assert out.qd_cmd[0] > 0.1      # the platform follows the pull, not only the arm
 
 
+def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, params):
+    # pulled along +x by the wrist force, an echo ahead (+x): the echo damper brakes the pull
+    # along x and leaves y alone (the admittance's motion is part of the reference's)
+    def pulled(damper):
+        ctl = WholeBodyController(model, params)
+        q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
+        ctl.reset(q)
+        ee = model.end_effector(q)
+        ref = Reference(ee, np.zeros(2), np.zeros(2))
+        for k in range(100):
+            out = ctl.step(k * 0.02, q, np.zeros(5), ref, np.zeros(2), 0.02, 'comply',
+                           f_wrist=np.array([10.0, 5.0]), echo_damping=damper)
+            q = q + out.qd_cmd * 0.02
+        return model.end_effector(q) - ee
+    free = pulled(None)
+    braked = pulled(np.array([[25.0, 0.0], [0.0, 0.0]]))
+    assert 0.0 < braked[0] < 0.8 * free[0]
+    assert braked[1] == pytest.approx(free[1], rel=0.05)
+    with pytest.raises(ValueError, match='echo_damping'):
+        WholeBodyController(model, params).step(
+            0.0, np.array([0.0, 0.0, 0.0, -0.6, 1.2]), np.zeros(5),
+            Reference(np.zeros(2), np.zeros(2), np.zeros(2)), np.zeros(2), 0.02,
+            echo_damping=[[np.nan, 0.0], [0.0, 0.0]])
+
+
 def test_force_guard_scale_and_validation():
     g = ForceGuardParams(start_n=20.0, stop_n=40.0)
     pull = np.array([30.0, 0.0])                      # the object pulls the EE toward +x

@@ -185,13 +185,29 @@ class WholeBodyController:
                 v = np.asarray(ref.xd_d, dtype=float)[:2]
                 if math.hypot(v[0], v[1]) > 1e-9:
                     tangent = v
+        if mode == 'comply' and self._mode != 'comply':
+            # a new comply episode: the admittance starts at rest at the reference (anchor)
+            self.comply_filter.reset()
+        self._mode = mode
+        comply = (np.zeros(2), np.zeros(2), np.zeros(2))
+        if mode == 'comply':
+            fw = np.zeros(2) if f_wrist is None else np.asarray(f_wrist, dtype=float)
+            if fw.shape != (2,) or not np.all(np.isfinite(fw)):
+                raise ValueError(f'f_wrist: expected a finite (2,) force, got {f_wrist!r}')
+            if math.hypot(fw[0], fw[1]) < self.params.comply.deadband_n:
+                fw = np.zeros(2)
+            comply = self.comply_filter.step(fw, dt)
         damper = None if echo_damping is None else np.asarray(echo_damping, dtype=float)
         if damper is not None and (damper.shape != (2, 2) or not np.all(np.isfinite(damper))):
             raise ValueError(f'echo_damping: expected a finite (2, 2) matrix, got '
                              f'{echo_damping!r}')
         if damper is not None and damper.any():
+            # the damper brakes the reference's whole motion toward or away from the echoes:
+            # the desired one and, complying, the admittance's (a follower dragged toward a
+            # wall resists it, as it did when the damper was a force on the measured velocity)
+            moving = np.asarray(ref.xd_d, dtype=float)[:2] + comply[1]
             e, ed, edd = self.filter.step_damped(
-                f_obs, dt, damper, ref.xd_d, tangent,
+                f_obs, dt, damper, moving, tangent,
                 self.fuzzy.along_path if tangent is not None else None)
         elif tangent is None:
             e, ed, edd = self.filter.step(f_obs, dt)
@@ -201,23 +217,10 @@ class WholeBodyController:
         x_r = x_d.copy()
         xd_r = np.array(ref.xd_d, dtype=float)
         xdd_r = np.array(ref.xdd_d, dtype=float)
-        x_r[:2] += e
-        xd_r[:2] += ed
-        xdd_r[:2] += edd
-        if mode == 'comply' and self._mode != 'comply':
-            # a new comply episode: the admittance starts at rest at the reference (anchor)
-            self.comply_filter.reset()
-        self._mode = mode
-        if mode == 'comply':
-            fw = np.zeros(2) if f_wrist is None else np.asarray(f_wrist, dtype=float)
-            if fw.shape != (2,) or not np.all(np.isfinite(fw)):
-                raise ValueError(f'f_wrist: expected a finite (2,) force, got {f_wrist!r}')
-            if math.hypot(fw[0], fw[1]) < self.params.comply.deadband_n:
-                fw = np.zeros(2)
-            ec, edc, eddc = self.comply_filter.step(fw, dt)
-            x_r[:2] += ec
-            xd_r[:2] += edc
-            xdd_r[:2] += eddc
+        for part in ((e, ed, edd), comply):
+            x_r[:2] += part[0]
+            xd_r[:2] += part[1]
+            xdd_r[:2] += part[2]
         task_ref = self.ik.reference(x_r, xd_r, xdd_r, self._q_hold, ref.theta_d,
                                      ref.base_offset)
 
