@@ -455,10 +455,12 @@ def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, pa
         ctl.reset(q)
         ee = model.end_effector(q)
         ref = Reference(ee, np.zeros(2), np.zeros(2))
+        qd = np.zeros(5)
         for k in range(100):
-            out = ctl.step(k * 0.02, q, np.zeros(5), ref, np.zeros(2), 0.02, 'comply',
+            out = ctl.step(k * 0.02, q, qd, ref, np.zeros(2), 0.02, 'comply',
                            f_wrist=np.array([10.0, 5.0]), echo_damping=damper)
-            q = q + out.qd_cmd * 0.02
+            qd = out.qd_cmd         # measured as commanded (an ideal velocity-driven robot)
+            q = q + qd * 0.02
         return model.end_effector(q) - ee
     free = pulled(None)
     braked = pulled(np.array([[25.0, 0.0], [0.0, 0.0]]))

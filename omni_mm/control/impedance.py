@@ -207,18 +207,20 @@ class ImpedanceFilter:
         return self.e, self.ed, self.edd
 
     def step_damped(self, force: np.ndarray, dt: float, damping: np.ndarray,
-                    xd_d: np.ndarray, tangent: Optional[np.ndarray] = None,
+                    velocity: np.ndarray, tangent: Optional[np.ndarray] = None,
                     tangent_impedance: Optional[Tuple[float, float, float]] = None
                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""
-        Advance the deviation with a damper D on the reference's velocity; return (e, ė, ë).
+        Advance the deviation with a damper D on the motion; return (e, ė, ë).
 
-        .. math::  M \ddot e + B \dot e + K e = F - D (\dot X_d + \dot e)
+        .. math::  M \ddot e + B \dot e + K e = F - D (v + \dot e)
 
         D (2x2, symmetric, positive semi-definite, N s/m, world frame) is the echo damper
-        (:func:`omni_mm.agent.perception.echo_damping_matrix`): it opposes the reference's
-        motion toward or away from close echoes, X_d's own velocity included (it brakes the
-        approach to an obstacle). M, B and K are the isotropic impedance of
+        (:func:`omni_mm.agent.perception.echo_damping_matrix`): it opposes the motion toward
+        or away from close echoes. ``velocity`` v is the part of that motion the deviation does
+        not make, held over the step (the controller passes the platform's measured velocity
+        less ė: the approach to an obstacle is braked too); the deviation's own part is taken
+        implicitly. M, B and K are the isotropic impedance of
         :meth:`set_impedance`, or with ``tangent`` the path-frame one of
         :meth:`step_path_frame`. Backward Euler over the coupled 4x4 system, so the step is
         stable for any D dt / M: the damper applied as a force a step late (on the velocity
@@ -230,7 +232,7 @@ class ImpedanceFilter:
         if self.dim != 2:
             raise ValueError(f'step_damped: needs dim 2, got {self.dim}')
         d = np.asarray(damping, dtype=float)
-        v_d = np.asarray(xd_d, dtype=float).reshape(-1)[:2]
+        v_d = np.asarray(velocity, dtype=float).reshape(-1)[:2]
         force = np.asarray(force, dtype=float).reshape(2)
         if d.shape != (2, 2) or not np.all(np.isfinite(d)) or not np.all(np.isfinite(v_d)):
             raise ValueError(f'damping: expected a finite (2, 2) matrix, got {damping!r}')

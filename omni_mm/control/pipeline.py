@@ -202,10 +202,14 @@ class WholeBodyController:
             raise ValueError(f'echo_damping: expected a finite (2, 2) matrix, got '
                              f'{echo_damping!r}')
         if damper is not None and damper.any():
-            # the damper brakes the reference's whole motion toward or away from the echoes:
-            # the desired one and, complying, the admittance's (a follower dragged toward a
-            # wall resists it, as it did when the damper was a force on the measured velocity)
-            moving = np.asarray(ref.xd_d, dtype=float)[:2] + comply[1]
+            # the damper brakes the platform's motion toward or away from the echoes (they are
+            # the platform's): its measured velocity, less the part this filter's deviation
+            # made, which is taken implicitly (the step is then stable for any D dt / M). Not
+            # the end effector's desired velocity: a turn of the heading swings the end
+            # effector about the platform, and damping that swing moves the platform sideways
+            # (with it a searcher of carry_bar_2robots seed 2 touched the wall beside it at
+            # 8 s; that run was not recorded)
+            moving = qd[:2] - self.filter.ed
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,
                 self.fuzzy.along_path if tangent is not None else None)
