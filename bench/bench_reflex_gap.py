@@ -8,10 +8,10 @@ The chain of the nodes without ROS: the configured controller (impedance, fuzzy 
 (``echo_damping_matrix``) are computed every 0.05 s (its period) and used by the controller
 from the next step on, D integrated with the impedance filter (``step_damped``). The
 baseline, in the same run: the damper as it was before, a force -D v on the measured
-velocity added to F_obs (``--explicit``). Two pillars stand ``gap`` (x+, x-) from the platform
-centre (centre to edge); the robot starts at 0.3 m/s. The number is the platform's RMS speed
-over the second half of 20 s, m/s: 0 is a robot that came to rest, about 1 one that swings
-across the gap at the speed limit.
+velocity added to F_obs (perception's ``echo_damping_mode: force``). Two pillars stand
+``gap`` (x+, x-) from the platform centre (centre to edge); the robot starts at 0.3 m/s.
+The number is the platform's RMS speed over the second half of 20 s, m/s: 0 is a robot that
+came to rest, about 1 one that swings across the gap at the speed limit.
 
 Run: ``.venv/bin/python bench/bench_reflex_gap.py [--gains 0,5,25] [--steps 0.02,0.05]``.
 The rows of the configured gain (``config/perception.yaml``) are marked. No timing: the loop
@@ -25,8 +25,8 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.perception import (echo_damping_matrix, obstacle_force_world, Odom,
-                                      PerceptionParams, Scan)
+from omni_mm.agent.perception import (echo_damping_force, echo_damping_matrix,
+                                      obstacle_force_world, Odom, PerceptionParams, Scan)
 from omni_mm.control import scenarios as sc
 from omni_mm.control.closed_loop import Circle, Ring, ring_ranges
 from omni_mm.control.fuzzy import FuzzyParams
@@ -84,8 +84,7 @@ def held_in_a_gap(damping: float, dt: float, gap: Tuple[float, float],
             d = echo_damping_matrix(odom, scan, damping, damping_range_m)
             f = obstacle_force_world(odom, scan, law)
             if explicit:
-                v = np.array([c * odom.vx - s * odom.vy, s * odom.vx + c * odom.vy])
-                computed = (f - d @ v, None)
+                computed = (f + echo_damping_force(odom, d), None)
             else:
                 computed = (f, d)
         qd = controller.step(k * dt, q, qd, ref, used[0], dt, 'kinematic',

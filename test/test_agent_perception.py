@@ -101,6 +101,23 @@ def test_force_world_frame_and_closest():
     assert snap.q_arm == (0.1, 0.2)
 
 
+@pytest.mark.parametrize('mode', ['filter', 'force'])
+def test_the_echo_damper_goes_to_the_filter_or_into_the_force(mode):
+    # the 0.5 m echo (base bearing pi, world -y for yaw pi/2) is within 0.8 m: D = c e_y e_y^T;
+    # the platform moves at 0.2 m/s along base -x, world -y, toward it
+    moving = Odom(stamp_s=0.0, x=1.0, y=2.0, yaw=math.pi / 2, vx=-0.2, vy=0.1)
+    snap = perceive(_store(odom=moving, echo_damping_ns_per_m=25.0, echo_damping_mode=mode),
+                    0.0, 'robot1', linear_law())
+    if mode == 'filter':
+        np.testing.assert_allclose(snap.f_obs, (0.0, 3.0), atol=1e-12)     # the law alone
+        np.testing.assert_allclose(snap.echo_damping, (0.0, 0.0, 25.0), atol=1e-12)
+    else:
+        np.testing.assert_allclose(snap.f_obs, (0.0, 3.0 + 25.0 * 0.2), atol=1e-12)
+        assert snap.echo_damping == (0.0, 0.0, 0.0)
+    with pytest.raises(ConfigError, match='echo_damping_mode'):
+        PerceptionParams(echo_damping_mode='both')
+
+
 def test_stale_inputs_and_zero_force():
     params = PerceptionParams()
     now = 10.0

@@ -64,9 +64,14 @@ class PerceptionParams:
                                    low=0.0)
     stale_force_zero: bool = param(True, 'publish F_obs = 0 when the sonar scan is stale')
     echo_damping_ns_per_m: float = param(25.0, 'damper along the echoes within '
-                                         'echo_damping_range_m, published as a matrix on '
-                                         'obstacle_damping for the impedance filter to '
-                                         'integrate (0: none)', unit='N s/m', low=0.0)
+                                         'echo_damping_range_m (0: none)', unit='N s/m',
+                                         low=0.0)
+    echo_damping_mode: str = param('filter', "filter: the damper's matrix is published on "
+                                   'obstacle_damping for the impedance filter to integrate; '
+                                   'force: a force on the measured velocity added to F_obs '
+                                   '(before session 11; it swings a robot held between two '
+                                   'obstacles, bench/bench_reflex_gap.py)',
+                                   choices=('filter', 'force'))
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
                                         'influence distance d_0 of config/control.yaml)',
                                         unit='m', low=0.0)
@@ -315,6 +320,11 @@ def echo_damping_matrix(odom: Odom, scan: Scan, damping: float, range_m: float) 
     return damping * (u.T @ u)
 
 
+def echo_damping_force(odom: Odom, damper: np.ndarray) -> np.ndarray:
+    """Return -D v, the damper as a force on the measured platform velocity (world, N)."""
+    return -damper @ (rotation(odom.yaw) @ np.array([odom.vx, odom.vy]))
+
+
 def sector_picture(odom: Odom, scan: Scan, sectors: int,
                    ring_radius_m: float = 0.0) -> np.ndarray:
     """
@@ -534,10 +544,14 @@ def perceive(store: ReactionStore, now_s: float, robot: str, law: Optional[Force
                             p.approach_mask_m or None)
         scan_fresh = 'sonar' not in stale
         if law is not None and (scan_fresh or not p.stale_force_zero):
-            f_obs = tuple(float(v) for v in obstacle_force_world(odom, scan, law))
+            force = obstacle_force_world(odom, scan, law)
             damper = echo_damping_matrix(odom, scan, p.echo_damping_ns_per_m,
                                          p.echo_damping_range_m)
-            echo_damping = (float(damper[0, 0]), float(damper[0, 1]), float(damper[1, 1]))
+            if p.echo_damping_mode == 'force':
+                force = force + echo_damping_force(odom, damper)
+            else:
+                echo_damping = (float(damper[0, 0]), float(damper[0, 1]), float(damper[1, 1]))
+            f_obs = tuple(float(v) for v in force)
         sector_ranges = tuple(sector_picture(odom, scan, p.sectors, ring_radius_m))
         echoes = tuple((float(e[0]), float(e[1]))
                        for e in echoes_world(odom, scan, ring_radius_m))
