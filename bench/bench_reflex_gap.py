@@ -6,15 +6,15 @@ The chain of the nodes without ROS: the configured controller (impedance, fuzzy 
 ``config/control.yaml``, ``config/fuzzy.yaml``) holds a fixed reference; the ring is read every
 0.1 s (the sonar's rate); perception's F_obs and echo damper matrix D
 (``echo_damping_matrix``) are computed every 0.05 s (its period) and used by the controller
-from the next step on, D integrated with the impedance filter (``step_damped``). The
-baseline, in the same run: the damper as it was before, a force -D v on the measured
-velocity added to F_obs (perception's ``echo_damping_mode: force``). Two pillars stand
+from the next step on: D integrated with the impedance filter (``step_damped``,
+``echo_damping_mode: filter``) and, in the same run, the damper as a force -D v on the
+measured velocity added to F_obs (``echo_damping_mode: force``). Two pillars stand
 ``gap`` (x+, x-) from the platform centre (centre to edge); the robot starts at 0.3 m/s.
 The number is the platform's RMS speed over the second half of 20 s, m/s: 0 is a robot that
 came to rest, about 1 one that swings across the gap at the speed limit.
 
 Run: ``.venv/bin/python bench/bench_reflex_gap.py [--gains 0,5,25] [--steps 0.02,0.05]``.
-The rows of the configured gain (``config/perception.yaml``) are marked. No timing: the loop
+The row of the configured gain and mode (``config/perception.yaml``) is marked. No timing: the loop
 is deterministic, so one run is the measurement.
 """
 
@@ -115,12 +115,12 @@ def main(argv=None) -> int:
     for dt in args.steps:
         for c in args.gains:
             for explicit in (False, True):
+                mode = 'force' if explicit else 'filter'
                 mark = '  <- configured' if c == configured.echo_damping_ns_per_m and \
-                    not explicit else ''
+                    mode == configured.echo_damping_mode else ''
                 row = '  '.join(f'{held_in_a_gap(c, dt, g, explicit=explicit):9.2f}'
                                 for g in GAPS)
-                kind = 'force' if explicit else 'filter'
-                print(f'{dt:7.2f} {c:11.1f} {kind:>9}  {row}{mark}', flush=True)
+                print(f'{dt:7.2f} {c:11.1f} {mode:>9}  {row}{mark}', flush=True)
     return 0
 
 

@@ -116,7 +116,8 @@ def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, 
 
 def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
     from omni_mm.nodes.perception_node import PerceptionNode
-    node = PerceptionNode(context=ros_context, namespace=NS)
+    node = PerceptionNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter('echo_damping_mode', value='filter')])
     peer = Node('fake_sim', context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
@@ -147,7 +148,7 @@ def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
     assert data['robot'] == 'robot1' and data['ok']
     assert abs(forces.msgs[-1].vector.y) < 1e-9 and forces.msgs[-1].header.frame_id == 'map'
     assert data['closest_range_m'] == pytest.approx(0.3)
-    # the echo damper along the echo's axis (x), for the impedance filter, N s/m
+    # the echo damper along the echo's axis (x), for the impedance filter, N s/m (mode filter)
     assert spin_until(executor, lambda: bool(dampers.msgs), 5.0)
     c = node.params.echo_damping_ns_per_m
     np.testing.assert_allclose(list(dampers.msgs[-1].data), [c, 0.0, 0.0, 0.0], atol=1e-9)

@@ -66,12 +66,12 @@ class PerceptionParams:
     echo_damping_ns_per_m: float = param(25.0, 'damper along the echoes within '
                                          'echo_damping_range_m (0: none)', unit='N s/m',
                                          low=0.0)
-    echo_damping_mode: str = param('filter', "filter: the damper's matrix is published on "
-                                   'obstacle_damping for the impedance filter to integrate; '
-                                   'force: a force on the measured velocity added to F_obs '
-                                   '(before session 11; it swings a robot held between two '
-                                   'obstacles, bench/bench_reflex_gap.py)',
-                                   choices=('filter', 'force'))
+    echo_damping_mode: str = param('force', 'force: a force on the measured velocity added '
+                                   'to F_obs (it swings a robot held between two obstacles, '
+                                   "bench/bench_reflex_gap.py); filter: the damper's matrix is "
+                                   'published on obstacle_damping for the impedance filter to '
+                                   'integrate (holds it still; not yet the default: '
+                                   'docs/agent.md)', choices=('force', 'filter'))
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
                                         'influence distance d_0 of config/control.yaml)',
                                         unit='m', low=0.0)
