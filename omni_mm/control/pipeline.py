@@ -156,7 +156,9 @@ class WholeBodyController:
         :param closest_range: smallest sonar reading (an optional fuzzy input), m
         :param echo_damping: the echo damper D, (2, 2) world frame, N s/m (perception's
             ``obstacle_damping``): integrated with the impedance filter
-            (:meth:`ImpedanceFilter.step_damped`); None or zero: the filter alone
+            (:meth:`ImpedanceFilter.step_damped`), braking the platform's motion along the
+            echoes (``qd``'s platform velocity, the deviation's part implicit); None or zero:
+            the filter alone
         :raises ValueError: on a wrong mode, shape or time step
         """
         if mode not in MODES:
@@ -207,8 +209,8 @@ class WholeBodyController:
             # made, which is taken implicitly (the step is then stable for any D dt / M). Not
             # the end effector's desired velocity: a turn of the heading swings the end
             # effector about the platform, and damping that swing moves the platform sideways
-            # (with it a searcher of carry_bar_2robots seed 2 touched the wall beside it at
-            # 8 s; that run was not recorded)
+            # (the first version did so: a searcher of carry_bar_2robots seed 2 touched the
+            # wall beside it at 8 s; not recorded)
             moving = qd[:2] - self.filter.ed
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,
