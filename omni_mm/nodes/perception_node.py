@@ -7,8 +7,9 @@ object the behaviour layer works on: its echoes are not obstacles); publishes ``
 (geometry_msgs/Vector3Stamped, map frame, N), ``obstacle_damping`` (std_msgs/Float64MultiArray,
 the echo damper D as a row-major 2x2 matrix in the map frame, N s/m, for impedance_control's
 filter; zero with ``echo_damping_mode: force``) and ``perception`` (JSON ``perception``)
-every ``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control library's law
-(:mod:`omni_mm.control.obstacle_force`), the VFH histogram its :mod:`omni_mm.control.vfh`.
+every ``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control
+library's law (:mod:`omni_mm.control.obstacle_force`), the VFH histogram its
+:mod:`omni_mm.control.vfh`.
 """
 
 import math
