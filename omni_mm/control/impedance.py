@@ -61,6 +61,16 @@ def zoh_matrices(mass: float, damping: float, stiffness: float,
     return phi, gamma
 
 
+def _path_rotation(tangent: np.ndarray) -> np.ndarray:
+    """Return the rotation whose rows are the unit path tangent t and normal n = (-t_y, t_x)."""
+    t = np.asarray(tangent, dtype=float).reshape(2)
+    length = math.hypot(t[0], t[1])
+    if not length > 0.0:
+        raise ValueError(f'tangent: must be a non-zero (2,) vector, got {tangent!r}')
+    t = t / length
+    return np.array([[t[0], t[1]], [-t[1], t[0]]])
+
+
 class ImpedanceFilter:
     """
     Stateful impedance filter over ``dim`` axes (2 for a planar end-effector position).
@@ -167,12 +177,7 @@ class ImpedanceFilter:
             raise ValueError(f'dt: must be > 0, got {dt}')
         if self.dim != 2:
             raise ValueError(f'step_path_frame: needs dim 2, got {self.dim}')
-        t = np.asarray(tangent, dtype=float).reshape(2)
-        length = math.hypot(t[0], t[1])
-        if not length > 0.0:
-            raise ValueError(f'tangent: must be a non-zero (2,) vector, got {tangent!r}')
-        t = t / length
-        rot = np.array([[t[0], t[1]], [-t[1], t[0]]])        # rows: t, n
+        rot = _path_rotation(tangent)
         force = np.asarray(force, dtype=float).reshape(2)
         e_l, ed_l, f_l = rot @ self.e, rot @ self.ed, rot @ force
         e_new, ed_new, edd_new = np.zeros(2), np.zeros(2), np.zeros(2)
@@ -238,12 +243,7 @@ class ImpedanceFilter:
             raise ValueError(f'damping: expected a finite (2, 2) matrix, got {damping!r}')
         m, b, k = (np.eye(2) * v for v in self.impedance)
         if tangent is not None:
-            t = np.asarray(tangent, dtype=float).reshape(2)
-            length = math.hypot(t[0], t[1])
-            if not length > 0.0:
-                raise ValueError(f'tangent: must be a non-zero (2,) vector, got {tangent!r}')
-            t = t / length
-            rot = np.array([[t[0], t[1]], [-t[1], t[0]]])        # rows: t, n
+            rot = _path_rotation(tangent)
             mt, bt, kt = tangent_impedance
             m, b, k = (rot.T @ np.diag([vt, vn]) @ rot for vt, vn in
                        ((mt, self.mass), (bt, self.damping), (kt, self.stiffness)))
