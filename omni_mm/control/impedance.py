@@ -239,8 +239,10 @@ class ImpedanceFilter:
         d = np.asarray(damping, dtype=float)
         v_d = np.asarray(velocity, dtype=float).reshape(-1)[:2]
         force = np.asarray(force, dtype=float).reshape(2)
-        if d.shape != (2, 2) or not np.all(np.isfinite(d)) or not np.all(np.isfinite(v_d)):
+        if d.shape != (2, 2) or not np.all(np.isfinite(d)):
             raise ValueError(f'damping: expected a finite (2, 2) matrix, got {damping!r}')
+        if v_d.shape != (2,) or not np.all(np.isfinite(v_d)):
+            raise ValueError(f'velocity: expected a finite (2,) vector, got {velocity!r}')
         m, b, k = (np.eye(2) * v for v in self.impedance)
         if tangent is not None:
             rot = _path_rotation(tangent)
