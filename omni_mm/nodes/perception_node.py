@@ -6,7 +6,7 @@ Subscribes ``odom``, ``joint_states``, ``sonar``, ``detections`` and ``behaviour
 object the behaviour layer works on: its echoes are not obstacles); publishes ``obstacle_force``
 (geometry_msgs/Vector3Stamped, map frame, N), ``obstacle_damping`` (std_msgs/Float64MultiArray,
 the echo damper D as a row-major 2x2 matrix in the map frame, N s/m, for impedance_control's
-filter; zero with ``echo_damping_mode: force``) and ``perception`` (JSON ``perception``)
+filter; only with ``echo_damping_mode: filter``) and ``perception`` (JSON ``perception``)
 every ``period_s``. The logic is :mod:`omni_mm.agent.perception`; F_obs is the control
 library's law (:mod:`omni_mm.control.obstacle_force`), the VFH histogram its
 :mod:`omni_mm.control.vfh`.
@@ -140,8 +140,10 @@ class PerceptionNode(AgentNodeTools, Node):
         force.header.frame_id = 'map'
         force.vector.x, force.vector.y = float(snap.f_obs[0]), float(snap.f_obs[1])
         self.pub_force.publish(force)
-        dxx, dxy, dyy = snap.echo_damping
-        self.pub_damping.publish(cv.damping_matrix_msg(((dxx, dxy), (dxy, dyy))))
+        if self.params.echo_damping_mode == 'filter':
+            # (force mode: the damper is in F_obs, nobody integrates the matrix)
+            dxx, dxy, dyy = snap.echo_damping
+            self.pub_damping.publish(cv.damping_matrix_msg(((dxx, dxy), (dxy, dyy))))
         try:
             text = payloads.encode('perception', snap.to_payload())
         except PayloadError as error:
