@@ -473,6 +473,35 @@ def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, pa
             echo_damping=[[np.nan, 0.0], [0.0, 0.0]])
 
 
+@pytest.mark.parametrize('dt, c', [(0.05, 25.0), (0.02, 100.0)])
+def test_the_echo_damper_does_not_feed_back_a_velocity_measured_late(model, params, dt, c):
+    # a follower pulled along an echo by its partner (the object a stiff spring to a grasp
+    # point moving at 0.2 m/s), its velocity measured two ticks late as odometry is: the
+    # damper brakes the motion the controller commands, so the follower moves smoothly.
+    # Braking the measured velocity swung it at up to the speed limit (session 11's pipeline:
+    # RMS acceleration 13-27 m/s2, speed 0.7-0.8 m/s)
+    ctl = WholeBodyController(model, params)
+    q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
+    ctl.reset(q)
+    ee = model.end_effector(q)
+    ref = Reference(ee, np.zeros(2), np.zeros(2))
+    commanded = [np.zeros(5)] * 3
+    speeds = []
+    for k in range(int(20.0 / dt)):
+        grasp = ee + np.array([0.2 * k * dt, 0.0])
+        f_wrist = 300.0 * (grasp - model.end_effector(q))
+        out = ctl.step(k * dt, q, commanded[-3], ref, np.zeros(2), dt, 'comply',
+                       f_wrist=f_wrist, echo_damping=np.array([[c, 0.0], [0.0, 0.0]]))
+        commanded.append(out.qd_cmd)
+        q = q + out.qd_cmd * dt
+        speeds.append(out.qd_cmd[:2])
+    late = np.array(speeds[len(speeds) // 2:])
+    acceleration = np.diff(late, axis=0) / dt
+    assert np.sqrt(np.mean(np.sum(acceleration ** 2, axis=1))) < 0.5
+    np.testing.assert_allclose(late[:, 0], 0.2, atol=0.02)    # it keeps up with the pull
+    assert np.linalg.norm(model.end_effector(q) - grasp) < 0.05
+
+
 def test_force_guard_scale_and_validation():
     g = ForceGuardParams(start_n=20.0, stop_n=40.0)
     pull = np.array([30.0, 0.0])                      # the object pulls the EE toward +x

@@ -104,6 +104,8 @@ class WholeBodyController:
         self._task_integral = np.zeros(self.ik.m)
         self._mode: Optional[str] = None
         self.guard_scale = 1.0     #: the force guard's scale of the last tick (1: free)
+        self._platform_cmd = np.zeros(2)     # the last tick's: the echo damper's motion
+        self._filter_rates = np.zeros(2)     # the two filters' rates of that tick
 
     def reset(self, q: Sequence[float]) -> None:
         """Start from configuration q: clear filters and integrals, hold q's yaw and placement."""
@@ -120,6 +122,8 @@ class WholeBodyController:
         self._last_t = None
         self._mode = None
         self.guard_scale = 1.0
+        self._platform_cmd = np.zeros(2)     # the last tick's: the echo damper's motion
+        self._filter_rates = np.zeros(2)     # the two filters' rates of that tick
 
     # ----------------------------------------------------------------------------- helpers
     def _scale_velocity(self, qd: np.ndarray) -> Tuple[np.ndarray, bool]:
@@ -157,8 +161,9 @@ class WholeBodyController:
         :param echo_damping: the echo damper D, (2, 2) world frame, N s/m (perception's
             ``obstacle_damping``): integrated with the impedance filter
             (:meth:`ImpedanceFilter.step_damped`), braking the platform's motion along the
-            echoes (``qd``'s platform velocity, the deviation's part implicit); None or zero:
-            the filter alone
+            echoes (the platform velocity commanded on the tick before, the deviation's part
+            implicit, the admittance's at this tick's rate; not ``qd``, measured late); None
+            or zero: the filter alone
         :raises ValueError: on a wrong mode, shape or time step
         """
         if mode not in MODES:
@@ -205,13 +210,20 @@ class WholeBodyController:
                              f'{echo_damping!r}')
         if damper is not None and damper.any():
             # the damper brakes the platform's motion toward or away from the echoes (they are
-            # the platform's): its measured velocity, less the part this filter's deviation
-            # made, which is taken implicitly (the step is then stable for any D dt / M). Not
-            # the end effector's desired velocity: a turn of the heading swings the end
-            # effector about the platform, and damping that swing moves the platform sideways
-            # (the first version did so: a searcher of carry_bar_2robots seed 2 touched the
-            # wall beside it at 8 s; not recorded)
-            moving = qd[:2] - self.filter.ed
+            # the platform's). The motion is the platform velocity this controller commanded
+            # on the tick before, less what the two filters' rates made of it then, plus the
+            # admittance's rate now (the comply filter is stepped first and does not depend on
+            # the deviation); the deviation's own rate is taken implicitly. So no part of the
+            # braked motion is fed back late and the step is stable for any D dt / M.
+            # Measured instead (odometry, a step or more late), the velocity closed the loop
+            # through the plant's delay: a complying follower of leader_blocked_role_switch
+            # seed 2 swung in a corner and touched its walls (filter mode, session 11), and a
+            # follower pulled along an echo with its velocity measured two ticks late swings
+            # (test_control_units). Not the end effector's desired velocity either: a turn of
+            # the heading swings the end effector about the platform, and damping that swing
+            # moves the platform sideways (a searcher of carry_bar_2robots seed 2 touched the
+            # wall beside it at 8 s)
+            moving = (self._platform_cmd - self._filter_rates) + comply[1]
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,
                 self.fuzzy.along_path if tangent is not None else None)
@@ -246,6 +258,8 @@ class WholeBodyController:
                 self.guard_scale = self.params.force_guard.scale(fw, xd_r[:2])
                 qd_cmd = qd_cmd * self.guard_scale
         self._saturated_last = sat
+        self._platform_cmd = qd_cmd[:2].copy()
+        self._filter_rates = ed + comply[1]
         return ControlOutput(qd_cmd, self._twist_base(float(q[2]), qd_cmd), qd_cmd[3:].copy(),
                              tau, self.filter.impedance, x_r, bool(res_v.singular), bool(sat))
 
