@@ -283,6 +283,12 @@ def main(argv=None) -> int:
     sim_params = tuple(opts.sim_param) if opts.sim_param is not None else E2E_SIM_PARAMS
     mode = opts.mode or 'composed'
     families = [f.strip() for f in opts.families.split(',') if f.strip()]
+    unknown = [f for f in families if not config_path('scenarios', f'{f}.yaml').is_file()]
+    if unknown or not families:
+        known = sorted(p.stem for p in config_path('scenarios').glob('*.yaml'))
+        print(f'error: --families: no scenario named {", ".join(unknown) or "(none given)"} '
+              f'(config/scenarios/ has {", ".join(known)})', file=sys.stderr)
+        return 2
     out = opts.out or Path(tempfile.mkdtemp(prefix='bench_missions_'))
     out.mkdir(parents=True, exist_ok=True)
     mission = shutil.which('mission') or str(Path(sys.prefix) / 'bin' / 'mission')

@@ -133,3 +133,15 @@ def test_a_failure_says_what_was_touched_and_when_the_force_peaked():
         'robot2 collided with robot:robot3 at 10.9 s; bar2 101 N at 150.5 s')
     assert bench.failure_detail({'success': True}, 100.0) == ''
     assert bench.failure_detail(None, 100.0) == ''
+
+
+def test_an_unknown_family_is_an_error_naming_it_not_a_sweep_of_bad_layouts(tmp_path, capsys):
+    # a short name (three_carrier for three_carrier_object) once ran as 20 'bad_layout' rows
+    code = bench.main(['--families', 'carry_bar_2robots,three_carrier', '--seeds', '2',
+                       '--dry-run', '--out', str(tmp_path / 'out')])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert 'three_carrier ' in err and 'three_carrier_object' in err
+    assert not (tmp_path / 'out' / 'summary.json').exists()
+    assert bench.main(['--families', 'carry_bar_2robots', '--seeds', '1', '--dry-run',
+                       '--out', str(tmp_path / 'ok')]) == 0
