@@ -15,4 +15,4 @@
     stale_force_zero: true      # F_obs = 0 when the sonar scan is stale
     echo_damping_ns_per_m: 25.0 # echo damper D (obstacle_damping), for the impedance filter
     echo_damping_range_m: 0.8   # echoes closer are damped (= control.yaml obstacle.influence_m)
-    echo_damping_mode: force    # force: added to F_obs; filter: integrated by impedance_control
+    echo_damping_mode: filter   # filter: integrated by impedance_control; force: added to F_obs

@@ -621,12 +621,12 @@ def _gap_bench():
                                      (0.05, (1.05, 1.05)), (0.05, (0.75, 1.1))])
 def test_the_echo_damper_in_the_filter_holds_still_between_two_obstacles(dt, gap):
     # the nodes' chain without ROS (bench/bench_reflex_gap.py) at the configured gain: the
-    # echo damper integrated by the impedance filter (echo_damping_mode: filter) holds the robot
-    # still at the product's step (0.02 s) and the missions' (0.05 s), in even and uneven gaps.
-    # Added to F_obs as a force on the measured velocity (echo_damping_mode: force, the
-    # default) it swings across the gap at the 1 m/s limit in each of these (three_carrier_object
-    # seed 9: a carrier waiting at its standoff between a pillar and its partner swung for
-    # 60 s and touched the bar)
+    # echo damper integrated by the impedance filter (echo_damping_mode: filter, the default)
+    # holds the robot still at the product's step (0.02 s) and the missions' (0.05 s), in even
+    # and uneven gaps. Added to F_obs as a force on the measured velocity
+    # (echo_damping_mode: force, the default before session 12) it swings across the gap at
+    # the 1 m/s limit in each of these (three_carrier_object seed 9: a carrier waiting at its
+    # standoff between a pillar and its partner swung for 60 s and touched the bar)
     bench = _gap_bench()
     c = load_node_params(PerceptionParams, config_path('perception.yaml'),
                          'perception').echo_damping_ns_per_m

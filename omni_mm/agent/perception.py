@@ -66,12 +66,12 @@ class PerceptionParams:
     echo_damping_ns_per_m: float = param(25.0, 'damper along the echoes within '
                                          'echo_damping_range_m (0: none)', unit='N s/m',
                                          low=0.0)
-    echo_damping_mode: str = param('force', 'force: a force on the measured velocity added '
-                                   'to F_obs (it swings a robot held between two obstacles, '
-                                   "bench/bench_reflex_gap.py); filter: the damper's matrix is "
-                                   'published on obstacle_damping for the impedance filter to '
-                                   'integrate (holds it still; not yet the default: '
-                                   'docs/agent.md)', choices=('force', 'filter'))
+    echo_damping_mode: str = param('filter', "filter: the damper's matrix is published on "
+                                   'obstacle_damping for the impedance filter to integrate; '
+                                   'force: a force on the measured velocity added to F_obs '
+                                   '(the damper before session 12: it swings a robot held '
+                                   'between two obstacles, bench/bench_reflex_gap.py)',
+                                   choices=('force', 'filter'))
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '
                                         'influence distance d_0 of config/control.yaml)',
                                         unit='m', low=0.0)
@@ -303,15 +303,14 @@ def echo_damping_matrix(odom: Odom, scan: Scan, damping: float, range_m: float) 
     chosen for the impedance alone: it oscillates across the gap (worse with the sonar's
     delay). The damper on the same echoes (:math:`u_k` the world bearing of an echo closer than
     ``range_m``) opposes only the motion toward or away from them: it damps the motion across
-    the gap and leaves the motion along it. ``echo_damping_mode: force`` (the default) adds it
-    to F_obs as a force -D v on the measured velocity (:func:`echo_damping_force`). That
-    reaches the controller a step or more late, an explicit feedback that overshoots once
-    D dt / M_d nears 1: at 25 N s/m and the soft M_d of 0.5 kg it swings a robot held between
-    two pillars across the gap at the 1 m/s limit at both the 0.02 s and the 0.05 s step
-    (bench/bench_reflex_gap.py). ``filter`` publishes the matrix (``obstacle_damping``) for
-    impedance_control's filter to integrate with the deviation
-    (:meth:`omni_mm.control.impedance.ImpedanceFilter.step_damped`), which holds it still
-    (not yet the default: a complying follower swings in a corner, docs/agent.md).
+    the gap and leaves the motion along it. ``echo_damping_mode: filter`` (the default)
+    publishes the matrix (``obstacle_damping``) for impedance_control's filter to integrate
+    with the deviation (:meth:`omni_mm.control.impedance.ImpedanceFilter.step_damped`),
+    which holds it still. ``force`` adds it to F_obs as a force -D v on the measured velocity
+    (:func:`echo_damping_force`). That reaches the controller a step or more late, an
+    explicit feedback that overshoots once D dt / M_d nears 1: at 25 N s/m and the soft M_d
+    of 0.5 kg it swings a robot held between two pillars across the gap at the 1 m/s limit
+    at both the 0.02 s and the 0.05 s step (bench/bench_reflex_gap.py).
     """
     r = np.asarray(scan.ranges, dtype=float)
     active = scan.echo_mask() & (r < range_m)
