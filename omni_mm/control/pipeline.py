@@ -218,10 +218,11 @@ class WholeBodyController:
             # Measured instead (odometry, a step or more late), the velocity closed the loop
             # through the plant's delay: a complying follower of leader_blocked seed 2 swung
             # in a corner and touched its walls (session 11), and a follower pulled along an
-            # echo with its velocity measured two ticks late swings (test_control_units). Not the end effector's desired velocity either: a turn of
-            # the heading swings the end effector about the platform, and damping that swing
-            # moves the platform sideways (a searcher of carry_bar_2robots seed 2 touched the
-            # wall beside it at 8 s)
+            # echo with its velocity measured two ticks late swings (test_control_units).
+            # Not the end effector's desired velocity either: a turn of the heading swings
+            # the end effector about the platform, and damping that swing moves the platform
+            # sideways (a searcher of carry_bar_2robots seed 2 touched the wall beside it at
+            # 8 s)
             moving = (self._platform_cmd - self._filter_rates) + comply[1]
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,
