@@ -1087,12 +1087,15 @@ def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
 
 
 @pytest.mark.parametrize('start', [(2.0, 1.2), (2.0, 0.7), (5.0, 3.0), (5.0, -1.0), (8.0, 1.5),
-                                   (3.0, 2.5), (7.0, -0.5)])
+                                   (3.0, 2.5), (7.0, -0.5), (5.68, 2.87), (5.75, -0.85)])
 def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     # a bar on the floor from (4.2, 1) to (5.8, 1), the robot going to its +x end from all
     # around (beyond the other end too): every leg before the last keeps approach_clearance_m
     # from the bar, the last (from beside the standoff to the standoff on the axis) stays as
-    # far beyond the end as the standoff
+    # far beyond the end as the standoff. (5.68, 2.87) and (5.75, -0.85): the straight way
+    # passes the end 0.56 and 0.57 m off, closer than the standoff (0.6 m): it went straight
+    # when it passed 0.9 standoff off, 0.19 m between the platform's edge and the bar's
+    # (two_objects seed 6 touched a bar on the floor approaching its end, session 11)
     from omni_mm.agent.behaviours import _segment_gap
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))

@@ -1041,8 +1041,11 @@ class BehaviourMachine:
         far = 2.0 * centre - gp
         gap = float(np.linalg.norm(standoff - gp))
         # a way ending at the standoff comes as close as the standoff is: only a way passing
-        # closer than that (or than the clearance) goes round
-        if _segment_gap(pos, standoff, gp, far) >= min(p.approach_clearance_m, 0.9 * gap):
+        # closer than that (or than the clearance) goes round. 2 % of slack for the estimate
+        # of the object's pose moving between ticks; with 10 % a way passed the end 0.54 m
+        # off, 0.19 m between the platform's edge and the bar's (two_objects seed 6 touched
+        # a bar on the floor approaching its end, session 11)
+        if _segment_gap(pos, standoff, gp, far) >= min(p.approach_clearance_m, 0.98 * gap):
             return standoff
         out = _unit(gp - centre)
         if not out.any():
