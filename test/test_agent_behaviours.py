@@ -1112,6 +1112,35 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     assert _segment_gap(way[-2], way[-1], *ends) >= REACH - 1e-6, (start, way)
 
 
+@pytest.mark.parametrize('offset, passed', [(0.5, False), (0.25, True)])
+def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(offset,
+                                                                                passed):
+    # going round the bar on the floor, an obstacle's repulsion holds the platform 0.25 m off
+    # the way point (carry_bar_2robots seed 12: a crate beside the point beside the
+    # standoff; the robot stood there for 270 s): within standoff_reached_m and no nearer
+    # for half progress_window_s, the next point is taken. Farther off, it keeps heading there
+    m = machine()
+    task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
+    start = (2.0, 1.2, 0.0)
+    m.step(0.0, snap(t=0.0, pose=start, objects=[bar()]), task)
+    m.step(0.1, snap(t=0.1, pose=start, objects=[bar()]), task)
+    route = m.m.approach_via
+    assert route is not None and len(route) == 2
+    first = np.array(route[0])
+    window = m.params.progress_window_s
+    since = m.m.since_s
+    pose = (float(first[0] + offset), float(first[1]), 0.0)
+    # held 0.6 of the window: past the half, before the avoidance would take over (a new
+    # approach plans its way again: since_s tells it did not)
+    for k in range(int(round(0.6 * window / 0.1))):
+        t = 0.2 + 0.1 * k
+        m.step(t, snap(t=t, pose=pose, objects=[bar()]), task)
+        if passed and t < 0.2 + 0.45 * window:
+            assert m.m.approach_via == route, t
+    assert m.state == 'approach' and m.m.since_s == since
+    assert m.m.approach_via == (route[1:] if passed else route)
+
+
 def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points():
     # going round to the far end the end effector does not get nearer the end for a while;
     # the distance left is the way through the way points, so moving along them is progress

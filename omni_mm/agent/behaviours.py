@@ -401,6 +401,7 @@ class _Memory:
     dock_progress: _Progress = field(default_factory=_Progress)   # object to goal, docking
     approach_final: bool = False
     approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
+    via_progress: _Progress = field(default_factory=_Progress)   # distance to the next one
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
     grasp_interior: bool = False    # the grasp point is not an end (objects of N >= 3)
     approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
@@ -1014,7 +1015,7 @@ class BehaviourMachine:
         standoff = p.standoff_m or float(np.linalg.norm(m.ee_offset_base))
         return gp + standoff * out
 
-    def _approach_via(self, pos: np.ndarray, standoff: np.ndarray) -> np.ndarray:
+    def _approach_via(self, t: float, pos: np.ndarray, standoff: np.ndarray) -> np.ndarray:
         """
         Return where the platform heads to reach ``standoff`` without touching the object.
 
@@ -1026,11 +1027,22 @@ class BehaviourMachine:
         m, p = self.m, self.params
         if m.approach_via:
             head = np.array(m.approach_via[0])
+            left = float(np.linalg.norm(head - pos))
+            m.via_progress.update(t, left, p.min_progress_m)
             # reached within half the standoff tolerance: the margins here are tenths of a
-            # metre (the platform 0.3 m off the point beside the end touched the bar)
-            if float(np.linalg.norm(head - pos)) > 0.5 * p.standoff_reached_m:
+            # metre (the platform 0.3 m off the point beside the end touched the bar). Or
+            # within the tolerance and no nearer for half progress_window_s (before the
+            # avoidance gives up on the approach): an obstacle's repulsion holds the
+            # platform there (carry_bar_2robots seed 12, session 12: 0.26 m off the point
+            # beside its standoff, a crate's echoes 0.9 m away bending the soft reference
+            # 0.4 m, it stood there for 270 s; held still by the echo damper, it no longer
+            # swings onto the point)
+            held_off = left <= p.standoff_reached_m and \
+                m.via_progress.stalled(t, 0.5 * p.progress_window_s)
+            if left > 0.5 * p.standoff_reached_m and not held_off:
                 return head
             m.approach_via = m.approach_via[1:]
+            m.via_progress.reset(t)
             if m.approach_via:
                 return np.array(m.approach_via[0])
             m.approach_via, m.approach_final = None, True   # beside the end: then straight
@@ -1060,6 +1072,7 @@ class BehaviourMachine:
         if _segment_gap(pos, via, gp, far) < p.approach_clearance_m:
             route.insert(0, far - gap * out + lateral)
         m.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
+        m.via_progress.reset(t)
         return route[0]
 
     def _formation_theta(self, percept: PerceptionSnapshot) -> Optional[float]:
@@ -1329,7 +1342,7 @@ class BehaviourMachine:
             if m.approach_via is not None or not m.approach_final:
                 # the platform first to its standoff (around the object lying on the floor),
                 # only then the end effector to the end
-                goal = self._approach_via(pos, standoff)
+                goal = self._approach_via(t, pos, standoff)
                 ee_target = goal + self._offset_world(heading)
             m.theta_d = heading
             return self._track(t, percept, ee_target, speed, mode, standoff)
