@@ -223,9 +223,9 @@ class ImpedanceFilter:
         D (2x2, symmetric, positive semi-definite, N s/m, world frame) is the echo damper
         (:func:`omni_mm.agent.perception.echo_damping_matrix`): it opposes the motion toward
         or away from close echoes. ``velocity`` v is the part of that motion the deviation does
-        not make, held over the step (the controller passes the platform's measured velocity
-        less ė: the approach to an obstacle is braked too); the deviation's own part is taken
-        implicitly. M, B and K are the isotropic impedance of
+        not make, held over the step (the controller passes the platform velocity it commanded
+        on the tick before less the filters' rates: the approach to an obstacle is braked too);
+        the deviation's own part is taken implicitly. M, B and K are the isotropic impedance of
         :meth:`set_impedance`, or with ``tangent`` the path-frame one of
         :meth:`step_path_frame`. Backward Euler over the coupled 4x4 system, so the step is
         stable for any D dt / M: the damper applied as a force a step late (on the velocity
