@@ -1035,8 +1035,8 @@ class BehaviourMachine:
             # avoidance gives up on the approach): an obstacle's repulsion holds the
             # platform there (carry_bar_2robots seed 12, session 12: 0.26 m off the point
             # beside its standoff, a crate's echoes 0.9 m away bending the soft reference
-            # 0.4 m, it stood there for 270 s; held still by the echo damper, it no longer
-            # swings onto the point)
+            # 0.4 m, it stood there for 270 s; it delivered with the force damper, which
+            # let a robot swing, probably onto the point now and then: not recorded)
             held_off = left <= p.standoff_reached_m and \
                 m.via_progress.stalled(t, 0.5 * p.progress_window_s)
             if left > 0.5 * p.standoff_reached_m and not held_off:
