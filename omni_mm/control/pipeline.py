@@ -104,8 +104,8 @@ class WholeBodyController:
         self._task_integral = np.zeros(self.ik.m)
         self._mode: Optional[str] = None
         self.guard_scale = 1.0     #: the force guard's scale of the last tick (1: free)
-        self._platform_cmd = np.zeros(2)     # the last tick's: the echo damper's motion
-        self._filter_rates = np.zeros(2)     # the two filters' rates of that tick
+        #: the last tick's commanded platform velocity less the two filters' rates then
+        self._undamped = np.zeros(2)
 
     def reset(self, q: Sequence[float]) -> None:
         """Start from configuration q: clear filters and integrals, hold q's yaw and placement."""
@@ -122,8 +122,8 @@ class WholeBodyController:
         self._last_t = None
         self._mode = None
         self.guard_scale = 1.0
-        self._platform_cmd = np.zeros(2)     # the last tick's: the echo damper's motion
-        self._filter_rates = np.zeros(2)     # the two filters' rates of that tick
+        #: the last tick's commanded platform velocity less the two filters' rates then
+        self._undamped = np.zeros(2)
 
     # ----------------------------------------------------------------------------- helpers
     def _scale_velocity(self, qd: np.ndarray) -> Tuple[np.ndarray, bool]:
@@ -223,7 +223,7 @@ class WholeBodyController:
             # the end effector about the platform, and damping that swing moves the platform
             # sideways (a searcher of carry_bar_2robots seed 2 touched the wall beside it at
             # 8 s)
-            moving = (self._platform_cmd - self._filter_rates) + comply[1]
+            moving = self._undamped + comply[1]
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,
                 self.fuzzy.along_path if tangent is not None else None)
@@ -258,8 +258,7 @@ class WholeBodyController:
                 self.guard_scale = self.params.force_guard.scale(fw, xd_r[:2])
                 qd_cmd = qd_cmd * self.guard_scale
         self._saturated_last = sat
-        self._platform_cmd = qd_cmd[:2].copy()
-        self._filter_rates = ed + comply[1]
+        self._undamped = qd_cmd[:2] - (ed + comply[1])
         return ControlOutput(qd_cmd, self._twist_base(float(q[2]), qd_cmd), qd_cmd[3:].copy(),
                              tau, self.filter.impedance, x_r, bool(res_v.singular), bool(sat))
 
