@@ -208,9 +208,17 @@ def peak_force(report: Optional[Mapping[str, Any]]) -> Optional[float]:
 
 
 def role_switches(report: Optional[Mapping[str, Any]]) -> Optional[int]:
-    """Return how many ``role_switch`` messages a run's team sent (None: no report)."""
+    """
+    Return how many times a run's leadership changed hands (None: no report).
+
+    The objects' ``role_switches`` (each switch once); a report without them (older) counts
+    the ``role_switch`` messages, which include the negotiation's repeated copies.
+    """
     if not report:
         return None
+    objects = (report.get('objects') or {}).values()
+    if objects and all('role_switches' in o for o in objects):
+        return sum(int(o['role_switches']) for o in objects)
     return int(((report.get('messages') or {}).get('by_kind') or {}).get('role_switch', 0))
 
 

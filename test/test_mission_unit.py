@@ -209,7 +209,7 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert report['objects']['bar1'] == {
         'delivered': True, 'delivery_time_s': 5.0, 'carriers': ['robot1'],
         'carriers_required': 1, 'found_s': 1.0, 'negotiated_s': 1.1,
-        'max_internal_force_n': 1.5, 'max_internal_force_s': 0.0}
+        'max_internal_force_n': 1.5, 'max_internal_force_s': 0.0, 'role_switches': 0}
     assert report['robots']['robot1']['role'] == 'follower'
     assert report['robots']['robot1']['distance_m'] == pytest.approx(1.5)
     assert report['messages']['sent'] == 2 and report['messages']['dropped'] == 2
@@ -220,6 +220,31 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert [e['t_s'] for e in report['events']] == sorted(e['t_s'] for e in report['events'])
     png = draw(trace, report, tmp_path / 'm.png')
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
+
+
+def test_a_role_switch_sent_several_times_is_one_switch_in_the_report():
+    # the negotiation repeats each role_switch (3 copies by default): one event and one switch;
+    # the lead handed back is a second switch, and its copies count once too
+    trace = MissionTrace(_facts(), trace_period_s=0.1)
+    seq = iter(range(100))
+
+    def switch(t, old, new):
+        trace.team_message({'kind': 'role_switch', 'sender': old, 'receiver': '*',
+                            'seq': next(seq), 'stamp_s': t,
+                            'body': {'object_id': 'bar1', 'old_leader': old,
+                                     'new_leader': new, 'reason': 'blocked'}})
+
+    for t in (10.0, 10.5, 11.0):
+        switch(t, 'robot1', 'robot2')
+    for t in (20.0, 20.5, 21.0):
+        switch(t, 'robot2', 'robot1')
+    report = build_report(trace, outcome='time_limit', reason='-', wall_time_s=1.0,
+                          time_limit_s=30.0)
+    jsonschema.validate(report, _schema())
+    assert report['objects']['bar1']['role_switches'] == 2
+    switches = [e for e in report['events'] if e['kind'] == 'role_switch']
+    assert [e['t_s'] for e in switches] == [10.0, 20.0]
+    assert report['messages']['by_kind']['role_switch'] == 6     # every copy was sent
 
 
 def test_the_report_says_when_each_object_felt_its_peak_internal_force():

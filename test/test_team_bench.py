@@ -84,7 +84,11 @@ def test_summary_counts_success_and_lists_failing_seeds():
     assert bench.summarise(rows[2:3])['f']['role_switches'] is None
 
 
-def test_a_runs_role_switches_come_from_its_message_counts():
+def test_a_runs_role_switches_come_from_its_objects_or_else_its_message_counts():
+    # the objects' switches (each once) over the messages (with the repeated copies)
+    report = {'messages': {'by_kind': {'role_switch': 9}},
+              'objects': {'bar1': {'role_switches': 3}, 'bar2': {'role_switches': 1}}}
+    assert bench.role_switches(report) == 4
     assert bench.role_switches({'messages': {'by_kind': {'role_switch': 4, 'bid': 9}}}) == 4
     assert bench.role_switches({'messages': {'by_kind': {}}}) == 0
     assert bench.role_switches(None) is None

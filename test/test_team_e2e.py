@@ -72,9 +72,14 @@ def _mission(ros_env, tmp_path: Path, scenario: str, processes: bool, timeout_s:
           f', sim {data["sim_time_s"]:.1f} s, wall {data["wall_time_s"]:.1f} s, collisions '
           f'{ {r: v["collisions"] for r, v in data["robots"].items()} }, internal force '
           f'{ {o: v.get("max_internal_force_n") for o, v in data["objects"].items()} } N, '
-          f'role switches {data["messages"]["by_kind"].get("role_switch", 0)}')
+          f'role switches {_switches(data)}')
     assert proc.returncode == 0, f'{scenario}: exit {proc.returncode}, {data.get("reason")}'
     return data
+
+
+def _switches(data: dict) -> int:
+    # leadership changes (the negotiation sends each role_switch several times)
+    return sum(obj['role_switches'] for obj in data['objects'].values())
 
 
 def _force_bound(scenario: str) -> float:
@@ -91,7 +96,7 @@ def _check(data: dict, switch: Optional[bool]) -> None:
         assert len(obj['carriers']) == obj['carriers_required'], (oid, obj['carriers'])
     for rid, robot in data['robots'].items():
         assert robot['collisions'] == 0, (rid, robot)
-    switches = data['messages']['by_kind'].get('role_switch', 0)
+    switches = _switches(data)
     if switch:
         assert switches >= 1, 'no role switch although the scenario blocks the leader'
         assert any(e['kind'] == 'role_switch' for e in data['events'])

@@ -163,6 +163,9 @@ class ObjectTrack:
     #: simulated time of that peak (with the events it says in which phase it came)
     max_internal_force_s: Optional[float] = None
     internal_force_n: Optional[float] = None
+    #: leadership changes (a ``role_switch`` repeated for safety counts once)
+    role_switches: int = 0
+    last_switch: Optional[Tuple[str, str]] = None
 
 
 class MissionTrace:
@@ -356,9 +359,16 @@ class MissionTrace:
             if obj.negotiated_s is None:
                 self._negotiated(obj, oid, t)
         elif kind == 'role_switch':
-            self._event('role_switch', f'{oid}: leader {body.get("old_leader")} -> '
-                        f'{body.get("new_leader")} ({body.get("reason", "")})',
-                        robot=body.get('new_leader'), obj=oid, t=t)
+            # the negotiation sends each switch several times (``repeats``): a copy names the
+            # same change as the object's last switch (a real one changes the leader again)
+            change = (str(body.get('old_leader')), str(body.get('new_leader')))
+            if change == obj.last_switch:
+                return
+            obj.last_switch = change
+            obj.role_switches += 1
+            self._event('role_switch', f'{oid}: leader {change[0]} -> {change[1]} '
+                        f'({body.get("reason", "")})', robot=body.get('new_leader'), obj=oid,
+                        t=t)
 
     def _negotiated(self, obj: ObjectTrack, oid: str, t: Optional[float]) -> None:
         obj.negotiated_s = t if t is not None else self.sim_time_s
@@ -530,6 +540,7 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
             'max_internal_force_n': round(o.max_internal_force_n, 3),
             'max_internal_force_s': (None if o.max_internal_force_s is None
                                      else round(o.max_internal_force_s, 3)),
+            'role_switches': o.role_switches,
         }
     sent = sum(trace.messages_by_kind.values())
     report: Dict[str, Any] = {
