@@ -999,6 +999,51 @@ def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area
     assert target[1] < goal[1]                         # on the side of the leader (y = 1)
 
 
+@pytest.mark.parametrize('shift_m', [0.5, 0.0])
+def test_where_the_team_fits_around_the_goal_in_no_heading_the_object_docks_beside_it(shift_m):
+    # the leader 1.4 m from the object centre, its partner as far on the other side: with the
+    # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map_inflate_m 0.55), no heading fits
+    # (the corner three_carrier_object seed 3 pressed into, session 12). The object centre
+    # docks at the nearest place within dock_shift_max_m where a 15-degree band of headings
+    # fits, and the leader's place turns to fit there; with no shift allowed the place is the
+    # old one, outside the area
+    goal = np.array((1.4, 1.5))
+    m = machine(carry_plan=False, dock_shift_max_m=shift_m)
+    at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=tuple(goal), grasp_point=(3.6, 1.0))
+    for k in range(4):
+        out = m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0),
+                                         objects=[HELD_BAR]), leader)
+    target = np.array(out.reference.base_target)
+    margin = m.params.map_inflate_m
+
+    def inside(place):
+        return bool(margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin)
+
+    if shift_m == 0.0:
+        assert target == pytest.approx(goal + (-1.4, 0.0), abs=1e-6)
+        assert not inside(target)
+        return
+    dock = np.array(m.m.dock_fit[2])
+    shift = float(np.linalg.norm(dock - goal))
+    assert float(np.linalg.norm(target - dock)) == pytest.approx(1.4, abs=1e-6)
+    assert inside(target) and inside(2.0 * dock - target)
+    # no heading fits at the goal itself (0.5 degree steps); the dock is on the first ring
+    # (0.1 m apart) beyond the least shift where some 2.5-degree band fits (1 cm steps)
+    headings = [np.array((math.cos(h), math.sin(h))) for h in np.radians(np.arange(0, 360, 0.5))]
+
+    def band(centre):
+        ok = [inside(centre + 1.4 * u) and inside(centre - 1.4 * u) for u in headings]
+        return any(ok[k] and ok[(k + 5) % len(ok)] for k in range(len(ok)))
+
+    assert not band(goal)
+    least = next(r for r in np.arange(0.0, 0.6, 0.01) if any(
+        band(goal + r * np.array((math.cos(a), math.sin(a))))
+        for a in np.radians(np.arange(0, 360, 5.0))))
+    assert least <= shift <= min(least + 0.1 + 0.02, shift_m + 1e-9)
+
+
 def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):
     # this robot holds the right end (5.2, 1) of a bar centred at (4.4, 1): it pulls toward +x
     m = machine(carry_plan=False)

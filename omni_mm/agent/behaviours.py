@@ -36,7 +36,7 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 from collections import deque
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Deque, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -234,6 +234,14 @@ class ActionSelectionParams:
                                  'carrying end leader steers the object like a trailer: it '
                                  'heads beyond the goal on the line from the far end through '
                                  'it', unit='m', low=0.0, dynamic=True)
+    dock_shift_max_m: float = param(0.5, 'where the team does not fit around the delivery goal '
+                                    '(the object centred on it, every carrier place inside '
+                                    'the area and off remembered echoes, at any turn), the '
+                                    'leader docks the object centre at the nearest place at '
+                                    'most this far from the goal where it fits (keep it '
+                                    "under the negotiation's goal_tolerance_m; a scenario "
+                                    'caps it at 0.8 times its goal tolerance; 0: never)',
+                                    unit='m', low=0.0, dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal; not when '
@@ -402,6 +410,8 @@ class _Memory:
     approach_final: bool = False
     approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
     via_progress: _Progress = field(default_factory=_Progress)   # distance to the next one
+    # where the object centre docks: (when found, (goal x, goal y, leader's distance), centre)
+    dock_fit: Optional[Tuple[float, Tuple[float, float, float], Tuple[float, float]]] = None
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
     grasp_interior: bool = False    # the grasp point is not an end (objects of N >= 3)
     approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
@@ -412,6 +422,22 @@ class _Memory:
     path_t: float = -math.inf
     keeper: Optional[PathKeeper] = None
     path_version: int = 0
+
+
+#: headings around the circle (2.5 degrees apart) that docking tries for the team's formation
+HEADINGS = 144
+
+
+def _turns(offset: np.ndarray) -> Iterator[List[np.ndarray]]:
+    """Yield ``offset`` turned by 0, +-15, +-30, ... 180 degrees, one list per angle."""
+    for step in range(13):
+        turned = []
+        for sign in ((1.0,) if step in (0, 12) else (1.0, -1.0)):
+            a = sign * step * math.pi / 12.0
+            c, s = math.cos(a), math.sin(a)
+            turned.append(np.array([c * offset[0] - s * offset[1],
+                                    s * offset[0] + c * offset[1]]))
+        yield turned
 
 
 def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
@@ -942,6 +968,8 @@ class BehaviourMachine:
             if m.carry_offset is None or to_goal_m < p.slow_down_m or \
                     float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
+            # where the team does not fit around the goal, the object docks beside it
+            goal = self._dock_centre(goal, float(np.linalg.norm(offset)))
             if to_goal_m <= p.dock_radius_m and not m.grasp_interior and \
                     percept.ee is not None:
                 # close to the goal, an end carrier steers the object like a trailer: the far
@@ -959,12 +987,21 @@ class BehaviourMachine:
 
     def _place_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> bool:
         """Return whether a platform fits at ``xy``: inside the area, off remembered echoes."""
+        return bool(self._places_free(np.asarray(xy, dtype=float), blocked))
+
+    def _places_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> np.ndarray:
+        """Return :meth:`_place_free` for each point of an array of shape (..., 2)."""
         p = self.params
         margin = p.map_inflate_m
         x0, y0, x1, y1 = p.search_area_m
-        if not (x0 + margin <= xy[0] <= x1 - margin and y0 + margin <= xy[1] <= y1 - margin):
-            return False
-        return blocked is None or not bool(blocked[self.m.echo_map.cell(xy)])
+        x, y = xy[..., 0], xy[..., 1]
+        out = (x0 + margin <= x) & (x <= x1 - margin) & (y0 + margin <= y) & (y <= y1 - margin)
+        if blocked is not None:
+            em = self.m.echo_map
+            i = np.clip(((x - em.xmin) / em.res).astype(int), 0, em.nx - 1)
+            j = np.clip(((y - em.ymin) / em.res).astype(int), 0, em.ny - 1)
+            out = out & ~blocked[i, j]
+        return out
 
     def _fitting_offset(self, goal: np.ndarray, offset: np.ndarray,
                         pos: np.ndarray) -> np.ndarray:
@@ -975,23 +1012,83 @@ class BehaviourMachine:
         carrier) its partner about at ``goal - offset``. Near a wall or an obstacle that place
         may not exist: the smallest turn of the offset (15 degree steps, the side nearer the
         leader first) that puts both places in free space is the target instead; the
-        partners comply, so the object swings into the place that fits. Unchanged if nothing
-        fits.
+        partners comply, so the object swings into the place that fits. Where no 15-degree
+        step fits but a narrower band of headings does (a goal near a corner), the smallest
+        turn onto a heading of that band (:data:`HEADINGS` steps). Unchanged if nothing fits
+        (:meth:`_dock_centre` moves the goal to where something does).
         """
-        m = self.m
-        blocked = m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
-        for step in range(13):
-            candidates = []
-            for sign in ((1.0,) if step in (0, 12) else (1.0, -1.0)):
-                a = sign * step * math.pi / 12.0
-                c, s = math.cos(a), math.sin(a)
-                turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
-                if self._place_free(goal + turned, blocked) and (
-                        m.grasp_interior or self._place_free(goal - turned, blocked)):
-                    candidates.append(turned)
+        blocked = self._blocked()
+        for turns in _turns(offset):
+            candidates = [o for o in turns if self._team_fits(goal, o, blocked)]
             if candidates:
                 return min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
-        return offset
+        reach = float(np.linalg.norm(offset))
+        fits = self._heading_fits(goal[None, :], reach)[0]
+        if reach <= 1e-9 or not fits.any():
+            return offset
+        headings = np.arange(HEADINGS) * 2.0 * math.pi / HEADINGS
+        turn = np.abs(np.angle(np.exp(1j * (headings - math.atan2(offset[1], offset[0])))))
+        best = headings[int(np.argmin(np.where(fits, turn, np.inf)))]
+        return reach * np.array([math.cos(best), math.sin(best)])
+
+    def _blocked(self) -> Optional[np.ndarray]:
+        """Return the echo memory's inflated occupancy now (None before the first tick)."""
+        m = self.m
+        return m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
+
+    def _team_fits(self, centre: np.ndarray, offset: np.ndarray,
+                   blocked: Optional[np.ndarray]) -> bool:
+        """Return whether the leader fits at ``centre + offset`` and an end partner opposite."""
+        return self._place_free(centre + offset, blocked) and (
+            self.m.grasp_interior or self._place_free(centre - offset, blocked))
+
+    def _dock_centre(self, goal: np.ndarray, reach_m: float) -> np.ndarray:
+        """
+        Return where the object centre should come to rest: the goal, or beside it.
+
+        The leader stands ``reach_m`` from the object centre (an end partner as far on the
+        other side). Where the formation fits around the goal at no heading (two neighbouring
+        :data:`HEADINGS` steps: a band, not a grazing line), the nearest centre at most
+        ``dock_shift_max_m`` off the goal where it does (rings 0.1 m apart, 16 directions) is
+        the rest instead, within the goal's tolerance. A goal 1.5 m from two walls and a
+        3.6 m long team (three_carrier_object seed 3, session 12): no heading fits, the leader
+        pressed toward a place in the corner until it reported blocked, the object 1 m off
+        the goal. Worked out once a second (the echo memory changes slowly).
+        """
+        m, p = self.m, self.params
+        key = (float(goal[0]), float(goal[1]), round(reach_m, 1))
+        if m.dock_fit is not None and m.dock_fit[1] == key and \
+                0.0 <= self._now_s - m.dock_fit[0] < 1.0:
+            return np.array(m.dock_fit[2])
+        centres = [goal]
+        if p.dock_shift_max_m > 0.0:
+            radii = list(np.arange(1, int(p.dock_shift_max_m / 0.1 + 1e-9) + 1) * 0.1)
+            if not radii or radii[-1] < p.dock_shift_max_m - 1e-9:
+                radii.append(p.dock_shift_max_m)
+            angles = np.arange(16) * math.pi / 8.0
+            ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+            centres += [goal + r * u for r in radii for u in ring]
+        fits = self._heading_fits(np.array(centres), reach_m)
+        fitting = (fits & np.roll(fits, -1, axis=1)).any(axis=1)
+        dock = centres[int(np.argmax(fitting))] if fitting.any() else goal
+        m.dock_fit = (self._now_s, key, (float(dock[0]), float(dock[1])))
+        return np.array(dock)
+
+    def _heading_fits(self, centres: np.ndarray, reach_m: float) -> np.ndarray:
+        """
+        Return where the team fits about each object centre, bool (n centres, HEADINGS).
+
+        Heading k (of :data:`HEADINGS` around the circle) fits where the leader's place
+        ``reach_m`` from the centre that way, and an end partner's opposite, are inside the
+        area and off remembered echoes.
+        """
+        angles = np.arange(HEADINGS) * 2.0 * math.pi / HEADINGS
+        arm = reach_m * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        blocked = self._blocked()
+        free = self._places_free(centres[:, None, :] + arm[None, :, :], blocked)
+        if not self.m.grasp_interior:
+            free &= self._places_free(centres[:, None, :] - arm[None, :, :], blocked)
+        return free
 
     def _standoff(self, pos: Optional[np.ndarray] = None) -> np.ndarray:
         """

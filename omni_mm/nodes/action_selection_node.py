@@ -65,7 +65,8 @@ def scenario_params(params: ActionSelectionParams, scenario: str) -> ActionSelec
     Return ``params`` completed from a scenario file.
 
     The search area becomes the world; when neither goal is set, the scenario goal becomes the
-    target (a scenario without objects) or the delivery goal (with objects).
+    target (a scenario without objects) or the delivery goal (with objects; the object centre
+    then docks at most 0.8 goal tolerances off it, ``dock_shift_max_m``).
     :raises ConfigError: when the scenario cannot be loaded
     """
     try:
@@ -79,6 +80,9 @@ def scenario_params(params: ActionSelectionParams, scenario: str) -> ActionSelec
         if not sc.objects:
             changes['goal_tolerance_m'] = min(params.goal_tolerance_m,
                                               0.5 * float(sc.goal.tolerance_m))
+        else:
+            changes['dock_shift_max_m'] = min(params.dock_shift_max_m,
+                                              0.8 * float(sc.goal.tolerance_m))
     return dataclasses.replace(params, **changes)
 
 
