@@ -276,3 +276,15 @@ def test_change_log_says_each_change_once_and_the_latest_one_late_rather_than_ne
         ChangeLog(float('nan'))
     with pytest.raises(ValueError):
         ChangeLog(-1.0)
+
+
+def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift():
+    # the object centre may dock at most 0.8 of the scenario's goal tolerance (0.6 m) off the
+    # goal, so a docked object still counts as delivered; a smaller setting is kept
+    from omni_mm.agent.behaviours import ActionSelectionParams
+    from omni_mm.nodes.action_selection_node import scenario_params
+    out = scenario_params(ActionSelectionParams(), 'three_carrier_object')
+    assert out.delivery_goal_xy == (10.0, 10.0) and not out.goal_xy
+    assert out.dock_shift_max_m == pytest.approx(0.48)
+    kept = scenario_params(ActionSelectionParams(dock_shift_max_m=0.2), 'three_carrier_object')
+    assert kept.dock_shift_max_m == pytest.approx(0.2)
