@@ -46,6 +46,7 @@
     map_inflate_m: 0.55
     map_memory_s: 300.0
     map_forget_keep_m: 0.3      # echoes on a sonar axis seen free since are forgotten (not the end)
+    share_echoes_s: 1.0         # while carrying, own echoes to the partners (/team/echoes) and theirs into the echo memory this often, s (0: off)
     map_clearance_m: 0.6        # beyond the inflation, paths pay more the closer to echoes
     map_clearance_cost: 4.0     # extra cost factor at the inflation edge
     path_switch_ratio: 0.75     # a new plan replaces the kept path only if this much cheaper

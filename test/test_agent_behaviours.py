@@ -1253,3 +1253,59 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
     assert m.m.approach_final and near.reference.obstacle_gain == 0.0
     text = payloads.encode('reference', near.reference.to_payload(0.3, m.state))
     assert reference_from_payload(payloads.decode('reference', text)).obstacle_gain == 0.0
+
+
+def _carrier(name, state, grasp_index, pose, **params):
+    m = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0),
+                                               carry_plan=False, **params), name)
+    gp = HELD_BAR.grasp_points[grasp_index]
+    at(m, state, object_id='bar1', grasp_index=grasp_index, grasp_point=gp,
+       object_centre=(4.4, 1.0), grasped=True)
+    return m, pose
+
+
+def _carry_step(m, t, pose, role, echoes=()):
+    task = dataclasses.replace(LEADER, role=role, goal=(9.0, 9.0),
+                               grasp_index=0 if pose[0] < 4.4 else 1,
+                               grasp_point=(3.6, 1.0) if pose[0] < 4.4 else (5.2, 1.0),
+                               partners=('robot2',) if role == 'leader' else ('robot1',))
+    view = dataclasses.replace(snap(t=t, pose=pose, objects=[HELD_BAR]), echoes=tuple(echoes))
+    return m.step(t, view, task)
+
+
+def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
+    # the leader (left end) sees a wall at x = 7.1 ahead of its partner and, 0.4 m from the
+    # partner's grasp point, the partner itself (not remembered, not shared). Its partner
+    # (right end, complying) sees nothing: after the message the wall is in its echo memory
+    # too, and it sends nothing on (only what it saw itself travels)
+    wall = [(7.1, round(0.1 + 0.2 * k, 3)) for k in range(10)]   # one per cell
+    a, pa = _carrier('robot1', 'carry', 0, (3.0, 1.0, 0.0))
+    b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi))
+    _carry_step(a, 1.0, pa, 'leader', echoes=wall + [(5.5, 1.3)])
+    _carry_step(b, 1.0, pb, 'follower')
+    assert a.state == 'carry' and b.state == 'comply'
+    shared = a.take_shared_echoes()
+    assert shared is not None and shared[0] == 'bar1'
+    assert sorted(shared[1]) == sorted(wall)
+    assert a.take_shared_echoes() is None            # taken: nothing new since
+    em = b.m.echo_map
+    assert not em.blocked(1.0)[em.cell((7.1, 1.1))]
+    # a NaN point and one on the team (within carry_mask_m of a grasp point) are dropped
+    added = b.add_shared_echoes(1.1, 'bar1', list(shared[1]) + [(math.nan, 1.0), (3.3, 1.2)])
+    assert added == len(wall)
+    assert em.blocked(1.1)[em.cell((7.1, 1.1))] and not em.seen[em.cell((3.3, 1.2))] > 0.0
+    _carry_step(b, 1.2, pb, 'follower')
+    assert b.take_shared_echoes() is None
+
+
+def test_shared_echoes_are_ignored_for_another_object_outside_a_transport_or_when_off():
+    wall = [(7.0, 1.0)]
+    b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi))
+    _carry_step(b, 1.0, pb, 'follower')
+    assert b.add_shared_echoes(1.1, 'bar2', wall) == 0
+    b.m.state = 'search'
+    assert b.add_shared_echoes(1.1, 'bar1', wall) == 0
+    off, po = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi), share_echoes_s=0.0)
+    _carry_step(off, 1.0, po, 'follower', echoes=wall)
+    assert off.add_shared_echoes(1.1, 'bar1', wall) == 0
+    assert off.take_shared_echoes() is None

@@ -288,3 +288,20 @@ def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift
     assert out.dock_shift_max_m == pytest.approx(0.48)
     kept = scenario_params(ActionSelectionParams(dock_shift_max_m=0.2), 'three_carrier_object')
     assert kept.dock_shift_max_m == pytest.approx(0.2)
+
+
+def test_action_selection_drops_bad_shared_echoes_and_ignores_strangers(ros_context, executor):
+    # /team/echoes: a malformed payload and one with a NaN are dropped (counted); a valid one
+    # from a robot that is no partner (no transport here) changes nothing; the node goes on
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node, _, pub = _action_selection_fed(ros_context, executor, 'fake_partner', '/team/echoes',
+                                         qos)
+    good = {'version': 1, 'sender': 'robot2', 'object_id': 'bar1', 'stamp_s': 1.0,
+            'points': [[7.0, 1.0]]}
+    nan = dict(good, points=[[float('nan'), 1.0]])
+    for text in ('{"version": 1, "sender"', json.dumps(nan),
+                 json.dumps(dict(good, points=[[7.0]])), json.dumps(good)):
+        pub.publish(String(data=text))
+    assert spin_until(executor, lambda: node.dropped.get('shared_echoes', 0) >= 3, 5.0)
+    assert node.dropped['shared_echoes'] == 3
+    assert node.machine.m.echo_map is None      # no transport, no perception: nothing taken

@@ -49,6 +49,10 @@ from omni_mm.params import ConfigError, param, validate
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
           'carry', 'comply', 'release', 'done', 'stopped')
 MOVING = ('fix_target', 'search', 'approach', 'carry')
+#: states in which a carrier shares its echoes with its partners and takes theirs
+SHARING = ('carry', 'comply')
+#: cells of echoes kept for one shared_echoes message (the schema's maxItems)
+MAX_SHARED_ECHOES = 400
 PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (plan_paths)
 AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
 SHARED_WAY_STEP_M = 0.25   # a shared way's points are at least this far apart, m
@@ -156,6 +160,10 @@ class ActionSelectionParams:
                                      'has since been seen free, except this close to the '
                                      "reading's end (negative: never forgotten by sight)",
                                      unit='m')
+    share_echoes_s: float = param(1.0, 'while carrying, the echoes this robot saw itself go to '
+                                  'its partners (/team/echoes) this often, and theirs into its '
+                                  'echo memory: the team plans over one picture (0: neither)',
+                                  unit='s', low=0.0, dynamic=True)
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
                                    low=0.0)
@@ -410,6 +418,8 @@ class _Memory:
     approach_final: bool = False
     approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
     via_progress: _Progress = field(default_factory=_Progress)   # distance to the next one
+    echoes_out: Dict[Tuple[int, int], Tuple[float, float]] = field(default_factory=dict)
+    team_grasps: Tuple[Tuple[float, float], ...] = ()   # the held object's grasp points
     # where the object centre docks: (when found, (goal x, goal y, leader's distance), centre)
     dock_fit: Optional[Tuple[float, Tuple[float, float, float], Tuple[float, float]]] = None
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
@@ -542,6 +552,58 @@ class BehaviourMachine:
             self.m.waypoints = []
             self._go(self.m.since_s, 'wait_data', 'parameters changed')
 
+    def take_shared_echoes(self) -> Optional[Tuple[str, Tuple[Tuple[float, float], ...]]]:
+        """
+        Return ``(object_id, points)``: the echoes this carrier saw since the last call.
+
+        One point per echo-memory cell (the latest), without the partners (as remembered),
+        only what this robot saw itself: echoes its partners sent are not sent on (two
+        carriers would keep each other's echoes alive). ``None`` when not carrying or nothing
+        was seen.
+        """
+        m = self.m
+        out, m.echoes_out = m.echoes_out, {}
+        if not out or m.state not in SHARING or not m.object_id or \
+                self.params.share_echoes_s <= 0.0:
+            return None
+        return m.object_id, tuple(out.values())
+
+    def add_shared_echoes(self, t: float, object_id: str,
+                          points: Sequence[Sequence[float]]) -> int:
+        """
+        Add a partner's echoes of the object carried together to the echo memory.
+
+        Ignored unless this robot carries ``object_id`` (the node checks that the sender is a
+        partner). Points within ``carry_mask_m`` of the object's grasp points are the team
+        itself and are dropped, as are non-finite ones. Return how many were added.
+        """
+        m, p = self.m, self.params
+        if p.share_echoes_s <= 0.0 or m.echo_map is None or m.state not in SHARING or \
+                object_id != m.object_id or not points:
+            return 0
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if m.team_grasps and p.carry_mask_m > 0.0 and len(pts):
+            gp = np.asarray(m.team_grasps, dtype=float)
+            d = np.min(np.linalg.norm(pts[:, None, :] - gp[None, :, :], axis=2), axis=1)
+            pts = pts[d > p.carry_mask_m]
+        m.echo_map.add(t, pts)
+        return int(len(pts))
+
+    def _collect_shared(self, percept: PerceptionSnapshot,
+                        mapped: Sequence[Sequence[float]]) -> None:
+        m = self.m
+        if self.params.share_echoes_s <= 0.0 or m.state not in SHARING or not m.object_id:
+            m.echoes_out, m.team_grasps = {}, ()
+            return
+        obj = self._object(percept, m.object_id)
+        if obj is not None:
+            m.team_grasps = tuple(obj.grasp_points)
+        for e in mapped:
+            cell = m.echo_map.cell(e)
+            if cell in m.echoes_out or len(m.echoes_out) < MAX_SHARED_ECHOES:
+                m.echoes_out[cell] = (round(float(e[0]), 3), round(float(e[1]), 3))
+
     def on_grasp_result(self, t: float, attach: bool, success: bool) -> None:
         """Record the answer of the ``grasp`` service (attach or release)."""
         if success:
@@ -570,7 +632,9 @@ class BehaviourMachine:
         if p.map_forget_keep_m >= 0.0:
             # what was seen free is forgotten first (another robot passed), then the echoes
             m.echo_map.forget(percept.free_rays, p.map_forget_keep_m)
-        m.echo_map.add(t, self._map_echoes(percept))
+        mapped = self._map_echoes(percept)
+        m.echo_map.add(t, mapped)
+        self._collect_shared(percept, mapped)
         if m.ee_offset_base is None:
             yaw = percept.pose[2]
             c, s = math.cos(-yaw), math.sin(-yaw)

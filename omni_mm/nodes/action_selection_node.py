@@ -12,6 +12,7 @@ changed at run time (``ros2 param set``), validated against
 """
 
 import dataclasses
+import math
 import sys
 import time
 from typing import Any, Dict, Optional
@@ -34,6 +35,7 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
 TEAM_TOPIC = '/team/messages'
+ECHOES_TOPIC = '/team/echoes'   # shared_echoes payloads: carriers' own echoes, for partners
 #: team phases in which a robot's heartbeat claims its object
 CLAIMING_STATES = ('approach', 'grasp', 'transport', 'release')
 #: a claim not renewed by a heartbeat for this long lapses, s (heartbeats every 0.08 s)
@@ -114,6 +116,9 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.pub_reference = self.create_publisher(String, 'reference', qos)
         self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
+        self.pub_echoes = self.create_publisher(String, ECHOES_TOPIC, qos)
+        self.create_subscription(String, ECHOES_TOPIC, self._on_echoes, qos)
+        self.echoes_sent_s = -math.inf
         self.grasp_client = self.create_client(SetBool, 'grasp')
         self.timer = self.create_timer(self.params.period_s, self._tick)
         self.percept = None
@@ -167,6 +172,31 @@ class ActionSelectionNode(AgentNodeTools, Node):
                 for rid in [r for r, s in peers.items() if now - s.t_s > CLAIM_MEMORY_S]:
                     del peers[rid]
 
+    def _on_echoes(self, msg: String) -> None:
+        # a partner's echoes of the object carried together (see BehaviourMachine)
+        data = self._decode('shared_echoes', msg.data)
+        a = self.assignment
+        if data is None or data['sender'] == self.robot or a is None or \
+                data['sender'] not in a.partners or data['object_id'] != a.object_id:
+            return
+        self.machine.add_shared_echoes(self._now(), data['object_id'], data['points'])
+
+    def _share_echoes(self, now: float) -> None:
+        period = self.params.share_echoes_s
+        if period <= 0.0 or now - self.echoes_sent_s < period:
+            return
+        shared = self.machine.take_shared_echoes()
+        if shared is None:
+            return
+        self.echoes_sent_s = now
+        try:
+            self.pub_echoes.publish(String(data=payloads.encode('shared_echoes', {
+                'version': 1, 'sender': self.robot, 'object_id': shared[0],
+                'stamp_s': max(0.0, float(now)), 'points': [list(p) for p in shared[1]]})))
+        except PayloadError as error:
+            self.get_logger().error(f'invalid output payload: {error}',
+                                    throttle_duration_sec=5.0)
+
     def _claimed(self, now: float) -> frozenset:
         fresh = {o for o, s in self.team_seen.items() if now - s <= CLAIM_MEMORY_S}
         return frozenset(fresh | self.team_done)
@@ -197,6 +227,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
             self.get_logger().error(f'invalid output payload: {error}',
                                     throttle_duration_sec=5.0)
         self.state = decision.state
+        self._share_echoes(now)
         if decision.grasp_request is not None:
             self._call_grasp(decision.grasp_request)
         if decision.announce is not None:
