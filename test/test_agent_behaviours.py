@@ -999,15 +999,37 @@ def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area
     assert target[1] < goal[1]                         # on the side of the leader (y = 1)
 
 
-@pytest.mark.parametrize('shift_m', [0.5, 0.0])
-def test_where_the_team_fits_around_the_goal_in_no_heading_the_object_docks_beside_it(shift_m):
-    # the leader 1.4 m from the object centre, its partner as far on the other side: with the
-    # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map_inflate_m 0.55), no heading fits
-    # (the corner three_carrier_object seed 3 pressed into, session 12). The object centre
-    # docks at the nearest place within dock_shift_max_m where a 15-degree band of headings
-    # fits, and the leader's place turns to fit there; with no shift allowed the place is the
-    # old one, outside the area
-    goal = np.array((1.4, 1.5))
+def _inside(place, margin):
+    return bool(margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin)
+
+
+def _widest_band_deg(centre, reach, margin):
+    # the widest run of headings (0.5 degree steps) where both places fit in the 10 m area
+    h = np.radians(np.arange(0.0, 360.0, 0.5))
+    u = reach * np.stack([np.cos(h), np.sin(h)], axis=1)
+    ok = np.array([_inside(centre + v, margin) and _inside(centre - v, margin) for v in u])
+    if ok.all():
+        return 360.0
+    run, best = 0, 0
+    for flag in np.concatenate([ok, ok]):
+        run = run + 1 if flag else 0
+        best = max(best, run)
+    return 0.5 * (best - 1) if best else -1.0
+
+
+@pytest.mark.parametrize('goal, shift_m', [((1.4, 1.5), 0.5), ((1.6, 1.7), 0.5),
+                                           ((1.4, 1.5), 0.0)])
+def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_beside_it(
+        goal, shift_m):
+    # the leader 1.4 m from the object centre, its partner as far on the other side. With the
+    # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map_inflate_m 0.55) no heading fits
+    # (the corner three_carrier_object seed 3 pressed into, session 12); at (1.6, 1.7) only a
+    # band 14 degrees wide does, which 15-degree turns hit or miss as the reach wanders (seed
+    # 11, session 13: the target jumped 2.3 m by turns). The object centre docks at the
+    # nearest place within dock_shift_max_m where a DOCK_BAND_DEG band fits, and the leader's
+    # place turns to fit there; with no shift allowed the place is the old one, outside
+    from omni_mm.agent.behaviours import DOCK_BAND_DEG
+    goal = np.array(goal)
     m = machine(carry_plan=False, dock_shift_max_m=shift_m)
     at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
@@ -1017,31 +1039,22 @@ def test_where_the_team_fits_around_the_goal_in_no_heading_the_object_docks_besi
                                          objects=[HELD_BAR]), leader)
     target = np.array(out.reference.base_target)
     margin = m.params.map_inflate_m
-
-    def inside(place):
-        return bool(margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin)
-
+    assert _widest_band_deg(goal, 1.4, margin) < DOCK_BAND_DEG
     if shift_m == 0.0:
         assert target == pytest.approx(goal + (-1.4, 0.0), abs=1e-6)
-        assert not inside(target)
+        assert not _inside(target, margin)
         return
     dock = np.array(m.m.dock_fit[2])
     shift = float(np.linalg.norm(dock - goal))
     assert float(np.linalg.norm(target - dock)) == pytest.approx(1.4, abs=1e-6)
-    assert inside(target) and inside(2.0 * dock - target)
-    # no heading fits at the goal itself (0.5 degree steps); the dock is on the first ring
-    # (0.1 m apart) beyond the least shift where some 2.5-degree band fits (1 cm steps)
-    headings = [np.array((math.cos(h), math.sin(h))) for h in np.radians(np.arange(0, 360, 0.5))]
-
-    def band(centre):
-        ok = [inside(centre + 1.4 * u) and inside(centre - 1.4 * u) for u in headings]
-        return any(ok[k] and ok[(k + 5) % len(ok)] for k in range(len(ok)))
-
-    assert not band(goal)
-    least = next(r for r in np.arange(0.0, 0.6, 0.01) if any(
-        band(goal + r * np.array((math.cos(a), math.sin(a))))
-        for a in np.radians(np.arange(0, 360, 5.0))))
-    assert least <= shift <= min(least + 0.1 + 0.02, shift_m + 1e-9)
+    assert _inside(target, margin) and _inside(2.0 * dock - target, margin)
+    assert _widest_band_deg(dock, 1.4, margin) >= DOCK_BAND_DEG
+    # the first ring (0.1 m apart) that fits: none of the ring inside it does
+    inner = shift - 0.1
+    assert 0.0 < shift <= shift_m + 1e-9
+    assert all(_widest_band_deg(goal + inner * np.array((math.cos(a), math.sin(a))), 1.4,
+                                margin) < DOCK_BAND_DEG + 2.5
+               for a in np.arange(16) * math.pi / 8.0)
 
 
 def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):

@@ -436,6 +436,8 @@ class _Memory:
 
 #: headings around the circle (2.5 degrees apart) that docking tries for the team's formation
 HEADINGS = 144
+#: the band of headings (degrees) where the formation must fit about its docking centre
+DOCK_BAND_DEG = 20.0
 
 
 def _turns(offset: np.ndarray) -> Iterator[List[np.ndarray]]:
@@ -1032,8 +1034,16 @@ class BehaviourMachine:
             if m.carry_offset is None or to_goal_m < p.slow_down_m or \
                     float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
-            # where the team does not fit around the goal, the object docks beside it
-            goal = self._dock_centre(goal, float(np.linalg.norm(offset)))
+            # where the team does not fit around the goal, the object docks beside it. The
+            # formation's nominal reach (half the object and the standoff), not the live
+            # distance: that wanders by a tenth of a metre, and a dock found for one reach
+            # and not for the next made the target jump by turns (three_carrier_object seed
+            # 11, session 13: 110 N at the goal)
+            reach = float(np.linalg.norm(offset))
+            if m.object_length_m > 0.0 and m.ee_offset_base is not None:
+                reach = 0.5 * m.object_length_m + (
+                    p.standoff_m or float(np.linalg.norm(m.ee_offset_base)))
+            goal = self._dock_centre(goal, reach)
             if to_goal_m <= p.dock_radius_m and not m.grasp_interior and \
                     percept.ee is not None:
                 # close to the goal, an end carrier steers the object like a trailer: the far
@@ -1076,24 +1086,16 @@ class BehaviourMachine:
         carrier) its partner about at ``goal - offset``. Near a wall or an obstacle that place
         may not exist: the smallest turn of the offset (15 degree steps, the side nearer the
         leader first) that puts both places in free space is the target instead; the
-        partners comply, so the object swings into the place that fits. Where no 15-degree
-        step fits but a narrower band of headings does (a goal near a corner), the smallest
-        turn onto a heading of that band (:data:`HEADINGS` steps). Unchanged if nothing fits
-        (:meth:`_dock_centre` moves the goal to where something does).
+        partners comply, so the object swings into the place that fits. Unchanged if nothing
+        fits (:meth:`_dock_centre` moves the goal to where a band of headings wider than the
+        steps does).
         """
         blocked = self._blocked()
         for turns in _turns(offset):
             candidates = [o for o in turns if self._team_fits(goal, o, blocked)]
             if candidates:
                 return min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
-        reach = float(np.linalg.norm(offset))
-        fits = self._heading_fits(goal[None, :], reach)[0]
-        if reach <= 1e-9 or not fits.any():
-            return offset
-        headings = np.arange(HEADINGS) * 2.0 * math.pi / HEADINGS
-        turn = np.abs(np.angle(np.exp(1j * (headings - math.atan2(offset[1], offset[0])))))
-        best = headings[int(np.argmin(np.where(fits, turn, np.inf)))]
-        return reach * np.array([math.cos(best), math.sin(best)])
+        return offset
 
     def _blocked(self) -> Optional[np.ndarray]:
         """Return the echo memory's inflated occupancy now (None before the first tick)."""
@@ -1111,13 +1113,16 @@ class BehaviourMachine:
         Return where the object centre should come to rest: the goal, or beside it.
 
         The leader stands ``reach_m`` from the object centre (an end partner as far on the
-        other side). Where the formation fits around the goal at no heading (two neighbouring
-        :data:`HEADINGS` steps: a band, not a grazing line), the nearest centre at most
-        ``dock_shift_max_m`` off the goal where it does (rings 0.1 m apart, 16 directions) is
-        the rest instead, within the goal's tolerance. A goal 1.5 m from two walls and a
-        3.6 m long team (three_carrier_object seed 3, session 12): no heading fits, the leader
-        pressed toward a place in the corner until it reported blocked, the object 1 m off
-        the goal. Worked out once a second (the echo memory changes slowly).
+        other side). Where the formation fits around the goal in no band of headings
+        :data:`DOCK_BAND_DEG` wide (so that the 15-degree turns of :meth:`_fitting_offset`
+        land in it, with room to spare), the nearest centre at most ``dock_shift_max_m`` off
+        the goal where it does (rings 0.1 m apart, 16 directions) is the rest instead, within
+        the goal's tolerance. A goal 1.5 m from two walls and a 3.6 m long team
+        (three_carrier_object seed 3, session 12): no heading fits, the leader pressed toward
+        a place in the corner until it reported blocked, the object 1 m off the goal. A band
+        only 5 degrees wide (seed 11, session 13, recorded) is missed by the turns as often as
+        hit: the leader's target jumped 2.3 m between a place in it and one outside the area,
+        a dozen times in 12 s. Worked out once a second (the echo memory changes slowly).
         """
         m, p = self.m, self.params
         key = (float(goal[0]), float(goal[1]), round(reach_m, 1))
@@ -1133,7 +1138,10 @@ class BehaviourMachine:
             ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
             centres += [goal + r * u for r in radii for u in ring]
         fits = self._heading_fits(np.array(centres), reach_m)
-        fitting = (fits & np.roll(fits, -1, axis=1)).any(axis=1)
+        band = fits.copy()
+        for k in range(1, int(round(DOCK_BAND_DEG / (360.0 / HEADINGS))) + 1):
+            band &= np.roll(fits, -k, axis=1)
+        fitting = band.any(axis=1)
         dock = centres[int(np.argmax(fitting))] if fitting.any() else goal
         m.dock_fit = (self._now_s, key, (float(dock[0]), float(dock[1])))
         return np.array(dock)
