@@ -243,10 +243,11 @@ class ActionSelectionParams:
                                  'heads beyond the goal on the line from the far end through '
                                  'it', unit='m', low=0.0, dynamic=True)
     dock_shift_max_m: float = param(0.5, 'where the team does not fit around the delivery goal '
-                                    '(the object centred on it, every carrier place inside '
-                                    'the area and off remembered echoes, at any turn), the '
-                                    'leader docks the object centre at the nearest place at '
-                                    'most this far from the goal where it fits (keep it '
+                                    '(the object centred on it, the end carriers inside the '
+                                    'area and off remembered echoes, in a band of headings '
+                                    '20 degrees wide), the leader docks the object centre at '
+                                    'the nearest place at most this far from the goal where '
+                                    'it fits (keep it '
                                     "under the negotiation's goal_tolerance_m; a scenario "
                                     'caps it at 0.8 times its goal tolerance; 0: never)',
                                     unit='m', low=0.0, dynamic=True)
@@ -1034,13 +1035,15 @@ class BehaviourMachine:
             if m.carry_offset is None or to_goal_m < p.slow_down_m or \
                     float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
                 m.carry_offset = offset
-            # where the team does not fit around the goal, the object docks beside it. The
-            # formation's nominal reach (half the object and the standoff), not the live
-            # distance: that wanders by a tenth of a metre, and a dock found for one reach
-            # and not for the next made the target jump by turns (three_carrier_object seed
-            # 11, session 13: 110 N at the goal)
+            # where the team does not fit around the goal, the object docks beside it. An end
+            # carrier uses the formation's nominal reach (half the object and the standoff),
+            # not the live distance: that wanders by a tenth of a metre, and a fit found for
+            # one reach and not the next made the target jump by turns (three_carrier_object
+            # seed 11, session 13, recorded; a run of the same layout peaked at 110 N at the
+            # goal, not recorded)
             reach = float(np.linalg.norm(offset))
-            if m.object_length_m > 0.0 and m.ee_offset_base is not None:
+            if m.object_length_m > 0.0 and m.ee_offset_base is not None and \
+                    not m.grasp_interior:
                 reach = 0.5 * m.object_length_m + (
                     p.standoff_m or float(np.linalg.norm(m.ee_offset_base)))
             goal = self._dock_centre(goal, reach)
