@@ -67,6 +67,7 @@
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
     swing_cos: 0.95             # ... at an angle (cosine below this) it swings the team instead
+    swing_straight: true        # ... after a change of leader with shared echoes, a way straight back swings too (to the free side)
     swing_check_m: 1.5          # ... where this much of its arc is free, m
     straddle_check_m: 1.0       # a leader whose next this much of way drags the object across an echo pulls straight out first, m (0: off)
     straddle_half_width_m: 0.3  # ... checked over a band this wide each side (the partner platform), m

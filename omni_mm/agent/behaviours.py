@@ -222,6 +222,11 @@ class ActionSelectionParams:
                              'way instead of holding, where its echo memory finds the arc '
                              'free (at most carry_back_cos: never)', low=-1.0, high=1.0,
                              dynamic=True)
+    swing_straight: bool = param(True, 'once the lead has changed hands in a transport, and '
+                                 'the carriers share their echoes (share_echoes_s above 0), a '
+                                 'leader whose way goes straight back through its partners '
+                                 '(cosine above swing_cos) swings the team too, to the side '
+                                 'whose arc is free, instead of holding', dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
@@ -403,6 +408,7 @@ class _Memory:
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     swing_progress: _Progress = field(default_factory=_Progress)   # way·back, swinging
     swinging: bool = False          # ... or swings the team about its far end toward the way
+    swing_side: Optional[float] = None   # ... to this side of the axis (+1: left of back)
     straddling: bool = False        # ... or its way would drag the object across an echo
     swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
@@ -1670,20 +1676,34 @@ class BehaviourMachine:
         and inside the area, and while the way turns: a swing whose cosine has come down by
         less than ``SWING_MIN_PROGRESS`` over ``progress_window_s`` stops, and the leader
         holds for another window (the lead changes hands). Straight back (cosine above
-        ``swing_cos``) it holds as before: that is the way through the partner, which a
-        carrier that does not see what blocks its partner plans (leader_blocked: the carrier
-        at the pen's mouth plans round the pen 39 degrees back along the object, the other
-        straight through the pen; each held in turn).
+        ``swing_cos``) it holds: that is the way through the partner, which a carrier that
+        does not see what blocks its partner plans (leader_blocked: the carrier at the pen's
+        mouth plans round the pen 39 degrees back along the object, the other straight
+        through the pen; each held in turn). Except with ``swing_straight``, once the lead
+        has changed hands and the carriers share their echoes: then both see the pen, and
+        both ways went back through the partner after the lead-out (each held in turn to the
+        time limit, leader_blocked seeds 10 and 11, session 13); the team must turn, and the
+        leader swings to its way's side, or (its way straight back) to the side whose arc is
+        free.
         """
         m, p = self.m, self.params
         c = float(_unit(way) @ back)
-        if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
+        straight = p.swing_straight and p.share_echoes_s > 0.0 and m.took_over
+        if (c >= p.swing_cos and not straight) or p.swing_cos <= p.carry_back_cos or \
                 t - m.swing_refused_s < p.progress_window_s:
             return None
         across = way - (way @ back) * back
-        if float(np.linalg.norm(across)) < 1e-9:
-            return None
-        across = _unit(across)
+        normal = np.array([-back[1], back[0]])
+        first = _unit(across) if float(np.linalg.norm(across)) > 1e-9 else None
+        if c < p.swing_cos:
+            if first is None:
+                return None
+            sides = [first]
+        elif m.swinging and m.swing_side is not None:
+            sides = [m.swing_side * normal]      # straight back: the side chosen first
+        else:
+            first = normal if first is None else first
+            sides = [first, -first]              # straight back: its way's side, or the other
         if not m.swinging:
             m.swing_progress.reset(t)
         m.swing_progress.update(t, c, SWING_MIN_PROGRESS)
@@ -1694,19 +1714,21 @@ class BehaviourMachine:
         far, reach = self._far_carrier(percept, back)
         if reach < 1e-6:
             return None
-        # the arc about the far end, from here, on the way's side
-        r = pos - far
-        turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
-        arc = [pos]
-        for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
-            ca, sa = math.cos(turn * a), math.sin(turn * a)
-            arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
         blocked = m.echo_map.blocked(t) if m.echo_map is not None else None
-        if not all(self._place_free(q, blocked) for q in arc[1:]) or (
-                m.echo_map is not None and not all(
-                    m.echo_map.line_free(t, a, b, blocked) for a, b in zip(arc[:-1], arc[1:]))):
-            return None
-        return pos + across * (p.slow_down_m + p.lead_max_m)
+        for across in sides:
+            # the arc about the far end, from here, on that side
+            r = pos - far
+            turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
+            arc = [pos]
+            for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
+                ca, sa = math.cos(turn * a), math.sin(turn * a)
+                arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
+            if all(self._place_free(q, blocked) for q in arc[1:]) and (
+                    m.echo_map is None or all(m.echo_map.line_free(t, a, b, blocked)
+                                              for a, b in zip(arc[:-1], arc[1:]))):
+                m.swing_side = 1.0 if float(across @ normal) >= 0.0 else -1.0
+                return pos + across * (p.slow_down_m + p.lead_max_m)
+        return None
 
     def _straddle(self, t: float, percept: PerceptionSnapshot, goal: np.ndarray,
                   back: np.ndarray) -> Optional[np.ndarray]:
