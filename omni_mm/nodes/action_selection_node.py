@@ -183,8 +183,8 @@ class ActionSelectionNode(AgentNodeTools, Node):
 
     def _share_echoes(self, now: float) -> None:
         period = self.params.share_echoes_s
-        if period <= 0.0 or now - self.echoes_sent_s < period:
-            return
+        if period <= 0.0 or 0.0 <= now - self.echoes_sent_s < period:
+            return   # (a clock that went back, a new simulation: sent at once)
         shared = self.machine.take_shared_echoes()
         if shared is None:
             return
