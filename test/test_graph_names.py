@@ -11,7 +11,7 @@ from conftest import spin_until
 import pytest
 
 PREFIX = Path(sys.prefix) / 'lib' / 'omni_mm'
-GLOBAL_OK = ('/clock', '/rosout', '/parameter_events', '/team/messages')
+GLOBAL_OK = ('/clock', '/rosout', '/parameter_events', '/team/messages', '/team/echoes')
 
 
 @pytest.mark.ros
