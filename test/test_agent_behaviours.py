@@ -744,7 +744,9 @@ def _leading_after_a_switch(m, goal, steps=4, pose=(3.0, 1.0, 0.0)):
 
 
 def _below(**params):
-    # the area reaching below the bar too: both sides of its axis have room to swing
+    # the area reaching below the bar too: both sides of its axis have room to swing; the
+    # echoes shared (off by default)
+    params.setdefault('share_echoes_s', 1.0)
     return BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, -5.0, 10.0, 10.0),
                                                   **params), 'robot1')
 
@@ -1321,6 +1323,7 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
 
 
 def _carrier(name, state, grasp_index, pose, **params):
+    params.setdefault('share_echoes_s', 1.0)      # (off by default)
     m = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0),
                                                carry_plan=False, **params), name)
     gp = HELD_BAR.grasp_points[grasp_index]

@@ -160,10 +160,12 @@ class ActionSelectionParams:
                                      'has since been seen free, except this close to the '
                                      "reading's end (negative: never forgotten by sight)",
                                      unit='m')
-    share_echoes_s: float = param(1.0, 'while carrying, the echoes this robot saw itself go to '
+    share_echoes_s: float = param(0.0, 'while carrying, the echoes this robot saw itself go to '
                                   'its partners (/team/echoes) this often, and theirs into its '
-                                  'echo memory: the team plans over one picture (0: neither)',
-                                  unit='s', low=0.0, dynamic=True)
+                                  'echo memory: the team plans over one picture (0: neither; '
+                                  'off by default, see docs/team.md: in leader_blocked it '
+                                  'traded one deadlock for two)', unit='s', low=0.0,
+                                  dynamic=True)
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
                                    low=0.0)
