@@ -163,9 +163,8 @@ class ActionSelectionParams:
     share_echoes_s: float = param(0.0, 'while carrying, the echoes this robot saw itself go to '
                                   'its partners (/team/echoes) this often, and theirs into its '
                                   'echo memory: the team plans over one picture (0: neither; '
-                                  'off by default, see docs/team.md: in leader_blocked it '
-                                  'traded one deadlock for two)', unit='s', low=0.0,
-                                  dynamic=True)
+                                  'off by default, see docs/team.md: leader_blocked delivered '
+                                  'no more often with it)', unit='s', low=0.0, dynamic=True)
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
                                    low=0.0)
