@@ -460,6 +460,14 @@ def _turns(offset: np.ndarray) -> Iterator[List[np.ndarray]]:
         yield turned
 
 
+def _beyond(points: np.ndarray, centres: Sequence[Sequence[float]],
+            distance_m: float) -> np.ndarray:
+    """Return, for each point (n, 2), whether it lies farther than ``distance_m`` from all."""
+    gp = np.asarray(centres, dtype=float)
+    d = np.min(np.linalg.norm(points[:, None, :] - gp[None, :, :], axis=2), axis=1)
+    return d > distance_m
+
+
 def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> float:
     """Return the smallest distance between the segments ab and cd (2-D)."""
     def point(p: np.ndarray, s: np.ndarray, e: np.ndarray) -> float:
@@ -594,9 +602,7 @@ class BehaviourMachine:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
         if m.team_grasps and p.carry_mask_m > 0.0 and len(pts):
-            gp = np.asarray(m.team_grasps, dtype=float)
-            d = np.min(np.linalg.norm(pts[:, None, :] - gp[None, :, :], axis=2), axis=1)
-            pts = pts[d > p.carry_mask_m]
+            pts = pts[_beyond(pts, m.team_grasps, p.carry_mask_m)]
         m.echo_map.add(t, pts)
         return int(len(pts))
 
@@ -1081,10 +1087,7 @@ class BehaviourMachine:
         x, y = xy[..., 0], xy[..., 1]
         out = (x0 + margin <= x) & (x <= x1 - margin) & (y0 + margin <= y) & (y <= y1 - margin)
         if blocked is not None:
-            em = self.m.echo_map
-            i = np.clip(((x - em.xmin) / em.res).astype(int), 0, em.nx - 1)
-            j = np.clip(((y - em.ymin) / em.res).astype(int), 0, em.ny - 1)
-            out = out & ~blocked[i, j]
+            out = out & ~blocked[self.m.echo_map.cells(x, y)]
         return out
 
     def _fitting_offset(self, goal: np.ndarray, offset: np.ndarray,
@@ -1286,10 +1289,8 @@ class BehaviourMachine:
         others = [g for k, g in enumerate(obj.grasp_points) if k != m.grasp_index]
         if not others:
             return percept.echoes
-        pts = np.asarray(percept.echoes, dtype=float)
-        gp = np.asarray(others, dtype=float)
-        d = np.min(np.linalg.norm(pts[:, None, :] - gp[None, :, :], axis=2), axis=1)
-        return tuple(e for e, keep in zip(percept.echoes, d > p.carry_mask_m) if keep)
+        keep = _beyond(np.asarray(percept.echoes, dtype=float), others, p.carry_mask_m)
+        return tuple(e for e, kept in zip(percept.echoes, keep) if kept)
 
     def _target_distance(self, percept: PerceptionSnapshot) -> Optional[float]:
         target = self._base_target(percept, None)
@@ -1715,7 +1716,7 @@ class BehaviourMachine:
         far, reach = self._far_carrier(percept, back)
         if reach < 1e-6:
             return None
-        blocked = m.echo_map.blocked(t) if m.echo_map is not None else None
+        blocked = self._blocked()
         for across in sides:
             # the arc about the far end, from here, on that side
             r = pos - far

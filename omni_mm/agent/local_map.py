@@ -79,6 +79,12 @@ class EchoMap:
         j = int((xy[1] - self.ymin) / self.res)
         return min(max(i, 0), self.nx - 1), min(max(j, 0), self.ny - 1)
 
+    def cells(self, x: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return :meth:`cell` of each point of the world coordinate arrays ``x``, ``y``."""
+        i = np.clip(((x - self.xmin) / self.res).astype(int), 0, self.nx - 1)
+        j = np.clip(((y - self.ymin) / self.res).astype(int), 0, self.ny - 1)
+        return i, j
+
     def centre(self, cell: Tuple[int, int]) -> Tuple[float, float]:
         """Return the world centre of a cell."""
         return (self.xmin + (cell[0] + 0.5) * self.res, self.ymin + (cell[1] + 0.5) * self.res)
