@@ -700,10 +700,11 @@ def test_a_first_leader_whose_way_goes_back_through_its_partner_holds_and_report
     assert out.state['progress_ok'] is True and out.reference.xd_d[0] < -0.05
 
 
-def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0), partners=('robot2',)):
+def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0), partners=('robot2',),
+             **memory):
     """Step ``m``, leading bar1 (left end, partner at +x) toward ``goal``; return the outputs."""
     at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
+       object_centre=(4.4, 1.0), grasped=True, **memory)
     leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0), partners=partners)
     return [m.step(t0 + 0.1 * k, snap(t=t0 + 0.1 * k, pose=pose, objects=[HELD_BAR]), leader)
             for k in range(steps)]
@@ -735,14 +736,6 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
         assert 'back through the partners' in out.state['reason']
 
 
-def _leading_after_a_switch(m, goal, steps=4, pose=(3.0, 1.0, 0.0)):
-    at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True, took_over=True)
-    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
-    return [m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=pose, objects=[HELD_BAR]), leader)
-            for k in range(steps)]
-
-
 def _below(**params):
     # the area reaching below the bar too: both sides of its axis have room to swing; the
     # echoes shared (off by default)
@@ -758,7 +751,7 @@ def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
     # hold (both carriers did so in turn after the lead-out: leader_blocked seeds 10 and 11,
     # session 13)
     m = _below(carry_plan=False)
-    out = _leading_after_a_switch(m, goal=(9.0, 1.0))[-1]
+    out = _leading(m, goal=(9.0, 1.0), took_over=True)[-1]
     assert m.state == 'carry' and out.state['progress_ok'] is True and m.m.swinging
     assert abs(out.reference.xd_d[1]) > 0.05 and abs(out.reference.xd_d[1]) > 3.0 * abs(
         out.reference.xd_d[0])
@@ -767,11 +760,10 @@ def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
     m = _below(carry_plan=False)
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.echo_map.add(0.9, [(x, 1.0 + first * 0.8) for x in np.arange(2.0, 4.01, 0.1)])
-    out = _leading_after_a_switch(m, goal=(9.0, 1.0))[-1]
+    out = _leading(m, goal=(9.0, 1.0), took_over=True)[-1]
     assert m.m.swinging and math.copysign(1.0, out.reference.xd_d[1]) == -first
     # it keeps the side it chose while the way stays straight back
-    outs = _leading_after_a_switch(_below(carry_plan=False),
-                                   goal=(9.0, 1.0), steps=12)
+    outs = _leading(_below(carry_plan=False), goal=(9.0, 1.0), steps=12, took_over=True)
     assert len({math.copysign(1.0, o.reference.xd_d[1]) for o in outs[1:]}) == 1
     # before any switch, without shared echoes or with the rule off: it holds as before
     for m, took_over in ((_below(carry_plan=False), False),
@@ -779,12 +771,7 @@ def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
                           True),
                          (_below(carry_plan=False, swing_straight=False),
                           True)):
-        at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-           object_centre=(4.4, 1.0), grasped=True, took_over=took_over)
-        leader = dataclasses.replace(LEADER, goal=(9.0, 1.0), grasp_point=(3.6, 1.0))
-        for k in range(4):
-            out = m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0),
-                                             objects=[HELD_BAR]), leader)
+        out = _leading(m, goal=(9.0, 1.0), took_over=took_over)[-1]
         assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
         assert 'back through the partners' in out.state['reason']
 
