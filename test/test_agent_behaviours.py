@@ -872,6 +872,30 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
+def test_the_state_tells_the_point_the_platform_heads_for():
+    # the lead-out point, then the swing point; a holding leader aims where it stands; a
+    # machine without data aims nowhere
+    m = machine(carry_plan=False, lead_out_m=2.0)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    assert out.state['aim'] == pytest.approx([1.0, 1.0])
+    payloads.encode('behaviour_state', out.state)   # valid against its schema
+    m.m.lead_out = None
+    out = m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    # (the way to the goal goes back at an angle: the swing across the axis, the goal's side)
+    assert 'swinging' in out.state['reason'] and out.state['aim'][1] > 1.5
+    m, out = _carrying_leader(goal=(9.0, 1.0))   # holds: its way goes through the partner
+    assert out.state['progress_ok'] is False and out.state['aim'] == pytest.approx([3.0, 1.0])
+    m = machine()
+    assert m.step(0.0, snap(t=0.0), None).state['aim'] is not None   # the search's way
+    out = m.step(0.1, snap(t=0.1, ok=False), None)                    # no data: holds, no aim
+    assert m.state == 'wait_data' and out.state['aim'] is None
+    payloads.encode('behaviour_state', out.state)
+
+
 def test_a_holding_leader_tells_the_way_it_would_take():
     m, out = _carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)   # holds: way through partner
     way = np.array(out.state['way'])

@@ -417,6 +417,7 @@ class _Memory:
     lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
     way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
+    aim: Optional[Tuple[float, float]] = None   # this tick's platform goal (None: none)
     shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
     shared_way: Optional[List[Tuple[float, float]]] = None   # ... the old leader pulled along it
     object_length_m: float = 0.0    # first to last grasp point of the object held
@@ -631,6 +632,7 @@ class BehaviourMachine:
         m, p = self.m, self.params
         grasp_request = None
         announce = None
+        m.aim = None
         if not percept.ok or percept.ee is None:
             if m.state != 'wait_data':
                 self._go(t, 'wait_data', 'perception not ok: stale ' + ','.join(percept.stale))
@@ -2074,6 +2076,7 @@ class BehaviourMachine:
         """
         m, p = self.m, self.params
         pos = np.array(percept.pose[:2], dtype=float)
+        m.aim = (float(base_goal[0]), float(base_goal[1]))
         if m.ref_xy is None or m.base_ref is None or m.ref_t is None:
             m.base_ref, m.ref_t = pos.copy(), t
         dt = max(0.0, min(t - m.ref_t, 0.5))
@@ -2122,6 +2125,7 @@ class BehaviourMachine:
             'waypoint': m.waypoint if m.state == 'search' else None,
             'objects_found': list(m.found),
             'way': [[x, y] for x, y in m.way_out],
+            'aim': None if m.aim is None else [m.aim[0], m.aim[1]],
         }
         return Decision(reference=ref, state=state, grasp_request=grasp_request,
                         announce=announce)
