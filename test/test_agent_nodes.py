@@ -278,6 +278,23 @@ def test_change_log_says_each_change_once_and_the_latest_one_late_rather_than_ne
         ChangeLog(-1.0)
 
 
+def test_every_agent_node_names_its_robot_alike():
+    # configured id, else the namespace's last part, else 'robot' (perception and negotiation
+    # had their own copies; negotiation's gave '' at the root namespace)
+    from omni_mm.nodes.node_tools import robot_id_of
+
+    class Named:
+        def __init__(self, namespace):
+            self.namespace = namespace
+
+        def get_namespace(self):
+            return self.namespace
+
+    assert robot_id_of(Named('/team/robot3'), '') == 'robot3'
+    assert robot_id_of(Named('/robot1'), 'robot7') == 'robot7'
+    assert robot_id_of(Named('/'), '') == 'robot'
+
+
 def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift():
     # the object centre may dock at most 0.8 of the scenario's goal tolerance (0.6 m) off the
     # goal, so a docked object still counts as delivered; a smaller setting is kept

@@ -23,8 +23,7 @@ from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
-from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog
-from omni_mm.nodes.perception_node import robot_id_of
+from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog, robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from omni_mm.world.scenario import load_scenario, ScenarioError

@@ -22,7 +22,8 @@ from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
-from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, LOG_THROTTLE_S
+from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
+                                      robot_id_of)
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rcl_interfaces.msg import ParameterDescriptor
@@ -42,11 +43,6 @@ def latched_qos() -> QoSProfile:
     """Return the QoS of ``assignment`` and ``e_stop``: reliable, transient local, depth 1."""
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def robot_id_of(node: Node, configured: str) -> str:
-    """Return the configured robot id, or the last part of the node namespace."""
-    return configured or node.get_namespace().strip('/').split('/')[-1]
 
 
 def declare_params(node: Node, cls):
@@ -93,7 +89,7 @@ class NegotiationNode(AgentNodeTools, Node):
             description='scenario file: the goal and its tolerance come from it unless '
             'goal_set', read_only=True)).value
         params = goal_from_scenario(params, scenario)
-        robot = robot_id_of(self, params.robot_id) or 'robot'
+        robot = robot_id_of(self, params.robot_id)
         self.params = dataclasses.replace(params, robot_id=robot)
         self.core = Negotiation(self.params, now_s=self._now())
         self.dropped: Dict[str, int] = {}

@@ -18,6 +18,11 @@ from omni_mm.io.payloads import PayloadError
 LOG_THROTTLE_S = 5.0
 
 
+def robot_id_of(node: Any, configured: str) -> str:
+    """Return the configured robot id, else the node namespace's last part, else 'robot'."""
+    return configured or node.get_namespace().strip('/').split('/')[-1] or 'robot'
+
+
 def decode_behaviour(text: str) -> Dict[str, Any]:
     """
     Decode a ``behaviour_state`` payload (schema-checked when the schema is installed).

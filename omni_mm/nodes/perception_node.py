@@ -29,7 +29,7 @@ from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
-from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour
+from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -45,11 +45,6 @@ def stamp_s(stamp) -> float:
 def yaw_of(q) -> float:
     """Return the yaw of a geometry_msgs/Quaternion."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def robot_id_of(node: Node, configured: str) -> str:
-    """Return the configured robot id, or the node namespace without its leading slash."""
-    return configured or node.get_namespace().strip('/').split('/')[-1] or 'robot'
 
 
 class PerceptionNode(AgentNodeTools, Node):

@@ -29,9 +29,9 @@ from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
-from omni_mm.nodes.negotiation_node import (declare_params, latched_qos,
-                                            robot_id_of, team_qos, TEAM_TOPIC)
-from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, LOG_THROTTLE_S
+from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
+from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
+                                      robot_id_of)
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rclpy.node import Node
@@ -63,7 +63,7 @@ class WatchdogNode(AgentNodeTools, Node):
         if unknown:
             raise ConfigError(f'streams: cannot watch {unknown} (known: '
                               f'{", ".join(sorted(STREAM_TYPES))})')
-        self.robot = robot_id_of(self, params.robot_id) or 'robot'
+        self.robot = robot_id_of(self, params.robot_id)
         self.params = dataclasses.replace(params, robot_id=self.robot)
         self.core = Watchdog(self.params, now_s=self._now())
         self.dropped: Dict[str, int] = {}
