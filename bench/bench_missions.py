@@ -15,7 +15,10 @@ collisions and the objects over the force bound, with their simulated times. Pri
 (success, median mission time of the clean runs, the range of the runs' internal-force peaks,
 the median and largest number of role switches of a run, failing seeds) and writes
 ``summary.json`` in ``--out``: after every run (``complete`` false, so an interrupted sweep
-keeps what it measured) and at the end (``complete`` true).
+keeps what it measured) and at the end (``complete`` true). ``--record failures`` keeps an
+MCAP recording (``mission --record``) of every run that is not a success beside its report
+(``--record all``: of every run); the runs are not repeatable, so a failure seen once may only
+be explained by its own recording.
 
 A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
 and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
@@ -167,12 +170,15 @@ def failure_detail(report: Optional[Mapping[str, Any]], force_bound_n: float) ->
 
 def run_one(mission: str, scenario: Path, seed: int, out: Path, mode: str, wall_timeout_s: float,
             domain_id: int, time_limit_s: Optional[float],
-            sim_params: Tuple[str, ...] = ()) -> Tuple[Optional[dict], Optional[int], float]:
+            sim_params: Tuple[str, ...] = (),
+            record: Optional[Path] = None) -> Tuple[Optional[dict], Optional[int], float]:
     """Run one mission; return (report or None, exit code or None when killed, wall s)."""
     report_path = out / f'{scenario.stem}.json'
     argv = [mission, '--scenario', str(scenario), '--seed', str(seed), '--report',
             str(report_path), '--quiet', f'--{mode}', '--domain-id', str(domain_id),
             '--log-dir', str(out / f'{scenario.stem}_logs')]
+    if record is not None:
+        argv += ['--record', str(record)]
     if time_limit_s:
         argv += ['--time-limit', str(time_limit_s)]
     for item in sim_params:
@@ -284,6 +290,8 @@ def main(argv=None) -> int:
                         help='internal force bound, N (see docs/team.md)')
     parser.add_argument('--target', type=float, default=0.95)
     parser.add_argument('--dry-run', action='store_true', help='draw and validate layouts only')
+    parser.add_argument('--record', choices=('none', 'failures', 'all'), default='none',
+                        help='keep an MCAP recording (F_sN.mcap) of the failed runs, or all')
     parser.add_argument('--sim-param', action='append', default=None, metavar='NAME:=VALUE',
                         help='simulator parameter passed to mission (repeatable; default: the '
                         "end-to-end tests' " + ' '.join(E2E_SIM_PARAMS) + ')')
@@ -317,9 +325,12 @@ def main(argv=None) -> int:
                 rows.append({'family': family, 'seed': seed, 'class': 'success',
                              'sim_time_s': None, 'wall_s': 0.0, 'reason': 'layout only'})
                 continue
+            record = out / f'{scenario.stem}.mcap' if opts.record != 'none' else None
             report, code, wall = run_one(mission, scenario, seed, out, mode, opts.wall_timeout,
-                                         opts.domain_id, opts.time_limit, sim_params)
+                                         opts.domain_id, opts.time_limit, sim_params, record)
             label = classify(report, code, opts.force_bound)
+            if record is not None and label == 'success' and opts.record == 'failures':
+                record.unlink(missing_ok=True)
             detail = failure_detail(report, opts.force_bound)
             rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
                          'sim_time_s': report.get('sim_time_s') if report else None,

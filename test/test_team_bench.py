@@ -127,6 +127,36 @@ def test_the_summary_is_written_after_every_run_and_marked_complete_at_the_end(
     assert peaks == {'min': 1.0, 'max': 3.0}
 
 
+def test_record_failures_keeps_the_recordings_of_the_failed_runs_only(tmp_path, monkeypatch):
+    mission = tmp_path / 'mission'
+    mission.write_text('#!/bin/sh\nexit 0\n')
+    mission.chmod(0o755)
+    asked = []
+
+    def fake_run(mission_path, scenario, seed, out, *args):
+        record = args[-1]
+        asked.append(record)
+        record.write_bytes(b'mcap')                # what mission --record would leave
+        return {'success': seed != 2, 'outcome': 'time_limit', 'sim_time_s': 10.0}, 0, 0.1
+
+    monkeypatch.setattr(bench, 'run_one', fake_run)
+    monkeypatch.setattr(bench.shutil, 'which', lambda name: str(mission))
+    out = tmp_path / 'out'
+    bench.main(['--families', 'carry_bar_2robots', '--seeds', '3', '--out', str(out),
+                '--record', 'failures'])
+    assert [p.name for p in asked] == [f'carry_bar_2robots_s{k}.mcap' for k in (1, 2, 3)]
+    assert sorted(p.name for p in out.glob('*.mcap')) == ['carry_bar_2robots_s2.mcap']
+    asked.clear()
+
+    def no_record(mission_path, scenario, seed, out, *args):
+        asked.append(args[-1])
+        return {'success': True, 'sim_time_s': 10.0}, 0, 0.1
+
+    monkeypatch.setattr(bench, 'run_one', no_record)
+    bench.main(['--families', 'carry_bar_2robots', '--seeds', '1', '--out', str(out)])
+    assert asked == [None]                         # the default: no recording
+
+
 def test_a_failure_says_what_was_touched_and_when_the_force_peaked():
     report = {'success': True, 'events': [
         {'t_s': 10.9, 'kind': 'collision', 'text': 'robot2 collided with robot:robot3'},
