@@ -872,32 +872,6 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
-def _leading_out(pose, lead_out_m, echoes=()):
-    # robot1 holds the left end of HELD_BAR (its partner at +x) and takes over the lead
-    m = machine(carry_plan=False, lead_out_m=lead_out_m)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(pose[0] + 0.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
-    for k in range(2):
-        m.step(1.0 + 0.1 * k, dataclasses.replace(
-            snap(t=1.0 + 0.1 * k, pose=pose, objects=[HELD_BAR]), echoes=echoes), leader)
-    return m
-
-
-def test_a_lead_out_stops_short_of_the_areas_edge_and_of_remembered_echoes():
-    # 3 m out from x = 3 would end at x = 0, outside the area (less map_inflate_m, 0.55 m)
-    m = _leading_out((3.0, 1.0, 0.0), 3.0)
-    assert m.m.lead_out == pytest.approx((0.6, 1.0)) and 'out 2.4 m away' in m.m.reason
-    m = _leading_out((3.0, 1.0, 0.0), 2.0)                        # inside: the full length
-    assert m.m.lead_out == pytest.approx((1.0, 1.0))
-    wall = tuple((1.5, 0.5 + 0.1 * k) for k in range(11))         # an echo wall behind it
-    m = _leading_out((3.0, 1.0, 0.0), 3.0, echoes=wall)
-    assert m.m.lead_out is not None and 1.5 < m.m.lead_out[0] < 2.6
-    assert m.m.lead_out[1] == pytest.approx(1.0)
-    m = _leading_out((0.6, 1.0, 0.0), 3.0)                        # at the edge: no lead-out
-    assert m.m.lead_out is None and not m.m.lead_out_pending
-
-
 def test_the_state_tells_the_point_the_platform_heads_for():
     # the lead-out point, then the swing point; a holding leader aims where it stands; a
     # machine without data aims nowhere

@@ -1584,17 +1584,12 @@ class BehaviourMachine:
                                                 speed * self._speed_ratio(percept), mode,
                                                 base_target)
                 if m.lead_out_pending and back is not None:
-                    m.lead_out_pending = False
-                    out = self._lead_out_point(pos, back)
+                    out = pos - p.lead_out_m * back
+                    m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
+                    m.lead_out_progress.reset(t)
                     note = f' ({refused})' if refused else ''
-                    if out is None:
-                        m.reason = f'new leader: no room to lead out: leading to the goal{note}'
-                    else:
-                        m.lead_out = (float(out[0]), float(out[1]))
-                        m.lead_out_progress.reset(t)
-                        length = float(np.linalg.norm(out - pos))
-                        m.reason = f'new leader: out {length:.1f} m away from the partners ' \
-                            f'first{note}'
+                    m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
+                        f'first{note}'
                 if m.lead_out is not None:
                     left = float(np.linalg.norm(np.array(m.lead_out) - pos))
                     m.lead_out_progress.update(t, left, p.min_progress_m)
@@ -1668,25 +1663,6 @@ class BehaviourMachine:
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
-
-    def _lead_out_point(self, pos: np.ndarray, back: np.ndarray) -> Optional[np.ndarray]:
-        """
-        Return where a new leader leads the team straight away from its partners, or None.
-
-        ``lead_out_m`` from ``pos`` away from ``back``, or less: the last place (0.1 m steps)
-        before the first one outside the area or on a remembered echo. The full length ran
-        into the world's edge when the pen stood near it (leader_blocked: pressing there for
-        ``progress_window_s`` and more before the lead-out ended, 20 s in a recorded run of
-        seed 12, session 14). None when not even the first step is free.
-        """
-        p = self.params
-        steps = list(np.arange(1, int(p.lead_out_m / 0.1 + 1e-9) + 1) * 0.1)
-        if not steps or steps[-1] < p.lead_out_m - 1e-9:
-            steps.append(p.lead_out_m)
-        places = pos[None, :] - np.array(steps)[:, None] * back[None, :]
-        free = self._places_free(places, self._blocked())
-        n = int(np.argmin(free)) if not free.all() else len(steps)
-        return places[n - 1] if n > 0 else None
 
     def _swing(self, t: float, percept: PerceptionSnapshot, way: np.ndarray,
                back: np.ndarray) -> Optional[np.ndarray]:
