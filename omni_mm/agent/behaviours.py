@@ -259,9 +259,8 @@ class ActionSelectionParams:
                                     unit='m', low=0.0, dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
-                              'blocked the old leader; less where the area ends or an '
-                              'echo is remembered before), then plans to the goal; not '
-                              'when the object is already this close to the goal', unit='m',
+                              'blocked the old leader), then plans to the goal; not when '
+                              'the object is already this close to the goal', unit='m',
                               low=0.0, dynamic=True)
     share_way_m: float = param(0.0, 'a leader holding because its way goes back through its '
                                'partners hands this much of that way to the partner taking '
