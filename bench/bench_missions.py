@@ -20,7 +20,8 @@ MCAP recording (``mission --record``) of every run that is not a success beside 
 (``--record all``: of every run); the runs are not repeatable, so a failure seen once may only
 be explained by its own recording.
 
-A delivered run counts as a success only when clean; otherwise it is ``delivered+collision``
+A delivered run counts as a success only when clean (no robot and no carried object touched
+anything, the force under its bound); otherwise it is ``delivered+collision``
 and/or ``delivered+force``. Failure classes: ``bad_input`` (exit code 2), ``hung`` (wall
 time-out, killed), ``no_report``,
 ``collision``, ``node_exited``, ``startup_timeout``, ``stalled``, ``interrupted``, ``error`` (the
@@ -133,7 +134,10 @@ def classify(report: Optional[Mapping[str, Any]], returncode: Optional[int],
         return 'no_report'
     if report.get('success'):
         # delivered, but only a clean run counts: no collision, the force under its bound
+        # (a robot's touches, and a carried object's: it passes through what it meets)
         hits = sum(int(r.get('collisions') or 0) for r in (report.get('robots') or {}).values())
+        hits += sum(int(o.get('collisions') or 0)
+                    for o in (report.get('objects') or {}).values())
         over = bool(_over_bound(report, force_bound_n))
         if not hits and not over:
             return 'success'

@@ -209,7 +209,8 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert report['objects']['bar1'] == {
         'delivered': True, 'delivery_time_s': 5.0, 'carriers': ['robot1'],
         'carriers_required': 1, 'found_s': 1.0, 'negotiated_s': 1.1,
-        'max_internal_force_n': 1.5, 'max_internal_force_s': 0.0, 'role_switches': 0}
+        'max_internal_force_n': 1.5, 'max_internal_force_s': 0.0, 'role_switches': 0,
+        'collisions': 0}
     assert report['robots']['robot1']['role'] == 'follower'
     assert report['robots']['robot1']['distance_m'] == pytest.approx(1.5)
     assert report['messages']['sent'] == 2 and report['messages']['dropped'] == 2
@@ -292,6 +293,26 @@ def test_a_collision_event_names_what_was_touched():
     trace.world_state(ws)
     texts = [e['text'] for e in trace.events if e['kind'] == 'collision']
     assert texts == ['robot1 collided with obstacle:pillar (1 in all)']
+
+
+def test_a_carried_objects_touches_are_events_counted_in_the_report_and_fail_by_policy():
+    trace = MissionTrace(_facts())
+    for t, n, touching in ((1.0, 0, []), (2.0, 1, ['obstacle:pen_left']),
+                           (3.0, 1, ['obstacle:pen_left']), (4.0, 2, ['wall:top'])):
+        ws = _world_state(t, grasp=True)
+        ws['objects'][0].update(collisions=n, touching=touching)
+        trace.world_state(ws)
+    events = [(e['t_s'], e['object'], e['text']) for e in trace.events
+              if e['kind'] == 'collision']
+    assert events == [(2.0, 'bar1', 'bar1 (carried) touched obstacle:pen_left (1 in all)'),
+                      (4.0, 'bar1', 'bar1 (carried) touched wall:top (2 in all)')]
+    report = build_report(trace, outcome='time_limit', reason='-', wall_time_s=1.0,
+                          time_limit_s=20.0)
+    jsonschema.validate(report, _schema())
+    assert report['objects']['bar1']['collisions'] == 2
+    assert all(r['collisions'] == 0 for r in report['robots'].values())
+    assert trace.verdict(20.0, 'fail')[0] == 'collision'     # the object's touch fails it too
+    assert trace.verdict(20.0, 'record') is None              # recorded only (t = 4 s)
 
 
 def test_goal_and_object_reached_criteria():

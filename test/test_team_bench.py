@@ -42,6 +42,8 @@ def _report(**kw):
 @pytest.mark.parametrize('report, code, expected', [
     ({'success': True}, 0, 'success'),
     ({'success': True, 'robots': {'robot1': {'collisions': 1}}}, 0, 'delivered+collision'),
+    ({'success': True, 'robots': {'robot1': {'collisions': 0}},
+      'objects': {'bar1': {'collisions': 1}}}, 0, 'delivered+collision'),
     ({'success': True, 'objects': {'bar1': {'max_internal_force_n': 70.0}}}, 0,
      'delivered+force'),
     (None, None, 'hung'),

@@ -94,6 +94,9 @@ def _check(data: dict, switch: Optional[bool]) -> None:
         bound = _force_bound(data['scenario'])
         assert force is not None and force < bound, (oid, force, bound)
         assert len(obj['carriers']) == obj['carriers_required'], (oid, obj['carriers'])
+        # carried, it passes through what it meets: its touches are counted (not stopped)
+        assert obj['collisions'] == 0, (oid, [e['text'] for e in data['events']
+                                              if e['kind'] == 'collision'])
     for rid, robot in data['robots'].items():
         assert robot['collisions'] == 0, (rid, robot)
     switches = _switches(data)

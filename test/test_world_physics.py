@@ -158,7 +158,7 @@ def test_estop_stops_whatever_is_commanded():
     assert speed(w) == pytest.approx(0.5, abs=1e-3)
 
 
-def _pair(goal=(9.0, 9.0), tol=0.5):
+def _pair(goal=(9.0, 9.0), tol=0.5, obstacles=()):
     """Two robots facing each other, a two-carrier bar lying between their end effectors."""
     robots = [(3.0, 5.0, 0.0), (5.3, 5.0, math.pi)]
     probe = World(scenario(robots), WorldParams())
@@ -166,7 +166,8 @@ def _pair(goal=(9.0, 9.0), tol=0.5):
     c, d = (e1 + e2) / 2.0, e2 - e1
     bar = {'id': 'bar1', 'pose': [float(c[0]), float(c[1]), math.atan2(d[1], d[0])],
            'length_m': float(np.linalg.norm(d)), 'mass_kg': 6.0, 'carriers': 2}
-    return World(scenario(robots, objects=[bar], goal=goal, tol=tol), WorldParams())
+    return World(scenario(robots, objects=[bar], goal=goal, tol=tol, obstacles=obstacles),
+                 WorldParams())
 
 
 def test_one_robot_cannot_drag_a_two_carrier_bar():
@@ -381,6 +382,52 @@ def test_touching_the_bar_just_let_go_is_handling_within_the_release_grace():
     run(w, int(1.5 * grace / dt), {'robot2': (-0.4 * away, 0.0, 0.0)})
     run(w, int(2.0 * grace / dt), {'robot2': (0.4 * away, 0.0, 0.0)})   # much later: counts
     assert w.tracker.collisions['robot2'] == 1
+
+
+def test_a_carried_bar_passing_through_an_obstacle_or_a_wall_is_counted_once_per_contact():
+    # lifted bars are not stopped by anything (a rigid body moved by its holders' springs);
+    # their touches are counted per object, rising edges, and reported in world_state
+    pillar = {'id': 'pillar', 'circle': {'center': [4.15, 8.0], 'radius': 0.3}}
+    w = _pair(obstacles=[pillar])
+    assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0] and w.bars[0].lifted
+    home = w.bars[0].pose.copy()
+    w._object_contacts_update()
+    assert w.tracker.object_collisions == {'bar1': 0}
+    w.bars[0].pose[:] = (4.15, 8.0, math.pi / 2)       # test set-up: swung across the pillar
+    w._object_contacts_update()
+    w._object_contacts_update()                         # still touching: the same contact
+    assert w.tracker.object_collisions['bar1'] == 1
+    assert w.tracker.object_touching('bar1') == ['obstacle:pillar']
+    state = w.world_state()
+    payloads.encode('world_state', state)               # valid against its schema
+    assert state['objects'][0]['collisions'] == 1
+    assert state['objects'][0]['touching'] == ['obstacle:pillar']
+    w.bars[0].pose[:] = home
+    w._object_contacts_update()
+    assert w.tracker.object_touching('bar1') == []
+    w.bars[0].pose[:] = (4.15, 9.5, math.pi / 2)        # across the top wall (y = 10)
+    w._object_contacts_update()
+    assert w.tracker.object_collisions['bar1'] == 2
+    assert w.tracker.object_touching('bar1') == ['wall:top']
+    # a robot's collisions are unchanged by its bar's
+    assert w.tracker.collisions == {'robot1': 0, 'robot2': 0}
+
+
+def test_a_carried_bar_passes_over_a_bar_on_the_floor_and_a_bar_on_the_floor_touches_nothing():
+    from omni_mm.world.contacts import ContactTracker
+    tracker = ContactTracker(['robot1'])
+    floor = (np.array([[5.0, 5.0]]), np.array([[1.0, 0.02]]), np.array([0.0]))
+    nothing = (np.zeros((0, 2)), np.zeros(0))
+    across = {'bar1': (np.array([5.0, 4.0]), np.array([5.0, 6.0]))}
+    tracker.update_objects(across, 0.02, ['object:bar2'], nothing, floor, (10.0, 10.0),
+                           False, 0.005)
+    assert tracker.object_collisions == {'bar1': 0} and tracker.object_touching('bar1') == []
+    tracker.update_objects(across, 0.02, ['obstacle:crate'], nothing, floor, (10.0, 10.0),
+                           False, 0.005)
+    assert tracker.object_collisions == {'bar1': 1}
+    tracker.update_objects({}, 0.02, ['obstacle:crate'], nothing, floor, (10.0, 10.0),
+                           False, 0.005)                # put down: no longer watched
+    assert tracker.object_touching('bar1') == []
 
 
 def test_touching_the_bar_one_holds_is_handling_not_a_collision():

@@ -150,6 +150,7 @@ class ObjectTrack:
 
     carriers_required: int
     delivered: bool = False
+    collisions: int = 0             # touches of obstacles and walls while carried
     delivery_time_s: Optional[float] = None
     lifted: bool = False
     found_s: Optional[float] = None
@@ -315,6 +316,14 @@ class MissionTrace:
         if force is not None and force > track.max_internal_force_n:
             track.max_internal_force_n = force
             track.max_internal_force_s = self.sim_time_s
+        collisions = _number(o.get('collisions'))
+        if collisions is not None and int(collisions) > track.collisions:
+            touching = o.get('touching')
+            what = f' {", ".join(map(str, touching))}' \
+                if isinstance(touching, list) and touching else ' something'
+            self._event('collision', f'{oid} (carried) touched{what} ({int(collisions)} in all)',
+                        obj=oid)
+            track.collisions = int(collisions)
         if o.get('lifted') is True and not track.lifted:
             self._event('lift', f'{oid} lifted', obj=oid)
         if isinstance(o.get('lifted'), bool):
@@ -498,7 +507,8 @@ class MissionTrace:
                     'object_reached': 'an object end was reached'}[self.facts.criterion]
             return 'success', f'{what} at t = {self.sim_time_s:.2f} s'
         if collision_policy == 'fail':
-            hit = [rid for rid, r in self.robots.items() if r.collisions > 0]
+            hit = [rid for rid, r in self.robots.items() if r.collisions > 0] + \
+                [oid for oid, o in self.objects.items() if o.collisions > 0]
             if hit:
                 return 'collision', f'collision of {", ".join(hit)} (collision_policy: fail)'
         if self.sim_time_s >= time_limit_s:
@@ -541,6 +551,7 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
             'max_internal_force_s': (None if o.max_internal_force_s is None
                                      else round(o.max_internal_force_s, 3)),
             'role_switches': o.role_switches,
+            'collisions': o.collisions,
         }
     sent = sum(trace.messages_by_kind.values())
     report: Dict[str, Any] = {

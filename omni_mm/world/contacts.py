@@ -6,6 +6,10 @@ Each physics sub-step, :func:`resolve` projects every penetrating body out along
 normal and removes the velocity component into the contact (a perfectly inelastic, frictionless
 contact), for all robots at once. A contact pair (robot, shape) that was apart and touches is one
 collision *event* (rising edge), counted per robot by :class:`ContactTracker`.
+
+A lifted (carried) object is not stopped by anything: its contacts with obstacles and walls are
+only detected and counted, per object (:meth:`ContactTracker.update_objects`). It passes over
+the bars lying on the floor.
 """
 
 from typing import Collection, Dict, List, Sequence, Set, Tuple
@@ -13,6 +17,9 @@ from typing import Collection, Dict, List, Sequence, Set, Tuple
 import numpy as np
 
 from omni_mm.world import geometry
+
+#: a carried object's axis is sampled this often for its contacts, m
+OBJECT_SAMPLE_M = 0.05
 
 
 def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
@@ -91,6 +98,40 @@ class ContactTracker:
         self.collisions: Dict[str, int] = dict.fromkeys(self.ids, 0)
         self.min_clearance: Dict[str, float] = {r: float('inf') for r in self.ids}
         self._touching: Set[Tuple[str, str]] = set()
+        self.object_collisions: Dict[str, int] = {}
+        self._object_touching: Set[Tuple[str, str]] = set()
+
+    def update_objects(self, segments: Dict[str, Tuple[np.ndarray, np.ndarray]],
+                       half_width: float, shapes: List[str], circles, boxes, size,
+                       walls: bool, slop: float) -> None:
+        """
+        Register the contacts of the lifted objects of one instant (counted, not resolved).
+
+        :param segments: object id -> its two ends (the object's axis, full length)
+        :param half_width: half the objects' thickness, m
+        :param shapes: a key per static column, as for :meth:`update`; ``object:`` columns
+            (bars on the floor, passed over) do not count
+        """
+        touching = set()
+        counted = np.array([not k.startswith('object:') for k in shapes], dtype=bool)
+        for oid, (a, b) in segments.items():
+            self.object_collisions.setdefault(oid, 0)
+            a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+            n = max(2, int(np.ceil(float(np.linalg.norm(b - a)) / OBJECT_SAMPLE_M)) + 1)
+            points = a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
+            d, _ = static_distances(points, circles, boxes, size, walls)
+            if not d.size:
+                continue
+            gap = d.min(axis=0) - half_width
+            for s in np.nonzero((gap <= slop) & counted)[0]:
+                touching.add((oid, shapes[s]))
+        for pair in touching - self._object_touching:
+            self.object_collisions[pair[0]] = self.object_collisions.get(pair[0], 0) + 1
+        self._object_touching = touching
+
+    def object_touching(self, object_id: str) -> List[str]:
+        """Return the shapes a lifted object touches now, sorted."""
+        return sorted(s for o, s in self._object_touching if o == object_id)
 
     def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
                size, walls: bool, slop: float, clearance_mask: np.ndarray,

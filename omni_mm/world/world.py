@@ -476,6 +476,7 @@ class World:
         self.time_s = (self.step_count + 1) * p.step_s
         self.step_count += 1
         self._contacts_update()
+        self._object_contacts_update()
         self._check_grasps()
         self._check_delivery()
 
@@ -547,6 +548,20 @@ class World:
         self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
                             self.scenario.size_m, self.scenario.walls,
                             self.params.contact_slop_m, self._clearance_mask, uncounted)
+
+    def _object_contacts_update(self) -> None:
+        # a carried bar passes through what it meets (a planar rigid body moved by its
+        # holders' springs only): its touches of obstacles and walls are counted, not resolved
+        segments = {}
+        for bar in self.bars:
+            if bar.lifted:
+                u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
+                half = 0.5 * bar.spec.length_m * u
+                segments[bar.id] = (bar.pose[:2] - half, bar.pose[:2] + half)
+        self.tracker.update_objects(segments, 0.5 * self.params.bar_thickness_m,
+                                    self._shape_keys, self._circles, self._boxes,
+                                    self.scenario.size_m, self.scenario.walls,
+                                    self.params.contact_slop_m)
 
     def _check_grasps(self) -> None:
         for robot in self.robots:
@@ -682,7 +697,9 @@ class World:
             'time_limit_s': self.scenario.time_limit_s,
             'goal': {'position': list(self.scenario.goal.position),
                      'tolerance_m': self.scenario.goal.tolerance_m},
-            'robots': robots, 'objects': [b.to_dict() for b in self.bars],
+            'robots': robots,
+            'objects': [dict(b.to_dict(), collisions=self.tracker.object_collisions.get(b.id, 0),
+                             touching=self.tracker.object_touching(b.id)) for b in self.bars],
             'all_delivered': bool(self.bars) and all(b.delivered for b in self.bars),
             'obstacles': [_obstacle_dict(o) for o in self.obstacles],
             'events_fired': list(self.events_fired),
