@@ -17,7 +17,7 @@
     grasp_damping_nspm: 60.0                # Damper of the grasp spring [N s/m]
     grasp_break_m: 0.4                      # A grasp spring stretched beyond this lets go [m]
     object_damping_nspm: 2.0                # Viscous damping of a lifted object (air, cable) [N s/m]
-    bar_thickness_m: 0.06                   # Width of a bar lying on the floor (collisions, sonar) [m]
+    bar_thickness_m: 0.06                   # Width of a bar (on the floor: collisions, sonar; carried: its counted touches) [m]
     sonar_rays_per_sensor: 5                # Rays cast across each sonar cone
     contact_slop_m: 0.0001                  # Distance below which two bodies are in contact [m]
     release_grace_s: 1.0                    # A carrier touching the bar it let go this recently is handling it [s]

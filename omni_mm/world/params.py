@@ -47,7 +47,8 @@ class WorldParams:
                                  unit='m', low=0.0, low_open=True)
     object_damping_nspm: float = param(2.0, 'Viscous damping of a lifted object (air, cable)',
                                        unit='N s/m', low=0.0)
-    bar_thickness_m: float = param(0.06, 'Width of a bar lying on the floor (collisions, sonar)',
+    bar_thickness_m: float = param(0.06, 'Width of a bar (on the floor: collisions, sonar; '
+                                   'carried: its counted touches)',
                                    unit='m', low=0.0, low_open=True)
     sonar_rays_per_sensor: int = param(5, 'Rays cast across each sonar cone', low=1, high=64)
     contact_slop_m: float = param(1e-4, 'Distance below which two bodies are in contact',
