@@ -20,6 +20,7 @@
     bar_thickness_m: 0.06                   # Width of a bar (on the floor: collisions, sonar; carried: its counted touches) [m]
     sonar_rays_per_sensor: 5                # Rays cast across each sonar cone
     contact_slop_m: 0.0001                  # Distance below which two bodies are in contact [m]
+    event_clearance_m: 0.1                  # An event obstacle waits while it would come this close to a robot body or a carried bar [m]
     release_grace_s: 1.0                    # A carrier touching the bar it let go this recently is handling it [s]
     scenario: carry_bar_2robots             # Scenario file, or a name in config/scenarios/ (without .yaml)
     real_time_factor: 1.0                   # Sim seconds per wall second; 0 = as fast as possible

@@ -277,6 +277,25 @@ def test_an_event_obstacle_waits_until_no_robot_stands_where_it_appears():
     assert w.events_fired == ['wall']
     assert w.obstacles[-1].center == pytest.approx((6.0, 2.0))
     assert w.world_state()['robots'][0]['collisions'] == 0
+    # nor beside a robot (within event_clearance_m), nor across a carried bar
+    w = World(scenario([(6.0, 2.3, 0.0)], objects=[bar], goal=(9.0, 2.0), events=events),
+              WorldParams())
+    robot = w.robot('robot1')
+    robot.q[:2] = (6.1 + robot.radius + 0.05, 2.0)    # 5 cm off the wall's face
+    run(w, 10)                                        # (due from 0.1 s)
+    assert w.time_s > 0.1 and w.events_fired == []
+    robot.q[:2] = (6.1 + robot.radius + 0.15, 2.0)    # 15 cm off: it appears
+    run(w, 1)
+    assert w.events_fired == ['wall']
+    long_bar = dict(bar, length_m=2.4)                # from x = 3.8 to 6.2, across x = 6
+    w = World(scenario([(8.0, 5.0, 0.0)], objects=[long_bar], goal=(9.0, 2.0), events=events),
+              WorldParams())
+    w.bars[0].lifted = True                           # test set-up: carried there
+    run(w, 10)
+    assert w.time_s > 0.1 and w.events_fired == []
+    w.bars[0].lifted = False
+    run(w, 1)
+    assert w.events_fired == ['wall']
 
 
 def _sonar_driven_run(seed, steps=60):

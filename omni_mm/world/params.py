@@ -53,6 +53,9 @@ class WorldParams:
     sonar_rays_per_sensor: int = param(5, 'Rays cast across each sonar cone', low=1, high=64)
     contact_slop_m: float = param(1e-4, 'Distance below which two bodies are in contact',
                                   unit='m', low=0.0)
+    event_clearance_m: float = param(0.1, 'An event obstacle waits while it would come this '
+                                     'close to a robot body or a carried bar', unit='m',
+                                     low=0.0)
     release_grace_s: float = param(1.0, 'A carrier touching the bar it let go this recently '
                                    'is still handling it (stepping back), not colliding',
                                    unit='s', low=0.0)

@@ -614,17 +614,28 @@ class World:
         """
         Apply a due event; return whether it happened.
 
-        An obstacle does not appear on a robot: while it would overlap a robot's body, the
-        event waits (it is tried again every step, placed anew), as a door does not close on
-        someone standing in it. A randomised layout drew the ``leader_blocked`` pen across the
-        follower, which counted as that robot's collision.
+        An obstacle does not appear on a robot: while it would come closer than
+        ``event_clearance_m`` to a robot's body or a carried bar, the event waits (it is tried
+        again every step, placed anew), as a door does not close on someone standing in it. A
+        randomised layout drew the ``leader_blocked`` pen across the follower, which counted as
+        that robot's collision; and (session 14, with an overlap test only) the pen's side
+        appeared one step after the robot had moved just off it, and the robot, still moving
+        that way, touched it in the same step.
         """
         if ev.action == 'remove_obstacle':
             self.obstacles = [o for o in self.obstacles if o.id != ev.target]
         else:
             ob = self._placed(ev)
-            if any(obstacle_distance(r.q[:2], ob) < r.radius for r in self.robots):
+            clear = self.params.event_clearance_m
+            if any(obstacle_distance(r.q[:2], ob) < r.radius + clear for r in self.robots):
                 return False
+            half = 0.5 * self.params.bar_thickness_m + clear
+            for bar in self.bars:
+                if bar.lifted:
+                    u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
+                    for s in np.linspace(-0.5, 0.5, 21) * bar.spec.length_m:
+                        if obstacle_distance(bar.pose[:2] + s * u, ob) < half:
+                            return False
             self.obstacles.append(ob)
         self._rebuild_static()
         return True
