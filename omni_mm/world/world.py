@@ -8,7 +8,8 @@ layer turns the active command into joint torques (a velocity servo in kinematic
 commanded efforts in effort mode, a controlled stop on time-out, rejection or e-stop), saturates
 them to the actuator limits, and the whole-body dynamics of :mod:`omni_mm.models` integrate them
 together with the wrist force of a carried bar (``f_ext = J^T F``). Then lifted bars move,
-contacts are resolved and counted. Time is the world's own simulated time; nothing here reads a
+the robots' contacts are resolved and counted, and a lifted bar's touches of obstacles and walls
+are counted (it passes through them). Time is the world's own simulated time; nothing here reads a
 clock, logs, or imports ROS, so two worlds built from one scenario and fed the same commands
 produce the same trajectory.
 """
@@ -521,7 +522,7 @@ class World:
         to every static shape (and less than a pair's gap minus the other's displacement)
         cannot penetrate: :func:`contacts.resolve` would change nothing and is skipped. The
         shapes do not change inside a step (events fire and grasps change the floor bars
-        between steps; lifted bars collide with nothing).
+        between steps; lifted bars stop nothing: their touches are only counted).
 
         :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
         """
