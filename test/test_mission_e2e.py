@@ -126,8 +126,11 @@ FAKE_AGENT = textwrap.dedent("""
         if time.monotonic() - started > crash_after:
             print('fake agent: crashing on purpose', flush=True)
             os._exit(3)
-        # Wait for the runner's two subscriptions (monitor and recorder) on each topic.
-        if state['sent'] or team.get_subscription_count() < 2 or \\
+        # Wait for the subscriptions on each topic: the fake simulator's and the runner's
+        # monitor on /team/messages, and its recorder when recording (FAKE_TEAM_SUBSCRIBERS
+        # 3: with 2, the message went out before the recorder matched in a loaded run)
+        wanted = int(os.environ.get('FAKE_TEAM_SUBSCRIBERS', '2'))
+        if state['sent'] or team.get_subscription_count() < wanted or \\
                 counter.get_subscription_count() < 1:
             return
         state['sent'] = True
@@ -167,7 +170,8 @@ def setup(tmp_path, monkeypatch):
     pids = tmp_path / 'pids'
     pids.mkdir()
     monkeypatch.setenv('FAKE_PID_DIR', str(pids))
-    for var in ('FAKE_NO_DONE', 'FAKE_IGNORE_SIGNALS', 'FAKE_CRASH_AFTER_S'):
+    for var in ('FAKE_NO_DONE', 'FAKE_IGNORE_SIGNALS', 'FAKE_CRASH_AFTER_S',
+                'FAKE_TEAM_SUBSCRIBERS'):
         monkeypatch.delenv(var, raising=False)
     return tmp_path
 
@@ -190,7 +194,8 @@ def _alive(pid):
     return state != 'Z'
 
 
-def test_a_mission_succeeds_and_leaves_report_recording_and_picture(setup):
+def test_a_mission_succeeds_and_leaves_report_recording_and_picture(setup, monkeypatch):
+    monkeypatch.setenv('FAKE_TEAM_SUBSCRIBERS', '3')     # the simulator, monitor, recorder
     rc = mission.main(_argv(setup, '--record', str(setup / 'run.mcap'),
                             '--plot', str(setup / 'run.png'), '--quiet'))
     report = json.loads((setup / 'report.json').read_text())
