@@ -550,16 +550,20 @@ class World:
                             self.scenario.size_m, self.scenario.walls,
                             self.params.contact_slop_m, self._clearance_mask, uncounted)
 
-    def _object_contacts_update(self) -> None:
-        # a carried bar passes through what it meets (a planar rigid body moved by its
-        # holders' springs only): its touches of obstacles and walls are counted, not resolved
-        segments = {}
+    def _lifted_axes(self) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
+        """Return the two ends of each lifted bar's axis, by bar id."""
+        axes = {}
         for bar in self.bars:
             if bar.lifted:
                 u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
                 half = 0.5 * bar.spec.length_m * u
-                segments[bar.id] = (bar.pose[:2] - half, bar.pose[:2] + half)
-        self.tracker.update_objects(segments, 0.5 * self.params.bar_thickness_m,
+                axes[bar.id] = (bar.pose[:2] - half, bar.pose[:2] + half)
+        return axes
+
+    def _object_contacts_update(self) -> None:
+        # a carried bar passes through what it meets (a planar rigid body moved by its
+        # holders' springs only): its touches of obstacles and walls are counted, not resolved
+        self.tracker.update_objects(self._lifted_axes(), 0.5 * self.params.bar_thickness_m,
                                     self._shape_keys, self._circles, self._boxes,
                                     self.scenario.size_m, self.scenario.walls,
                                     self.params.contact_slop_m)
@@ -631,12 +635,10 @@ class World:
             if any(obstacle_distance(r.q[:2], ob) < r.radius + clear for r in self.robots):
                 return False
             half = 0.5 * self.params.bar_thickness_m + clear
-            for bar in self.bars:
-                if bar.lifted:
-                    u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
-                    for s in np.linspace(-0.5, 0.5, 21) * bar.spec.length_m:
-                        if obstacle_distance(bar.pose[:2] + s * u, ob) < half:
-                            return False
+            for a, b in self._lifted_axes().values():
+                if any(obstacle_distance(a + s * (b - a), ob) < half
+                       for s in np.linspace(0.0, 1.0, 21)):
+                    return False
             self.obstacles.append(ob)
         self._rebuild_static()
         return True
