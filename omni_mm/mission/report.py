@@ -14,7 +14,7 @@ Pure Python: simulated time comes in the payloads, wall time as an argument.
 
 import dataclasses
 import math
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 REPORT_VERSION = 1
 
@@ -257,17 +257,8 @@ class MissionTrace:
         distance = _number(r.get('distance_m'))
         if distance is not None:
             track.distance_m = distance
-        collisions = r.get('collisions')
-        if isinstance(collisions, (list, tuple)):
-            collisions = len(collisions)
-        collisions = _number(collisions)
-        if collisions is not None and int(collisions) > track.collisions:
-            touching = r.get('touching')
-            what = f' with {", ".join(map(str, touching))}' \
-                if isinstance(touching, list) and touching else ''
-            self._event('collision', f'{rid} collided{what} ({int(collisions)} in all)',
-                        robot=rid)
-            track.collisions = int(collisions)
+        self._collisions(track, r, lambda what: f'{rid} collided{what and " with " + what}',
+                         robot=rid)
         clearance = _number(r.get('min_clearance_m'))
         if clearance is not None:
             track.min_clearance_m = clearance
@@ -300,6 +291,19 @@ class MissionTrace:
                     self.trips.append((self.sim_time_s, rid))
             track.estop = estop
 
+    def _collisions(self, track: Any, entry: Mapping[str, Any], text: Callable[[str], str],
+                    **who: str) -> None:
+        """Take a robot's or an object's collision count; say each new one, with what."""
+        collisions = entry.get('collisions')
+        if isinstance(collisions, (list, tuple)):
+            collisions = len(collisions)
+        collisions = _number(collisions)
+        if collisions is not None and int(collisions) > track.collisions:
+            touching = entry.get('touching')
+            what = ', '.join(map(str, touching)) if isinstance(touching, list) else ''
+            self._event('collision', f'{text(what)} ({int(collisions)} in all)', **who)
+            track.collisions = int(collisions)
+
     def _world_object(self, oid: str, o: Mapping[str, Any]) -> None:
         track = self._object(oid)
         track.pose = _xy(o.get('pose')) or track.pose
@@ -316,14 +320,8 @@ class MissionTrace:
         if force is not None and force > track.max_internal_force_n:
             track.max_internal_force_n = force
             track.max_internal_force_s = self.sim_time_s
-        collisions = _number(o.get('collisions'))
-        if collisions is not None and int(collisions) > track.collisions:
-            touching = o.get('touching')
-            what = f' {", ".join(map(str, touching))}' \
-                if isinstance(touching, list) and touching else ' something'
-            self._event('collision', f'{oid} (carried) touched{what} ({int(collisions)} in all)',
-                        obj=oid)
-            track.collisions = int(collisions)
+        self._collisions(track, o, lambda what: f'{oid} (carried) touched {what or "something"}',
+                         obj=oid)
         if o.get('lifted') is True and not track.lifted:
             self._event('lift', f'{oid} lifted', obj=oid)
         if isinstance(o.get('lifted'), bool):
