@@ -438,14 +438,15 @@ def test_a_carried_bar_passes_over_a_bar_on_the_floor_and_a_bar_on_the_floor_tou
     floor = (np.array([[5.0, 5.0]]), np.array([[1.0, 0.02]]), np.array([0.0]))
     nothing = (np.zeros((0, 2)), np.zeros(0))
     across = {'bar1': (np.array([5.0, 4.0]), np.array([5.0, 6.0]))}
+    counted = np.array([True])
     tracker.update_objects(across, 0.02, ['object:bar2'], nothing, floor, (10.0, 10.0),
-                           False, 0.005)
+                           False, 0.005, ~counted)
     assert tracker.object_collisions == {'bar1': 0} and tracker.object_touching('bar1') == []
     tracker.update_objects(across, 0.02, ['obstacle:crate'], nothing, floor, (10.0, 10.0),
-                           False, 0.005)
+                           False, 0.005, counted)
     assert tracker.object_collisions == {'bar1': 1}
     tracker.update_objects({}, 0.02, ['obstacle:crate'], nothing, floor, (10.0, 10.0),
-                           False, 0.005)                # put down: no longer watched
+                           False, 0.005, counted)                # put down: no longer watched
     assert tracker.object_touching('bar1') == []
 
 

@@ -22,6 +22,13 @@ from omni_mm.world import geometry
 OBJECT_SAMPLE_M = 0.05
 
 
+def axis_points(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return points along the segment ab, ends included, at most OBJECT_SAMPLE_M apart (n, 2)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    n = max(2, int(np.ceil(float(np.linalg.norm(b - a)) / OBJECT_SAMPLE_M)) + 1)
+    return a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
+
+
 def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
                      ) -> Tuple[np.ndarray, np.ndarray]:
     """
@@ -103,23 +110,20 @@ class ContactTracker:
 
     def update_objects(self, segments: Dict[str, Tuple[np.ndarray, np.ndarray]],
                        half_width: float, shapes: List[str], circles, boxes, size,
-                       walls: bool, slop: float) -> None:
+                       walls: bool, slop: float, counted: np.ndarray) -> None:
         """
         Register the contacts of the lifted objects of one instant (counted, not resolved).
 
         :param segments: object id -> its two ends (the object's axis, full length)
         :param half_width: half the objects' thickness, m
-        :param shapes: a key per static column, as for :meth:`update`; ``object:`` columns
-            (bars on the floor, passed over) do not count
+        :param shapes: a key per static column, as for :meth:`update`
+        :param counted: bool per static column: a touch of it counts (obstacles, walls), or not
+            (bars lying on the floor, passed over): the world's clearance mask
         """
         touching = set()
-        counted = np.array([not k.startswith('object:') for k in shapes], dtype=bool)
         for oid, (a, b) in segments.items():
             self.object_collisions.setdefault(oid, 0)
-            a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-            n = max(2, int(np.ceil(float(np.linalg.norm(b - a)) / OBJECT_SAMPLE_M)) + 1)
-            points = a[None, :] + np.linspace(0.0, 1.0, n)[:, None] * (b - a)[None, :]
-            d, _ = static_distances(points, circles, boxes, size, walls)
+            d, _ = static_distances(axis_points(a, b), circles, boxes, size, walls)
             if not d.size:
                 continue
             gap = d.min(axis=0) - half_width

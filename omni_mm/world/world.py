@@ -566,7 +566,7 @@ class World:
         self.tracker.update_objects(self._lifted_axes(), 0.5 * self.params.bar_thickness_m,
                                     self._shape_keys, self._circles, self._boxes,
                                     self.scenario.size_m, self.scenario.walls,
-                                    self.params.contact_slop_m)
+                                    self.params.contact_slop_m, self._clearance_mask)
 
     def _check_grasps(self) -> None:
         for robot in self.robots:
@@ -636,8 +636,7 @@ class World:
                 return False
             half = 0.5 * self.params.bar_thickness_m + clear
             for a, b in self._lifted_axes().values():
-                if any(obstacle_distance(a + s * (b - a), ob) < half
-                       for s in np.linspace(0.0, 1.0, 21)):
+                if any(obstacle_distance(q, ob) < half for q in contacts.axis_points(a, b)):
                     return False
             self.obstacles.append(ob)
         self._rebuild_static()
