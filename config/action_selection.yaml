@@ -46,7 +46,9 @@
     map_inflate_m: 0.55
     map_memory_s: 300.0
     map_forget_keep_m: 0.3      # echoes on a sonar axis seen free since are forgotten (not the end)
-    share_echoes_s: 0.0         # while carrying, own echoes to the partners (/team/echoes) and theirs into the echo memory this often, s (0: off, the default; e.g. 1.0)
+    share_echoes_s: 1.0         # while carrying, own echoes to the partners (/team/echoes) this often, theirs kept for the straddle check, s (0: off)
+    share_echoes_plan: false    # ... and into the echo memory paths are planned over (one picture; off: measured no better)
+    partner_echo_memory_s: 10.0 # ... kept apart (not share_echoes_plan) this long, s
     map_clearance_m: 0.6        # beyond the inflation, paths pay more the closer to echoes
     map_clearance_cost: 4.0     # extra cost factor at the inflation edge
     path_switch_ratio: 0.75     # a new plan replaces the kept path only if this much cheaper
@@ -67,7 +69,7 @@
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
     swing_cos: 0.95             # ... at an angle (cosine below this) it swings the team instead
-    swing_straight: true        # ... after a change of leader with shared echoes (share_echoes_s > 0), a way straight back swings too (to the free side)
+    swing_straight: true        # ... after a change of leader with shared echoes planned over (share_echoes_s > 0, share_echoes_plan), a way straight back swings too (to the free side)
     swing_check_m: 1.5          # ... where this much of its arc is free, m
     straddle_check_m: 1.0       # a leader whose next this much of way drags the object across an echo pulls straight out first, m (0: off)
     straddle_half_width_m: 0.3  # ... checked over a band this wide each side (the partner platform), m

@@ -738,8 +738,9 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
 
 def _below(**params):
     # the area reaching below the bar too: both sides of its axis have room to swing; the
-    # echoes shared (off by default)
+    # echoes shared and planned over (off by default)
     params.setdefault('share_echoes_s', 1.0)
+    params.setdefault('share_echoes_plan', True)
     return BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, -5.0, 10.0, 10.0),
                                                   **params), 'robot1')
 
@@ -768,6 +769,8 @@ def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
     # before any switch, without shared echoes or with the rule off: it holds as before
     for m, took_over in ((_below(carry_plan=False), False),
                          (_below(carry_plan=False, share_echoes_s=0.0),
+                          True),
+                         (_below(carry_plan=False, share_echoes_plan=False),
                           True),
                          (_below(carry_plan=False, swing_straight=False),
                           True)):
@@ -823,6 +826,19 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     m, out = lead(_wall(4.6, 0.4, 3.5))                 # already across the wall: no help here
     assert out.state['progress_ok'] is True and out.reference.xd_d[1] > 0.05
     m, out = lead(beside, straddle_half_width_m=0.0)    # a thin band slips past the wall's end
+    assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
+    # the wall seen by the partner only (kept apart from the leader's echo memory, not
+    # planned over): the check reads it too, and the leader pulls out first
+    m = machine(carry_plan=False)
+    _leading(m, goal=(3.0, 9.0), steps=1)
+    m.m.team_grasps = HELD_BAR.grasp_points
+    assert m.add_shared_echoes(0.9, 'bar1', beside) == len(beside)
+    assert not m.m.echo_map.seen.max() > 0.0
+    out = _leading(m, goal=(3.0, 9.0))[-1]
+    assert 'pulling the team straight out' in out.state['reason']
+    assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 0.02
+    # ... for partner_echo_memory_s only: 10 s later the leader leads up
+    out = _leading(m, goal=(3.0, 9.0), t0=11.0)[-1]
     assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
     # with hysteresis: 0.9 m further out (wall 2.5 m ahead of the leader, object 1.6 m) the
     # way 1 m ahead is clear, 1.5 m ahead it is not: a leader that was pulling out goes on
@@ -1334,7 +1350,8 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
 
 
 def _carrier(name, state, grasp_index, pose, **params):
-    params.setdefault('share_echoes_s', 1.0)      # (off by default)
+    params.setdefault('share_echoes_s', 1.0)
+    params.setdefault('share_echoes_plan', True)  # (off by default)
     m = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0),
                                                carry_plan=False, **params), name)
     gp = HELD_BAR.grasp_points[grasp_index]
@@ -1375,6 +1392,25 @@ def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
     assert em.blocked(1.1)[em.cell((7.1, 1.1))] and not em.seen[em.cell((3.3, 1.2))] > 0.0
     _carry_step(b, 1.2, pb, 'follower')
     assert b.take_shared_echoes() is None
+
+
+def test_shared_echoes_not_planned_over_are_kept_apart_and_forgotten_sooner():
+    # the default: the partner's echoes do not enter the echo memory paths are planned over;
+    # they are kept apart for partner_echo_memory_s. Only those near this robot's own grasp
+    # point are dropped: a wall beside the sender is kept (it is what the straddle check is
+    # for), and the sender left its partners out itself
+    b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi), share_echoes_plan=False)
+    _carry_step(b, 1.0, pb, 'follower')
+    wall = [(7.1, 1.5), (3.3, 1.8), (5.0, 1.3)]   # beyond; 0.86 m from the sender's grasp
+    assert b.add_shared_echoes(1.1, 'bar1', wall + [(math.nan, 1.0)]) == 2
+    assert not b.m.echo_map.seen.max() > 0.0
+    pm = b.m.partner_map
+    occ = pm.occupied(1.1)
+    assert occ[pm.cell((7.1, 1.5))] and occ[pm.cell((3.3, 1.8))]
+    assert not pm.seen[pm.cell((5.0, 1.3))] > 0.0     # 0.33 m from its own grasp point (5.2, 1)
+    assert pm.occupied(11.0)[pm.cell((7.1, 1.5))] and not pm.occupied(11.2).any()
+    with pytest.raises(ConfigError):
+        ActionSelectionParams(partner_echo_memory_s=0.0)
 
 
 def test_shared_echoes_are_ignored_for_another_object_outside_a_transport_or_when_off():

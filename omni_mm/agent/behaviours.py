@@ -160,11 +160,19 @@ class ActionSelectionParams:
                                      'has since been seen free, except this close to the '
                                      "reading's end (negative: never forgotten by sight)",
                                      unit='m')
-    share_echoes_s: float = param(0.0, 'while carrying, the echoes this robot saw itself go to '
-                                  'its partners (/team/echoes) this often, and theirs into its '
-                                  'echo memory: the team plans over one picture (0: neither; '
-                                  'off by default, see docs/team.md: leader_blocked delivered '
-                                  'no more often with it)', unit='s', low=0.0, dynamic=True)
+    share_echoes_s: float = param(1.0, 'while carrying, the echoes this robot saw itself go to '
+                                  'its partners (/team/echoes) this often, and theirs are kept '
+                                  'for the straddle check (with share_echoes_plan, in the '
+                                  'echo memory the team plans over too); 0: neither',
+                                  unit='s', low=0.0, dynamic=True)
+    share_echoes_plan: bool = param(False, "the partners' echoes go into the echo memory that "
+                                    'paths are planned over (one picture for the team; off by '
+                                    'default, see docs/team.md: leader_blocked delivered no '
+                                    'more often with it); false: they are kept apart, for the '
+                                    'straddle check only', dynamic=True)
+    partner_echo_memory_s: float = param(10.0, "the partners' echoes kept apart (not "
+                                         'share_echoes_plan) are remembered this long',
+                                         unit='s', low=0.0, low_open=True, dynamic=True)
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
                                    low=0.0)
@@ -224,7 +232,8 @@ class ActionSelectionParams:
                              'free (at most carry_back_cos: never)', low=-1.0, high=1.0,
                              dynamic=True)
     swing_straight: bool = param(True, 'once the lead has changed hands in a transport, and '
-                                 'the carriers share their echoes (share_echoes_s above 0), a '
+                                 'the carriers plan over shared echoes (share_echoes_s above '
+                                 '0 and share_echoes_plan), a '
                                  'leader whose way goes straight back through its partners '
                                  '(cosine above swing_cos) swings the team too, to the side '
                                  'whose arc is free, instead of holding', dynamic=True)
@@ -437,6 +446,7 @@ class _Memory:
     release_back: Optional[Tuple[float, Tuple[float, float]]] = None
     last_bearing: float = 0.0
     echo_map: Optional[EchoMap] = None
+    partner_map: Optional[EchoMap] = None   # the partners' echoes, kept apart (straddle only)
     path: Optional[List[Tuple[float, float]]] = None
     path_t: float = -math.inf
     keeper: Optional[PathKeeper] = None
@@ -590,11 +600,17 @@ class BehaviourMachine:
     def add_shared_echoes(self, t: float, object_id: str,
                           points: Sequence[Sequence[float]]) -> int:
         """
-        Add a partner's echoes of the object carried together to the echo memory.
+        Add a partner's echoes of the object carried together to this robot's picture.
 
         Ignored unless this robot carries ``object_id`` (the node checks that the sender is a
-        partner). Points within ``carry_mask_m`` of the object's grasp points are the team
-        itself and are dropped, as are non-finite ones. Return how many were added.
+        partner). Non-finite points are dropped. With ``share_echoes_plan`` they go into the
+        echo memory paths are planned over, less the points within ``carry_mask_m`` of the
+        object's grasp points (the team itself). Without it they are kept apart, for
+        ``partner_echo_memory_s``, and read by the straddle check only; there only the points
+        near this robot's own grasp point are dropped: the sender left out the echoes of its
+        partners itself, and the wall beside the sender is what the check is for (a wall end
+        1 m from the old leader, inside the pen, is within the mask of its grasp point).
+        Return how many were added.
         """
         m, p = self.m, self.params
         if p.share_echoes_s <= 0.0 or m.echo_map is None or m.state not in SHARING or \
@@ -602,10 +618,24 @@ class BehaviourMachine:
             return 0
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
-        if m.team_grasps and p.carry_mask_m > 0.0 and len(pts):
-            pts = pts[_beyond(pts, m.team_grasps, p.carry_mask_m)]
-        m.echo_map.add(t, pts)
+        if p.share_echoes_plan:
+            mask, into = m.team_grasps, m.echo_map
+        else:
+            own = m.grasp_index is not None and 0 <= m.grasp_index < len(m.team_grasps)
+            mask, into = (m.team_grasps[m.grasp_index],) if own else (), self._partner_map()
+        if mask and p.carry_mask_m > 0.0 and len(pts):
+            pts = pts[_beyond(pts, mask, p.carry_mask_m)]
+        into.add(t, pts)
         return int(len(pts))
+
+    def _partner_map(self) -> EchoMap:
+        """Return the memory of the partners' echoes kept apart (made on first use)."""
+        m, p = self.m, self.params
+        if m.partner_map is None:
+            m.partner_map = EchoMap(p.search_area_m, p.map_resolution_m, 0.0,
+                                    p.partner_echo_memory_s)
+        m.partner_map.memory_s = p.partner_echo_memory_s
+        return m.partner_map
 
     def _collect_shared(self, percept: PerceptionSnapshot,
                         mapped: Sequence[Sequence[float]]) -> None:
@@ -650,6 +680,8 @@ class BehaviourMachine:
         if p.map_forget_keep_m >= 0.0:
             # what was seen free is forgotten first (another robot passed), then the echoes
             m.echo_map.forget(percept.free_rays, p.map_forget_keep_m)
+            if m.partner_map is not None:
+                m.partner_map.forget(percept.free_rays, p.map_forget_keep_m)
         mapped = self._map_echoes(percept)
         m.echo_map.add(t, mapped)
         self._collect_shared(percept, mapped)
@@ -1692,7 +1724,8 @@ class BehaviourMachine:
         """
         m, p = self.m, self.params
         c = float(_unit(way) @ back)
-        straight = p.swing_straight and p.share_echoes_s > 0.0 and m.took_over
+        straight = p.swing_straight and p.share_echoes_s > 0.0 and p.share_echoes_plan and \
+            m.took_over
         if (c >= p.swing_cos and not straight) or p.swing_cos <= p.carry_back_cos or \
                 t - m.swing_refused_s < p.progress_window_s:
             return None
@@ -1754,6 +1787,12 @@ class BehaviourMachine:
         pen finding no room to pull, the other its way back through it.) Once it has pulled,
         it leads along its way only when the band is clear ``STRADDLE_HYSTERESIS`` times as
         far ahead.
+        The band is checked against this robot's echo memory and, with shared echoes kept
+        apart (``share_echoes_s`` above 0, not ``share_echoes_plan``), the echoes the partner
+        saw in the last ``partner_echo_memory_s``: the wall the trailing carrier stands beside
+        may be out of the leader's sonar range (leader_blocked: after the lead-out the new
+        leader turned round the end of the pen's side wall, almost 3 m away, while the old
+        leader was still behind it, and the object was dragged across it).
         None: the way keeps the object clear, the check is off, or the object already
         straddles an echo (then nothing here mends it). For a pair of carriers only (the
         caller): a middle carrier stands beside the object, outside the band, and a team of
@@ -1770,6 +1809,8 @@ class BehaviourMachine:
             return None
         far, _ = self._far_carrier(percept, back)
         occ = m.echo_map.occupied(t)
+        if m.partner_map is not None and not p.share_echoes_plan and p.share_echoes_s > 0.0:
+            occ = occ | self._partner_map().occupied(t)    # what the far carrier sees too
         if not self._band_free(t, pos, far, occ):
             return None
         # with hysteresis: once it has pulled out, the way must be clear half as far again
