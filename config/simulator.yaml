@@ -17,7 +17,8 @@
     grasp_damping_nspm: 60.0                # Damper of the grasp spring [N s/m]
     grasp_break_m: 0.4                      # A grasp spring stretched beyond this lets go [m]
     object_damping_nspm: 2.0                # Viscous damping of a lifted object (air, cable) [N s/m]
-    bar_thickness_m: 0.06                   # Width of a bar (on the floor: collisions, sonar; carried: its counted touches) [m]
+    bar_thickness_m: 0.06                   # Width of a bar (on the floor: collisions, sonar; carried: its contacts) [m]
+    carried_contacts: stop                  # A carried bar meeting an obstacle or a wall: stop (pushed out, its approach stopped) or pass (passes through); counted either way
     sonar_rays_per_sensor: 5                # Rays cast across each sonar cone
     contact_slop_m: 0.0001                  # Distance below which two bodies are in contact [m]
     event_clearance_m: 0.1                  # An event obstacle waits while it would come this close to a robot body or a carried bar [m]

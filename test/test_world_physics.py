@@ -158,7 +158,7 @@ def test_estop_stops_whatever_is_commanded():
     assert speed(w) == pytest.approx(0.5, abs=1e-3)
 
 
-def _pair(goal=(9.0, 9.0), tol=0.5, obstacles=()):
+def _pair(goal=(9.0, 9.0), tol=0.5, obstacles=(), params=WorldParams()):
     """Two robots facing each other, a two-carrier bar lying between their end effectors."""
     robots = [(3.0, 5.0, 0.0), (5.3, 5.0, math.pi)]
     probe = World(scenario(robots), WorldParams())
@@ -167,7 +167,7 @@ def _pair(goal=(9.0, 9.0), tol=0.5, obstacles=()):
     bar = {'id': 'bar1', 'pose': [float(c[0]), float(c[1]), math.atan2(d[1], d[0])],
            'length_m': float(np.linalg.norm(d)), 'mass_kg': 6.0, 'carriers': 2}
     return World(scenario(robots, objects=[bar], goal=goal, tol=tol, obstacles=obstacles),
-                 WorldParams())
+                 params)
 
 
 def test_one_robot_cannot_drag_a_two_carrier_bar():
@@ -430,6 +430,116 @@ def test_a_carried_bar_passing_through_an_obstacle_or_a_wall_is_counted_once_per
     assert w.tracker.object_touching('bar1') == ['wall:top']
     # a robot's collisions are unchanged by its bar's
     assert w.tracker.collisions == {'robot1': 0, 'robot2': 0}
+
+
+NO_CIRCLES = (np.zeros((0, 2)), np.zeros(0))
+NO_BOXES = (np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+
+def _kinetic(vel, mass, inertia):
+    return 0.5 * mass * float(vel[:2] @ vel[:2]) + 0.5 * inertia * vel[2] ** 2
+
+
+def test_a_lifted_bar_flat_against_a_wall_is_stopped_there_and_slides_along_it():
+    from omni_mm.world.contacts import resolve_bar
+    mass, length = 6.0, 1.6
+    inertia = mass * length ** 2 / 12.0
+    # 2 cm from the top wall (y = 10), 3 cm half-width: 1 cm in, closing at 0.5 m/s
+    pose, vel = np.array([5.0, 9.98, 0.0]), np.array([0.3, 0.5, 0.0])
+    assert resolve_bar(pose, vel, length, 0.03, mass, inertia, NO_CIRCLES, NO_BOXES,
+                       (10.0, 10.0), True, np.ones(4, dtype=bool))
+    # out along the normal; stopped at its middle: no spin, the slide along the wall kept
+    np.testing.assert_allclose(pose, [5.0, 9.97, 0.0], atol=1e-12)
+    np.testing.assert_allclose(vel, [0.3, 0.0, 0.0], atol=1e-12)
+    # leaving the wall it is not held back; a wall masked off (a bar on the floor) is passed
+    vel = np.array([0.3, -0.5, 0.0])
+    resolve_bar(pose, vel, length, 0.03, mass, inertia, NO_CIRCLES, NO_BOXES,
+                (10.0, 10.0), True, np.ones(4, dtype=bool))
+    np.testing.assert_allclose(vel, [0.3, -0.5, 0.0])
+    pose, vel = np.array([5.0, 9.98, 0.0]), np.array([0.3, 0.5, 0.0])
+    assert not resolve_bar(pose, vel, length, 0.03, mass, inertia, NO_CIRCLES, NO_BOXES,
+                           (10.0, 10.0), True, np.zeros(4, dtype=bool))
+    np.testing.assert_allclose(vel, [0.3, 0.5, 0.0])
+
+
+def test_a_lifted_bar_struck_at_one_end_takes_the_inelastic_impulse_of_a_rigid_rod():
+    from omni_mm.world.contacts import resolve_bar
+    mass, length = 6.0, 1.6
+    inertia = mass * length ** 2 / 12.0
+    # a crate whose lower left corner is 2 cm above the bar's right end (5.8, 5): only that
+    # end is within the 3 cm half-width. Moving up at 0.5 m/s, the impulse j along n = -y
+    # at r = (0.8, 0) stops that end: j = v / (1/m + r^2/I), v_y = v - j/m, w = -j r/I
+    crate = (np.array([[6.1, 5.32]]), np.array([[0.3, 0.3]]), np.array([0.0]))
+    pose, vel = np.array([5.0, 5.0, 0.0]), np.array([0.0, 0.5, 0.0])
+    before = _kinetic(vel, mass, inertia)
+    assert resolve_bar(pose, vel, length, 0.03, mass, inertia, NO_CIRCLES, crate,
+                       (10.0, 10.0), True, np.ones(5, dtype=bool))
+    j = 0.5 / (1.0 / mass + 0.8 ** 2 / inertia)
+    np.testing.assert_allclose(vel, [0.0, 0.5 - j / mass, -j * 0.8 / inertia], atol=1e-12)
+    assert vel[1] + 0.8 * vel[2] == pytest.approx(0.0, abs=1e-12)     # the end's approach
+    np.testing.assert_allclose(pose, [5.0, 4.99, 0.0], atol=1e-12)
+    # perfectly inelastic: the energy lost is the closing end's, v^2 / 2 over 1/m + r^2/I
+    assert before - _kinetic(vel, mass, inertia) == pytest.approx(0.5 * j * 0.5, rel=1e-12)
+
+
+def test_a_lifted_bar_resolved_against_random_contacts_never_gains_energy_and_ends_outside():
+    from omni_mm.world.contacts import axis_points, resolve_bar, static_distances
+    rng = np.random.default_rng(7)
+    mass, length, hw = 6.0, 1.6, 0.03
+    inertia = mass * length ** 2 / 12.0
+    pillar = (np.array([[5.0, 5.0]]), np.array([0.3]))
+    mask = np.ones(5, dtype=bool)
+    touched, worst = 0, -math.inf
+    for _ in range(300):
+        yaw = rng.uniform(-math.pi, math.pi)
+        # the bar's centre placed so a point of its axis lies just inside the pillar's skin
+        s = rng.uniform(-0.5, 0.5) * length
+        bearing = rng.uniform(-math.pi, math.pi)
+        contact = np.array([5.0, 5.0]) + (0.3 + hw - rng.uniform(0.0, 0.01)) * np.array(
+            [math.cos(bearing), math.sin(bearing)])
+        pose = np.array([*(contact - s * np.array([math.cos(yaw), math.sin(yaw)])), yaw])
+        vel = rng.normal(0.0, 0.5, 3)
+        before = _kinetic(vel, mass, inertia)
+        touched += resolve_bar(pose, vel, length, hw, mass, inertia, pillar, NO_BOXES,
+                               (10.0, 10.0), True, mask)
+        assert _kinetic(vel, mass, inertia) <= before + 1e-12
+        u = np.array([math.cos(pose[2]), math.sin(pose[2])])
+        d, _ = static_distances(axis_points(pose[:2] - 0.5 * length * u,
+                                            pose[:2] + 0.5 * length * u), pillar, NO_BOXES,
+                                (10.0, 10.0), False)
+        worst = max(worst, hw - d.min())
+    assert touched > 250 and worst <= 1e-9
+
+
+def test_a_team_driving_its_bar_into_a_pillar_is_stopped_by_it_and_feels_it():
+    # the pair carries its bar (y = 5) up into a pillar centred on it (robots 1.15 m to its
+    # sides pass by): the bar stops at the pillar (turning on it, frictionless) and the
+    # holders' grasp springs take the push; with carried_contacts: pass (before session 15)
+    # it went through. Counted either way
+    pillar = {'id': 'pillar', 'circle': {'center': [4.15, 6.0], 'radius': 0.2}}
+    up = {'robot1': (0.0, 0.3, 0.0), 'robot2': (0.0, -0.3, 0.0)}    # robot2 faces -x
+    for mode in ('stop', 'pass'):
+        # (the end-to-end tests' steps: a quarter of the sub-steps)
+        w = _pair(obstacles=[pillar], params=WorldParams(carried_contacts=mode, step_s=0.05,
+                                                         physics_dt_s=0.005))
+        assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0]
+        deepest, force = math.inf, 0.0
+        for _ in range(int(5.0 / w.params.step_s)):
+            run(w, 1, up)
+            bar = w.bars[0]
+            u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
+            c = np.array([4.15, 6.0]) - bar.pose[:2]
+            gap = float(np.linalg.norm(c - np.clip(c @ u, -0.8, 0.8) * u)) - 0.2 - 0.03
+            deepest = min(deepest, gap)
+            force = max(force, float(np.linalg.norm(w.robot('robot1').f_ee)))
+        assert w.tracker.object_collisions['bar1'] == 1
+        if mode == 'stop':
+            # (the axis sampled every 5 cm: the pillar's skin may bulge in between, by
+            # 0.2 - sqrt(0.2^2 - 0.025^2) = 1.6 mm)
+            assert deepest > -2e-3 and w.bars[0].pose[1] < 5.8
+            assert force > 40.0                 # pushing on for 2 s against the pillar
+        else:
+            assert deepest < -0.1 and w.bars[0].pose[1] > 6.3 and force < 10.0
 
 
 def test_a_carried_bar_passes_over_a_bar_on_the_floor_and_a_bar_on_the_floor_touches_nothing():

@@ -7,9 +7,11 @@ normal and removes the velocity component into the contact (a perfectly inelasti
 contact), for all robots at once. A contact pair (robot, shape) that was apart and touches is one
 collision *event* (rising edge), counted per robot by :class:`ContactTracker`.
 
-A lifted (carried) object is not stopped by anything: its contacts with obstacles and walls are
-only detected and counted, per object (:meth:`ContactTracker.update_objects`). It passes over
-the bars lying on the floor.
+A lifted (carried) object is a planar rigid body: :func:`resolve_bar` pushes it out of the
+obstacles and walls it meets and applies, at each contact, the frictionless inelastic impulse
+that stops its approach there (its holders then feel the contact through their grasp springs).
+Its contacts are counted per object (:meth:`ContactTracker.update_objects`). It passes over the
+bars lying on the floor.
 """
 
 from typing import Collection, Dict, List, Sequence, Set, Tuple
@@ -54,6 +56,77 @@ def static_distances(points: np.ndarray, circles, boxes, size, walls: bool
     if not ds:
         return np.zeros((len(points), 0)), np.zeros((len(points), 0, 2))
     return np.concatenate(ds, axis=1), np.concatenate(ns, axis=1)
+
+
+def resolve_bar(pose: np.ndarray, vel: np.ndarray, length: float, half_width: float,
+                mass: float, inertia: float, circles, boxes, size, walls: bool,
+                mask: np.ndarray, iterations: int = 3) -> bool:
+    r"""
+    Push a lifted bar out of the static shapes and stop its approach at each contact.
+
+    The bar is its axis (sampled by :func:`axis_points`) thickened by ``half_width``. For each
+    shape it penetrates (a column of :func:`static_distances` where ``mask`` is true: obstacles
+    and walls, not bars lying on the floor) the bar is translated out along the normal at its
+    deepest point, and at its contact point (the mean of its penetrating points that close
+    in, weighted by depth) the impulse :math:`j = -v_n / (1/m + (r \times n)^2 / I)` along
+    the normal ``n`` (``r`` from the centre, :math:`v_n` that point's normal velocity, below
+    0) is applied: that point's normal velocity becomes 0 and the tangential motion is kept
+    (frictionless, perfectly inelastic: the kinetic energy never grows). Repeated up to
+    ``iterations`` times (several shapes at once, a corner).
+
+    :param pose: (x, y, yaw), modified in place
+    :param vel: (vx, vy, yaw rate), modified in place
+    :returns: whether the bar touched anything
+    """
+    a, b = _bar_ends(pose, length)
+    centre = np.asarray(pose[:2], dtype=float)[None, :]
+    d, _ = static_distances(centre, circles, boxes, size, walls)
+    # signed distances are 1-Lipschitz: no axis point is nearer a shape than the centre's
+    # distance less half the length (the broad phase; most steps end here)
+    if not d.size or not (d[0][mask] - 0.5 * length - half_width <= 0.0).any():
+        return False
+    hit = False
+    for _ in range(iterations):
+        a, b = _bar_ends(pose, length)
+        pts = axis_points(a, b)
+        d, normals = static_distances(pts, circles, boxes, size, walls)
+        pen = np.where(mask[None, :], half_width - d, -np.inf)
+        cols = np.nonzero((pen > 0.0).any(axis=0))[0]
+        if not len(cols):
+            break
+        hit = True
+        for s in cols:
+            inside = np.nonzero(pen[:, s] > 0.0)[0]
+            k = inside[np.argmax(pen[inside, s])]
+            rel = pts[inside] - pose[None, :2]      # (the same after the translation)
+            pose[:2] += pen[k, s] * normals[k, s]
+            vp = vel[None, :2] + vel[2] * np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+            vn = np.einsum('ij,ij->i', vp, normals[inside, s])
+            closing = vn < 0.0
+            if not closing.any():
+                continue
+            # the contact point: the closing points' mean, weighted by their depth (a bar
+            # flat against a wall is stopped at its middle, without a spin)
+            w = pen[inside[closing], s]
+            r = (w[:, None] * rel[closing]).sum(axis=0) / w.sum()
+            n = (w[:, None] * normals[inside[closing], s]).sum(axis=0)
+            if not float(np.linalg.norm(n)) > 1e-12:
+                continue
+            n = n / np.linalg.norm(n)
+            rn = float(r[0] * n[1] - r[1] * n[0])
+            v_n = float((vel[:2] + vel[2] * np.array([-r[1], r[0]])) @ n)
+            if v_n >= 0.0:
+                continue
+            impulse = -v_n / (1.0 / mass + rn * rn / inertia)
+            vel[:2] += impulse * n / mass
+            vel[2] += impulse * rn / inertia
+    return hit
+
+
+def _bar_ends(pose: np.ndarray, length: float) -> Tuple[np.ndarray, np.ndarray]:
+    u = np.array([np.cos(pose[2]), np.sin(pose[2])])
+    half = 0.5 * length * u
+    return pose[:2] - half, pose[:2] + half
 
 
 def resolve(pos: np.ndarray, vel: np.ndarray, radii: np.ndarray, circles, boxes, size,

@@ -48,8 +48,13 @@ class WorldParams:
     object_damping_nspm: float = param(2.0, 'Viscous damping of a lifted object (air, cable)',
                                        unit='N s/m', low=0.0)
     bar_thickness_m: float = param(0.06, 'Width of a bar (on the floor: collisions, sonar; '
-                                   'carried: its counted touches)',
+                                   'carried: its contacts)',
                                    unit='m', low=0.0, low_open=True)
+    carried_contacts: str = param('stop', 'A carried bar meeting an obstacle or a wall: stop '
+                                  '(pushed out, its approach there stopped; the holders feel '
+                                  'it through the grasp springs) or pass (passes through); '
+                                  'either way the touch is counted',
+                                  choices=('stop', 'pass'))
     sonar_rays_per_sensor: int = param(5, 'Rays cast across each sonar cone', low=1, high=64)
     contact_slop_m: float = param(1e-4, 'Distance below which two bodies are in contact',
                                   unit='m', low=0.0)

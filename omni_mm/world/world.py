@@ -7,11 +7,12 @@ The simulated world and its fixed step: robots, obstacles, bars, sensors, contac
 layer turns the active command into joint torques (a velocity servo in kinematic mode, the
 commanded efforts in effort mode, a controlled stop on time-out, rejection or e-stop), saturates
 them to the actuator limits, and the whole-body dynamics of :mod:`omni_mm.models` integrate them
-together with the wrist force of a carried bar (``f_ext = J^T F``). Then lifted bars move,
-the robots' contacts are resolved and counted, and a lifted bar's touches of obstacles and walls
-are counted (it passes through them). Time is the world's own simulated time; nothing here reads a
-clock, logs, or imports ROS, so two worlds built from one scenario and fed the same commands
-produce the same trajectory.
+together with the wrist force of a carried bar (``f_ext = J^T F``). Lifted bars move and are
+pushed out of the obstacles and walls they meet (:func:`contacts.resolve_bar`; with
+``carried_contacts: pass`` they pass through), the robots' contacts are resolved, and after the
+sub-steps both robots' and lifted bars' touches are counted. Time is the world's own
+simulated time; nothing here reads a clock, logs, or imports ROS, so two worlds built from one
+scenario and fed the same commands produce the same trajectory.
 """
 
 import dataclasses
@@ -491,6 +492,12 @@ class World:
                 f = bar.spring_forces(ee, ee_vel, p.grasp_stiffness_npm, p.grasp_damping_nspm)
                 forces.update(f)
                 bar.integrate(f, dt, p.object_damping_nspm)
+                if bar.lifted and p.carried_contacts == 'stop':
+                    contacts.resolve_bar(bar.pose, bar.vel, bar.spec.length_m,
+                                         0.5 * p.bar_thickness_m, bar.spec.mass_kg,
+                                         bar.inertia, self._circles, self._boxes,
+                                         self.scenario.size_m, self.scenario.walls,
+                                         self._clearance_mask)
         for robot, (des, _) in zip(self.robots, targets):
             if des is None:
                 tau = robot.effort_cmd
@@ -522,7 +529,7 @@ class World:
         to every static shape (and less than a pair's gap minus the other's displacement)
         cannot penetrate: :func:`contacts.resolve` would change nothing and is skipped. The
         shapes do not change inside a step (events fire and grasps change the floor bars
-        between steps; lifted bars stop nothing: their touches are only counted).
+        between steps; lifted bars are resolved on their own, and robots do not meet them).
 
         :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
         """
@@ -561,8 +568,8 @@ class World:
         return axes
 
     def _object_contacts_update(self) -> None:
-        # a carried bar passes through what it meets (a planar rigid body moved by its
-        # holders' springs only): its touches of obstacles and walls are counted, not resolved
+        # a carried bar's touches of obstacles and walls are counted (resolved in the
+        # sub-steps unless carried_contacts is pass)
         self.tracker.update_objects(self._lifted_axes(), 0.5 * self.params.bar_thickness_m,
                                     self._shape_keys, self._circles, self._boxes,
                                     self.scenario.size_m, self.scenario.walls,
