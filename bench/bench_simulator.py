@@ -2,11 +2,14 @@
 """
 Benchmark the simulator: world steps/s, sonar vectorisation, node real-time factor.
 
-Steps/s for 1, 4, 16, 64 robots without agents; the sonar ring cast for all robots at once vs
-one robot at a time; the real-time factor of the node in lockstep with a trivial controller.
+Steps/s for 1, 4, 16, 64 robots without agents; a pair carrying a bar with its contacts
+resolved (``carried_contacts: stop``) vs passed through (``pass``), clear of everything and
+pressed against a wall; the sonar ring cast for all robots at once vs one robot at a time; the
+real-time factor of the node in lockstep with a trivial controller.
 
 Run: ``.venv/bin/python bench/bench_simulator.py [--quick]``. Ratios are against baselines
-measured in the same run (1 robot; the per-robot sonar loop), so they compare across machines.
+measured in the same run (1 robot; ``pass``; the per-robot sonar loop), so they compare across
+machines.
 """
 
 import argparse
@@ -50,6 +53,42 @@ def steps_per_second(n: int, steps: int) -> float:
             world.sonar()
             world.world_state()
     return steps / (time.perf_counter() - t0)
+
+
+def carried_steps_per_second(mode: str, pressed: bool, steps: int) -> float:
+    """Return World steps per second of a pair carrying a bar, a pillar 2 m off or ahead."""
+    robots = [{'id': 'robot1', 'pose': [3.0, 5.0, 0.0]},
+              {'id': 'robot2', 'pose': [5.3, 5.0, math.pi]}]
+    pillar = [4.15, 5.6] if pressed else [4.15, 3.0]
+    data = {'name': 'carried', 'seed': 1, 'time_limit_s': 100.0,
+            'world': {'size_m': [10.0, 10.0],
+                      'obstacles': [{'circle': {'center': pillar, 'radius': 0.3}}]},
+            'robots': robots, 'objects': [],
+            'goal': {'position': [9.0, 1.0], 'tolerance_m': 0.5}}
+    probe = World(parse_scenario(data, 'carried', body_radius_m=0.3), WorldParams())
+    e1, e2 = probe.robot('robot1').ee(), probe.robot('robot2').ee()
+    c, d = (e1 + e2) / 2.0, e2 - e1
+    data['objects'] = [{'id': 'bar1', 'pose': [float(c[0]), float(c[1]),
+                                               math.atan2(d[1], d[0])],
+                        'length_m': float(np.linalg.norm(d)), 'mass_kg': 6.0, 'carriers': 2}]
+    world = World(parse_scenario(data, 'carried', body_radius_m=0.3),
+                  WorldParams(carried_contacts=mode))
+    world.grasp('robot1', True)
+    world.grasp('robot2', True)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        # side to side along the bar, and (pressed) up into the pillar between the robots
+        vx = 0.2 * math.sin(0.02 * k)
+        up = 0.15 if pressed else 0.0
+        world.set_cmd_vel('robot1', (vx, up, 0.0))
+        world.set_cmd_vel('robot2', (-vx, -up, 0.0))
+        for rid in ('robot1', 'robot2'):
+            world.set_joint_command(rid, velocity=(0.0, 0.0))
+        world.step()
+    rate = steps / (time.perf_counter() - t0)
+    if pressed and mode == 'stop':
+        assert world.tracker.object_collisions['bar1'] >= 1, 'the bar never met the pillar'
+    return rate
 
 
 def sonar_vectorisation(n: int, reps: int):
@@ -147,6 +186,14 @@ def main() -> int:
         base = base or sps
         print(f'  {n:3d} robots: {sps:8.1f} steps/s  rtf {sps * step_s:6.2f}  '
               f'ratio to 1 robot {sps / base:5.3f}  robot-steps/s ratio {n * sps / base:5.2f}')
+    print('A pair carrying a bar: its contacts resolved (stop) vs passed through (pass)')
+    for pressed in (False, True):
+        steps = 150 if args.quick else 500
+        passed = carried_steps_per_second('pass', pressed, steps)
+        stopped = carried_steps_per_second('stop', pressed, steps)
+        where = 'pressed against a pillar' if pressed else 'a pillar 2 m off       '
+        print(f'  {where}: stop {stopped:8.1f} steps/s, pass {passed:8.1f} steps/s  '
+              f'ratio {stopped / passed:5.3f}')
     print('Sonar ring, all robots in one vectorised call vs one call per robot')
     for n in (4, 16, 64):
         vec, loop = sonar_vectorisation(n, 5 if args.quick else 20)

@@ -518,10 +518,12 @@ def test_a_team_driving_its_bar_into_a_pillar_is_stopped_by_it_and_feels_it():
     # it went through. Counted either way
     pillar = {'id': 'pillar', 'circle': {'center': [4.15, 6.0], 'radius': 0.2}}
     up = {'robot1': (0.0, 0.3, 0.0), 'robot2': (0.0, -0.3, 0.0)}    # robot2 faces -x
-    for mode in ('stop', 'pass'):
+    bars = []
+    for mode, broadphase in (('stop', True), ('pass', True), ('stop', False)):
         # (the end-to-end tests' steps: a quarter of the sub-steps)
         w = _pair(obstacles=[pillar], params=WorldParams(carried_contacts=mode, step_s=0.05,
                                                          physics_dt_s=0.005))
+        w.contact_broadphase = broadphase
         assert w.grasp('robot1', True)[0] and w.grasp('robot2', True)[0]
         deepest, force = math.inf, 0.0
         for _ in range(int(5.0 / w.params.step_s)):
@@ -532,6 +534,7 @@ def test_a_team_driving_its_bar_into_a_pillar_is_stopped_by_it_and_feels_it():
             gap = float(np.linalg.norm(c - np.clip(c @ u, -0.8, 0.8) * u)) - 0.2 - 0.03
             deepest = min(deepest, gap)
             force = max(force, float(np.linalg.norm(w.robot('robot1').f_ee)))
+        bars.append(w.bars[0])
         assert w.tracker.object_collisions['bar1'] == 1
         if mode == 'stop':
             # (the axis sampled every 5 cm: the pillar's skin may bulge in between, by
@@ -540,6 +543,9 @@ def test_a_team_driving_its_bar_into_a_pillar_is_stopped_by_it_and_feels_it():
             assert force > 40.0                 # pushing on for 2 s against the pillar
         else:
             assert deepest < -0.1 and w.bars[0].pose[1] > 6.3 and force < 10.0
+    # skipping the sub-steps where the bar cannot reach the pillar yet changes nothing
+    np.testing.assert_array_equal(bars[0].pose, bars[2].pose)
+    np.testing.assert_array_equal(bars[0].vel, bars[2].vel)
 
 
 def test_a_carried_bar_passes_over_a_bar_on_the_floor_and_a_bar_on_the_floor_touches_nothing():

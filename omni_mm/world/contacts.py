@@ -78,13 +78,6 @@ def resolve_bar(pose: np.ndarray, vel: np.ndarray, length: float, half_width: fl
     :param vel: (vx, vy, yaw rate), modified in place
     :returns: whether the bar touched anything
     """
-    a, b = _bar_ends(pose, length)
-    centre = np.asarray(pose[:2], dtype=float)[None, :]
-    d, _ = static_distances(centre, circles, boxes, size, walls)
-    # signed distances are 1-Lipschitz: no axis point is nearer a shape than the centre's
-    # distance less half the length (the broad phase; most steps end here)
-    if not d.size or not (d[0][mask] - 0.5 * length - half_width <= 0.0).any():
-        return False
     hit = False
     for _ in range(iterations):
         a, b = _bar_ends(pose, length)
@@ -121,6 +114,22 @@ def resolve_bar(pose: np.ndarray, vel: np.ndarray, length: float, half_width: fl
             vel[:2] += impulse * n / mass
             vel[2] += impulse * rn / inertia
     return hit
+
+
+def bar_gap(pose: np.ndarray, length: float, half_width: float, circles, boxes, size,
+            walls: bool, mask: np.ndarray) -> float:
+    """
+    Return how far a bar's axis points may move before it could touch a shape, m.
+
+    Signed distances are 1-Lipschitz in the point: no axis point is nearer a shape than the
+    centre's distance less half the length, so a bar whose points all moved less than this
+    (its centre's displacement plus its turn times half its length) penetrates nothing, and
+    :func:`resolve_bar` would change nothing (the broad phase; inf: no shape).
+    """
+    d, _ = static_distances(np.asarray(pose[:2], dtype=float)[None, :], circles, boxes, size,
+                            walls)
+    d = d[0][mask] if d.size else d.reshape(-1)
+    return float(d.min()) - 0.5 * length - half_width if d.size else float('inf')
 
 
 def _bar_ends(pose: np.ndarray, length: float) -> Tuple[np.ndarray, np.ndarray]:

@@ -153,6 +153,7 @@ class World:
         #: (exact: see :meth:`_contact_budget`); False only to compare in tests
         self.contact_broadphase = True
         self._budget: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+        self._bar_budget: Dict[str, Tuple[np.ndarray, float]] = {}   # start pose, gap (m)
         self.reset()
 
     # ------------------------------------------------------------------ construction / reset
@@ -469,6 +470,12 @@ class World:
         targets = [self._targets(r) for r in self.robots]
         start = np.array([r.q[:2] for r in self.robots])
         self._budget = self._contact_budget(start) if self.contact_broadphase else None
+        self._bar_budget = {
+            bar.id: (bar.pose.copy(), contacts.bar_gap(
+                bar.pose, bar.spec.length_m, 0.5 * p.bar_thickness_m, self._circles,
+                self._boxes, self.scenario.size_m, self.scenario.walls,
+                self._clearance_mask) - 1e-9)
+            for bar in self.bars if bar.lifted and self.contact_broadphase}
         for _ in range(self.n_sub):
             self._substep(targets, dt)
         end = np.array([r.q[:2] for r in self.robots])
@@ -492,7 +499,8 @@ class World:
                 f = bar.spring_forces(ee, ee_vel, p.grasp_stiffness_npm, p.grasp_damping_nspm)
                 forces.update(f)
                 bar.integrate(f, dt, p.object_damping_nspm)
-                if bar.lifted and p.carried_contacts == 'stop':
+                if bar.lifted and p.carried_contacts == 'stop' and \
+                        not self._bar_clear(bar):
                     contacts.resolve_bar(bar.pose, bar.vel, bar.spec.length_m,
                                          0.5 * p.bar_thickness_m, bar.spec.mass_kg,
                                          bar.inertia, self._circles, self._boxes,
@@ -520,6 +528,15 @@ class World:
         for r, pp, vv in zip(self.robots, pos, vel):
             r.q[:2] = pp
             r.qd[:2] = vv
+
+    def _bar_clear(self, bar) -> bool:
+        """Return whether a lifted bar moved less this step than its gap at the start."""
+        if bar.id not in self._bar_budget:
+            return False
+        start, gap = self._bar_budget[bar.id]
+        moved = float(np.linalg.norm(bar.pose[:2] - start[:2])) + 0.5 * bar.spec.length_m * \
+            abs(float(geometry.wrap_angle(bar.pose[2] - start[2])))
+        return moved < gap
 
     def _contact_budget(self, start: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
