@@ -80,7 +80,7 @@ def resolve_bar(pose: np.ndarray, vel: np.ndarray, length: float, half_width: fl
     """
     hit = False
     for _ in range(iterations):
-        a, b = _bar_ends(pose, length)
+        a, b = bar_ends(pose, length)
         pts = axis_points(a, b)
         d, normals = static_distances(pts, circles, boxes, size, walls)
         pen = np.where(mask[None, :], half_width - d, -np.inf)
@@ -132,7 +132,8 @@ def bar_gap(pose: np.ndarray, length: float, half_width: float, circles, boxes, 
     return float(d.min()) - 0.5 * length - half_width if d.size else float('inf')
 
 
-def _bar_ends(pose: np.ndarray, length: float) -> Tuple[np.ndarray, np.ndarray]:
+def bar_ends(pose: np.ndarray, length: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the two ends of the axis of a bar at ``pose`` (x, y, yaw), m."""
     u = np.array([np.cos(pose[2]), np.sin(pose[2])])
     half = 0.5 * length * u
     return pose[:2] - half, pose[:2] + half

@@ -576,13 +576,8 @@ class World:
 
     def _lifted_axes(self) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
         """Return the two ends of each lifted bar's axis, by bar id."""
-        axes = {}
-        for bar in self.bars:
-            if bar.lifted:
-                u = np.array([math.cos(bar.pose[2]), math.sin(bar.pose[2])])
-                half = 0.5 * bar.spec.length_m * u
-                axes[bar.id] = (bar.pose[:2] - half, bar.pose[:2] + half)
-        return axes
+        return {bar.id: contacts.bar_ends(bar.pose, bar.spec.length_m)
+                for bar in self.bars if bar.lifted}
 
     def _object_contacts_update(self) -> None:
         # a carried bar's touches of obstacles and walls are counted (resolved in the
