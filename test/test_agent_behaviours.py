@@ -779,6 +779,43 @@ def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
         assert 'back through the partners' in out.state['reason']
 
 
+def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_before_holding():
+    # the way to the goal goes back along the object at an angle (its plan runs beside the
+    # bar, through where the partner stands: the team has no echoes) and a wall 1.4 m above
+    # the leader is on the swing's arc. Once the lead has changed hands the leader plans
+    # again with its team (the object to the far carrier) as echoes, and leads away from
+    # the partner (-x) round the wall; before any switch it holds as before (the role switch)
+    def lead(took_over, **params):
+        m = _below(share_echoes_plan=False, **params)
+        m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
+        m.m.echo_map.add(0.9, [(x, 2.4) for x in np.arange(2.7, 3.41, 0.1)])
+        return m, _leading(m, goal=(9.0, 5.0), took_over=took_over, steps=6)[-1]
+
+    m, out = lead(True)
+    assert m.m.around_team and out.state['progress_ok'] is True
+    assert out.state['reason'] == 'leading to the goal (planned around the team)'
+    assert out.reference.xd_d[0] < -0.05                 # away from the partner, not into it
+    assert all(abs(y - 1.0) > 0.6 or x < 3.0 for x, y in m.m.keeper.path[1:])   # off the team
+    for m, out in (lead(False), lead(True, team_keep_off_m=0.0)):
+        assert not m.m.around_team and out.state['progress_ok'] is False
+        assert 'back through the partners' in out.state['reason']
+    # a new state (the role handed over, a release) forgets it
+    m, _ = lead(True)
+    m._go(2.0, 'comply', 'role switched to follower')
+    assert not m.m.around_team
+
+
+def test_a_path_keeper_plans_around_extra_cells_taken_as_echoes():
+    from omni_mm.agent.local_map import EchoMap, PathKeeper
+    em = EchoMap((0.0, 0.0, 6.0, 6.0), 0.2, 0.4, 100.0)
+    keeper = PathKeeper(1.0, 0.75)
+    assert keeper.update(0.0, em, (1.0, 3.0), (5.0, 3.0)) is None      # straight: no path
+    wall = em.zone_mask([((3.0, 1.5), (3.0, 4.5), 0.1)])
+    path = keeper.update(2.0, em, (1.0, 3.0), (5.0, 3.0), wall)
+    assert path is not None and min(abs(y - 3.0) for x, y in path if abs(x - 3.0) < 0.2) > 1.5
+    assert not em.seen.max() > 0.0                       # the memory itself is untouched
+
+
 def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
     # a wall 0.8 m above the leader, on the side it would swing to: it holds
     m = machine(carry_plan=False)

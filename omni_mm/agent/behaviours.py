@@ -237,6 +237,13 @@ class ActionSelectionParams:
                                  'leader whose way goes straight back through its partners '
                                  '(cosine above swing_cos) swings the team too, to the side '
                                  'whose arc is free, instead of holding', dynamic=True)
+    team_keep_off_m: float = param(0.3, 'once the lead has changed hands, a carrying leader '
+                                   'whose way goes back along the object at an angle and that '
+                                   'finds no room to swing plans again around its own team '
+                                   'before it holds: the cells this close to the object, from '
+                                   'its end effector to the far carrier, are echo cells '
+                                   '(inflated like any) in its plans for the rest of its lead '
+                                   '(0: never; it holds)', unit='m', low=0.0, dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
@@ -420,6 +427,7 @@ class _Memory:
     swinging: bool = False          # ... or swings the team about its far end toward the way
     swing_side: Optional[float] = None   # ... to this side of the axis (+1: left of back)
     straddling: bool = False        # ... or its way would drag the object across an echo
+    around_team: bool = False       # ... plans around its own team (team_keep_off_m)
     swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
@@ -839,6 +847,7 @@ class BehaviourMachine:
             m.parked_since_s = None
             m.dock_progress.reset(t)
         m.carry_stalled = m.carry_backward = m.swinging = m.straddling = False
+        m.around_team = False
         m.lead_out, m.lead_out_pending = None, False
         m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
@@ -1641,7 +1650,9 @@ class BehaviourMachine:
                 # close to the goal the way is the short straight steer (a grid path's first
                 # step, 45-degree quantised, read as going back through the partners)
                 docking = to_goal_m <= p.dock_radius_m
-                goal = self._via(t, pos, base_target) if p.carry_plan and not docking \
+                band = self._team_band(percept, back) if m.around_team and back is not None \
+                    else None
+                goal = self._via(t, pos, base_target, band) if p.carry_plan and not docking \
                     else base_target
                 way = goal - pos
                 far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
@@ -1663,6 +1674,14 @@ class BehaviourMachine:
                     return self._track_base(t, percept, swing,
                                             speed * self._speed_ratio(percept), mode,
                                             base_target)
+                if m.carry_backward and not docking and not m.around_team and \
+                        self._around_team(t, percept, way, back, base_target):
+                    goal = self._via(t, pos, base_target, self._team_band(percept, back))
+                    way = goal - pos
+                    m.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
+                        _unit(way) @ back) > p.carry_back_cos)
+                    m.way_out = self._way_to_share(pos, base_target) if m.carry_backward \
+                        else ()
                 if m.carry_backward:
                     # the way goes back through the partners: hold (do not push them), report
                     # blocked; the partner on that side, whose way it is, takes the lead (and
@@ -1681,7 +1700,8 @@ class BehaviourMachine:
                                                 base_target)
                 if not m.carry_stalled:
                     m.reason = 'steering the object onto the goal' if docking else \
-                        'leading to the goal'
+                        'leading to the goal' + (' (planned around the team)'
+                                                 if m.around_team else '')
                 speed *= self._speed_ratio(percept)
                 return self._track_base(t, percept, goal, speed, mode, base_target)
             if m.state in PLANNED:
@@ -1766,6 +1786,43 @@ class BehaviourMachine:
                 m.swing_side = 1.0 if float(across @ normal) >= 0.0 else -1.0
                 return pos + across * (p.slow_down_m + p.lead_max_m)
         return None
+
+    def _around_team(self, t: float, percept: PerceptionSnapshot, way: np.ndarray,
+                     back: Optional[np.ndarray], target: np.ndarray) -> bool:
+        """
+        Return whether a leader about to hold starts planning around its own team (and does).
+
+        The echo memory has no cells for the team itself (its partners' echoes are masked),
+        so a planned way may run back along the object, beside it, through where the partner
+        stands (leader_blocked, recorded: after the lead-out the carrier at the pen's mouth
+        planned straight back along the object, 0.3 m off it, round the pen's nearer wall
+        end; its swing toward that side found the wall end on its arc, so it held, the
+        other carrier's way went straight back through it, and the two held in turn to the
+        time limit, seeds 11 and 12 of session 15). Once the lead has changed hands in the
+        transport, a leader whose way goes back at an angle (cosine below ``swing_cos``) and
+        that did not swing plans again with the cells within ``team_keep_off_m`` of the
+        object (its end effector to the far carrier) taken as echo cells (inflated by
+        ``map_inflate_m`` like any), and keeps doing so for the rest of its lead (the keeper's
+        old path is dropped). Before the first change of leader, and straight back, it holds
+        as before: that is the way out through the partner, which a blocked leader hands over
+        (the role switch; the leader closed in by the pen planned out of its mouth at an
+        angle, and planning around the team sent it into the pen's walls). True when it
+        starts.
+        """
+        m, p = self.m, self.params
+        if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
+                not m.took_over or m.keeper is None or not p.plan_paths or \
+                float(np.linalg.norm(way)) < 1e-6 or float(_unit(way) @ back) >= p.swing_cos:
+            return False
+        m.around_team = True
+        m.keeper.clear()
+        return True
+
+    def _team_band(self, percept: PerceptionSnapshot, back: np.ndarray) -> np.ndarray:
+        """Return the cells within ``team_keep_off_m`` of the object (to the far carrier)."""
+        far, _ = self._far_carrier(percept, back)
+        ee = np.array(percept.ee, dtype=float)
+        return self.m.echo_map.zone_mask([(ee, far, self.params.team_keep_off_m)])
 
     def _straddle(self, t: float, percept: PerceptionSnapshot, goal: np.ndarray,
                   back: np.ndarray) -> Optional[np.ndarray]:
@@ -1983,18 +2040,20 @@ class BehaviourMachine:
         side = _unit(np.array(percept.ee, dtype=float) - np.array(percept.pose[:2], dtype=float))
         return side if side.any() else None
 
-    def _via(self, t: float, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def _via(self, t: float, pos: np.ndarray, target: np.ndarray,
+             keep_off: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return where the platform heads for now on the way to ``target``.
 
         The target itself when the way is straight (or ``plan_paths`` is off); else a point
         along the kept path (:class:`PathKeeper`: one way around the obstacles, kept until it
         is blocked or a clearly cheaper one appears), far enough ahead not to slow down.
+        ``keep_off``: cells the plans made now take as echo cells (a leader's team).
         """
         m, p = self.m, self.params
         if not p.plan_paths or m.keeper is None or m.echo_map is None:
             return target
-        path = m.keeper.update(t, m.echo_map, pos, target)
+        path = m.keeper.update(t, m.echo_map, pos, target, keep_off)
         if m.keeper.version != m.path_version:
             # another way: progress is measured along it from now on
             m.path_version = m.keeper.version

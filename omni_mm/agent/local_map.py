@@ -135,9 +135,11 @@ class EchoMap:
         the segment a-b (a disc when a == b). They count as blocked in :meth:`blocked`, and
         cost ``blocked_cost`` in :meth:`cost`, whatever the echoes say.
         """
-        if not zones:
-            self._zones = None
-            return
+        self._zones = self.zone_mask(zones) if zones else None
+
+    def zone_mask(self, zones: Sequence[Tuple[Sequence[float], Sequence[float], float]]
+                  ) -> np.ndarray:
+        """Return the cells whose centre lies within one of the zones (as :meth:`keep_off`)."""
         if self._centres is None:
             xs = self.xmin + (np.arange(self.nx) + 0.5) * self.res
             ys = self.ymin + (np.arange(self.ny) + 0.5) * self.res
@@ -153,7 +155,7 @@ class EchoMap:
             else:
                 s = 0.0
             mask |= np.hypot(cx - ax - s * dx, cy - ay - s * dy) <= float(radius)
-        self._zones = mask
+        return mask
 
     def in_zone(self, xy: Sequence[float]) -> bool:
         """Return whether a world point's cell is in a keep-off zone."""
@@ -184,13 +186,16 @@ class EchoMap:
             out |= self._zones
         return out
 
-    def distance(self, t: float) -> np.ndarray:
+    def distance(self, t: float, extra: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return each cell's distance to the nearest remembered echo cell, m, shape (nx, ny).
 
-        Exact up to the cell size within ``inflate_m + clearance_m``; inf beyond.
+        Exact up to the cell size within ``inflate_m + clearance_m``; inf beyond. ``extra``
+        (bool, the map's shape): cells taken as echo cells too.
         """
         occ = self.seen >= t - self.memory_s
+        if extra is not None:
+            occ = occ | extra
         out = np.full(occ.shape, math.inf)
         for di, dj, d in self._ring:
             src = occ[max(0, -di):self.nx - max(0, di), max(0, -dj):self.ny - max(0, dj)]
@@ -198,14 +203,15 @@ class EchoMap:
             np.minimum(dst, np.where(src, d, math.inf), out=dst)
         return out
 
-    def cost(self, t: float) -> np.ndarray:
+    def cost(self, t: float, extra: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return the cost factor of entering each cell, shape (nx, ny).
 
         ``blocked_cost`` within ``inflate_m`` of an echo; beyond it a quadratic ramp from
         ``1 + clearance_cost`` down to 1 at ``inflate_m + clearance_m``; 1 elsewhere.
+        ``extra``: cells taken as echo cells too (:meth:`distance`).
         """
-        d = self.distance(t)
+        d = self.distance(t, extra)
         out = np.ones(d.shape)
         if self.clearance_m > 0.0 and self.clearance_cost > 0.0:
             x = np.clip((self.inflate_m + self.clearance_m - d) / self.clearance_m, 0.0, 1.0)
@@ -329,8 +335,14 @@ class PathKeeper:
         self.path, self.target, self.t = None, None, -math.inf
 
     def update(self, t: float, echo_map: EchoMap, position: Sequence[float],
-               target: Sequence[float]) -> Optional[List[Tuple[float, float]]]:
-        """Return the path to follow now (None: go straight to the target)."""
+               target: Sequence[float], keep_off: Optional[np.ndarray] = None
+               ) -> Optional[List[Tuple[float, float]]]:
+        """
+        Return the path to follow now (None: go straight to the target).
+
+        ``keep_off`` (bool, the map's shape): cells taken as echo cells (inflated like them)
+        in the plans made now (a carrying leader's own team).
+        """
         tgt = (float(target[0]), float(target[1]))
         if self.target is None or math.hypot(tgt[0] - self.target[0],
                                              tgt[1] - self.target[1]) > echo_map.res:
@@ -340,14 +352,16 @@ class PathKeeper:
             return self.path
         self.t = t
         before = self.path
-        self.path = self._choose(t, echo_map, (float(position[0]), float(position[1])), tgt)
+        self.path = self._choose(t, echo_map, (float(position[0]), float(position[1])), tgt,
+                                 keep_off)
         if self.path is not before:
             self.version += 1
         return self.path
 
     def _choose(self, t: float, echo_map: EchoMap, pos: Tuple[float, float],
-                tgt: Tuple[float, float]) -> Optional[List[Tuple[float, float]]]:
-        cost = echo_map.cost(t)
+                tgt: Tuple[float, float], keep_off: Optional[np.ndarray] = None
+                ) -> Optional[List[Tuple[float, float]]]:
+        cost = echo_map.cost(t, keep_off)
         if echo_map.path_cost(t, [pos, tgt], cost) <= math.hypot(
                 tgt[0] - pos[0], tgt[1] - pos[1]) / echo_map.res + 1e-6:
             return None
