@@ -383,3 +383,64 @@ def test_mcap_written_from_cdr_reads_back_with_mcap_ros2(tmp_path):
     assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
     xs = [m.ros_msg.pose.pose.position.x for m in read_ros2_messages(path, ['/robot1/odom'])]
     assert xs == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+def _recorded_run(path, params, poses):
+    """Record a BehaviourMachine's run as action_selection would publish it (perception in)."""
+    from omni_mm.agent.behaviours import BehaviourMachine
+    from omni_mm.agent.perception import PerceptionSnapshot
+    from omni_mm.nodes.mission_monitor import share_dirs
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    recorder = McapRecorder(path, share_dirs())
+    for topic in ('/robot1/perception', '/robot1/behaviour_state'):
+        recorder.add_topic(topic, 'std_msgs/msg/String')
+    machine = BehaviourMachine(params, 'robot1')
+    for k, pose in enumerate(poses):
+        t = 0.05 * k
+        percept = PerceptionSnapshot(
+            stamp_s=t, robot='robot1', ok=True, stale=(),
+            ages={'odom': 0.0, 'joint_states': 0.0, 'sonar': 0.0, 'detections': 0.0},
+            pose=pose, twist=(0.0, 0.0, 0.0), q_arm=(0.0, 0.0), qd_arm=(0.0, 0.0),
+            ee=(pose[0] + 0.6, pose[1]), f_obs=(0.0, 0.0), closest_range_m=None,
+            closest_bearing_rad=None, sector_ranges=(float('inf'),) * 8, free_range_m=1.2,
+            objects=())
+        text = json.dumps(percept.to_payload())
+        recorder.write('/robot1/perception', serialize_message(String(data=text)), 2 * k)
+        state = machine.step(t, percept, None).state
+        recorder.write('/robot1/behaviour_state',
+                       serialize_message(String(data=json.dumps(state))), 2 * k + 1)
+    recorder.close()
+
+
+def test_a_recorded_robot_replays_to_its_own_decisions_and_a_change_shows_where_it_acts(
+        tmp_path, capsys):
+    from omni_mm.mission import replay
+    path = tmp_path / 'run.mcap'
+    params = replay.replay_params('single_avoid_one_obstacle')
+    # straight from (1, 5) onto the goal (9, 3) in 7.5 s, then still
+    poses = [(1.0 + 8.0 * min(1.0, k / 150), 5.0 - 2.0 * min(1.0, k / 150), 0.0)
+             for k in range(200)]
+    _recorded_run(path, params, poses)
+    same = replay.replay(path, 'robot1', params)
+    assert same.ticks == 200 and same.compared == 200 and same.differences == []
+    # a wider goal tolerance: 'target reached' earlier, and only there
+    wider = replay.replay(path, 'robot1', replay.replay_params(
+        'single_avoid_one_obstacle', ['goal_tolerance_m:=0.5']))
+    first = wider.differences[0]
+    assert first.recorded[0] == 'fix_target' and first.replayed == ('done', 'target reached')
+    assert 6.0 < wider.first_difference_s < 7.35
+    assert all(d.t_s < 7.35 for d in wider.differences)
+    # the command line: 0 without differences, 1 with, 2 on bad input, naming it
+    assert replay.main([str(path), '--robot', 'robot1', '--scenario',
+                        'single_avoid_one_obstacle']) == 0
+    assert replay.main([str(path), '--robot', 'robot1', '--scenario',
+                        'single_avoid_one_obstacle', '-p', 'goal_tolerance_m:=0.5']) == 1
+    assert 'replayed done: target reached' in capsys.readouterr().out
+    for bad, says in ((['-p', 'goal_tolerance_m:=-1'], 'goal_tolerance_m'),
+                      (['-p', 'no_such_param:=1'], 'no_such_param'),
+                      (['-p', 'goal_tolerance_m'], 'NAME:=VALUE'),
+                      (['--robot', 'robot9'], 'robot9')):
+        args = [str(path), '--robot', 'robot1', '--scenario', 'single_avoid_one_obstacle']
+        assert replay.main(args + bad) == 2
+        assert says in capsys.readouterr().err

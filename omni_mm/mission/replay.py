@@ -1,0 +1,158 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Replay one robot's behaviour layer on the inputs a mission recording kept of it.
+
+``python -m omni_mm.mission.replay RECORDING.mcap --robot robot2 --scenario S.yaml`` feeds a
+fresh :class:`~omni_mm.agent.behaviours.BehaviourMachine` what that robot's action_selection
+received (``/<robot>/perception``, ``/<robot>/assignment``, its partners' ``/team/echoes``),
+steps it at the stamp of every ``/<robot>/behaviour_state`` it published, and compares the
+replayed state and reason with the recorded ones. With the code and parameters of the run it
+reproduces the run's decisions; with a change (new code, ``-p name:=value``) the first
+difference is the first decision the change makes differently, and a failure that needs no
+changed decision before it happened is not caused by the change. The machine's ``grasped``
+flag is taken from the recording (the grasp service's answers are not recorded), and team
+heartbeats are not fed (claims and peers): the search phase can differ, so compare from the
+transport on (``--from``).
+"""
+
+import argparse
+import dataclasses
+import json
+import math
+from pathlib import Path
+import sys
+from typing import List, Optional, Sequence, Tuple
+
+from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.perception import snapshot_from_payload
+from omni_mm.io import payloads
+from omni_mm.nodes.action_selection_node import scenario_params
+from omni_mm.params import ConfigError, from_mapping, load_node_params, to_mapping
+from omni_mm.resources import config_path
+
+
+@dataclasses.dataclass
+class Difference:
+    """One tick whose replayed decision differs from the recorded one."""
+
+    t_s: float
+    recorded: Tuple[str, str]     #: (state, reason)
+    replayed: Tuple[str, str]
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    """What a replay found: ticks stepped, and the differences within the window."""
+
+    ticks: int = 0
+    compared: int = 0
+    differences: List[Difference] = dataclasses.field(default_factory=list)
+
+    @property
+    def first_difference_s(self) -> Optional[float]:
+        """Return the time of the first difference in the window (None: none)."""
+        return self.differences[0].t_s if self.differences else None
+
+
+def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float = 0.0,
+           end_s: float = math.inf) -> ReplayResult:
+    """
+    Replay ``robot``'s behaviour machine on the recording at ``path``.
+
+    :raises ValueError: when the recording holds no ``behaviour_state`` of ``robot``
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    machine = BehaviourMachine(params, robot)
+    topics = [f'/{robot}/perception', f'/{robot}/assignment', f'/{robot}/behaviour_state',
+              '/team/echoes']
+    out = ReplayResult()
+    percept, assignment, now = None, None, 0.0
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=topics):
+            text = msg.data
+            if channel.topic == topics[0]:
+                percept = snapshot_from_payload(payloads.decode('perception', text))
+            elif channel.topic == topics[1]:
+                assignment = Assignment.from_payload(payloads.decode('assignment', text))
+            elif channel.topic == topics[3]:
+                data = payloads.decode('shared_echoes', text)
+                if assignment is not None and data['sender'] in assignment.partners and \
+                        data['object_id'] == assignment.object_id:
+                    machine.add_shared_echoes(now, data['object_id'], data['points'])
+            else:
+                state = json.loads(text)
+                now = float(state['stamp_s'])
+                if percept is None:
+                    continue
+                machine.m.grasped = bool(state['grasped'])
+                decided = machine.step(now, percept, assignment).state
+                out.ticks += 1
+                if start_s <= now <= end_s:
+                    out.compared += 1
+                    rec = (state['state'], state['reason'])
+                    rep = (decided['state'], decided['reason'])
+                    if rec != rep:
+                        out.differences.append(Difference(now, rec, rep))
+    if out.ticks == 0:
+        raise ValueError(f'{path}: no /{robot}/behaviour_state (with perception before it)')
+    return out
+
+
+def replay_params(scenario: str, overrides: Sequence[str] = ()) -> ActionSelectionParams:
+    """
+    Return the parameters of a run's action_selection: the shipped config, the scenario's.
+
+    ``overrides``: ``NAME:=VALUE`` items (YAML values) applied last.
+    :raises ConfigError: on an unknown name, a bad value or an unreadable scenario
+    """
+    import yaml
+    params = load_node_params(ActionSelectionParams, config_path('action_selection.yaml'),
+                              'action_selection')
+    params = scenario_params(params, scenario)
+    if not overrides:
+        return params
+    values = to_mapping(params)
+    for item in overrides:
+        name, sep, text = item.partition(':=')
+        if not sep or not name:
+            raise ConfigError(f'-p {item!r}: expected NAME:=VALUE')
+        try:
+            values[name] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f'-p {item!r}: the value is not valid YAML') from None
+    return from_mapping(ActionSelectionParams, values, where='action_selection')
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Replay from the command line; exit 0 without differences, 1 with, 2 on bad input."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('recording', type=Path, help='MCAP file (mission --record)')
+    parser.add_argument('--robot', required=True, help='robot id, e.g. robot2')
+    parser.add_argument('--scenario', required=True,
+                        help='the scenario of the run (search area, goal), file or name')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='action_selection parameter changed for the replay (repeatable)')
+    parser.add_argument('--from', dest='start_s', type=float, default=0.0,
+                        help='compare from this simulated time, s')
+    parser.add_argument('--to', dest='end_s', type=float, default=math.inf,
+                        help='compare up to this simulated time, s')
+    parser.add_argument('--show', type=int, default=5, help='differences printed')
+    args = parser.parse_args(argv)
+    try:
+        params = replay_params(args.scenario, args.param)
+        result = replay(args.recording, args.robot, params, args.start_s, args.end_s)
+    except (ConfigError, ValueError, OSError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    print(f'{args.robot}: {result.ticks} ticks replayed, {result.compared} compared, '
+          f'{len(result.differences)} differ')
+    for d in result.differences[:args.show]:
+        print(f'  {d.t_s:8.2f} s  recorded {d.recorded[0]}: {d.recorded[1]}\n'
+              f'             replayed {d.replayed[0]}: {d.replayed[1]}')
+    return 1 if result.differences else 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
