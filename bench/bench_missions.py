@@ -326,7 +326,7 @@ def main(argv=None) -> int:
                              'sim_time_s': None, 'wall_s': 0.0, 'reason': str(error)})
                 continue
             if opts.dry_run:
-                rows.append({'family': family, 'seed': seed, 'class': 'success',
+                rows.append({'family': family, 'seed': seed, 'class': 'layout_ok',
                              'sim_time_s': None, 'wall_s': 0.0, 'reason': 'layout only'})
                 continue
             record = out / f'{scenario.stem}.mcap' if opts.record != 'none' else None
@@ -348,6 +348,14 @@ def main(argv=None) -> int:
             # after every run, so that an interrupted sweep keeps what it measured
             write_summary(out / 'summary.json', mode, sim_params, rows, complete=False)
     summary = write_summary(out / 'summary.json', mode, sim_params, rows, complete=True)
+    if opts.dry_run:
+        # nothing ran: layouts drawn and valid, or not (not successes)
+        for family, fam in summary.items():
+            bad = fam['failures'].get('bad_layout', [])
+            print(f'{family:28s} {fam["runs"] - len(bad):3d}/{fam["runs"]:<3d} layouts valid'
+                  + (f', bad: seeds {bad}' if bad else ''))
+        print(f'\nlayouts and summary: {out}')
+        return 1 if any(r['class'] == 'bad_layout' for r in rows) else 0
     print(f'\n{"family":28s} {"success":>9s} {"median t_s":>10s} {"peak force N":>13s} '
           f'{"switches":>9s}  failures')
     ok = True

@@ -181,3 +181,8 @@ def test_an_unknown_family_is_an_error_naming_it_not_a_sweep_of_bad_layouts(tmp_
     assert not (tmp_path / 'out' / 'summary.json').exists()
     assert bench.main(['--families', 'carry_bar_2robots', '--seeds', '1', '--dry-run',
                        '--out', str(tmp_path / 'ok')]) == 0
+    # nothing ran: the layouts are valid, not successes
+    out = capsys.readouterr().out
+    assert '1/1   layouts valid' in out and 'success' not in out
+    runs = json.loads((tmp_path / 'ok' / 'summary.json').read_text())['runs']
+    assert [r['class'] for r in runs] == ['layout_ok']
