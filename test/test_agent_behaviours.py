@@ -785,18 +785,20 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     # the leader is on the swing's arc. Once the lead has changed hands the leader plans
     # again with its team (the object to the far carrier) as echoes, and leads away from
     # the partner (-x) round the wall; before any switch it holds as before (the role switch)
-    def lead(took_over, **params):
+    def lead(took_over, partners=('robot2',), **params):
         m = _below(share_echoes_plan=False, **params)
         m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
         m.m.echo_map.add(0.9, [(x, 2.4) for x in np.arange(2.7, 3.41, 0.1)])
-        return m, _leading(m, goal=(9.0, 5.0), took_over=took_over, steps=6)[-1]
+        return m, _leading(m, goal=(9.0, 5.0), took_over=took_over, steps=6,
+                           partners=partners)[-1]
 
     m, out = lead(True)
     assert m.m.around_team and out.state['progress_ok'] is True
     assert out.state['reason'] == 'leading to the goal (planned around the team)'
     assert out.reference.xd_d[0] < -0.05                 # away from the partner, not into it
     assert all(abs(y - 1.0) > 0.6 or x < 3.0 for x, y in m.m.keeper.path[1:])   # off the team
-    for m, out in (lead(False), lead(True, team_keep_off_m=0.0)):
+    for m, out in (lead(False), lead(True, team_keep_off_m=0.0),
+                   lead(True, partners=('robot2', 'robot3'))):    # (a pair only)
         assert not m.m.around_team and out.state['progress_ok'] is False
         assert 'back through the partners' in out.state['reason']
     # a new state (the role handed over, a release) forgets it

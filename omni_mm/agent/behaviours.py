@@ -243,7 +243,8 @@ class ActionSelectionParams:
                                    'before it holds: the cells this close to the object, from '
                                    'its end effector to the far carrier, are echo cells '
                                    '(inflated like any) in its plans for the rest of its lead '
-                                   '(0: never; it holds)', unit='m', low=0.0, dynamic=True)
+                                   '(a pair of carriers; 0: never, it holds)', unit='m',
+                                   low=0.0, dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
@@ -1674,7 +1675,9 @@ class BehaviourMachine:
                     return self._track_base(t, percept, swing,
                                             speed * self._speed_ratio(percept), mode,
                                             base_target)
+                # (a pair only, as the straddle check: not measured with a middle carrier)
                 if m.carry_backward and not docking and not m.around_team and \
+                        assignment is not None and len(assignment.partners) == 1 and \
                         self._around_team(t, percept, way, back, base_target):
                     goal = self._via(t, pos, base_target, self._team_band(percept, back))
                     way = goal - pos
@@ -1806,8 +1809,8 @@ class BehaviourMachine:
         old path is dropped). Before the first change of leader, and straight back, it holds
         as before: that is the way out through the partner, which a blocked leader hands over
         (the role switch; the leader closed in by the pen planned out of its mouth at an
-        angle, and planning around the team sent it into the pen's walls). True when it
-        starts.
+        angle, and planning around the team sent it into the pen's walls). For a pair of
+        carriers only (the caller). True when it starts.
         """
         m, p = self.m, self.params
         if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
