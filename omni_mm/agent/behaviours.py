@@ -1678,7 +1678,7 @@ class BehaviourMachine:
                 # (a pair only, as the straddle check: not measured with a middle carrier)
                 if m.carry_backward and not docking and not m.around_team and \
                         assignment is not None and len(assignment.partners) == 1 and \
-                        self._around_team(t, percept, way, back, base_target):
+                        self._around_team(way, back):
                     goal = self._via(t, pos, base_target, self._team_band(percept, back))
                     way = goal - pos
                     m.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
@@ -1790,8 +1790,7 @@ class BehaviourMachine:
                 return pos + across * (p.slow_down_m + p.lead_max_m)
         return None
 
-    def _around_team(self, t: float, percept: PerceptionSnapshot, way: np.ndarray,
-                     back: Optional[np.ndarray], target: np.ndarray) -> bool:
+    def _around_team(self, way: np.ndarray, back: Optional[np.ndarray]) -> bool:
         """
         Return whether a leader about to hold starts planning around its own team (and does).
 
