@@ -189,6 +189,25 @@ def describe(cls: Type[Any]) -> Dict[str, Dict[str, Any]]:
     return {f.name: dict(f.metadata) for f, _ in fields(cls)}
 
 
+def parse_assignments(items: Sequence[str], flag: str) -> Dict[str, Any]:
+    """
+    Return ``{name: value}`` from ``NAME:=VALUE`` command-line items (values read as YAML).
+
+    :param flag: the option they came with, for the messages (``--sim-param``)
+    :raises ConfigError: on an item without ``:=`` or a name, or a value that is not YAML
+    """
+    values: Dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition(':=')
+        if not sep or not name:
+            raise ConfigError(f'{flag} {item!r}: expected NAME:=VALUE')
+        try:
+            values[name] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f'{flag} {item!r}: the value is not valid YAML') from None
+    return values
+
+
 def load_yaml(path: Path) -> Any:
     """
     Load a YAML file; a syntax error becomes a :class:`ConfigError` naming the file and line.

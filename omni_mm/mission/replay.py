@@ -27,7 +27,8 @@ from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, Behaviou
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.io import payloads
 from omni_mm.nodes.action_selection_node import scenario_params
-from omni_mm.params import ConfigError, from_mapping, load_node_params, to_mapping
+from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
+    to_mapping
 from omni_mm.resources import config_path
 
 
@@ -107,21 +108,13 @@ def replay_params(scenario: str, overrides: Sequence[str] = ()) -> ActionSelecti
     ``overrides``: ``NAME:=VALUE`` items (YAML values) applied last.
     :raises ConfigError: on an unknown name, a bad value or an unreadable scenario
     """
-    import yaml
     params = load_node_params(ActionSelectionParams, config_path('action_selection.yaml'),
                               'action_selection')
     params = scenario_params(params, scenario)
     if not overrides:
         return params
     values = to_mapping(params)
-    for item in overrides:
-        name, sep, text = item.partition(':=')
-        if not sep or not name:
-            raise ConfigError(f'-p {item!r}: expected NAME:=VALUE')
-        try:
-            values[name] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f'-p {item!r}: the value is not valid YAML') from None
+    values.update(parse_assignments(overrides, '-p'))
     return from_mapping(ActionSelectionParams, values, where='action_selection')
 
 

@@ -178,18 +178,12 @@ def _resolve(folder: Path, exe: str) -> str:
 
 def _sim_params(items: Sequence[str]) -> List[str]:
     """Check ``NAME:=VALUE`` simulator parameters against SimulatorParams; return them."""
-    import yaml
-    from omni_mm.params import from_mapping
+    from omni_mm.params import from_mapping, parse_assignments
     from omni_mm.world.params import SimulatorParams
-    values = {}
-    for item in items:
-        name, sep, text = item.partition(':=')
-        if not sep or not name:
-            raise UsageError(f'--sim-param {item!r}: expected NAME:=VALUE')
-        try:
-            values[name] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise UsageError(f'--sim-param {item!r}: the value is not valid YAML') from None
+    try:
+        values = parse_assignments(items, '--sim-param')
+    except ConfigError as error:
+        raise UsageError(str(error)) from None
     try:
         from_mapping(SimulatorParams, values, where='sim')
     except ConfigError as error:
