@@ -2043,19 +2043,19 @@ class BehaviourMachine:
         return side if side.any() else None
 
     def _via(self, t: float, pos: np.ndarray, target: np.ndarray,
-             keep_off: Optional[np.ndarray] = None) -> np.ndarray:
+             extra: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return where the platform heads for now on the way to ``target``.
 
         The target itself when the way is straight (or ``plan_paths`` is off); else a point
         along the kept path (:class:`PathKeeper`: one way around the obstacles, kept until it
         is blocked or a clearly cheaper one appears), far enough ahead not to slow down.
-        ``keep_off``: cells the plans made now take as echo cells (a leader's team).
+        ``extra``: cells the plans made now take as echo cells (a leader's team).
         """
         m, p = self.m, self.params
         if not p.plan_paths or m.keeper is None or m.echo_map is None:
             return target
-        path = m.keeper.update(t, m.echo_map, pos, target, keep_off)
+        path = m.keeper.update(t, m.echo_map, pos, target, extra)
         if m.keeper.version != m.path_version:
             # another way: progress is measured along it from now on
             m.path_version = m.keeper.version

@@ -335,13 +335,14 @@ class PathKeeper:
         self.path, self.target, self.t = None, None, -math.inf
 
     def update(self, t: float, echo_map: EchoMap, position: Sequence[float],
-               target: Sequence[float], keep_off: Optional[np.ndarray] = None
+               target: Sequence[float], extra: Optional[np.ndarray] = None
                ) -> Optional[List[Tuple[float, float]]]:
         """
         Return the path to follow now (None: go straight to the target).
 
-        ``keep_off`` (bool, the map's shape): cells taken as echo cells (inflated like them)
-        in the plans made now (a carrying leader's own team).
+        ``extra`` (bool, the map's shape): cells taken as echo cells, inflated like them, in
+        the plans made now (a carrying leader's own team; not keep-off zones, which are not
+        inflated).
         """
         tgt = (float(target[0]), float(target[1]))
         if self.target is None or math.hypot(tgt[0] - self.target[0],
@@ -353,15 +354,15 @@ class PathKeeper:
         self.t = t
         before = self.path
         self.path = self._choose(t, echo_map, (float(position[0]), float(position[1])), tgt,
-                                 keep_off)
+                                 extra)
         if self.path is not before:
             self.version += 1
         return self.path
 
     def _choose(self, t: float, echo_map: EchoMap, pos: Tuple[float, float],
-                tgt: Tuple[float, float], keep_off: Optional[np.ndarray] = None
+                tgt: Tuple[float, float], extra: Optional[np.ndarray] = None
                 ) -> Optional[List[Tuple[float, float]]]:
-        cost = echo_map.cost(t, keep_off)
+        cost = echo_map.cost(t, extra)
         if echo_map.path_cost(t, [pos, tgt], cost) <= math.hypot(
                 tgt[0] - pos[0], tgt[1] - pos[1]) / echo_map.res + 1e-6:
             return None
