@@ -1463,3 +1463,45 @@ def test_shared_echoes_are_ignored_for_another_object_outside_a_transport_or_whe
     _carry_step(off, 1.0, po, 'follower', echoes=wall)
     assert off.add_shared_echoes(1.1, 'bar1', wall) == 0
     assert off.take_shared_echoes() is None
+
+
+@pytest.mark.parametrize('heading', [1.54, 2.2, 0.9])
+def test_turning_to_the_grasp_heading_beside_a_bar_the_platform_keeps_off_it(heading):
+    # closed loop with the whole-body controller (ideal velocity-controlled robot): a robot
+    # starting 0.6 m from the axis of a bar on the floor, its arm over the bar, goes round to
+    # the end and turns about 1.5 rad to its grasp heading on the way. Its reference is the
+    # platform's: the platform turns about its centre, the arm swings around it. Tracking the
+    # end effector instead, the platform swung around the end effector over the bar, to 0.36 m
+    # from its axis (carry_through_obstacles seed 4 grazed the bar 2 s after the start)
+    from omni_mm.agent.behaviours import _segment_gap
+    from omni_mm.agent.reference import reference_from_payload
+    from omni_mm.control import scenarios as sc
+    from omni_mm.control.params import ControlParams
+    from omni_mm.control.pipeline import Reference, WholeBodyController
+    model, rp = sc.robot(2)
+    controller = WholeBodyController(model, ControlParams.load(config_path('control.yaml')))
+    q = np.array([4.77, 0.4, heading, -math.pi / 4.0, math.pi / 2.0])
+    controller.reset(q)
+    qd = np.zeros(5)
+    m = machine()
+    task = dataclasses.replace(LEADER, phase='approach', grasp_index=0, grasp_point=END0)
+    ends = (np.array((4.2, 1.0)), np.array((5.8, 1.0)))
+    nearest, dt = math.inf, 0.05
+    for k in range(int(8.0 / dt)):
+        t = k * dt
+        ee = model.end_effector(q)[:2]
+        percept = snap(t=t, pose=tuple(float(v) for v in q[:3]), ee=(float(ee[0]), float(ee[1])),
+                       objects=[bar()])
+        out = m.step(t, percept, task)
+        r = reference_from_payload(out.reference.to_payload(t, m.state))
+        ref = Reference(x_d=np.array(r.x_d), xd_d=np.array(r.xd_d), xdd_d=np.array(r.xdd_d),
+                        theta_d=r.theta_d,
+                        base_offset=None if r.base_offset is None else np.array(r.base_offset))
+        step = controller.step(t, q, qd, ref, np.zeros(2), dt, 'kinematic')
+        qd = step.qd_cmd
+        q = q + qd * dt
+        nearest = min(nearest, _segment_gap(q[:2], q[:2], *ends))
+    assert m.state == 'approach'
+    assert abs(math.remainder(q[2] - 0.0, 2.0 * math.pi)) < 0.3      # turned to the heading
+    # never nearer the bar's axis than it started (0.6 m), less the tracking lag
+    assert nearest >= 0.55, nearest

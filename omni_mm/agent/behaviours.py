@@ -1563,12 +1563,17 @@ class BehaviourMachine:
             if not m.approach_final and \
                     float(np.linalg.norm(standoff - pos)) <= p.standoff_reached_m:
                 m.approach_final = True
+            m.theta_d = heading
             if m.approach_via is not None or not m.approach_final:
                 # the platform first to its standoff (around the object lying on the floor),
-                # only then the end effector to the end
+                # only then the end effector to the end. The platform's own reference: turning
+                # to the grasp heading on the way, the platform turns about its centre and the
+                # arm swings around it (tracking the end effector, the platform swung around
+                # it: a robot starting 0.6 m from a bar, its arm over it, grazed the bar
+                # turning 1.5 rad to its heading, carry_through_obstacles seed 4, session 15)
                 goal = self._approach_via(t, pos, standoff)
-                ee_target = goal + self._offset_world(heading)
-            m.theta_d = heading
+                if m.approach_via is not None or not m.approach_final:
+                    return self._track_base(t, percept, goal, speed, mode, standoff)
             return self._track(t, percept, ee_target, speed, mode, standoff)
         else:
             base_target = self._base_target(percept, assignment)
