@@ -816,6 +816,15 @@ def test_a_path_keeper_plans_around_extra_cells_taken_as_echoes():
     path = keeper.update(2.0, em, (1.0, 3.0), (5.0, 3.0), wall)
     assert path is not None and min(abs(y - 3.0) for x, y in path if abs(x - 3.0) < 0.2) > 1.5
     assert not em.seen.max() > 0.0                       # the memory itself is untouched
+    # given as a callable, the cells are built only when a plan is made (once a period)
+    keeper, calls = PathKeeper(1.0, 0.75), []
+
+    def cells():
+        calls.append(1)
+        return wall
+    for t in np.arange(0.0, 3.0, 0.1):
+        lazy = keeper.update(float(t), em, (1.0, 3.0), (5.0, 3.0), cells)
+    assert len(calls) == 3 and lazy == path
 
 
 def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():

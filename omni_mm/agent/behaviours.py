@@ -36,7 +36,8 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 from collections import deque
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Deque, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Deque, Dict, Iterator, List, Mapping, Optional, Sequence, \
+    Tuple, Union
 
 import numpy as np
 
@@ -1656,8 +1657,9 @@ class BehaviourMachine:
                 # close to the goal the way is the short straight steer (a grid path's first
                 # step, 45-degree quantised, read as going back through the partners)
                 docking = to_goal_m <= p.dock_radius_m
-                band = self._team_band(percept, back) if m.around_team and back is not None \
-                    else None
+                # (built when the keeper replans, once a second: it is a grid mask)
+                band = (lambda: self._team_band(percept, back)) \
+                    if m.around_team and back is not None else None
                 goal = self._via(t, pos, base_target, band) if p.carry_plan and not docking \
                     else base_target
                 way = goal - pos
@@ -2048,14 +2050,15 @@ class BehaviourMachine:
         return side if side.any() else None
 
     def _via(self, t: float, pos: np.ndarray, target: np.ndarray,
-             extra: Optional[np.ndarray] = None) -> np.ndarray:
+             extra: Union[None, np.ndarray, Callable[[], np.ndarray]] = None) -> np.ndarray:
         """
         Return where the platform heads for now on the way to ``target``.
 
         The target itself when the way is straight (or ``plan_paths`` is off); else a point
         along the kept path (:class:`PathKeeper`: one way around the obstacles, kept until it
         is blocked or a clearly cheaper one appears), far enough ahead not to slow down.
-        ``extra``: cells the plans made now take as echo cells (a leader's team).
+        ``extra``: cells the plans made now take as echo cells (a leader's team), or a
+        callable returning them (:meth:`PathKeeper.update`).
         """
         m, p = self.m, self.params
         if not p.plan_paths or m.keeper is None or m.echo_map is None:

@@ -25,7 +25,7 @@ Pure Python + numpy.
 
 import heapq
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -335,14 +335,16 @@ class PathKeeper:
         self.path, self.target, self.t = None, None, -math.inf
 
     def update(self, t: float, echo_map: EchoMap, position: Sequence[float],
-               target: Sequence[float], extra: Optional[np.ndarray] = None
+               target: Sequence[float],
+               extra: Union[None, np.ndarray, Callable[[], np.ndarray]] = None
                ) -> Optional[List[Tuple[float, float]]]:
         """
         Return the path to follow now (None: go straight to the target).
 
         ``extra`` (bool, the map's shape): cells taken as echo cells, inflated like them, in
         the plans made now (a carrying leader's own team; not keep-off zones, which are not
-        inflated).
+        inflated); or a callable returning them, called only when a plan is made (once a
+        ``period_s``, the caller ticking faster).
         """
         tgt = (float(target[0]), float(target[1]))
         if self.target is None or math.hypot(tgt[0] - self.target[0],
@@ -353,8 +355,9 @@ class PathKeeper:
             return self.path
         self.t = t
         before = self.path
+        cells = extra() if callable(extra) else extra
         self.path = self._choose(t, echo_map, (float(position[0]), float(position[1])), tgt,
-                                 extra)
+                                 cells)
         if self.path is not before:
             self.version += 1
         return self.path
