@@ -393,7 +393,8 @@ def test_forgetting_clears_exactly_the_cells_each_ray_crosses_short_of_its_end()
     rays = np.column_stack([rng.uniform(-1.0, 11.0, (40, 2)), rng.uniform(-1.0, 11.0, (40, 2))])
     rays[:5, 2:] = rays[:5, :2] + 0.1     # shorter than keep_m: nothing cleared
     emap = EchoMap((0.0, 0.0, 10.0, 10.0), 0.1, 0.55, 100.0)
-    emap.seen[:] = 0.0
+    emap.add(0.0, [emap.centre((i, j)) for i in range(emap.nx) for j in range(emap.ny)])
+    assert (emap.seen == 0.0).all()
     emap.forget(rays, 0.3)
     expected = np.zeros((emap.nx, emap.ny), dtype=bool)
     for x0, y0, x1, y1 in rays:
@@ -1514,3 +1515,61 @@ def test_turning_to_the_grasp_heading_beside_a_bar_the_platform_keeps_off_it(hea
     assert abs(math.remainder(q[2] - 0.0, 2.0 * math.pi)) < 0.3      # turned to the heading
     # never nearer the bar's axis than it started (0.6 m), less the tracking lag
     assert nearest >= 0.55, nearest
+
+
+def test_the_blocked_grid_is_computed_once_per_time_and_change_and_stays_exact():
+    # the planner and the checks ask for the inflated occupancy many times a tick: the map
+    # keeps it until the time, the memory, the echoes or the zones change
+    from omni_mm.agent.local_map import EchoMap
+
+    def fresh(em, t):
+        other = EchoMap((0.0, 0.0, 6.0, 6.0), 0.2, 0.4, em.memory_s)
+        other.add(0.0, [])
+        for i, j in zip(*np.nonzero(em.seen > -math.inf)):
+            other.add(float(em.seen[i, j]), [em.centre((i, j))])
+        if em._zones is not None:
+            other._zones = em._zones
+        return other._grown(other.seen >= t - other.memory_s, other._offsets) | (
+            other._zones if other._zones is not None else False)
+
+    em = EchoMap((0.0, 0.0, 6.0, 6.0), 0.2, 0.4, 5.0)
+    em.add(1.0, [(2.0, 2.0), (2.2, 2.0)])
+    first = em.blocked(1.0)
+    assert em.blocked(1.0) is first and not first.flags.writeable
+    with pytest.raises(ValueError):
+        em.seen[0, 0] = 1.0                   # changed through add / forget only
+    changes = [lambda: em.add(1.0, [(4.0, 4.0)]),
+               lambda: em.forget([(1.0, 2.0, 5.0, 2.0)], 0.3),
+               lambda: em.keep_off([((1.0, 5.0), (3.0, 5.0), 0.3)]),
+               lambda: setattr(em, 'memory_s', 0.5)]
+    for change in changes:
+        before = em.blocked(1.0)
+        change()
+        after = em.blocked(1.0)
+        assert after is not before
+        np.testing.assert_array_equal(after, fresh(em, 1.0))
+    np.testing.assert_array_equal(em.blocked(7.0), fresh(em, 7.0))     # echoes aged out
+
+
+def test_line_free_checks_every_sample_half_a_cell_apart_but_its_start_cell():
+    from omni_mm.agent.local_map import EchoMap
+    rng = np.random.default_rng(3)
+    em = EchoMap((0.0, 0.0, 6.0, 6.0), 0.2, 0.2, 100.0)
+    em.add(0.0, [tuple(v) for v in rng.uniform(0.0, 6.0, (25, 2))])
+    grid = em.blocked(0.0)
+
+    def reference(a, b):
+        n = max(2, int(math.hypot(b[0] - a[0], b[1] - a[1]) / 0.1) + 1)
+        start = em.cell(a)
+        cells = [em.cell((a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])))
+                 for s in np.linspace(0.0, 1.0, n)]
+        return not any(c != start and grid[c] for c in cells)
+
+    answers = []
+    for _ in range(300):
+        a, b = rng.uniform(-0.5, 6.5, 2), rng.uniform(-0.5, 6.5, 2)
+        answers.append(em.line_free(0.0, a, b))
+        assert answers[-1] == reference(a, b), (a, b)
+    assert any(answers) and not all(answers)
+    inside = next(tuple(em.centre(c)) for c in zip(*np.nonzero(grid)))
+    assert em.line_free(0.0, inside, inside)            # its own cell is not checked

@@ -36,7 +36,7 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 from collections import deque
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Callable, Deque, Dict, Iterator, List, Mapping, Optional, Sequence, \
+from typing import Any, Callable, Deque, Dict, List, Mapping, Optional, Sequence, \
     Tuple, Union
 
 import numpy as np
@@ -469,16 +469,19 @@ HEADINGS = 144
 DOCK_BAND_DEG = 20.0
 
 
-def _turns(offset: np.ndarray) -> Iterator[List[np.ndarray]]:
-    """Yield ``offset`` turned by 0, +-15, +-30, ... 180 degrees, one list per angle."""
-    for step in range(13):
-        turned = []
-        for sign in ((1.0,) if step in (0, 12) else (1.0, -1.0)):
-            a = sign * step * math.pi / 12.0
-            c, s = math.cos(a), math.sin(a)
-            turned.append(np.array([c * offset[0] - s * offset[1],
-                                    s * offset[0] + c * offset[1]]))
-        yield turned
+#: the turns of :func:`_turns`, in order: 0, +15, -15, +30, -30, ... 180 degrees
+_TURN_ANGLES = np.array([sign * step * math.pi / 12.0 for step in range(13)
+                         for sign in ((1.0,) if step in (0, 12) else (1.0, -1.0))])
+_TURN_COS = np.array([math.cos(a) for a in _TURN_ANGLES])
+_TURN_SIN = np.array([math.sin(a) for a in _TURN_ANGLES])
+#: where each angle's group starts in that order (one turn for 0 and 180, two for the rest)
+_TURN_GROUPS = (0, 1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 24)
+
+
+def _turns(offset: np.ndarray) -> np.ndarray:
+    """Return ``offset`` turned by 0, +15, -15, +30, -30, ... 180 degrees, shape (24, 2)."""
+    return np.stack([_TURN_COS * offset[0] - _TURN_SIN * offset[1],
+                     _TURN_SIN * offset[0] + _TURN_COS * offset[1]], axis=1)
 
 
 def _beyond(points: np.ndarray, centres: Sequence[Sequence[float]],
@@ -1149,8 +1152,13 @@ class BehaviourMachine:
         steps does).
         """
         blocked = self._blocked()
-        for turns in _turns(offset):
-            candidates = [o for o in turns if self._team_fits(goal, o, blocked)]
+        # every turn checked at once (this runs every tick of a transport), the smallest first
+        turns = _turns(offset)
+        fits = self._places_free(goal + turns, blocked)
+        if not self.m.grasp_interior:
+            fits &= self._places_free(goal - turns, blocked)
+        for start, end in zip(_TURN_GROUPS[:-1], _TURN_GROUPS[1:]):
+            candidates = [turns[k] for k in range(start, end) if fits[k]]
             if candidates:
                 return min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
         return offset
@@ -1159,12 +1167,6 @@ class BehaviourMachine:
         """Return the echo memory's inflated occupancy now (None before the first tick)."""
         m = self.m
         return m.echo_map.blocked(self._now_s) if m.echo_map is not None else None
-
-    def _team_fits(self, centre: np.ndarray, offset: np.ndarray,
-                   blocked: Optional[np.ndarray]) -> bool:
-        """Return whether the leader fits at ``centre + offset`` and an end partner opposite."""
-        return self._place_free(centre + offset, blocked) and (
-            self.m.grasp_interior or self._place_free(centre - offset, blocked))
 
     def _dock_centre(self, goal: np.ndarray, reach_m: float) -> np.ndarray:
         """

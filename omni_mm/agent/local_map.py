@@ -55,7 +55,9 @@ class EchoMap:
         self.res = float(resolution_m)
         self.nx = max(1, int(math.ceil((xmax - self.xmin) / self.res)))
         self.ny = max(1, int(math.ceil((ymax - self.ymin) / self.res)))
-        self.seen = np.full((self.nx, self.ny), -math.inf)
+        self._seen = np.full((self.nx, self.ny), -math.inf)
+        self._version = 0       # counts the changes of the memory and the zones
+        self._blocked_at: Optional[Tuple[Tuple[float, int, float], np.ndarray]] = None
         self.memory_s = float(memory_s)
         self.blocked_cost = float(blocked_cost)
         self.inflate_m = float(inflate_m)
@@ -73,6 +75,17 @@ class EchoMap:
         self._zones: Optional[np.ndarray] = None     # keep-off cells, bool (nx, ny)
         self._centres: Optional[Tuple[np.ndarray, np.ndarray]] = None
 
+    @property
+    def seen(self) -> np.ndarray:
+        """When each cell last held an echo, s (-inf: never, or forgotten); read-only.
+
+        Changed through :meth:`add` and :meth:`forget` only: :meth:`blocked` is computed once
+        per time and change (the planner and the checks ask for it many times a tick).
+        """
+        view = self._seen.view()
+        view.flags.writeable = False
+        return view
+
     def cell(self, xy: Sequence[float]) -> Tuple[int, int]:
         """Return the (clipped) cell of a world point."""
         i = int((xy[0] - self.xmin) / self.res)
@@ -81,8 +94,9 @@ class EchoMap:
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return :meth:`cell` of each point of the world coordinate arrays ``x``, ``y``."""
-        i = np.clip(((x - self.xmin) / self.res).astype(int), 0, self.nx - 1)
-        j = np.clip(((y - self.ymin) / self.res).astype(int), 0, self.ny - 1)
+        # (minimum/maximum: np.clip costs several times as much on the small arrays here)
+        i = np.minimum(np.maximum(((x - self.xmin) / self.res).astype(int), 0), self.nx - 1)
+        j = np.minimum(np.maximum(((y - self.ymin) / self.res).astype(int), 0), self.ny - 1)
         return i, j
 
     def centre(self, cell: Tuple[int, int]) -> Tuple[float, float]:
@@ -95,7 +109,8 @@ class EchoMap:
             i = int((p[0] - self.xmin) / self.res)
             j = int((p[1] - self.ymin) / self.res)
             if 0 <= i < self.nx and 0 <= j < self.ny:
-                self.seen[i, j] = t
+                self._seen[i, j] = t
+                self._version += 1
 
     def forget(self, rays: Sequence[Sequence[float]], keep_m: float) -> None:
         """
@@ -125,7 +140,8 @@ class EchoMap:
         i = ((r[ray, 0] + s * (r[ray, 2] - r[ray, 0]) - self.xmin) / self.res).astype(int)
         j = ((r[ray, 1] + s * (r[ray, 3] - r[ray, 1]) - self.ymin) / self.res).astype(int)
         inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
-        self.seen[i[inside], j[inside]] = -math.inf
+        self._seen[i[inside], j[inside]] = -math.inf
+        self._version += 1
 
     def keep_off(self, zones: Sequence[Tuple[Sequence[float], Sequence[float], float]]) -> None:
         """
@@ -136,6 +152,7 @@ class EchoMap:
         cost ``blocked_cost`` in :meth:`cost`, whatever the echoes say.
         """
         self._zones = self.zone_mask(zones) if zones else None
+        self._version += 1
 
     def zone_mask(self, zones: Sequence[Tuple[Sequence[float], Sequence[float], float]]
                   ) -> np.ndarray:
@@ -177,13 +194,22 @@ class EchoMap:
         cross. The one-cell growth closes the gaps between diagonal neighbours of a wall's
         face, which a sampled line could slip through.
         """
-        return self._grown(self.seen >= t - self.memory_s, NEIGHBOURS)
+        return self._grown(self._seen >= t - self.memory_s, NEIGHBOURS)
 
     def blocked(self, t: float) -> np.ndarray:
-        """Return the inflated occupancy at time ``t`` (keep-off zones too), bool, (nx, ny)."""
-        out = self._grown(self.seen >= t - self.memory_s, self._offsets)
+        """
+        Return the inflated occupancy at time ``t`` (keep-off zones too), bool, (nx, ny).
+
+        Read-only: the same array until the time, the memory or the zones change.
+        """
+        key = (float(t), self._version, self.memory_s)
+        if self._blocked_at is not None and self._blocked_at[0] == key:
+            return self._blocked_at[1]
+        out = self._grown(self._seen >= t - self.memory_s, self._offsets)
         if self._zones is not None:
             out |= self._zones
+        out.flags.writeable = False
+        self._blocked_at = (key, out)
         return out
 
     def distance(self, t: float, extra: Optional[np.ndarray] = None) -> np.ndarray:
@@ -193,7 +219,7 @@ class EchoMap:
         Exact up to the cell size within ``inflate_m + clearance_m``; inf beyond. ``extra``
         (bool, the map's shape): cells taken as echo cells too.
         """
-        occ = self.seen >= t - self.memory_s
+        occ = self._seen >= t - self.memory_s
         if extra is not None:
             occ = occ | extra
         out = np.full(occ.shape, math.inf)
@@ -240,12 +266,11 @@ class EchoMap:
         """Return whether the segment a-b crosses no inflated cell (a's own cell excepted)."""
         grid = self.blocked(t) if blocked is None else blocked
         n = max(2, int(math.hypot(b[0] - a[0], b[1] - a[1]) / (0.5 * self.res)) + 1)
+        # the samples half a cell apart, all at once (the checks run many times a tick)
+        s = np.linspace(0.0, 1.0, n)
+        i, j = self.cells(a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
         start = self.cell(a)
-        for s in np.linspace(0.0, 1.0, n):
-            c = self.cell((a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])))
-            if c != start and grid[c]:
-                return False
-        return True
+        return not bool((grid[i, j] & ((i != start[0]) | (j != start[1]))).any())
 
     def plan(self, t: float, start: Sequence[float], goal: Sequence[float],
              cost: Optional[np.ndarray] = None) -> Optional[List[Tuple[float, float]]]:
