@@ -385,31 +385,41 @@ def test_mcap_written_from_cdr_reads_back_with_mcap_ros2(tmp_path):
     assert xs == [0.0, 1.0, 2.0, 3.0, 4.0]
 
 
-def _recorded_run(path, params, poses):
-    """Record a BehaviourMachine's run as action_selection would publish it (perception in)."""
+def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset()):
+    """
+    Record a BehaviourMachine's run as action_selection would publish it (perception in).
+
+    ``team``: a team message text recorded before each tick (its robot knows ``claimed``), or
+    None: no ``/team/messages`` in the recording.
+    """
     from omni_mm.agent.behaviours import BehaviourMachine
     from omni_mm.agent.perception import PerceptionSnapshot
     from omni_mm.nodes.mission_monitor import share_dirs
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
     recorder = McapRecorder(path, share_dirs())
-    for topic in ('/robot1/perception', '/robot1/behaviour_state'):
+    topics = ('/robot1/perception', '/robot1/behaviour_state') + (
+        ('/team/messages',) if team is not None else ())
+    for topic in topics:
         recorder.add_topic(topic, 'std_msgs/msg/String')
     machine = BehaviourMachine(params, 'robot1')
+    machine.claimed = frozenset(claimed)
     for k, pose in enumerate(poses):
         t = 0.05 * k
+        if team is not None:
+            recorder.write('/team/messages', serialize_message(String(data=team)), 3 * k)
         percept = PerceptionSnapshot(
             stamp_s=t, robot='robot1', ok=True, stale=(),
             ages={'odom': 0.0, 'joint_states': 0.0, 'sonar': 0.0, 'detections': 0.0},
             pose=pose, twist=(0.0, 0.0, 0.0), q_arm=(0.0, 0.0), qd_arm=(0.0, 0.0),
             ee=(pose[0] + 0.6, pose[1]), f_obs=(0.0, 0.0), closest_range_m=None,
             closest_bearing_rad=None, sector_ranges=(float('inf'),) * 8, free_range_m=1.2,
-            objects=())
+            objects=tuple(objects))
         text = json.dumps(percept.to_payload())
-        recorder.write('/robot1/perception', serialize_message(String(data=text)), 2 * k)
+        recorder.write('/robot1/perception', serialize_message(String(data=text)), 3 * k + 1)
         state = machine.step(t, percept, None).state
         recorder.write('/robot1/behaviour_state',
-                       serialize_message(String(data=json.dumps(state))), 2 * k + 1)
+                       serialize_message(String(data=json.dumps(state))), 3 * k + 2)
     recorder.close()
 
 
@@ -444,3 +454,27 @@ def test_a_recorded_robot_replays_to_its_own_decisions_and_a_change_shows_where_
         args = [str(path), '--robot', 'robot1', '--scenario', 'single_avoid_one_obstacle']
         assert replay.main(args + bad) == 2
         assert says in capsys.readouterr().err
+
+
+def test_a_replay_hears_the_team_messages_as_the_node_does(tmp_path):
+    # robot1 sees bar1, which robot2's heartbeats claim: it does not approach it alone. The
+    # replay reads /team/messages as the node does (TeamView): the same decisions. The same
+    # run recorded without them: the replayed robot knows no claim and takes the object
+    from omni_mm.agent import team_messages as tm
+    from omni_mm.agent.perception import ObjectView
+    from omni_mm.mission import replay
+    params = replay.replay_params('carry_bar_2robots')
+    bar = ObjectView(object_id='bar1', pose=(6.0, 5.0, 0.0), carriers=2,
+                     grasp_points=((5.2, 5.0), (6.8, 5.0)), taken=(False, False), age_s=0.0,
+                     distance_m=3.0, nearest_free=0)
+    beat = tm.encode(tm.TeamMessage('robot2', '*', 1, 0.0, tm.Heartbeat(
+        'robot2/bar1/1', 'approach', 'bar1', 'leader', False, False, (8.0, 8.0))))
+    poses = [(3.0, 5.0, 0.0)] * 40
+    heard, unheard = tmp_path / 'heard.mcap', tmp_path / 'unheard.mcap'
+    _recorded_run(heard, params, poses, [bar], beat, claimed={'bar1'})
+    _recorded_run(unheard, params, poses, [bar], None, claimed={'bar1'})
+    same = replay.replay(heard, 'robot1', params)
+    assert same.compared == 40 and same.differences == []
+    differ = replay.replay(unheard, 'robot1', params).differences
+    assert differ and all(d.recorded[0] == 'search' and d.replayed[0] == 'approach'
+                          for d in differ)

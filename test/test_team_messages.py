@@ -130,3 +130,32 @@ def test_duplicate_filter_sees_copies_but_not_restarts():
     for seq in range(4, 10):
         dedup.is_duplicate('robot1', seq, 6.0 + seq)
     assert not dedup.is_duplicate('robot1', 2, 5.1)   # beyond the window: forgotten
+
+
+def test_what_action_selection_hears_of_the_other_teams():
+    # claims: an object in a heartbeat of a claiming phase, for CLAIM_MEMORY_S after the last
+    # one; delivered objects for good; positions into the machine's peers; its own ignored
+    from omni_mm.agent.behaviours import ActionSelectionParams, BehaviourMachine
+    from omni_mm.agent.team_view import CLAIM_MEMORY_S, MAX_PEERS, TeamView
+    machine = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 9.0, 9.0)),
+                               'robot1')
+    view = TeamView('robot1')
+
+    def heard(now, sender, body):
+        view.on_message(now, tm.TeamMessage(sender, '*', 1, now, body), machine)
+
+    heard(1.0, 'robot2', tm.Heartbeat('robot2/bar1/1', 'approach', 'bar1', 'leader', False,
+                                      False, (2.0, 3.0)))
+    heard(1.0, 'robot3', tm.Heartbeat(None, 'idle', None, 'none', False, False, (5.0, 5.0)))
+    heard(1.0, 'robot1', tm.Heartbeat('robot1/bar2/1', 'transport', 'bar2', 'leader', False,
+                                      False, (1.0, 1.0)))
+    assert view.claimed(1.0 + CLAIM_MEMORY_S) == {'bar1'}
+    assert view.claimed(1.1 + CLAIM_MEMORY_S) == frozenset()          # lapsed
+    assert set(machine.peers) == {'robot2', 'robot3'}
+    assert machine.peers['robot2'].xy == (2.0, 3.0) and machine.peers['robot2'].state == 'approach'
+    heard(3.0, 'robot2', tm.Done('robot2/bar1/1', 'bar1'))
+    assert view.claimed(100.0) == {'bar1'}                             # delivered: for good
+    for k in range(MAX_PEERS):
+        heard(10.0, f'r{k}', tm.Heartbeat(None, 'idle', None, 'none', False, False, (0.0, 0.0)))
+    assert len(machine.peers) == MAX_PEERS    # over the bound: the silent robot2, robot3 go
+    assert 'robot2' not in machine.peers and 'r0' in machine.peers

@@ -77,7 +77,8 @@ class EchoMap:
 
     @property
     def seen(self) -> np.ndarray:
-        """When each cell last held an echo, s (-inf: never, or forgotten); read-only.
+        """
+        Return when each cell last held an echo, s (-inf: never, or forgotten); read-only.
 
         Changed through :meth:`add` and :meth:`forget` only: :meth:`blocked` is computed once
         per time and change (the planner and the checks ask for it many times a tick).

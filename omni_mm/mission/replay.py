@@ -4,15 +4,18 @@ Replay one robot's behaviour layer on the inputs a mission recording kept of it.
 
 ``python -m omni_mm.mission.replay RECORDING.mcap --robot robot2 --scenario S.yaml`` feeds a
 fresh :class:`~omni_mm.agent.behaviours.BehaviourMachine` what that robot's action_selection
-received (``/<robot>/perception``, ``/<robot>/assignment``, its partners' ``/team/echoes``),
-steps it at the stamp of every ``/<robot>/behaviour_state`` it published, and compares the
-replayed state and reason with the recorded ones. With the code and parameters of the run it
+received (``/<robot>/perception``, ``/<robot>/assignment``, its partners' ``/team/echoes``,
+the other robots' ``/team/messages``: claims and positions, read as the node reads them,
+:class:`~omni_mm.agent.team_view.TeamView`), steps it at the stamp of every
+``/<robot>/behaviour_state`` it published, and compares the replayed state and reason with the
+recorded ones. With the code and parameters of the run it
 reproduces the run's decisions; with a change (new code, ``-p name:=value``) the first
 difference is the first decision the change makes differently, and a failure that needs no
 changed decision before it happened is not caused by the change. The machine's ``grasped``
-flag is taken from the recording (the grasp service's answers are not recorded), and team
-heartbeats are not fed (claims and peers): the search phase can differ, so compare from the
-transport on (``--from``).
+flag is taken from the recording (the grasp service's answers are not recorded). A message
+is taken at the stamp of the last ``behaviour_state`` before it in the recording, which is not
+always the order the node received them in: a long replay can drift (``--from`` compares from
+a later time on).
 """
 
 import argparse
@@ -23,13 +26,16 @@ from pathlib import Path
 import sys
 from typing import List, Optional, Sequence, Tuple
 
+from omni_mm.agent import team_messages
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
+from omni_mm.agent.team_view import TeamView
 from omni_mm.io import payloads
 from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
     to_mapping
 from omni_mm.resources import config_path
+from omni_mm.world.scenario import load_scenario
 
 
 @dataclasses.dataclass
@@ -65,8 +71,9 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     machine = BehaviourMachine(params, robot)
+    team = TeamView(robot)
     topics = [f'/{robot}/perception', f'/{robot}/assignment', f'/{robot}/behaviour_state',
-              '/team/echoes']
+              '/team/echoes', '/team/messages']
     out = ReplayResult()
     percept, assignment, now = None, None, 0.0
     with open(path, 'rb') as f:
@@ -82,12 +89,18 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
                 if assignment is not None and data['sender'] in assignment.partners and \
                         data['object_id'] == assignment.object_id:
                     machine.add_shared_echoes(now, data['object_id'], data['points'])
+            elif channel.topic == topics[4]:
+                try:
+                    team.on_message(now, team_messages.decode(text), machine)
+                except payloads.PayloadError:
+                    pass    # the node drops it too (negotiation counts it)
             else:
                 state = json.loads(text)
                 now = float(state['stamp_s'])
                 if percept is None:
                     continue
                 machine.m.grasped = bool(state['grasped'])
+                machine.claimed = team.claimed(now)
                 decided = machine.step(now, percept, assignment).state
                 out.ticks += 1
                 if start_s <= now <= end_s:
@@ -105,12 +118,18 @@ def replay_params(scenario: str, overrides: Sequence[str] = ()) -> ActionSelecti
     """
     Return the parameters of a run's action_selection: the shipped config, the scenario's.
 
+    The scenario gives the search area, the goal and the seed (a mission run with another
+    ``--seed`` than its scenario's: ``-p seed:=N``).
+
     ``overrides``: ``NAME:=VALUE`` items (YAML values) applied last.
     :raises ConfigError: on an unknown name, a bad value or an unreadable scenario
     """
     params = load_node_params(ActionSelectionParams, config_path('action_selection.yaml'),
                               'action_selection')
     params = scenario_params(params, scenario)
+    # the mission's seed (its --seed, by default the scenario's, which the mission benchmark
+    # sets to the run's): the robots' search patterns
+    params = dataclasses.replace(params, seed=load_scenario(scenario).seed)
     if not overrides:
         return params
     values = to_mapping(params)

@@ -17,9 +17,9 @@ import sys
 import time
 from typing import Any, Dict, Optional
 
-from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine, \
-    PeerSighting
+from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
+from omni_mm.agent.team_view import TeamView
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
@@ -35,12 +35,6 @@ from std_srvs.srv import SetBool
 
 TEAM_TOPIC = '/team/messages'
 ECHOES_TOPIC = '/team/echoes'   # shared_echoes payloads: carriers' own echoes, for partners
-#: team phases in which a robot's heartbeat claims its object
-CLAIMING_STATES = ('approach', 'grasp', 'transport', 'release')
-#: a claim not renewed by a heartbeat for this long lapses, s (heartbeats every 0.08 s)
-CLAIM_MEMORY_S = 1.0
-#: heartbeat positions kept before the silent senders are forgotten (a bound on the memory)
-MAX_PEERS = 64
 #: at most one 'carry: <reason>' log line per this wall-clock period, s
 CARRY_LOG_PERIOD_S = 0.5
 
@@ -110,8 +104,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.create_subscription(String, 'perception', self._on_perception, qos)
         self.create_subscription(String, 'assignment', self._on_assignment, latched)
         self.create_subscription(String, TEAM_TOPIC, self._on_team, qos)
-        self.team_seen: Dict[str, float] = {}
-        self.team_done: set = set()
+        self.team = TeamView(self.robot)     # claims and peers heard on TEAM_TOPIC
         self.pub_reference = self.create_publisher(String, 'reference', qos)
         self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
@@ -146,30 +139,14 @@ class ActionSelectionNode(AgentNodeTools, Node):
             self.assignment = assignment
 
     def _on_team(self, msg: String) -> None:
-        # Objects other robots work on (their heartbeats) or delivered: not approached alone.
+        # Objects other robots work on (their heartbeats) or delivered: not approached alone;
+        # where the others are: a team at work is kept off (TeamView)
         from omni_mm.agent import team_messages as tm
         try:
             message = tm.decode(msg.data)
         except PayloadError:
             return   # counted and logged by negotiation
-        if message.sender == self.robot:
-            return
-        body = message.body
-        if message.kind == 'heartbeat' and body.object_id and \
-                body.state in CLAIMING_STATES:
-            self.team_seen[body.object_id] = self._now()
-        elif message.kind == 'done':
-            self.team_done.add(body.object_id)
-        if message.kind == 'heartbeat' and body.position is not None:
-            # where the others are: a team at work is kept off (BehaviourMachine.peers)
-            now = self._now()
-            peers = self.machine.peers
-            peers[message.sender] = PeerSighting(
-                t_s=now, xy=(float(body.position[0]), float(body.position[1])),
-                object_id=body.object_id, state=body.state)
-            if len(peers) > MAX_PEERS:   # senders come and go: forget the long silent ones
-                for rid in [r for r, s in peers.items() if now - s.t_s > CLAIM_MEMORY_S]:
-                    del peers[rid]
+        self.team.on_message(self._now(), message, self.machine)
 
     def _on_echoes(self, msg: String) -> None:
         # a partner's echoes of the object carried together (see BehaviourMachine)
@@ -196,16 +173,12 @@ class ActionSelectionNode(AgentNodeTools, Node):
             self.get_logger().error(f'invalid output payload: {error}',
                                     throttle_duration_sec=5.0)
 
-    def _claimed(self, now: float) -> frozenset:
-        fresh = {o for o, s in self.team_seen.items() if now - s <= CLAIM_MEMORY_S}
-        return frozenset(fresh | self.team_done)
-
     def _tick(self) -> None:
         if self.percept is None:
             return
         now = self._now()
         before = self.machine.state
-        self.machine.claimed = self._claimed(now)
+        self.machine.claimed = self.team.claimed(now)
         decision = self.machine.step(now, self.percept, self.assignment)
         wall_s = time.monotonic()
         if self.machine.state != before:
