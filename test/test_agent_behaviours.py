@@ -1573,3 +1573,9 @@ def test_line_free_checks_every_sample_half_a_cell_apart_but_its_start_cell():
     assert any(answers) and not all(answers)
     inside = next(tuple(em.centre(c)) for c in zip(*np.nonzero(grid)))
     assert em.line_free(0.0, inside, inside)            # its own cell is not checked
+
+
+def test_an_assignment_hears_its_partners_on_its_own_object_only():
+    a = dataclasses.replace(LEADER, partners=('robot2',))
+    assert a.from_partner('robot2', 'bar1')
+    assert not a.from_partner('robot3', 'bar1') and not a.from_partner('robot2', 'bar2')

@@ -324,6 +324,10 @@ class Assignment:
                    stamp_s=float(data.get('stamp_s', 0.0)),
                    way=tuple((float(w[0]), float(w[1])) for w in data.get('way') or ()))
 
+    def from_partner(self, sender: str, object_id: Optional[str]) -> bool:
+        """Return whether ``sender``'s word on ``object_id`` is a partner's on this task."""
+        return sender in self.partners and object_id == self.object_id
+
 
 @dataclass(frozen=True)
 class ReferenceOut:
@@ -616,13 +620,14 @@ class BehaviourMachine:
         Add a partner's echoes of the object carried together to this robot's picture.
 
         Ignored unless this robot carries ``object_id`` (the node checks that the sender is a
-        partner). Non-finite points are dropped. With ``share_echoes_plan`` they go into the
-        echo memory paths are planned over, less the points within ``carry_mask_m`` of the
-        object's grasp points (the team itself). Without it they are kept apart, for
-        ``partner_echo_memory_s``, and read by the straddle check only; there only the points
-        near this robot's own grasp point are dropped: the sender left out the echoes of its
-        partners itself, and the wall beside the sender is what the check is for (a wall end
-        1 m from the old leader, inside the pen, is within the mask of its grasp point).
+        partner, :meth:`Assignment.from_partner`). Non-finite points are dropped. With
+        ``share_echoes_plan`` they go into the echo memory paths are planned over, less the
+        points within ``carry_mask_m`` of the object's grasp points (the team itself). Without
+        it they are kept apart, for ``partner_echo_memory_s``, and read by the straddle check
+        only; there only the points near this robot's own grasp point are dropped: the sender
+        left out the echoes of its partners itself, and the wall beside the sender is what the
+        check is for (a wall end 1 m from the old leader, inside the pen, is within the mask of
+        its grasp point).
         Return how many were added.
         """
         m, p = self.m, self.params

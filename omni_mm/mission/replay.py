@@ -86,8 +86,8 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
                 assignment = Assignment.from_payload(payloads.decode('assignment', text))
             elif channel.topic == topics[3]:
                 data = payloads.decode('shared_echoes', text)
-                if assignment is not None and data['sender'] in assignment.partners and \
-                        data['object_id'] == assignment.object_id:
+                if assignment is not None and \
+                        assignment.from_partner(data['sender'], data['object_id']):
                     machine.add_shared_echoes(now, data['object_id'], data['points'])
             elif channel.topic == topics[4]:
                 try:

@@ -153,7 +153,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         data = self._decode('shared_echoes', msg.data)
         a = self.assignment
         if data is None or data['sender'] == self.robot or a is None or \
-                data['sender'] not in a.partners or data['object_id'] != a.object_id:
+                not a.from_partner(data['sender'], data['object_id']):
             return
         self.machine.add_shared_echoes(self._now(), data['object_id'], data['points'])
 
