@@ -77,5 +77,6 @@
     formation_tau_s: 1.0        # carriers turn with the object's yaw low-passed this much, s
     dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     dock_shift_max_m: 0.5       # the team does not fit around the goal: the object docks at most this far off it, m (0: never; a scenario caps it at 0.8 x its tolerance)
+    dock_push_guard: true       # ... and pushes it back along its axis only as far as the far end's carrier has room
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m
     share_way_m: 0.0            # a holding leader hands this much of its way to the new leader, m (0: off)

@@ -1213,6 +1213,67 @@ def test_close_to_the_goal_the_leader_steers_the_object_like_a_trailer():
     assert out.reference.base_target == pytest.approx((5.8, 1.0))
 
 
+def _towed_docking(guard, goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72, size=12.0):
+    """
+    Close the loop of a leader steering a towed bar onto the goal; return what happened.
+
+    The leader holds end 0 and moves its platform toward its target at the carry speed, the
+    end with it; the far end only slides along the bar (a trailer), its carrier standing the
+    standoff beyond it. Returns (delivered, the far carrier's least distance to a wall).
+    """
+    half, standoff, tol, dt = 1.2, 0.6, 0.6, 0.1
+    m = BehaviourMachine(ActionSelectionParams(
+        search_area_m=(0.0, 0.0, size, size), carry_plan=False, standoff_m=standoff,
+        dock_push_guard=guard), 'robot1')
+    u = np.array((math.cos(yaw), math.sin(yaw)))
+    near, far = np.array(centre) - half * u, np.array(centre) + half * u
+    at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=tuple(near),
+       object_centre=tuple(centre), grasped=True, object_length_m=2.0 * half)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=tuple(near))
+    platform = near - standoff * u
+    nearest = math.inf
+    for k in range(1, 600):
+        t = k * dt
+        c = 0.5 * (near + far)
+        axis = (near - far) / np.linalg.norm(near - far)
+        if math.hypot(c[0] - goal[0], c[1] - goal[1]) <= tol:
+            return True, nearest
+        view = dataclasses.replace(
+            HELD_BAR, pose=(c[0], c[1], math.atan2(-axis[1], -axis[0])),
+            grasp_points=(tuple(near), tuple(far)))
+        heading = math.atan2(axis[1], axis[0]) + math.pi
+        out = m.step(t, snap(t=t, pose=(platform[0], platform[1], heading), ee=tuple(near),
+                             objects=[view]), leader)
+        assert m.state == 'carry'
+        move = np.array(out.reference.base_target) - platform
+        move *= min(1.0, m.params.carry_speed_mps * dt / max(1e-9, np.linalg.norm(move)))
+        near, far = near + move, far + float(move @ axis) * axis
+        axis = (near - far) / np.linalg.norm(near - far)
+        far = near - 2.0 * half * axis
+        platform = near + standoff * axis
+        carrier = far - standoff * axis
+        nearest = min(nearest, carrier[0], carrier[1], size - carrier[0], size - carrier[1])
+    return False, nearest
+
+
+@pytest.mark.parametrize('guard', [True, False])
+def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier_has_room(
+        guard):
+    # three_carrier_object seed 17 (session 16, recorded) at the role switch: the new leader
+    # is the back end, the goal 1.6 m from two walls beyond the far end. Its fitted place at
+    # the goal is turned 30 degrees, and the way there pushes the bar back along its axis:
+    # the far carrier was pushed out along the bar to 0.2 m from the wall (in session 14 it
+    # touched). With the guard the push stops where that carrier reaches the area's margin
+    # (map_inflate_m), the leader turns the bar about the far end and still delivers
+    delivered, nearest = _towed_docking(guard)
+    assert delivered
+    margin = machine().params.map_inflate_m
+    if guard:
+        assert nearest >= margin, nearest
+    else:
+        assert nearest < margin - 0.1, nearest      # the old way, pushed toward the wall
+
+
 def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():
     # the goal such that the leader's place is where it stands: no progress to make, but the
     # transport goes on (the object not at the goal): after twice the progress window, blocked

@@ -275,6 +275,11 @@ class ActionSelectionParams:
                                     "under the negotiation's goal_tolerance_m; a scenario "
                                     'caps it at 0.8 times its goal tolerance; 0: never)',
                                     unit='m', low=0.0, dynamic=True)
+    dock_push_guard: bool = param(True, 'a leader steering its object onto the goal '
+                                  '(within dock_radius_m) pushes it back along its axis '
+                                  "only as far as the far end's carrier has room (the area "
+                                  'margin map_inflate_m, remembered echoes); beyond, it '
+                                  'turns the object about the far end', dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal; not when '
@@ -1124,9 +1129,41 @@ class BehaviourMachine:
                 line = goal - far_end
                 if float(np.linalg.norm(line)) > 1e-6:
                     place = float(np.linalg.norm(offset)) * _unit(line)
-                    return goal + self._fitting_offset(goal, place, pos)
+                    target = goal + self._fitting_offset(goal, place, pos)
+                    if p.dock_push_guard:
+                        standoff = p.standoff_m or float(np.linalg.norm(
+                            m.ee_offset_base if m.ee_offset_base is not None else 0.0))
+                        target = self._guard_push(target, pos, centre, far_end, standoff)
+                    return target
             return goal + self._fitting_offset(goal, m.carry_offset, pos)
         return None
+
+    def _guard_push(self, target: np.ndarray, pos: np.ndarray, centre: np.ndarray,
+                    far_end: np.ndarray, standoff_m: float) -> np.ndarray:
+        """
+        Return the steering target, its push back along the object capped by the far carrier.
+
+        The far end only slides along the object's axis: a way to ``target`` with a component
+        toward it pushes the object, and the far end's carrier (``standoff_m`` beyond it, where
+        the formation puts it) back by as much. Pushing is needed where the goal lies near
+        the far end; but where that carrier would leave the free area (the world's margin,
+        remembered echoes) the push is cut to what it has room for, and the leader turns the
+        object about the far end instead. The fitted place at the goal is checked for both
+        ends, not the way there: steering onto a goal 1.6 m from a wall, the leader at the
+        back after a role switch headed for a place turned 30 degrees, and pushed the far
+        carrier out along the bar to 0.2 m from the wall (three_carrier_object seed 17,
+        session 16, recorded; it touched in session 14).
+        """
+        axis = _unit(centre - far_end)          # from the far end toward this end
+        push = -float((target - pos) @ axis)    # how far the way goes toward the far end
+        if push <= 0.0:
+            return target
+        step = 0.05
+        ks = np.arange(int(math.ceil(push / step)) + 1)
+        back = far_end - standoff_m * axis - np.minimum(ks * step, push)[:, None] * axis
+        free = self._places_free(back, self._blocked())
+        room = push if free.all() else max(0.0, (int(np.argmin(free)) - 1) * step)
+        return target + (push - room) * axis if room < push else target
 
     def _place_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> bool:
         """Return whether a platform fits at ``xy``: inside the area, off remembered echoes."""
