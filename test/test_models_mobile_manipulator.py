@@ -169,6 +169,53 @@ def test_forward_of_inverse_dynamics_is_identity(mm):
                                        atol=TOL)
 
 
+def _matrix_models(mm):
+    """Return the model and the same robot with its arm on the platform centre (K_0 = 0)."""
+    return (mm, MobileManipulator(mm.base, mm.arm, 0.0))
+
+
+def test_forward_dynamics_equals_the_matrix_solve(mm):
+    """The scalar Schur-complement solve is solve(M, B tau + f_ext - n - D qd), 1e-10."""
+    rng = np.random.default_rng(13)
+    radii = mm.base.base_radius + np.array([0.01, -0.01, 0.01])
+    worst = 0.0
+    for model in _matrix_models(mm):
+        for q, qd, _ in _states(model, 200, 13):
+            tau = rng.normal(scale=5.0, size=model.n_dof)
+            f_ext = rng.normal(size=model.n_dof)
+            for force in (None, f_ext):
+                for contact in (None, radii):
+                    rhs = (model.input_matrix(q, contact) @ tau - model.nonlinear_terms(q, qd)
+                           - model.friction_matrix(q, contact) @ qd)
+                    if force is not None:
+                        rhs = rhs + force
+                    expected = np.linalg.solve(model.mass_matrix(q), rhs)
+                    qdd = model.forward_dynamics(q, qd, tau, force, contact)
+                    assert qdd.shape == (model.n_dof,)
+                    np.testing.assert_allclose(qdd, expected, rtol=1e-12, atol=1e-10)
+                    worst = max(worst, float(np.abs(qdd - expected).max()))
+    assert worst < 1e-10
+
+
+def test_inverse_dynamics_equals_the_matrix_form(mm):
+    """The scalar closed form is B^-1 (M qdd + n + D qd - f_ext) with numpy's matrices."""
+    rng = np.random.default_rng(14)
+    radii = mm.base.base_radius + np.array([-0.01, 0.01, 0.01])
+    for model in _matrix_models(mm):
+        for q, qd, qdd in _states(model, 200, 14):
+            f_ext = rng.normal(size=model.n_dof)
+            for force in (None, f_ext):
+                for contact in (None, radii):
+                    generalized = (model.mass_matrix(q) @ qdd + model.nonlinear_terms(q, qd)
+                                   + model.friction_matrix(q, contact) @ qd)
+                    if force is not None:
+                        generalized = generalized - force
+                    expected = np.linalg.solve(model.input_matrix(q, contact), generalized)
+                    np.testing.assert_allclose(
+                        model.inverse_dynamics(q, qd, qdd, force, contact), expected,
+                        rtol=1e-12, atol=1e-10)
+
+
 def test_regressor_times_grouped_parameters_is_b_tau(mm):
     pe = mm.grouped_parameters()
     assert len(mm.grouped_parameter_names()) == pe.size

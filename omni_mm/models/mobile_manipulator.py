@@ -28,8 +28,10 @@ The model is linear in grouped parameters (THESIS §2.5): :math:`B\tau = Y(q,\do
 (see :meth:`MobileManipulator.regressor`).
 """
 
+from itertools import accumulate
 import math
-from typing import Optional, Sequence, Tuple
+import operator
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -77,6 +79,19 @@ class MobileManipulator:
         self._g_list = [[float(v) for v in row] for row in self._g]
         self._d_list = [float(v) for v in self._d_diag]
         self._axle_cs = [(math.cos(a), math.sin(a)) for a in AXLE_ANGLES]
+        # Schur complement of the translation block of M_s, S = G - K^T K / m, as constants:
+        # S_jj = G_jj + I_j - K_j^2 / m and S_ji = (G_ji - K_j K_i / m) cos(phi_j - phi_i)
+        m_t = self._m_trans
+        na = arm.n + 1
+        self._inv_m = 1.0 / m_t
+        self._schur_diag = [self._g_list[j][j] + float(self._inertia[j])
+                            - self._k_list[j] ** 2 / m_t for j in range(na)]
+        # angle pairs j < i in the row-major order of the upper triangle of S:
+        # (j, i, G_ji - K_j K_i / m, G_ji, G_ij)
+        self._pairs = [(j, i, self._g_list[j][i] - self._k_list[j] * self._k_list[i] / m_t,
+                        self._g_list[j][i], self._g_list[i][j])
+                       for j in range(na) for i in range(j + 1, na)]
+        self._spd_solve = _spd_solve_3 if na == 3 else _spd_solve_4
 
     @classmethod
     def from_params(cls, robot_params) -> 'MobileManipulator':
@@ -255,19 +270,33 @@ class MobileManipulator:
         b[:3, :3] = self.base.input_matrix(float(q[2]), contact_radii)
         return b
 
-    def _generalized_input(self, theta: float, tau: np.ndarray,
-                           contact_radii: Optional[Sequence[float]]) -> np.ndarray:
-        out = tau.copy()
-        out[:3] = self.base.jacobian(theta, contact_radii).T @ tau[:3] / self.base.wheel_radius
-        return out
-
-    def _friction_force(self, theta: float, qd: np.ndarray,
-                        contact_radii: Optional[Sequence[float]]) -> np.ndarray:
+    def _platform_forces(self, c_th: float, s_th: float, tl: Sequence[float],
+                         vl: Sequence[float],
+                         contact_radii: Optional[Sequence[float]]) -> Tuple[float, ...]:
+        """Return B tau - D qd of the platform (x, y, theta) in scalar math."""
+        radii = (self.base.base_radius,) * 3 if contact_radii is None else \
+            self.base._radii(contact_radii)
+        gx = gy = gth = 0.0
+        fx = fy = fth = 0.0
+        vx, vy, vth = vl[0], vl[1], vl[2]
+        for (ca, sa), radius, t in zip(self._axle_cs, radii, tl[:3]):
+            # row i of J(theta): (-sin(theta + alpha_i), cos(theta + alpha_i), L_i)
+            sn = s_th * ca + c_th * sa
+            cn = c_th * ca - s_th * sa
+            gx -= sn * t
+            gy += cn * t
+            gth += radius * t
+            if contact_radii is not None:
+                w = -sn * vx + cn * vy + radius * vth
+                fx -= sn * w
+                fy += cn * w
+                fth += radius * w
+        inv_r = 1.0 / self.base.wheel_radius
         if contact_radii is None:
-            return self._d_diag * qd
-        out = self._d_diag * qd
-        out[:3] = self.base.friction_matrix(theta, contact_radii) @ qd[:3]
-        return out
+            d = self._d_list
+            return (gx * inv_r - d[0] * vx, gy * inv_r - d[1] * vy, gth * inv_r - d[2] * vth)
+        b = self.base.wheel_friction * inv_r * inv_r
+        return (gx * inv_r - b * fx, gy * inv_r - b * fy, gth * inv_r - b * fth)
 
     def forward_dynamics(self, q: Sequence[float], qd: Sequence[float], tau: Sequence[float],
                          f_ext: Optional[Sequence[float]] = None,
@@ -275,8 +304,13 @@ class MobileManipulator:
         """
         Return qdd = M^-1 (B tau + f_ext - n - D qd), shape (3+n,).
 
-        Scalar closed form (the simulator calls this at every integration stage); the
-        tests check it against :meth:`mass_matrix`, :meth:`nonlinear_terms` and friends.
+        Scalar closed form (the simulator calls it at every integration stage, 40 times per
+        robot and world step): with M = T^T M_s T, solve M_s s_dd = T^-T (B tau + f_ext - D qd)
+        - n_s in the absolute coordinates s = (x, y, phi_0..phi_n) by the Schur complement of
+        the translation block, S = G - K^T K / m (SPD, (n+1) x (n+1)), eliminated in plain
+        floats; then qdd = T^-1 s_dd (T^-T and T^-1 are differences over the angles). Building
+        the 5x5 or 6x6 matrices in numpy and calling ``numpy.linalg.solve`` cost more than all
+        the arithmetic. The tests check it against ``solve(mass_matrix(q), ...)``.
 
         :param q: configuration (x, y, theta, q1..qn), m and rad
         :param qd: its time derivative (world-frame platform velocity, joint rates)
@@ -290,80 +324,121 @@ class MobileManipulator:
         ql = self._vec(q, 'q').tolist()
         vl = self._vec(qd, 'qd').tolist()
         tl = self._vec(tau, 'tau').tolist()
-        k, g, inertia = self._k_list, self._g_list, self._inertia
+        k = self._k_list
         na = size - 2
-        # absolute angles and rates
-        phi = [ql[2]] * na
-        phid = [vl[2]] * na
-        for j in range(1, na):
-            phi[j] = phi[j - 1] + ql[2 + j]
-            phid[j] = phid[j - 1] + vl[2 + j]
-        cos_phi = [math.cos(p) for p in phi]
-        sin_phi = [math.sin(p) for p in phi]
-        sq = [w * w for w in phid]
-        # inertia matrix in absolute coordinates
-        ms = [[0.0] * size for _ in range(size)]
-        ms[0][0] = ms[1][1] = self._m_trans
-        fx = fy = 0.0
-        ns = [0.0] * size
-        for j in range(na):
-            kj = k[j]
-            ms[0][2 + j] = ms[2 + j][0] = -kj * sin_phi[j]
-            ms[1][2 + j] = ms[2 + j][1] = kj * cos_phi[j]
-            ms[2 + j][2 + j] = g[j][j] + inertia[j]
-            fx -= kj * sq[j] * cos_phi[j]
-            fy -= kj * sq[j] * sin_phi[j]
-            acc = 0.0
-            for i in range(na):
-                if i == j:
-                    continue
-                gji = g[j][i]
-                if i > j:
-                    c = cos_phi[j] * cos_phi[i] + sin_phi[j] * sin_phi[i]
-                    ms[2 + j][2 + i] = ms[2 + i][2 + j] = gji * c
-                acc += gji * (sin_phi[j] * cos_phi[i] - cos_phi[j] * sin_phi[i]) * sq[i]
-            ns[2 + j] = acc
-        ns[0], ns[1] = fx, fy
-        # n_q = T^T n_s: suffix sums over the angle block
-        for j in range(size - 2, 1, -1):
-            ns[j] += ns[j + 1]
-        # generalized input B tau and friction
-        c_th, s_th = cos_phi[0], sin_phi[0]
-        radii = (self.base.base_radius,) * 3 if contact_radii is None else contact_radii
-        gx = gy = gth = 0.0
-        for (ca, sa), radius, t in zip(self._axle_cs, radii, tl[:3]):
-            gx -= (s_th * ca + c_th * sa) * t
-            gy += (c_th * ca - s_th * sa) * t
-            gth += radius * t
-        inv_r = 1.0 / self.base.wheel_radius
+        # absolute angles and rates: running sums
+        phid = list(accumulate(vl[2:]))
+        cos_phi = list(map(math.cos, accumulate(ql[2:])))
+        sin_phi = list(map(math.sin, accumulate(ql[2:])))
+        sq = list(map(operator.mul, phid, phid))
+        # generalized forces B tau - D qd (+ f_ext)
+        rx, ry, r_th = self._platform_forces(cos_phi[0], sin_phi[0], tl, vl, contact_radii)
         d = self._d_list
-        rhs = [gx * inv_r, gy * inv_r, gth * inv_r] + tl[3:]
-        for j in range(size):
-            rhs[j] -= ns[j] + d[j] * vl[j]
-        rhs = np.array(rhs)
-        if contact_radii is not None:
-            rhs[:3] += self._d_diag[:3] * qd[:3] - self.base.friction_matrix(
-                ql[2], contact_radii) @ np.asarray(qd[:3], dtype=float)
+        rhs = [r_th] + [tl[j] - d[j] * vl[j] for j in range(3, size)]
         if f_ext is not None:
-            rhs += self._vec(f_ext, 'f_ext')
-        return np.linalg.solve(self._tt @ np.array(ms) @ self._t, rhs)
+            fl = self._vec(f_ext, 'f_ext').tolist()
+            rx += fl[0]
+            ry += fl[1]
+            rhs = list(map(operator.add, rhs, fl[2:]))
+        # to absolute coordinates (T^-T: differences over the angles), minus the velocity terms
+        # n_s; the angle pairs give both n_s and the off-diagonal of S = G - K^T K / m
+        ra = list(map(operator.sub, rhs, rhs[1:])) + [rhs[-1]]
+        off = []
+        for j, i, s0, gji, gij in self._pairs:
+            cj, sj, ci, si = cos_phi[j], sin_phi[j], cos_phi[i], sin_phi[i]
+            off.append(s0 * (cj * ci + sj * si))        # cos(phi_j - phi_i)
+            s_ji = sj * ci - cj * si                    # sin(phi_j - phi_i)
+            ra[j] -= gji * s_ji * sq[i]
+            ra[i] += gij * s_ji * sq[j]
+        kc = list(map(operator.mul, k, cos_phi))
+        ks = list(map(operator.mul, k, sin_phi))
+        for j in range(na):
+            rx += kc[j] * sq[j]
+            ry += ks[j] * sq[j]
+        # M_s = [[m I, K], [K^T, G]] with K = [-k_j sin phi_j; k_j cos phi_j]: eliminate the
+        # translation, S a = ra - K^T r_p / m, then p_dd = (r_p - K a) / m
+        inv_m = self._inv_m
+        px, py = rx * inv_m, ry * inv_m
+        acc = self._spd_solve(self._schur_diag, off,
+                              [ra[j] + ks[j] * px - kc[j] * py for j in range(na)])
+        for j in range(na):
+            rx += ks[j] * acc[j]
+            ry -= kc[j] * acc[j]
+        # qdd = T^-1 s_dd: differences over the angles
+        return np.array([rx * inv_m, ry * inv_m, acc[0]]
+                        + list(map(operator.sub, acc[1:], acc)))
 
     def inverse_dynamics(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
                          f_ext: Optional[Sequence[float]] = None,
                          contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:
-        """Return tau = B^-1 (M qdd + n + D qd - f_ext): (3 axle torques, n joint torques)."""
-        q = self._vec(q, 'q')
-        qd = self._vec(qd, 'qd')
-        qdd = self._vec(qdd, 'qdd')
-        theta = float(q[2])
-        generalized = (self.mass_matrix(q) @ qdd + self.nonlinear_terms(q, qd)
-                       + self._friction_force(theta, qd, contact_radii))
+        """
+        Return tau = B^-1 (M qdd + n + D qd - f_ext): (3 axle torques, n joint torques).
+
+        Scalar closed form (the simulator's servo calls it at every sub-step): M qdd + n as
+        T^T (M_s T qdd + n_s), and B^-1 of the platform block as r J^-T = r J (J^T J)^-1 with
+        the constant J^T J = diag(3/2, 3/2, 3 L^2) (a 3x3 solve with ``contact_radii``). The
+        tests check it against the matrix form.
+        """
+        size = self.n_dof
+        ql = self._vec(q, 'q').tolist()
+        vl = self._vec(qd, 'qd').tolist()
+        al = self._vec(qdd, 'qdd').tolist()
+        k, g, inertia = self._k_list, self._g_list, self._inertia
+        na = size - 2
+        phi = [ql[2]] * na
+        phid = [vl[2]] * na
+        phidd = [al[2]] * na
+        for j in range(1, na):
+            phi[j] = phi[j - 1] + ql[2 + j]
+            phid[j] = phid[j - 1] + vl[2 + j]
+            phidd[j] = phidd[j - 1] + al[2 + j]
+        cos_phi = [math.cos(p) for p in phi]
+        sin_phi = [math.sin(p) for p in phi]
+        sq = [w * w for w in phid]
+        ax, ay = al[0], al[1]
+        # M_s s_dd + n_s in absolute coordinates
+        gx = self._m_trans * ax
+        gy = self._m_trans * ay
+        gen = [0.0] * size
+        for j in range(na):
+            cj, sj = cos_phi[j], sin_phi[j]
+            kj = k[j]
+            gx -= kj * (sj * phidd[j] + cj * sq[j])
+            gy += kj * (cj * phidd[j] - sj * sq[j])
+            acc = kj * (cj * ay - sj * ax) + (g[j][j] + inertia[j]) * phidd[j]
+            row = g[j]
+            for i in range(na):
+                if i != j:
+                    ci, si = cos_phi[i], sin_phi[i]
+                    acc += row[i] * ((cj * ci + sj * si) * phidd[i] + (sj * ci - cj * si) * sq[i])
+            gen[2 + j] = acc
+        gen[0], gen[1] = gx, gy
+        # T^T: suffix sums over the angle block; then friction and the external force
+        for j in range(size - 2, 1, -1):
+            gen[j] += gen[j + 1]
+        if contact_radii is None:
+            d = self._d_list
+            gen = [gj + d[j] * vl[j] for j, gj in enumerate(gen)]
+        else:
+            # -D qd of the platform with the effective Jacobian (no torque)
+            fr = self._platform_forces(cos_phi[0], sin_phi[0], (0.0,) * 3, vl, contact_radii)
+            gen = [gen[0] - fr[0], gen[1] - fr[1], gen[2] - fr[2]] + \
+                [gen[j] + self._d_list[j] * vl[j] for j in range(3, size)]
         if f_ext is not None:
-            generalized = generalized - self._vec(f_ext, 'f_ext')
-        tau = generalized.copy()
-        jac = self.base.jacobian(theta, contact_radii)
-        tau[:3] = self.base.wheel_radius * np.linalg.solve(jac.T, generalized[:3])
-        return tau
+            fl = self._vec(f_ext, 'f_ext').tolist()
+            gen = [a - b for a, b in zip(gen, fl)]
+        r = self.base.wheel_radius
+        if contact_radii is None:
+            # r J^-T = r J diag(1/1.5, 1/1.5, 1/(3 L^2))
+            c_th, s_th = cos_phi[0], sin_phi[0]
+            bx, by = gen[0] / 1.5, gen[1] / 1.5
+            bth = gen[2] / (3.0 * self.base.base_radius)
+            tau = [r * (-(s_th * ca + c_th * sa) * bx + (c_th * ca - s_th * sa) * by + bth)
+                   for ca, sa in self._axle_cs]
+        else:
+            jac = self.base.jacobian(ql[2], contact_radii)
+            tau = (r * np.linalg.solve(jac.T, np.array(gen[:3]))).tolist()
+        return np.array(tau + gen[3:])
 
     def kinetic_energy(self, q: Sequence[float], qd: Sequence[float]) -> float:
         """Return T = 1/2 qd^T M(q) qd (platform, axles and links), J."""
@@ -472,3 +547,58 @@ class MobileManipulator:
         for i in range(n):
             y[3 + i, c_fv[i]] = qd[3 + i]
         return y
+
+
+def _spd_solve_3(diag: Sequence[float], off: Sequence[float],
+                 rhs: Sequence[float]) -> List[float]:
+    """Solve S x = rhs for a 3x3 SPD S (diagonal, upper triangle row-major): elimination."""
+    d0, d1, d2 = diag
+    s01, s02, s12 = off
+    b0, b1, b2 = rhs
+    f1 = s01 / d0
+    f2 = s02 / d0
+    d1 -= f1 * s01
+    s12 -= f1 * s02
+    d2 -= f2 * s02
+    b1 -= f1 * b0
+    b2 -= f2 * b0
+    f2 = s12 / d1
+    d2 -= f2 * s12
+    b2 -= f2 * b1
+    x2 = b2 / d2
+    x1 = (b1 - s12 * x2) / d1
+    return [(b0 - s01 * x1 - s02 * x2) / d0, x1, x2]
+
+
+def _spd_solve_4(diag: Sequence[float], off: Sequence[float],
+                 rhs: Sequence[float]) -> List[float]:
+    """Solve S x = rhs for a 4x4 SPD S (diagonal, upper triangle row-major): elimination."""
+    d0, d1, d2, d3 = diag
+    s01, s02, s03, s12, s13, s23 = off
+    b0, b1, b2, b3 = rhs
+    f1 = s01 / d0
+    f2 = s02 / d0
+    f3 = s03 / d0
+    d1 -= f1 * s01
+    s12 -= f1 * s02
+    s13 -= f1 * s03
+    d2 -= f2 * s02
+    s23 -= f2 * s03
+    d3 -= f3 * s03
+    b1 -= f1 * b0
+    b2 -= f2 * b0
+    b3 -= f3 * b0
+    f2 = s12 / d1
+    f3 = s13 / d1
+    d2 -= f2 * s12
+    s23 -= f2 * s13
+    d3 -= f3 * s13
+    b2 -= f2 * b1
+    b3 -= f3 * b1
+    f3 = s23 / d2
+    d3 -= f3 * s23
+    b3 -= f3 * b2
+    x3 = b3 / d3
+    x2 = (b2 - s23 * x3) / d2
+    x1 = (b1 - s12 * x2 - s13 * x3) / d1
+    return [(b0 - s01 * x1 - s02 * x2 - s03 * x3) / d0, x1, x2, x3]
