@@ -51,6 +51,55 @@ def test_velocity_servo_tracks_cmd_vel_in_base_link():
     assert w.world_state()['robots'][0]['distance_m'] == pytest.approx(r.q[1] - 2.0, abs=1e-3)
 
 
+def test_servo_torque_is_the_computed_torque_of_the_matrix_model():
+    """The servo torque B^-1 (M qdd + n + D qd), qdd = K (ref - qd) + a_ref, is the matrix one."""
+    p = WorldParams()
+    w = World(scenario([(5.0, 5.0, 0.3)]), p)
+    r = w.robot('robot1')
+    m = r.model
+    rng = np.random.default_rng(3)
+    gain = np.array([p.servo_gain_platform_per_s] * 3 + [p.servo_gain_arm_per_s] * r.n_arm)
+    for _ in range(100):
+        r.q = rng.uniform(-3.0, 3.0, r.n_dof)
+        r.qd = rng.uniform(-1.0, 1.0, r.n_dof)
+        r.ref = rng.uniform(-1.0, 1.0, r.n_dof)
+        ref_acc = rng.uniform(-2.0, 2.0, r.n_dof)
+        qdd = gain * (r.ref - r.qd) + ref_acc
+        generalized = (m.mass_matrix(r.q) @ qdd + m.nonlinear_terms(r.q, r.qd)
+                       + m.friction_matrix() @ r.qd)
+        expected = np.linalg.solve(m.input_matrix(r.q), generalized)
+        np.testing.assert_allclose(w._servo(r, ref_acc.tolist()), expected, rtol=1e-12,
+                                   atol=1e-10)
+
+
+def test_ramp_and_saturation_clip_like_numpy():
+    p = WorldParams()
+    w = World(scenario([(5.0, 5.0, 0.0)]), p)
+    r = w.robot('robot1')
+    lim = r.limits
+    rng = np.random.default_rng(4)
+    dt = p.physics_dt_s
+    for _ in range(100):
+        scale = rng.choice([1e-4, 1.0])          # inside the rate limits, or clipped
+        r.ref = rng.uniform(-scale, scale, r.n_dof)
+        des = rng.uniform(-scale, scale, r.n_dof)
+        delta = des - r.ref
+        step = np.empty_like(delta)
+        lin = math.hypot(delta[0], delta[1])
+        step[:2] = delta[:2] * min(1.0, p.max_linear_accel_mps2 * dt / lin)
+        a, j = p.max_angular_accel_radps2 * dt, p.max_joint_accel_radps2 * dt
+        step[2] = np.clip(delta[2], -a, a)
+        step[3:] = np.clip(delta[3:], -j, j)
+        expected_ref = r.ref + step
+        assert w._ramp(r, des, dt) == (step / dt).tolist()
+        assert r.ref.tolist() == expected_ref.tolist()
+        tau = rng.normal(scale=30.0, size=r.n_dof)
+        expected = np.concatenate([
+            np.clip(tau[:3], -lim.max_axle_torque_nm, lim.max_axle_torque_nm),
+            np.clip(tau[3:], -lim.max_joint_torque_nm, lim.max_joint_torque_nm)])
+        assert w._saturate(r, tau).tolist() == expected.tolist()
+
+
 def _frictionless():
     base = dataclasses.replace(RP.base, wheel_friction_nms=0.0)
     arm = dataclasses.replace(RP.arm, joint_friction_nms=(0.0, 0.0))

@@ -126,8 +126,13 @@ class OmniBase:
 
         :param xi_dot: platform velocity (x_dot, y_dot, theta_dot) in the world, m/s and rad/s
         """
-        return self.jacobian(theta, contact_radii) @ np.asarray(xi_dot, dtype=float) \
-            / self.wheel_radius
+        # r omega_i = -sin(theta + alpha_i) x_dot + cos(theta + alpha_i) y_dot + L_i theta_dot,
+        # in plain floats (a 3x3 numpy product cost more than the arithmetic)
+        vx, vy, vth = np.asarray(xi_dot, dtype=float).tolist()
+        r = self.wheel_radius
+        return np.array([(-math.sin(theta + alpha) * vx + math.cos(theta + alpha) * vy
+                          + radius * vth) / r
+                         for alpha, radius in zip(AXLE_ANGLES, self._radii(contact_radii))])
 
     def platform_velocity(self, theta: float, omega: Sequence[float],
                           contact_radii: Optional[Sequence[float]] = None) -> np.ndarray:

@@ -429,37 +429,35 @@ class World:
             des[3:] = robot.arm_cmd
         return des, stale_twist or stale_joint
 
-    def _ramp(self, robot: Robot, des: np.ndarray, dt: float) -> np.ndarray:
+    def _ramp(self, robot: Robot, des: np.ndarray, dt: float) -> List[float]:
         """Rate-limit the servo reference toward ``des``; return the reference acceleration."""
+        # plain floats: numpy's per-call overhead on 5-element arrays cost more than the maths
         p = self.params
-        delta = des - robot.ref
-        step = np.empty_like(delta)
+        ref = robot.ref.tolist()
+        delta = [d - r for d, r in zip(des.tolist(), ref)]
         lin = math.hypot(delta[0], delta[1])
         cap = p.max_linear_accel_mps2 * dt
-        step[:2] = delta[:2] * (min(1.0, cap / lin) if lin > 0 else 0.0)
-        step[2] = np.clip(delta[2], -p.max_angular_accel_radps2 * dt,
-                          p.max_angular_accel_radps2 * dt)
-        step[3:] = np.clip(delta[3:], -p.max_joint_accel_radps2 * dt,
-                           p.max_joint_accel_radps2 * dt)
-        robot.ref = robot.ref + step
-        return step / dt
+        scale = min(1.0, cap / lin) if lin > 0 else 0.0
+        ang = p.max_angular_accel_radps2 * dt
+        joint = p.max_joint_accel_radps2 * dt
+        step = [delta[0] * scale, delta[1] * scale, min(max(delta[2], -ang), ang)]
+        step += [min(max(v, -joint), joint) for v in delta[3:]]
+        robot.ref = np.array([r + v for r, v in zip(ref, step)])
+        return [v / dt for v in step]
 
-    def _servo(self, robot: Robot, ref_acc: np.ndarray) -> np.ndarray:
+    def _servo(self, robot: Robot, ref_acc: Sequence[float]) -> np.ndarray:
         """Computed-torque velocity servo: tau = B^-1 (M (K e + a_ref) + n + D qd)."""
-        p, m = self.params, robot.model
-        gain = np.full(robot.n_dof, p.servo_gain_arm_per_s)
-        gain[:3] = p.servo_gain_platform_per_s
-        qdd = gain * (robot.ref - robot.qd) + ref_acc
-        gen = (m.mass_matrix(robot.q) @ qdd + m.nonlinear_terms(robot.q, robot.qd)
-               + m.friction_matrix() @ robot.qd)
-        return np.linalg.solve(m.input_matrix(robot.q), gen)
+        p = self.params
+        gains = (p.servo_gain_platform_per_s,) * 3 + (p.servo_gain_arm_per_s,) * robot.n_arm
+        qdd = [k * (r - v) + a for k, r, v, a in
+               zip(gains, robot.ref.tolist(), robot.qd.tolist(), ref_acc)]
+        return robot.model.inverse_dynamics(robot.q, robot.qd, qdd)
 
     def _saturate(self, robot: Robot, tau: np.ndarray) -> np.ndarray:
-        lim = robot.limits
-        out = tau.copy()
-        out[:3] = np.clip(out[:3], -lim.max_axle_torque_nm, lim.max_axle_torque_nm)
-        out[3:] = np.clip(out[3:], -lim.max_joint_torque_nm, lim.max_joint_torque_nm)
-        return out
+        axle, joint = robot.limits.max_axle_torque_nm, robot.limits.max_joint_torque_nm
+        t = tau.tolist()
+        return np.array([min(max(v, -axle), axle) for v in t[:3]]
+                        + [min(max(v, -joint), joint) for v in t[3:]])
 
     # --------------------------------------------------------------------------------- step
     def step(self) -> None:
