@@ -2,14 +2,17 @@
 """
 Benchmark the simulator: world steps/s, sonar vectorisation, node real-time factor.
 
-Steps/s for 1, 4, 16, 64 robots without agents; a pair carrying a bar with its contacts
+The per-sub-step robot dynamics: ``MobileManipulator.forward_dynamics`` (scalar Schur-complement
+solve) vs the matrix form ``solve(mass_matrix(q), B tau - n - D qd)``, and the servo's
+``inverse_dynamics`` (scalar) vs ``solve(input_matrix(q), M qdd + n + D qd)``, 2- and 3-link
+arms. Steps/s for 1, 4, 16, 64 robots without agents; a pair carrying a bar with its contacts
 resolved (``carried_contacts: stop``) vs passed through (``pass``), clear of everything and
 pressed against a wall; the sonar ring cast for all robots at once vs one robot at a time; the
 real-time factor of the node in lockstep with a trivial controller.
 
 Run: ``.venv/bin/python bench/bench_simulator.py [--quick]``. Ratios are against baselines
-measured in the same run (1 robot; ``pass``; the per-robot sonar loop), so they compare across
-machines.
+measured in the same run (the matrix forms, timed in alternation with the scalar code; 1 robot;
+``pass``; the per-robot sonar loop), so they compare across machines.
 """
 
 import argparse
@@ -18,6 +21,9 @@ import os
 import time
 
 import numpy as np
+from omni_mm.models.mobile_manipulator import MobileManipulator
+from omni_mm.models.params import load_robot_params
+from omni_mm.resources import config_path
 from omni_mm.world import sensors
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
@@ -38,6 +44,38 @@ def grid_scenario(n: int):
                            'robots': robots, 'objects': [],
                            'goal': {'position': [1.0, 1.0], 'tolerance_m': 0.5}},
                           f'grid{n}', body_radius_m=0.3)
+
+
+def dynamics_us(n_links: int, rounds: int, number: int = 200):
+    """
+    Return best us per call: (forward_dynamics, its matrix form, inverse_dynamics, its form).
+
+    The scalar code and the matrix form alternate in short batches over random states, so a
+    burst of load on the machine hits both; the best batch of each is kept.
+    """
+    path = config_path('robot_3link.yaml') if n_links == 3 else None
+    mm = MobileManipulator.from_params(load_robot_params(path))
+    rng = np.random.default_rng(0)
+    q, qd, tau = (rng.uniform(-2.0, 2.0, mm.n_dof) for _ in range(3))
+
+    def fd_matrix():
+        rhs = mm.input_matrix(q) @ tau - mm.nonlinear_terms(q, qd) - mm.friction_matrix() @ qd
+        return np.linalg.solve(mm.mass_matrix(q), rhs)
+
+    def id_matrix():
+        gen = mm.mass_matrix(q) @ tau + mm.nonlinear_terms(q, qd) + mm.friction_matrix() @ qd
+        return np.linalg.solve(mm.input_matrix(q), gen)
+
+    calls = (lambda: mm.forward_dynamics(q, qd, tau), fd_matrix,
+             lambda: mm.inverse_dynamics(q, qd, tau), id_matrix)
+    best = [math.inf] * len(calls)
+    for _ in range(rounds):
+        for i, call in enumerate(calls):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                call()
+            best[i] = min(best[i], (time.perf_counter() - t0) / number * 1e6)
+    return tuple(best)
 
 
 def steps_per_second(n: int, steps: int) -> float:
@@ -178,6 +216,12 @@ def main() -> int:
     parser.add_argument('--quick', action='store_true', help='fewer steps (smoke run)')
     args = parser.parse_args()
     step_s = WorldParams().step_s
+    print('Robot dynamics per call (scalar code vs the matrix form, alternating batches)')
+    for n_links in (2, 3):
+        fd, fd_mat, inv, inv_mat = dynamics_us(n_links, 10 if args.quick else 60)
+        print(f'  {n_links}-link arm: forward_dynamics {fd:6.2f} us vs {fd_mat:6.2f} us  '
+              f'speed-up {fd_mat / fd:4.1f}x; inverse_dynamics (servo) {inv:6.2f} us vs '
+              f'{inv_mat:6.2f} us  speed-up {inv_mat / inv:4.1f}x')
     print('World.step (no agents; sonar + world_state at 10 Hz), step 0.02 s, 10 sub-steps')
     base = None
     for n in (1, 4, 16, 64):

@@ -374,7 +374,8 @@ class MobileManipulator:
         """
         Return tau = B^-1 (M qdd + n + D qd - f_ext): (3 axle torques, n joint torques).
 
-        Scalar closed form (the simulator's servo calls it at every sub-step): M qdd + n as
+        Scalar closed form (the simulator's servo calls it at every sub-step; the matrix form,
+        5x5 products and a 5x5 ``numpy.linalg.solve``, cost 4-5x more): M qdd + n as
         T^T (M_s T qdd + n_s), and B^-1 of the platform block as r J^-T = r J (J^T J)^-1 with
         the constant J^T J = diag(3/2, 3/2, 3 L^2) (a 3x3 solve with ``contact_radii``). The
         tests check it against the matrix form.
@@ -429,7 +430,7 @@ class MobileManipulator:
             gen = [a - b for a, b in zip(gen, fl)]
         r = self.base.wheel_radius
         if contact_radii is None:
-            # r J^-T = r J diag(1/1.5, 1/1.5, 1/(3 L^2))
+            # r J^-T = r J diag(1/1.5, 1/1.5, 1/(3 L^2)); J's third column is L
             c_th, s_th = cos_phi[0], sin_phi[0]
             bx, by = gen[0] / 1.5, gen[1] / 1.5
             bth = gen[2] / (3.0 * self.base.base_radius)
