@@ -2,7 +2,9 @@
 """The behaviour state machine: transitions as a table, avoidance, search coverage (no ROS)."""
 
 import dataclasses
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 from omni_mm.agent.behaviours import (
@@ -1213,49 +1215,6 @@ def test_close_to_the_goal_the_leader_steers_the_object_like_a_trailer():
     assert out.reference.base_target == pytest.approx((5.8, 1.0))
 
 
-def _towed_docking(guard, goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72, size=12.0):
-    """
-    Close the loop of a leader steering a towed bar onto the goal; return what happened.
-
-    The leader holds end 0 and moves its platform toward its target at the carry speed, the
-    end with it; the far end only slides along the bar (a trailer), its carrier standing the
-    standoff beyond it. Returns (delivered, the far carrier's least distance to a wall).
-    """
-    half, standoff, tol, dt = 1.2, 0.6, 0.6, 0.1
-    m = BehaviourMachine(ActionSelectionParams(
-        search_area_m=(0.0, 0.0, size, size), carry_plan=False, standoff_m=standoff,
-        dock_push_guard=guard), 'robot1')
-    u = np.array((math.cos(yaw), math.sin(yaw)))
-    near, far = np.array(centre) - half * u, np.array(centre) + half * u
-    at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=tuple(near),
-       object_centre=tuple(centre), grasped=True, object_length_m=2.0 * half)
-    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=tuple(near))
-    platform = near - standoff * u
-    nearest = math.inf
-    for k in range(1, 600):
-        t = k * dt
-        c = 0.5 * (near + far)
-        axis = (near - far) / np.linalg.norm(near - far)
-        if math.hypot(c[0] - goal[0], c[1] - goal[1]) <= tol:
-            return True, nearest
-        view = dataclasses.replace(
-            HELD_BAR, pose=(c[0], c[1], math.atan2(-axis[1], -axis[0])),
-            grasp_points=(tuple(near), tuple(far)))
-        heading = math.atan2(axis[1], axis[0]) + math.pi
-        out = m.step(t, snap(t=t, pose=(platform[0], platform[1], heading), ee=tuple(near),
-                             objects=[view]), leader)
-        assert m.state == 'carry'
-        move = np.array(out.reference.base_target) - platform
-        move *= min(1.0, m.params.carry_speed_mps * dt / max(1e-9, np.linalg.norm(move)))
-        near, far = near + move, far + float(move @ axis) * axis
-        axis = (near - far) / np.linalg.norm(near - far)
-        far = near - 2.0 * half * axis
-        platform = near + standoff * axis
-        carrier = far - standoff * axis
-        nearest = min(nearest, carrier[0], carrier[1], size - carrier[0], size - carrier[1])
-    return False, nearest
-
-
 @pytest.mark.parametrize('guard', [True, False])
 def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier_has_room(
         guard):
@@ -1265,13 +1224,19 @@ def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier
     # the far carrier was pushed out along the bar to 0.2 m from the wall (in session 14 it
     # touched). With the guard the push stops where that carrier reaches the area's margin
     # (map_inflate_m), the leader turns the bar about the far end and still delivers
-    delivered, nearest = _towed_docking(guard)
-    assert delivered
+    # (the closed loop is bench/bench_docking.py's: the leader's platform moves toward its
+    # target at the carry speed, the far end slides along the bar)
+    spec = importlib.util.spec_from_file_location(
+        'bench_docking', Path(__file__).resolve().parents[1] / 'bench' / 'bench_docking.py')
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    run = bench.towed_docking(guard, goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72)
+    assert run.delivered
     margin = machine().params.map_inflate_m
     if guard:
-        assert nearest >= margin, nearest
+        assert run.nearest_m >= margin, run.nearest_m
     else:
-        assert nearest < margin - 0.1, nearest      # the old way, pushed toward the wall
+        assert run.nearest_m < margin - 0.1, run.nearest_m    # the old way, toward the wall
 
 
 def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():

@@ -73,8 +73,12 @@ def _ready(child):
 
 
 def _spec(tmp_path, name, mode):
+    # written once: rewriting it for the next child truncated the file while the previous one
+    # was still reading it, and that child ran an empty script (exited at once, log empty:
+    # the escalation test failed waiting for 'stubborn' in a full-suite run)
     script = tmp_path / 'sleeper.py'
-    script.write_text(SLEEPER)
+    if not script.exists():
+        script.write_text(SLEEPER)
     return ChildSpec(name, [sys.executable, str(script), mode])
 
 
