@@ -1115,8 +1115,7 @@ class BehaviourMachine:
             reach = float(np.linalg.norm(offset))
             if m.object_length_m > 0.0 and m.ee_offset_base is not None and \
                     not m.grasp_interior:
-                reach = 0.5 * m.object_length_m + (
-                    p.standoff_m or float(np.linalg.norm(m.ee_offset_base)))
+                reach = 0.5 * m.object_length_m + self._standoff_m()
             goal = self._dock_centre(goal, reach)
             if to_goal_m <= p.dock_radius_m and not m.grasp_interior and \
                     percept.ee is not None:
@@ -1131,9 +1130,8 @@ class BehaviourMachine:
                     place = float(np.linalg.norm(offset)) * _unit(line)
                     target = goal + self._fitting_offset(goal, place, pos)
                     if p.dock_push_guard:
-                        standoff = p.standoff_m or float(np.linalg.norm(
-                            m.ee_offset_base if m.ee_offset_base is not None else 0.0))
-                        target = self._guard_push(target, pos, centre, far_end, standoff)
+                        target = self._guard_push(target, pos, centre, far_end,
+                                                  self._standoff_m())
                     return target
             return goal + self._fitting_offset(goal, m.carry_offset, pos)
         return None
@@ -1163,7 +1161,7 @@ class BehaviourMachine:
         back = far_end - standoff_m * axis - np.minimum(ks * step, push)[:, None] * axis
         free = self._places_free(back, self._blocked())
         room = push if free.all() else max(0.0, (int(np.argmin(free)) - 1) * step)
-        return target + (push - room) * axis if room < push else target
+        return target + (push - room) * axis
 
     def _place_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> bool:
         """Return whether a platform fits at ``xy``: inside the area, off remembered echoes."""
@@ -1272,7 +1270,7 @@ class BehaviourMachine:
         across the axis, on the side of the robot (chosen once per approach from ``pos``, so
         the straight way never crosses the object).
         """
-        m, p = self.m, self.params
+        m = self.m
         gp = np.array(m.grasp_point)
         centre = np.array(m.object_centre) if m.object_centre is not None else None
         out = _unit(gp - centre) if centre is not None else np.zeros(2)
@@ -1283,8 +1281,12 @@ class BehaviourMachine:
             out = normal * (m.approach_side or 1.0)
         if not out.any():
             out = np.array([-1.0, 0.0])
-        standoff = p.standoff_m or float(np.linalg.norm(m.ee_offset_base))
-        return gp + standoff * out
+        return gp + self._standoff_m() * out
+
+    def _standoff_m(self) -> float:
+        """Return how far beyond its end a platform stands: ``standoff_m`` or the arm's reach."""
+        o = self.m.ee_offset_base
+        return self.params.standoff_m or (float(np.linalg.norm(o)) if o is not None else 0.0)
 
     def _approach_via(self, t: float, pos: np.ndarray, standoff: np.ndarray) -> np.ndarray:
         """
