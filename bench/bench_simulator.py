@@ -21,9 +21,7 @@ import os
 import time
 
 import numpy as np
-from omni_mm.models.mobile_manipulator import MobileManipulator
-from omni_mm.models.params import load_robot_params
-from omni_mm.resources import config_path
+from omni_mm.control import scenarios as control_scenarios
 from omni_mm.world import sensors
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
@@ -53,8 +51,7 @@ def dynamics_us(n_links: int, rounds: int, number: int = 200):
     The scalar code and the matrix form alternate in short batches over random states, so a
     burst of load on the machine hits both; the best batch of each is kept.
     """
-    path = config_path('robot_3link.yaml') if n_links == 3 else None
-    mm = MobileManipulator.from_params(load_robot_params(path))
+    mm, _ = control_scenarios.robot(n_links)
     rng = np.random.default_rng(0)
     q, qd, tau = (rng.uniform(-2.0, 2.0, mm.n_dof) for _ in range(3))
 
