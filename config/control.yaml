@@ -49,6 +49,7 @@ control:
       stiffness_n_per_m: 0.0
       deadband_n: 0.5
       max_offset_m: 50.0
+      max_speed_mps: 0.5          # platform speed bound while complying, m/s
     force_guard:                  # carrying leader: slow down as the internal force rises
       enabled: true
       start_n: 20.0               # slow-down starts, N

@@ -13,8 +13,8 @@ from omni_mm.control.identification import (batch_least_squares, RecursiveLeastS
                                             scaled_condition_number)
 from omni_mm.control.impedance import critical_damping, ImpedanceFilter, zoh_matrices
 from omni_mm.control.obstacle_force import obstacle_force
-from omni_mm.control.params import (ConfigError, ControlParams, ForceGuardParams, IkParams,
-                                    ObstacleForceParams)
+from omni_mm.control.params import (ComplyParams, ConfigError, ControlParams, ForceGuardParams,
+                                    IkParams, ObstacleForceParams)
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.control.potential_field import potential_field_velocity
 from omni_mm.control.vfh import vfh_velocity
@@ -444,6 +444,28 @@ def test_comply_mode_yields_to_the_wrist_force(model, params):
     moved = model.end_effector(q) - ee
     assert moved[0] > 0.2 and abs(moved[1]) < 0.02
     assert out.qd_cmd[0] > 0.1      # the platform follows the pull, not only the arm
+
+
+def test_a_complying_follower_moves_its_platform_within_the_comply_speed_bound(model, params):
+    # the whole robot 0.3 m from its reference (end effector and placement): the closed-loop
+    # IK asks 10/s x 0.3 m = 3 m/s of the platform, no joint rate; in kinematic mode that is
+    # scaled into the robot's 1 m/s, for a complying follower into comply.max_speed_mps
+    q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
+    ee = model.end_effector(q)
+    ref = Reference(ee + np.array([0.3, 0.0]), np.zeros(2), np.zeros(2), 0.0, q[:2] - ee)
+    speeds = {}
+    for mode in ('kinematic', 'comply'):
+        ctl = WholeBodyController(model, params)
+        ctl.reset(q)
+        out = ctl.step(0.0, q, np.zeros(5), ref, np.zeros(2), 0.05, mode, f_wrist=np.zeros(2))
+        assert np.abs(out.joint_velocities).max() < 1e-9
+        speeds[mode] = math.hypot(out.qd_cmd[0], out.qd_cmd[1])
+        assert out.saturated
+    assert speeds['kinematic'] == pytest.approx(params.limits.max_platform_speed_m_s)
+    assert speeds['comply'] == pytest.approx(params.comply.max_speed_mps)
+    assert params.comply.max_speed_mps < params.limits.max_platform_speed_m_s
+    with pytest.raises(ConfigError, match='comply.max_speed_mps'):
+        ComplyParams(max_speed_mps=0.0)
 
 
 def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, params):

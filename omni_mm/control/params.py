@@ -164,6 +164,9 @@ class ComplyParams:
                               low=0.0, high=1e3)
     max_offset_m: float = param(50.0, 'bound on the admittance offset', unit='m', low=0.0,
                                 high=1e3, low_open=True)
+    max_speed_mps: float = param(0.5, 'largest platform speed of a complying follower: the '
+                                 'command is scaled into it as into the robot limits',
+                                 unit='m/s', low=0.0, high=100.0, low_open=True)
 
     def __post_init__(self):
         """Validate every field."""

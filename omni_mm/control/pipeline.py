@@ -126,10 +126,12 @@ class WholeBodyController:
         self._undamped = np.zeros(2)
 
     # ----------------------------------------------------------------------------- helpers
-    def _scale_velocity(self, qd: np.ndarray) -> Tuple[np.ndarray, bool]:
+    def _scale_velocity(self, qd: np.ndarray,
+                        max_speed: Optional[float] = None) -> Tuple[np.ndarray, bool]:
         """Scale the whole command uniformly into the limits (direction kept)."""
         speed = math.hypot(qd[0], qd[1])
-        ratio = speed / self.params.limits.max_platform_speed_m_s
+        limit = self.params.limits.max_platform_speed_m_s
+        ratio = speed / (limit if max_speed is None else min(limit, max_speed))
         ratio = max(ratio, float(np.max(np.abs(qd[2:]) / self._vel_limits)))
         if ratio > 1.0:
             return qd / ratio, True
@@ -250,7 +252,12 @@ class WholeBodyController:
             qd_cmd = res_v.value
         else:
             res_v = self.ik.velocity(q, task_ref)
-            qd_cmd, sat = self._scale_velocity(res_v.value)
+            # a complying follower within comply.max_speed_mps: it carries at the leader's
+            # pace, and the closed-loop IK's corrections of a placement error (10/s: 1 m/s for
+            # 0.1 m) passed through the platform's acceleration limit late and overshot; with
+            # three carriers the two followers swung each other (30-72 N, see docs/team.md)
+            qd_cmd, sat = self._scale_velocity(
+                res_v.value, self.params.comply.max_speed_mps if mode == 'comply' else None)
             if mode == 'kinematic' and f_wrist is not None:
                 fw = np.asarray(f_wrist, dtype=float)
                 if fw.shape != (2,) or not np.all(np.isfinite(fw)):
