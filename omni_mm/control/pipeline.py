@@ -10,7 +10,8 @@ One tick (:meth:`WholeBodyController.step`):
 2. impedance filter: :math:`X_d \to X_r` under :math:`F_{obs}` (:mod:`.impedance`); in
    ``comply`` mode a second (admittance) filter moves the reference with the wrist force;
 3. inverse kinematics with additional tasks (:mod:`.extended_jacobian`);
-4. ``kinematic``/``comply``: joint-rate commands, scaled into the velocity limits;
+4. ``kinematic``/``comply``: joint-rate commands, scaled into the velocity limits (in
+   ``comply`` the platform also into ``comply.max_speed_mps``);
    ``dynamic``: computed torque (:mod:`.feedback_linearization`), saturated without wind-up;
 5. ``kinematic`` with a wrist force (the carrying leader): the internal-force guard
    (:class:`~.params.ForceGuardParams`) scales the command down while the reference pulls
