@@ -456,6 +456,62 @@ def test_a_recorded_robot_replays_to_its_own_decisions_and_a_change_shows_where_
         assert says in capsys.readouterr().err
 
 
+def test_placement_reads_each_robots_place_against_its_reference_and_the_time_off(
+        tmp_path, capsys):
+    # robot1 complies, its platform 0.6 m behind the end effector as asked, then 0.3 m off for
+    # 2 s (a swing), then back; robot2 leads exactly in place. A malformed reference is dropped
+    from omni_mm.agent.perception import PerceptionSnapshot
+    from omni_mm.mission import placement
+    from omni_mm.nodes.mission_monitor import share_dirs
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    path = tmp_path / 'run.mcap'
+    recorder = McapRecorder(path, share_dirs())
+    for robot in ('robot1', 'robot2'):
+        for kind in ('perception', 'reference'):
+            recorder.add_topic(f'/{robot}/{kind}', 'std_msgs/msg/String')
+
+    def write(topic, data, k):
+        recorder.write(topic, serialize_message(String(data=data)), k)
+
+    for k in range(200):
+        t = 0.05 * k
+        for robot, behaviour, off in (('robot1', 'comply', 0.3 if 2.0 <= t < 4.0 else 0.0),
+                                      ('robot2', 'carry', 0.0)):
+            ref = {'version': 1, 'stamp_s': t, 'mode': 'comply' if behaviour == 'comply'
+                   else 'kinematic', 'x_d': [5.0, 5.0], 'xd_d': [0.0, 0.0],
+                   'xdd_d': [0.0, 0.0], 'theta_d': 0.0, 'base_offset': [-0.6, 0.0],
+                   'behaviour': behaviour}
+            write(f'/{robot}/reference', json.dumps(ref), 10 * k)
+            if k == 50:
+                write(f'/{robot}/reference', '{"version": 1}', 10 * k + 1)
+            percept = PerceptionSnapshot(
+                stamp_s=t, robot=robot, ok=True, stale=(),
+                ages={'odom': 0.0, 'joint_states': 0.0, 'sonar': 0.0, 'detections': 0.0},
+                pose=(4.4, 5.0 + off, 0.0), twist=(0.0, 0.0, 0.0), q_arm=(0.0, 0.0),
+                qd_arm=(0.0, 0.0), ee=(5.0, 5.0), f_obs=(0.0, 0.0), closest_range_m=None,
+                closest_bearing_rad=None, sector_ranges=(float('inf'),) * 8,
+                free_range_m=1.2, objects=())
+            write(f'/{robot}/perception', json.dumps(percept.to_payload()), 10 * k + 2)
+    recorder.close()
+    rows = {(p.robot, p.behaviour): p for p in placement.placements(path)}
+    assert set(rows) == {('robot1', 'comply'), ('robot2', 'carry')}
+    swing, lead = rows[('robot1', 'comply')], rows[('robot2', 'carry')]
+    assert swing.ticks == lead.ticks == 200
+    assert swing.max_m == pytest.approx(0.3) and 2.0 <= swing.max_at_s < 4.0
+    assert swing.over_s == pytest.approx(2.0, abs=1e-6)   # 40 ticks off, 0.05 s each
+    assert lead.max_m < 1e-9 and lead.over_s == 0.0
+    assert placement.placements(path, over_m=0.5)[0].over_s == 0.0
+    assert placement.main([str(path)]) == 0
+    assert 'comply' in capsys.readouterr().out
+    assert placement.main([str(path), '--over', '0']) == 2
+    assert 'over_m' in capsys.readouterr().err
+    empty = tmp_path / 'empty.mcap'
+    McapRecorder(empty, share_dirs()).close()
+    assert placement.main([str(empty)]) == 2
+    assert 'no /<robot>/perception' in capsys.readouterr().err
+
+
 def test_a_replay_hears_the_team_messages_as_the_node_does(tmp_path):
     # robot1 sees bar1, which robot2's heartbeats claim: it does not approach it alone. The
     # replay reads /team/messages as the node does (TeamView): the same decisions. The same
