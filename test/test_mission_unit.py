@@ -510,6 +510,14 @@ def test_placement_reads_each_robots_place_against_its_reference_and_the_time_of
     McapRecorder(empty, share_dirs()).close()
     assert placement.main([str(empty)]) == 2
     assert 'no /<robot>/perception' in capsys.readouterr().err
+    # not an MCAP file: a clear error from this tool and from the replay, no traceback
+    from omni_mm.mission import replay
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'not a recording' * 10)
+    assert placement.main([str(junk)]) == 2
+    assert 'not a readable MCAP recording' in capsys.readouterr().err
+    assert replay.main([str(junk), '--robot', 'robot1', '--scenario', 'carry_bar_2robots']) == 2
+    assert 'not a readable MCAP recording' in capsys.readouterr().err
 
 
 def test_a_replay_hears_the_team_messages_as_the_node_does(tmp_path):

@@ -44,18 +44,29 @@ def placements(path: Path, over_m: float = 0.12) -> List[Placement]:
 
     :raises ValueError: on ``over_m`` <= 0 or a recording without perception and references
     """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from mcap.exceptions import McapError
     if not over_m > 0.0:
         raise ValueError(f'over_m: must be > 0, got {over_m!r}')
+    try:
+        return _placements(path, over_m)
+    except McapError as error:
+        raise ValueError(f'{path}: not a readable MCAP recording: {error}') from None
+
+
+def _placements(path: Path, over_m: float) -> List[Placement]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
     refs: Dict[str, dict] = {}
     last_t: Dict[str, float] = {}
     out: Dict[Tuple[str, str], Placement] = {}
     with open(path, 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        topics = [c.topic for c in reader.get_summary().channels.values()
-                  if _TOPIC.match(c.topic)]
+        summary = reader.get_summary()
+        topics = None if summary is None else [
+            c.topic for c in summary.channels.values() if _TOPIC.match(c.topic)]
         for _, channel, _, msg in reader.iter_decoded_messages(topics=topics):
+            if topics is None and not _TOPIC.match(channel.topic):
+                continue
             robot, kind = _TOPIC.match(channel.topic).groups()
             try:
                 data = payloads.decode(kind, msg.data)

@@ -66,8 +66,18 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     """
     Replay ``robot``'s behaviour machine on the recording at ``path``.
 
-    :raises ValueError: when the recording holds no ``behaviour_state`` of ``robot``
+    :raises ValueError: when the recording holds no ``behaviour_state`` of ``robot`` or is not
+        a readable MCAP file
     """
+    from mcap.exceptions import McapError
+    try:
+        return _replay(path, robot, params, start_s, end_s)
+    except McapError as error:
+        raise ValueError(f'{path}: not a readable MCAP recording: {error}') from None
+
+
+def _replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float,
+            end_s: float) -> ReplayResult:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     machine = BehaviourMachine(params, robot)
