@@ -82,7 +82,7 @@ def _placements(path: Path, over_m: float) -> List[Placement]:
             if ref is None or ref.get('base_offset') is None:
                 continue
             x, y = data['pose'][0], data['pose'][1]
-            ex, ey = data['ee']
+            ex, ey = data['ee'][:2]
             bx, by = ref['base_offset']
             error = math.hypot(x - ex - bx, y - ey - by)
             key = (robot, str(ref.get('behaviour', ref['mode'])))
