@@ -21,6 +21,7 @@ import sys
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from omni_mm.io import payloads
+from omni_mm.mission.recorder import recorded_messages
 
 _TOPIC = re.compile(r'^/([^/]+)/(perception|reference)$')
 MAX_GAP_S = 0.5     #: a longer gap between perception messages is not counted as time off
@@ -42,56 +43,40 @@ def placements(path: Path, over_m: float = 0.12) -> List[Placement]:
     """
     Return the placement of every robot and behaviour in the recording at ``path``.
 
-    :raises ValueError: on ``over_m`` <= 0 or a recording without perception and references
+    :raises ValueError: on ``over_m`` <= 0, a file that is not an MCAP recording, or a
+        recording without perception and references
     """
-    from mcap.exceptions import McapError
     if not over_m > 0.0:
         raise ValueError(f'over_m: must be > 0, got {over_m!r}')
-    try:
-        return _placements(path, over_m)
-    except McapError as error:
-        raise ValueError(f'{path}: not a readable MCAP recording: {error}') from None
-
-
-def _placements(path: Path, over_m: float) -> List[Placement]:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     refs: Dict[str, dict] = {}
     last_t: Dict[str, float] = {}
     out: Dict[Tuple[str, str], Placement] = {}
-    with open(path, 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        topics = None if summary is None else [
-            c.topic for c in summary.channels.values() if _TOPIC.match(c.topic)]
-        for _, channel, _, msg in reader.iter_decoded_messages(topics=topics):
-            if topics is None and not _TOPIC.match(channel.topic):
-                continue
-            robot, kind = _TOPIC.match(channel.topic).groups()
-            try:
-                data = payloads.decode(kind, msg.data)
-            except payloads.PayloadError:
-                continue    # the nodes drop it too
-            if kind == 'reference':
-                refs[robot] = data
-                continue
-            t = float(data['stamp_s'])
-            dt = t - last_t.get(robot, t)
-            last_t[robot] = t
-            ref = refs.get(robot)
-            if ref is None or ref.get('base_offset') is None:
-                continue
-            x, y = data['pose'][0], data['pose'][1]
-            ex, ey = data['ee'][:2]
-            bx, by = ref['base_offset']
-            error = math.hypot(x - ex - bx, y - ey - by)
-            key = (robot, str(ref.get('behaviour', ref['mode'])))
-            p = out.setdefault(key, Placement(*key))
-            p.ticks += 1
-            if error > p.max_m:
-                p.max_m, p.max_at_s = error, t
-            if error > over_m and 0.0 < dt <= MAX_GAP_S:
-                p.over_s += dt
+    for topic, msg in recorded_messages(path, lambda name: _TOPIC.match(name) is not None):
+        robot, kind = _TOPIC.match(topic).groups()
+        try:
+            data = payloads.decode(kind, msg.data)
+        except payloads.PayloadError:
+            continue    # the nodes drop it too
+        if kind == 'reference':
+            refs[robot] = data
+            continue
+        t = float(data['stamp_s'])
+        dt = t - last_t.get(robot, t)
+        last_t[robot] = t
+        ref = refs.get(robot)
+        if ref is None or ref.get('base_offset') is None:
+            continue
+        x, y = data['pose'][0], data['pose'][1]
+        ex, ey = data['ee'][:2]
+        bx, by = ref['base_offset']
+        error = math.hypot(x - ex - bx, y - ey - by)
+        key = (robot, str(ref.get('behaviour', ref['mode'])))
+        p = out.setdefault(key, Placement(*key))
+        p.ticks += 1
+        if error > p.max_m:
+            p.max_m, p.max_at_s = error, t
+        if error > over_m and 0.0 < dt <= MAX_GAP_S:
+            p.over_s += dt
     if not out:
         raise ValueError(f'{path}: no /<robot>/perception with a /<robot>/reference '
                          f'(base_offset) before it')

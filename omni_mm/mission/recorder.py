@@ -1,18 +1,19 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Write a standard ROS 2 MCAP file: CDR messages as received, ``ros2msg`` schemas.
+Write a standard ROS 2 MCAP file: CDR messages as received, ``ros2msg`` schemas; read one back.
 
 The file has the ``ros2`` profile, one ``ros2msg`` schema per message type (the ``.msg`` text
 of the type followed by every type it uses, separated as rosbag2 does) and one ``cdr`` channel
 per topic, so Foxglove, ``ros2 bag`` (with the mcap plugin) and :mod:`mcap_ros2` read it.
 The ROS side (raw subscriptions) lives in :mod:`omni_mm.nodes.mission_monitor`; this module
 only formats, so it needs no ROS import: message definitions are read from the ``share/<pkg>/msg``
-folders of the prefixes it is given.
+folders of the prefixes it is given. :func:`recorded_messages` reads a recording back for the
+tools that study a run (``replay``, ``placement``).
 """
 
 from pathlib import Path
 import re
-from typing import BinaryIO, Dict, List, Optional, Sequence, Tuple
+from typing import Any, BinaryIO, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from mcap.writer import CompressionType, Writer
 
@@ -96,6 +97,29 @@ def message_definition(type_name: str, share_dirs: Sequence[Path]) -> str:
     for dep, text in order:
         parts.append(f'{SEPARATOR}\nMSG: {dep}\n{text.rstrip(chr(10))}')
     return '\n'.join(parts) + '\n'
+
+
+def recorded_messages(path: Path, keep: Callable[[str], bool]) -> Iterator[Tuple[str, Any]]:
+    """
+    Yield ``(topic, message)`` for the recording's topics that ``keep`` accepts, in log order.
+
+    :raises ValueError: the file is not a readable MCAP recording
+    :raises OSError: it cannot be opened
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    try:
+        with open(path, 'rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            topics = None if summary is None else [
+                c.topic for c in summary.channels.values() if keep(c.topic)]
+            for _, channel, _, msg in reader.iter_decoded_messages(topics=topics):
+                if topics is not None or keep(channel.topic):
+                    yield channel.topic, msg
+    except McapError as error:
+        raise ValueError(f'{path}: not a readable MCAP recording: {error}') from None
 
 
 class McapRecorder:

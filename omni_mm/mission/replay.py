@@ -31,6 +31,7 @@ from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, Behaviou
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.io import payloads
+from omni_mm.mission.recorder import recorded_messages
 from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
     to_mapping
@@ -69,56 +70,43 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     :raises ValueError: when the recording holds no ``behaviour_state`` of ``robot`` or is not
         a readable MCAP file
     """
-    from mcap.exceptions import McapError
-    try:
-        return _replay(path, robot, params, start_s, end_s)
-    except McapError as error:
-        raise ValueError(f'{path}: not a readable MCAP recording: {error}') from None
-
-
-def _replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float,
-            end_s: float) -> ReplayResult:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     machine = BehaviourMachine(params, robot)
     team = TeamView(robot)
     topics = [f'/{robot}/perception', f'/{robot}/assignment', f'/{robot}/behaviour_state',
               '/team/echoes', '/team/messages']
     out = ReplayResult()
     percept, assignment, now = None, None, 0.0
-    with open(path, 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, _, msg in reader.iter_decoded_messages(topics=topics):
-            text = msg.data
-            if channel.topic == topics[0]:
-                percept = snapshot_from_payload(payloads.decode('perception', text))
-            elif channel.topic == topics[1]:
-                assignment = Assignment.from_payload(payloads.decode('assignment', text))
-            elif channel.topic == topics[3]:
-                data = payloads.decode('shared_echoes', text)
-                if assignment is not None and \
-                        assignment.from_partner(data['sender'], data['object_id']):
-                    machine.add_shared_echoes(now, data['object_id'], data['points'])
-            elif channel.topic == topics[4]:
-                try:
-                    team.on_message(now, team_messages.decode(text), machine)
-                except payloads.PayloadError:
-                    pass    # the node drops it too (negotiation counts it)
-            else:
-                state = json.loads(text)
-                now = float(state['stamp_s'])
-                if percept is None:
-                    continue
-                machine.m.grasped = bool(state['grasped'])
-                machine.claimed = team.claimed(now)
-                decided = machine.step(now, percept, assignment).state
-                out.ticks += 1
-                if start_s <= now <= end_s:
-                    out.compared += 1
-                    rec = (state['state'], state['reason'])
-                    rep = (decided['state'], decided['reason'])
-                    if rec != rep:
-                        out.differences.append(Difference(now, rec, rep))
+    for topic, msg in recorded_messages(path, set(topics).__contains__):
+        text = msg.data
+        if topic == topics[0]:
+            percept = snapshot_from_payload(payloads.decode('perception', text))
+        elif topic == topics[1]:
+            assignment = Assignment.from_payload(payloads.decode('assignment', text))
+        elif topic == topics[3]:
+            data = payloads.decode('shared_echoes', text)
+            if assignment is not None and \
+                    assignment.from_partner(data['sender'], data['object_id']):
+                machine.add_shared_echoes(now, data['object_id'], data['points'])
+        elif topic == topics[4]:
+            try:
+                team.on_message(now, team_messages.decode(text), machine)
+            except payloads.PayloadError:
+                pass    # the node drops it too (negotiation counts it)
+        else:
+            state = json.loads(text)
+            now = float(state['stamp_s'])
+            if percept is None:
+                continue
+            machine.m.grasped = bool(state['grasped'])
+            machine.claimed = team.claimed(now)
+            decided = machine.step(now, percept, assignment).state
+            out.ticks += 1
+            if start_s <= now <= end_s:
+                out.compared += 1
+                rec = (state['state'], state['reason'])
+                rep = (decided['state'], decided['reason'])
+                if rec != rep:
+                    out.differences.append(Difference(now, rec, rep))
     if out.ticks == 0:
         raise ValueError(f'{path}: no /{robot}/behaviour_state (with perception before it)')
     return out
