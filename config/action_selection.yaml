@@ -79,4 +79,5 @@
     dock_shift_max_m: 0.5       # the team does not fit around the goal: the object docks at most this far off it, m (0: never; a scenario caps it at 0.8 x its tolerance)
     dock_push_guard: true       # ... and pushes it back along its axis only as far as the far end's carrier has room
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m
+    lead_out_turn_deg: 45.0     # turned by up to this (15 deg steps) to stay in free space, deg
     share_way_m: 0.0            # a holding leader hands this much of its way to the new leader, m (0: off)

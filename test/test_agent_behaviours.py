@@ -939,6 +939,30 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
+@pytest.mark.parametrize('turn_deg, expected', [
+    (45.0, (3.0 - 1.5 * math.sqrt(2.0), 1.0 + 1.5 * math.sqrt(2.0))),
+    (0.0, (0.6, 1.0))])
+def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expected):
+    # the new leader 3 m from the area's left edge, its partner to the east: 3 m straight out
+    # is x = 0, outside the area margin (map_inflate_m 0.55), where the team used to stall
+    # against the wall with the old leader still in what blocked it (leader_blocked seeds 10,
+    # 14, 23). The smallest turn whose way stays free for 3 m: 45 degrees, away from the
+    # bottom edge (y = 1 is 0.45 m inside the margin: turned toward it the way leaves the
+    # area at once); not turned, the way as far as it is free (0.2 m samples: x = 0.6)
+    m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    assert m.state == 'carry' and 'away from the partners' in m.m.reason
+    assert m.m.lead_out == pytest.approx(expected)
+    assert out.reference.xd_d[0] < -0.05
+    assert m._place_free(np.array(m.m.lead_out), m._blocked())
+    with pytest.raises(ConfigError, match='lead_out_turn_deg'):
+        ActionSelectionParams(lead_out_turn_deg=120.0)
+
+
 def test_the_state_tells_the_point_the_platform_heads_for():
     # the lead-out point, then the swing point; a holding leader aims where it stands; a
     # machine without data aims nowhere

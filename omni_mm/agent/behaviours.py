@@ -285,6 +285,12 @@ class ActionSelectionParams:
                               'blocked the old leader), then plans to the goal; not when '
                               'the object is already this close to the goal', unit='m',
                               low=0.0, dynamic=True)
+    lead_out_turn_deg: float = param(45.0, 'where the way straight out leaves free space (the '
+                                     'area margin map_inflate_m, remembered echoes) before '
+                                     'lead_out_m, the lead-out turns by up to this much (15 '
+                                     'degree steps) to a way that stays free, or goes the '
+                                     'longest free way (0: straight out, as far as it is free)',
+                                     unit='deg', low=0.0, high=90.0, dynamic=True)
     share_way_m: float = param(0.0, 'a leader holding because its way goes back through its '
                                'partners hands this much of that way to the partner taking '
                                'the lead, which pulls it along that way where its own echo '
@@ -1677,7 +1683,7 @@ class BehaviourMachine:
                                                 speed * self._speed_ratio(percept), mode,
                                                 base_target)
                 if m.lead_out_pending and back is not None:
-                    out = pos - p.lead_out_m * back
+                    out = self._lead_out_point(pos, back)
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
                     m.lead_out_progress.reset(t)
                     note = f' ({refused})' if refused else ''
@@ -1770,6 +1776,43 @@ class BehaviourMachine:
             ee_target = base_target + self._offset_world(heading)
             return self._track(t, percept, ee_target, speed, mode, base_target)
         return self._track(t, percept, ee_target, speed, mode, None)
+
+    def _lead_out_point(self, pos: np.ndarray, back: np.ndarray) -> np.ndarray:
+        """
+        Return where a new leader leads the team out to: ``lead_out_m`` away from the partners.
+
+        Straight away from them (``-back``) while that way stays in free space (inside the
+        area margin ``map_inflate_m``, off the remembered echoes, sampled every
+        ``map_resolution_m``; a start inside the margin is left first); else the smallest
+        turn (15 degree steps, up to ``lead_out_turn_deg`` either side) whose way stays free
+        for ``lead_out_m``; else the longest free way of those, to where it stops being free
+        (ties to the smaller turn). The old leader comes out of what blocked it only as far
+        as the team is led: the point straight out lay outside the area margin (in two
+        beyond the world's edge) in the three leader_blocked failures of sessions 18-19
+        (seeds 10, 14, 23), the lead-out stalled against the wall after 1.4-2 m, and the old leader, still in the pen's mouth, was
+        swung into the pen's wall as the new one led round it (or, in a corner, pushed
+        into the walls). Falls back to the point straight out when no way is free at all.
+        """
+        p = self.params
+        away = -np.asarray(back, dtype=float)
+        straight = pos + p.lead_out_m * away
+        step = p.map_resolution_m
+        count = max(1, int(math.ceil(p.lead_out_m / step)))
+        lengths = np.minimum(np.arange(1, count + 1) * step, p.lead_out_m)
+        turns = _turns(away)[:1 + 2 * int(p.lead_out_turn_deg // 15.0 + 1e-9)]
+        free = self._places_free(pos + lengths[None, :, None] * turns[:, None, :],
+                                 self._blocked())
+        best, best_length = None, 0.0
+        for k, row in enumerate(free):
+            start = int(np.argmax(row)) if row.any() else len(row)
+            stop = start + (int(np.argmin(row[start:])) if not row[start:].all()
+                            else len(row) - start)
+            length = float(lengths[stop - 1]) if stop > start else 0.0
+            if length >= p.lead_out_m - 1e-9:
+                return pos + p.lead_out_m * turns[k]
+            if length > best_length + 1e-9:
+                best, best_length = k, length
+        return straight if best is None else pos + best_length * turns[best]
 
     def _swing(self, t: float, percept: PerceptionSnapshot, way: np.ndarray,
                back: np.ndarray) -> Optional[np.ndarray]:
