@@ -50,6 +50,7 @@ control:
       deadband_n: 0.5
       max_offset_m: 50.0
       max_speed_mps: 0.5          # platform speed bound while complying, m/s
+      obstacle_force: reference   # reference | admittance: where a follower's obstacle force acts
     force_guard:                  # carrying leader: slow down as the internal force rises
       enabled: true
       start_n: 20.0               # slow-down starts, N

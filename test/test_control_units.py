@@ -1,6 +1,7 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """Unit tests of the control laws: configuration, filter, forces, fuzzy, identification, IK."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -466,6 +467,43 @@ def test_a_complying_follower_moves_its_platform_within_the_comply_speed_bound(m
     assert params.comply.max_speed_mps < params.limits.max_platform_speed_m_s
     with pytest.raises(ConfigError, match='comply.max_speed_mps'):
         ComplyParams(max_speed_mps=0.0)
+
+
+@pytest.mark.parametrize('where', ['reference', 'admittance'])
+def test_a_complying_follower_pushed_toward_a_wall_pushes_back_only_through_its_admittance(
+        model, params, where):
+    # the object pushes a follower's end 0.4 m toward a wall 0.9 m from its platform centre
+    # (a kinematic leader, a stiff grasp), then holds: the ring's force on the follower grows
+    # to about 80 N. Bending the reference (the default), that force is cancelled by the
+    # admittance, which integrates the wrist force to zero: nothing of the wall reaches the
+    # object. In the admittance the follower holds its end against the push with it.
+    p = dataclasses.replace(params, comply=dataclasses.replace(params.comply,
+                                                               obstacle_force=where))
+    ring = Ring()
+    wall = Circle(100.9, 0.0, 100.0)            # x = 0.9, locally a straight wall
+    ctl = WholeBodyController(model, p)
+    q = np.array([0.0, 0.0, math.pi, -0.6, 1.2])   # facing away from the wall
+    ctl.reset(q)
+    grasp = model.end_effector(q)[:2].copy()
+    ref = Reference(grasp.copy(), np.zeros(2), np.zeros(2), math.pi, q[:2] - grasp)
+    qd = np.zeros(5)
+    for k in range(300):
+        if k < 80:
+            grasp = grasp + np.array([0.1 * 0.05, 0.0])
+        f_wrist = 1500.0 * (grasp - model.end_effector(q)[:2])
+        obs = obstacle_force(ring_ranges(q[:3], [wall], ring), ring.bearings, q[2],
+                             p.obstacle)
+        out = ctl.step(k * 0.05, q, qd, ref, obs.force_world, 0.05, 'comply',
+                       f_wrist=f_wrist, closest_range=obs.closest_m)
+        qd = out.qd_cmd
+        q = q + qd * 0.05
+    assert obs.force_world[0] < -60.0                 # pressed toward the wall
+    if where == 'reference':
+        assert abs(f_wrist[0]) < 2.0                  # the object feels none of it
+    else:
+        assert f_wrist[0] == pytest.approx(-obs.force_world[0], rel=0.05)
+    with pytest.raises(ConfigError, match='comply.obstacle_force'):
+        ComplyParams(obstacle_force='wrist')
 
 
 def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, params):

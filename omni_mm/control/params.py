@@ -167,6 +167,14 @@ class ComplyParams:
     max_speed_mps: float = param(0.5, 'largest platform speed of a complying follower: the '
                                  'command is scaled into it as into the robot limits',
                                  unit='m/s', low=0.0, high=100.0, low_open=True)
+    obstacle_force: str = param('reference', "where a complying follower's obstacle force "
+                                "acts: 'reference' (the impedance filter bends the reference, "
+                                "as for any robot; the admittance, integrating the wrist "
+                                "force, cancels that in steady state) or 'admittance' (with "
+                                'the wrist force: the follower pushes its end of the object '
+                                'away from the echoes and the team feels it; the impedance '
+                                'filter keeps only the echo damper)',
+                                choices=('reference', 'admittance'))
 
     def __post_init__(self):
         """Validate every field."""

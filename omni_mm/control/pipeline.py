@@ -206,6 +206,16 @@ class WholeBodyController:
                 raise ValueError(f'f_wrist: expected a finite (2,) force, got {f_wrist!r}')
             if math.hypot(fw[0], fw[1]) < self.params.comply.deadband_n:
                 fw = np.zeros(2)
+            if self.params.comply.obstacle_force == 'admittance':
+                # the admittance integrates its force: fed the wrist force alone it yields to
+                # the object until that force is zero, and an obstacle force bending the
+                # reference is cancelled (a follower pushed toward a wall stood 0.2 m from it
+                # under 88 N of obstacle force, its wrist force 0 N: the leader never felt
+                # the wall). With the obstacle force in it, the follower holds its end off
+                # the echoes against the pull, and the leader's wrist force (its guard) and
+                # the internal force show it
+                fw = fw + f_obs
+                f_obs = np.zeros(2)
             comply = self.comply_filter.step(fw, dt)
         damper = None if echo_damping is None else np.asarray(echo_damping, dtype=float)
         if damper is not None and (damper.shape != (2, 2) or not np.all(np.isfinite(damper))):
