@@ -169,7 +169,7 @@ class ComplyParams:
                                  unit='m/s', low=0.0, high=100.0, low_open=True)
     obstacle_force: str = param('reference', "where a complying follower's obstacle force "
                                 "acts: 'reference' (the impedance filter bends the reference, "
-                                "as for any robot; the admittance, integrating the wrist "
+                                'as for any robot; the admittance, integrating the wrist '
                                 "force, cancels that in steady state) or 'admittance' (with "
                                 'the wrist force: the follower pushes its end of the object '
                                 'away from the echoes and the team feels it; the impedance '
