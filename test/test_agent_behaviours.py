@@ -788,22 +788,28 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     # the leader is on the swing's arc. Once the lead has changed hands the leader plans
     # again with its team (the object to the far carrier) as echoes, and leads away from
     # the partner (-x) round the wall; before any switch it holds as before (the role switch)
-    def lead(took_over, partners=('robot2',), **params):
+    def lead(took_over, partners=('robot2',), led_out=False, **params):
         m = _below(share_echoes_plan=False, **params)
         m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
         m.m.echo_map.add(0.9, [(x, 2.4) for x in np.arange(2.7, 3.41, 0.1)])
         return m, _leading(m, goal=(9.0, 5.0), took_over=took_over, steps=6,
-                           partners=partners)[-1]
+                           partners=partners, led_out=led_out)[-1]
 
     m, out = lead(True)
     assert m.m.around_team and out.state['progress_ok'] is True
     assert out.state['reason'] == 'leading to the goal (planned around the team)'
     assert out.reference.xd_d[0] < -0.05                 # away from the partner, not into it
     assert all(abs(y - 1.0) > 0.6 or x < 3.0 for x, y in m.m.keeper.path[1:])   # off the team
+    # nor in the lead that began with its lead-out: the old leader, still at the pen's
+    # mouth, was pushed back into the pen as the new leader went round it (leader_blocked
+    # seeds 2 and 4, session 19); it holds and the lead goes back to the old leader
     for m, out in (lead(False), lead(True, team_keep_off_m=0.0),
-                   lead(True, partners=('robot2', 'robot3'))):    # (a pair only)
+                   lead(True, partners=('robot2', 'robot3')),    # (a pair only)
+                   lead(True, led_out=True)):
         assert not m.m.around_team and out.state['progress_ok'] is False
         assert 'back through the partners' in out.state['reason']
+    m, out = lead(True, led_out=True, around_team_after_lead_out=True)
+    assert m.m.around_team and out.state['progress_ok'] is True
     # a new state (the role handed over, a release) forgets it
     m, _ = lead(True)
     m._go(2.0, 'comply', 'role switched to follower')
@@ -930,10 +936,11 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     assert m.state == 'carry' and m.m.lead_out == pytest.approx((1.0, 1.0))
     assert out.reference.xd_d[0] < -0.05 and 'away from the partners' in m.m.reason
+    assert m.m.led_out
     # the lead coming back to it later in the same transport: no second lead-out
     m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[view]),
            dataclasses.replace(leader, role='follower'))
-    assert m.state == 'comply'
+    assert m.state == 'comply' and not m.m.led_out
     m.step(1.3, snap(t=1.3, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     m.step(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     assert m.state == 'carry' and m.m.lead_out is None

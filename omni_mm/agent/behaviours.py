@@ -246,6 +246,10 @@ class ActionSelectionParams:
                                    '(inflated like any) in its plans for the rest of its lead '
                                    '(a pair of carriers; 0: never, it holds)', unit='m',
                                    low=0.0, dynamic=True)
+    around_team_after_lead_out: bool = param(False, 'the new leader that led the team out '
+                                             'plans around its team too in that lead (off: it '
+                                             'holds, and the lead goes back to the old leader)',
+                                             dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
@@ -450,6 +454,7 @@ class _Memory:
     lead_out_pending: bool = False
     lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
+    led_out: bool = False           # this lead began with a lead-out (this robot led out)
     way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
     aim: Optional[Tuple[float, float]] = None   # this tick's platform goal (None: none)
     shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
@@ -870,6 +875,8 @@ class BehaviourMachine:
         m.carry_stalled = m.carry_backward = m.swinging = m.straddling = False
         m.around_team = False
         m.lead_out, m.lead_out_pending = None, False
+        if state != 'carry':
+            m.led_out = False
         m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
             m.approach_final, m.approach_via, m.approach_side = False, None, None
@@ -1685,6 +1692,7 @@ class BehaviourMachine:
                 if m.lead_out_pending and back is not None:
                     out = self._lead_out_point(pos, back)
                     m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
+                    m.led_out = True
                     m.lead_out_progress.reset(t)
                     note = f' ({refused})' if refused else ''
                     m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
@@ -1905,10 +1913,16 @@ class BehaviourMachine:
         old path is dropped). Before the first change of leader, and straight back, it holds
         as before: that is the way out through the partner, which a blocked leader hands over
         (the role switch; the leader closed in by the pen planned out of its mouth at an
-        angle, and planning around the team sent it into the pen's walls). For a pair of
-        carriers only (the caller). True when it starts.
+        angle, and planning around the team sent it into the pen's walls). Nor in the lead
+        that began with this robot's lead-out (unless ``around_team_after_lead_out``): out
+        of the corner the lead-out ended in, the new leader went round the team and pushed
+        the old leader, still at the pen's mouth, back into the pen's side wall
+        (leader_blocked seeds 2 and 4, session 19); holding, it hands the lead back. For a
+        pair of carriers only (the caller). True when it starts.
         """
         m, p = self.m, self.params
+        if m.led_out and not p.around_team_after_lead_out:
+            return False
         if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
                 not m.took_over or m.keeper is None or not p.plan_paths or \
                 float(np.linalg.norm(way)) < 1e-6 or float(_unit(way) @ back) >= p.swing_cos:
