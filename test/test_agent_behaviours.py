@@ -946,6 +946,29 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
+@pytest.mark.parametrize('hand_back', [False, True])
+def test_a_new_leader_may_hand_the_lead_back_once_it_has_led_the_team_out(hand_back):
+    # the lead-out toward (1, 1) reached: by default the new leader leads on to the goal;
+    # with hand_back_after_lead_out it holds and reports blocked (the lead goes back)
+    m = machine(carry_plan=False, lead_out_m=2.0, hand_back_after_lead_out=hand_back)
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=(9.0, 9.0), grasp_point=(3.6, 1.0))
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    assert m.m.lead_out == pytest.approx((1.0, 1.0))
+    out = m.step(1.2, snap(t=1.2, pose=(1.1, 1.0, 0.0), ee=(1.1 + REACH, 1.0),
+                           objects=[HELD_BAR]), leader)
+    assert m.state == 'carry' and m.m.lead_out is None
+    if hand_back:
+        assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
+        assert 'the lead goes back' in out.state['reason']
+        m._go(1.3, 'comply', 'role switched to follower')
+        assert not m.m.handing_back
+    else:
+        assert 'the lead goes back' not in out.state['reason']
+
+
 @pytest.mark.parametrize('turn_deg, expected', [
     (45.0, (3.0 - 1.5 * math.sqrt(2.0), 1.0 + 1.5 * math.sqrt(2.0))),
     (0.0, (0.6, 1.0))])

@@ -246,6 +246,10 @@ class ActionSelectionParams:
                                    '(inflated like any) in its plans for the rest of its lead '
                                    '(a pair of carriers; 0: never, it holds)', unit='m',
                                    low=0.0, dynamic=True)
+    hand_back_after_lead_out: bool = param(False, 'the new leader hands the lead back once '
+                                           'its lead-out ends (holds, reports blocked): the '
+                                           'old leader, now out of what blocked it, leads on '
+                                           '(an experiment, docs/team.md)', dynamic=True)
     around_team_after_lead_out: bool = param(False, 'the new leader that led the team out '
                                              'plans around its team too in that lead (off: it '
                                              'holds, and the lead goes back to the old leader)',
@@ -455,6 +459,7 @@ class _Memory:
     lead_out_progress: _Progress = field(default_factory=_Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
     led_out: bool = False           # this lead began with a lead-out (this robot led out)
+    handing_back: bool = False      # ... which ended: it holds for the lead to go back
     way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
     aim: Optional[Tuple[float, float]] = None   # this tick's platform goal (None: none)
     shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
@@ -877,6 +882,7 @@ class BehaviourMachine:
         m.lead_out, m.lead_out_pending = None, False
         if state != 'carry':
             m.led_out = False
+        m.handing_back = False
         m.way_out, m.shared_pending, m.shared_way = (), (), None
         if state == 'approach':
             m.approach_final, m.approach_via, m.approach_side = False, None, None
@@ -1702,18 +1708,25 @@ class BehaviourMachine:
                     m.lead_out_progress.update(t, left, p.min_progress_m)
                     if left <= p.standoff_reached_m:
                         m.lead_out = None
+                        m.handing_back = p.hand_back_after_lead_out
                     elif m.lead_out_progress.stalled(t, p.progress_window_s):
                         # the way out is blocked (a wall, the world's edge: the point 3 m out
                         # may lie beyond it): the lead-out ends and the leader plans to the
                         # goal. Before, nothing ended it and no blocked was reported: the team
                         # stood for the rest of the run (leader_blocked, 5 seeds of 18)
                         m.lead_out = None
+                        m.handing_back = p.hand_back_after_lead_out
                         m.reason = 'the way out is blocked: leading to the goal'
                 if m.lead_out is not None:
                     goal = self._via(t, pos, np.array(m.lead_out)) if p.carry_plan \
                         else np.array(m.lead_out)
                     return self._track_base(t, percept, goal, speed * self._speed_ratio(percept),
                                             mode, base_target)
+                if m.handing_back:
+                    m.carry_stalled = True
+                    m.reason = 'led the team out: the lead goes back to the partner'
+                    m.base_ref = pos.copy()
+                    return self._track_base(t, percept, pos, 0.0, mode, base_target)
                 # close to the goal the way is the short straight steer (a grid path's first
                 # step, 45-degree quantised, read as going back through the partners)
                 docking = to_goal_m <= p.dock_radius_m
