@@ -127,3 +127,59 @@ def test_spin_for_runs_every_ready_callback_of_its_slice(ros_context, monkeypatc
         executor.shutdown()
         assert got == [str(i) for i in range(20)], (choice, got)
     node.destroy_node()
+
+
+#: a subscription flooded faster than its callback keeps up (from a thread of the same process:
+#: the queue never empties); the child prints the longest of 20 slices of 0.05 s
+FLOOD = """
+import sys, threading, time
+import rclpy
+from std_msgs.msg import String
+from omni_mm.nodes.runner import make_executor, spin_for
+
+rclpy.init()
+node = rclpy.create_node('flood_check')
+pub = node.create_publisher(String, 'flood_check', 100)
+
+def slow(msg):
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.002:    # 2 ms: 500 messages/s at most
+        pass
+
+node.create_subscription(String, 'flood_check', slow, 100)
+stop = []
+
+def flood():
+    while not stop:
+        for _ in range(10):
+            pub.publish(String(data='x'))
+        time.sleep(0.01)                      # about 1000 messages/s
+
+threading.Thread(target=flood, daemon=True).start()
+executor = make_executor()
+executor.add_node(node)
+time.sleep(0.3)
+longest = 0.0
+for _ in range(20):
+    t0 = time.monotonic()
+    spin_for(executor, 0.05)
+    longest = max(longest, time.monotonic() - t0)
+stop.append(1)
+print(f'longest {longest:.3f}', flush=True)
+"""
+
+
+@pytest.mark.parametrize('executor', runner.EXECUTORS)
+def test_spin_for_returns_while_callbacks_keep_coming(ros_env, executor):
+    # the mission checks its verdict (success, time limit) between slices: with the events
+    # executor a slice spun by spin_until_future_complete never returned while a
+    # subscription's queue stayed full (this child hung to its time-out), and under load the
+    # verdict came hundreds of simulated seconds late. A slice now ends after the callbacks
+    # of at most one ready event (here a queue of 100, 0.2 s)
+    env = dict(ros_env, OMNI_MM_EXECUTOR=executor)
+    proc = subprocess.Popen([sys.executable, '-c', FLOOD], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    code, out, err = _finish(proc, timeout_s=60.0)
+    assert code == 0, err
+    longest = float(out.split()[-1])
+    assert longest < 5.0, out

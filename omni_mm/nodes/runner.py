@@ -20,6 +20,7 @@ do both.
 import os
 import signal
 import sys
+import time
 from typing import Callable, List, Optional, Sequence, Tuple, Type
 
 from omni_mm.params import ConfigError
@@ -27,7 +28,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.task import Future
 
 #: the environment variable that chooses the executor: ``events`` (default) or ``single``
 EXECUTOR_ENV = 'OMNI_MM_EXECUTOR'
@@ -54,9 +54,23 @@ def make_executor(context=None):
 
 
 def spin_for(executor, seconds: float) -> None:
-    """Run every callback that becomes ready within ``seconds`` of wall time, then return."""
-    # spin_once runs one callback; a never-done future makes this spin for the whole slice
-    executor.spin_until_future_complete(Future(), timeout_sec=max(0.0, seconds))
+    """
+    Run the callbacks that become ready within ``seconds`` of wall time, then return.
+
+    One callback at a time, the clock read after each: the caller's checks run every slice
+    however many callbacks wait. (``spin_until_future_complete`` with a never-done future and
+    a timeout, used before, returns on time from rclpy's ``SingleThreadedExecutor`` but not
+    from its ``EventsExecutor``, which first runs every queued event: 3000 queued messages of a
+    2 ms callback held a 0.05 s slice for 8.5 s. Under load the mission's verdict then came
+    hundreds of simulated seconds after the delivery or the time limit, the robots still
+    moving and counted.)
+    """
+    end = time.monotonic() + max(0.0, seconds)
+    while True:
+        left = end - time.monotonic()
+        if left <= 0.0:
+            return
+        executor.spin_once(timeout_sec=left)
 
 
 def spin_until_shutdown(executor, context=None) -> None:
