@@ -57,8 +57,10 @@ def spin_for(executor, seconds: float) -> None:
     """
     Run the callbacks that become ready within ``seconds`` of wall time, then return.
 
-    One callback at a time, the clock read after each: the caller's checks run every slice
-    however many callbacks wait. (``spin_until_future_complete`` with a never-done future and
+    One ``spin_once`` at a time, the clock read after each (one callback; for the events
+    executor one ready event, which runs the messages queued on a subscription, at most its
+    queue depth): the caller's checks run every slice however many callbacks keep coming.
+    (``spin_until_future_complete`` with a never-done future and
     a timeout, used before, returns on time from rclpy's ``SingleThreadedExecutor`` but not
     from its ``EventsExecutor``, which first runs every queued event: 3000 queued messages of a
     2 ms callback held a 0.05 s slice for 8.5 s. Under load the mission's verdict then came
