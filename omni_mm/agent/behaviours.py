@@ -1810,7 +1810,7 @@ class BehaviourMachine:
         (ties to the smaller turn). The old leader comes out of what blocked it only as far
         as the team is led: the point straight out lay outside the area margin (in two
         beyond the world's edge) in the three leader_blocked failures of sessions 18-19
-        (seeds 10, 14, 23), the lead-out stalled against the wall after 1.9-2.4 m, and the old
+        (seeds 10, 14, 23), the lead-out stalled against the wall after 1.9-2.5 m, and the old
         leader, still in the pen's mouth, was swung into the pen's wall as the new one led
         round it (or, in a corner, pushed into the walls). Falls back to the point straight
         out when no way is free at all.
