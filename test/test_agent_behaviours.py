@@ -713,6 +713,19 @@ def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0), partners=('robot2',
             for k in range(steps)]
 
 
+def _taking_the_lead(m, goal):
+    """Make ``m`` bar1's follower at (3, 1), then its leader toward ``goal``, for two ticks.
+
+    Returns the second tick's output and the assignment (a first change of leader: the
+    lead-out point is set on the second tick).
+    """
+    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
+       object_centre=(4.4, 1.0), grasped=True)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_point=(3.6, 1.0))
+    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    return m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader), leader
+
+
 def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_end():
     # the goal 34 degrees off the way back through the partner (cosine 0.83): the leader moves
     # across the object's axis toward the way's side (+y), turning the object about its far
@@ -928,12 +941,8 @@ def test_echo_cells_grown_by_one_cell_close_a_diagonal_wall():
 
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
     m = machine(carry_plan=False, lead_out_m=2.0)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
+    out, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     view = HELD_BAR
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
-    out = m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
-    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
     assert m.state == 'carry' and m.m.lead_out == pytest.approx((1.0, 1.0))
     assert out.reference.xd_d[0] < -0.05 and 'away from the partners' in m.m.reason
     assert m.m.led_out
@@ -951,11 +960,7 @@ def test_a_new_leader_may_hand_the_lead_back_once_it_has_led_the_team_out(hand_b
     # the lead-out toward (1, 1) reached: by default the new leader leads on to the goal;
     # with hand_back_after_lead_out it holds and reports blocked (the lead goes back)
     m = machine(carry_plan=False, lead_out_m=2.0, hand_back_after_lead_out=hand_back)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 9.0), grasp_point=(3.6, 1.0))
-    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
-    m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    _, leader = _taking_the_lead(m, goal=(9.0, 9.0))
     assert m.m.lead_out == pytest.approx((1.0, 1.0))
     out = m.step(1.2, snap(t=1.2, pose=(1.1, 1.0, 0.0), ee=(1.1 + REACH, 1.0),
                            objects=[HELD_BAR]), leader)
@@ -980,11 +985,7 @@ def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expec
     # bottom edge (y = 1 is 0.45 m inside the margin: turned toward it the way leaves the
     # area at once); not turned, the way as far as it is free (0.2 m samples: x = 0.6)
     m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
-    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
-    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    out, _ = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.state == 'carry' and 'away from the partners' in m.m.reason
     assert m.m.lead_out == pytest.approx(expected)
     assert out.reference.xd_d[0] < -0.05
@@ -997,11 +998,7 @@ def test_the_state_tells_the_point_the_platform_heads_for():
     # the lead-out point, then the swing point; a holding leader aims where it stands; a
     # machine without data aims nowhere
     m = machine(carry_plan=False, lead_out_m=2.0)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
-    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
-    out = m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    out, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert out.state['aim'] == pytest.approx([1.0, 1.0])
     payloads.encode('behaviour_state', out.state)   # valid against its schema
     m.m.lead_out = None
@@ -1141,11 +1138,7 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
     # ends the lead-out after progress_window_s and leads to the goal; moving out it keeps it
     # (no swing: the goal lies 34 degrees off the way back)
     m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0))
-    m.step(1.0, snap(t=1.0, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
-    m.step(1.1, snap(t=1.1, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
+    _, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.m.lead_out == pytest.approx((1.0, 1.0))
     window = m.params.progress_window_s
     reasons = []
@@ -1344,13 +1337,7 @@ def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_bloc
 def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
     # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
     m = machine(carry_plan=False, lead_out_m=3.0)
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    view = HELD_BAR
-    leader = dataclasses.replace(LEADER, goal=(4.4, 3.0), grasp_point=(3.6, 1.0))
-    for k in range(2):
-        m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0), objects=[view]),
-               leader)
+    _taking_the_lead(m, goal=(4.4, 3.0))
     assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending
 
 
