@@ -714,7 +714,8 @@ def _leading(m, goal, t0=1.0, steps=4, pose=(3.0, 1.0, 0.0), partners=('robot2',
 
 
 def _taking_the_lead(m, goal):
-    """Make ``m`` bar1's follower at (3, 1), then its leader toward ``goal``, for two ticks.
+    """
+    Make ``m`` bar1's follower at (3, 1), then its leader toward ``goal``, for two ticks.
 
     Returns the second tick's output and the assignment (a first change of leader: the
     lead-out point is set on the second tick).
