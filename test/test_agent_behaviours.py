@@ -1133,12 +1133,14 @@ def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_take
     assert m.m.shared_way is None and 'does not start away from this robot' in m.m.reason
 
 
-@pytest.mark.parametrize('moving', [False, True])
-def test_a_lead_out_that_makes_no_progress_ends(moving):
+@pytest.mark.parametrize('moving, hand_back', [(False, False), (False, True), (True, True)])
+def test_a_lead_out_that_makes_no_progress_ends(moving, hand_back):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
-    # ends the lead-out after progress_window_s and leads to the goal; moving out it keeps it
-    # (no swing: the goal lies 34 degrees off the way back)
-    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
+    # ends the lead-out after progress_window_s and hands the lead back (the default) or
+    # leads to the goal; moving out it keeps it (no swing: the goal lies 34 degrees off the
+    # way back)
+    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7,
+                hand_back_after_lead_out=hand_back)
     _, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.m.lead_out == pytest.approx((1.0, 1.0))
     window = m.params.progress_window_s
@@ -1152,10 +1154,12 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
     if moving:
         assert m.m.lead_out is not None and out.reference.xd_d[0] < 0.0
         return
-    # then it goes for the goal, which lies behind it through its partner: it holds (and the
-    # partner will lead), where it used to press toward the point out for the rest of the run
+    # then it hands the lead back, or goes for the goal, which lies behind it through its
+    # partner: it holds either way (and the partner will lead), where it used to press
+    # toward the point out for the rest of the run
     assert m.m.lead_out is None and 'away from the partners' in reasons[0]
-    assert 'back through the partners' in reasons[-1]
+    assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
+    assert ('the lead goes back' if hand_back else 'back through the partners') in reasons[-1]
 
 
 @pytest.mark.parametrize('goal, fits', [((6.0, 8.0), True), ((1.0, 8.0), False)])

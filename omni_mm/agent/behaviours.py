@@ -246,10 +246,11 @@ class ActionSelectionParams:
                                    '(inflated like any) in its plans for the rest of its lead '
                                    '(a pair of carriers; 0: never, it holds)', unit='m',
                                    low=0.0, dynamic=True)
-    hand_back_after_lead_out: bool = param(False, 'the new leader hands the lead back once '
+    hand_back_after_lead_out: bool = param(True, 'the new leader hands the lead back once '
                                            'its lead-out ends (holds, reports blocked): the '
                                            'old leader, now out of what blocked it, leads on '
-                                           '(an experiment, docs/team.md)', dynamic=True)
+                                           '(off: the new leader leads on to the goal; '
+                                           'docs/team.md)', dynamic=True)
     around_team_after_lead_out: bool = param(False, 'the new leader that led the team out '
                                              'plans around its team too in that lead (off: it '
                                              'holds, and the lead goes back to the old leader)',
