@@ -28,7 +28,9 @@ time-out, killed), ``no_report``,
 mission's outcomes), and for ``time_limit`` the least advanced object: ``not_found`` (nobody saw
 it), ``not_negotiated`` (seen, no team formed), ``not_delivered`` (a team formed, the transport
 did not finish); a ``+watchdog`` suffix when the e-stop tripped during the run, ``+force`` when an
-object's internal force exceeded ``--force-bound``.
+object's internal force exceeded ``--force-bound``. In a family whose scenario forces a role
+switch (:data:`SWITCH_FORCED`) the clean runs without one are listed apart (``no_switch`` in
+the summary): they delivered, but did not measure the switch.
 
 Run (the target is >= 95 % success, >= 20 seeds per family)::
 
@@ -63,6 +65,11 @@ ROBOT_JITTER_M = 1.0
 OBJECT_JITTER_M = 1.0
 OBJECT_YAW_JITTER_RAD = 0.6
 GOAL_JITTER_M = 0.5
+#: families whose scenario forces a role switch: a clean run without one is listed apart
+#: (``no_switch``), since it did not measure what the family is for. In leader_blocked a
+#: pen wall waits while a robot or the bar stands where it goes (docs/simulator.md); placed
+#: late, it may not close the leader in (session 20: 2 layouts of 20)
+SWITCH_FORCED = ('leader_blocked',)
 MAX_DRAWS = 50
 #: the end-to-end tests' simulator settings (coarser control step, as fast as possible)
 E2E_SIM_PARAMS = ('step_s:=0.05', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
@@ -240,6 +247,10 @@ def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
                                                   'forces_n': [], 'switches': [],
                                                   'failures': {}})
         fam['runs'] += 1
+        if row['family'] in SWITCH_FORCED:
+            fam.setdefault('no_switch', [])
+            if row['class'] == 'success' and row.get('role_switches') == 0:
+                fam['no_switch'].append(row['seed'])
         if row.get('max_internal_force_n') is not None:
             fam['forces_n'].append(row['max_internal_force_n'])
         if row.get('role_switches') is not None:
@@ -366,7 +377,9 @@ def main(argv=None) -> int:
         switched = f'{sw["median"]:g}/{sw["max"]}' if sw else '-'
         print(f'{family:28s} {fam["success"]:3d}/{fam["runs"]:<3d}  '
               f'{(t["median"] if t else float("nan")):10.1f} {force:>13s} {switched:>9s}  '
-              + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items())))
+              + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items()))
+              + (f'{"; " if fam["failures"] else ""}clean without a role switch: seeds '
+                 f'{fam["no_switch"]}' if fam.get('no_switch') else ''))
         ok = ok and fam['success_rate'] >= opts.target
     print(f'\nsummary: {out / "summary.json"}')
     return 0 if ok else 1

@@ -84,6 +84,11 @@ def test_summary_counts_success_and_lists_failing_seeds():
     assert fam['role_switches'] == {'median': 3, 'max': 9}   # every run with a report
     assert bench.summarise(rows[2:3])['f']['max_internal_force_n'] is None
     assert bench.summarise(rows[2:3])['f']['role_switches'] is None
+    assert 'no_switch' not in fam
+    # where the scenario forces a switch, the clean runs without one are listed apart
+    forced = bench.summarise([dict(r, family='leader_blocked') for r in rows])
+    assert forced['leader_blocked']['no_switch'] == [1]
+    assert forced['leader_blocked']['success'] == 2
 
 
 def test_a_runs_role_switches_come_from_its_objects_or_else_its_message_counts():
