@@ -72,7 +72,7 @@
     swing_straight: true        # ... after a change of leader with shared echoes planned over (share_echoes_s > 0, share_echoes_plan), a way straight back swings too (to the free side)
     team_keep_off_m: 0.3        # ... found no room to swing: plans around its own team (this close to the object taken as echoes), m (0: holds)
     hand_back_after_lead_out: true      # the new leader hands the lead back once its lead-out ends (false: it leads on)
-    around_team_after_lead_out: false   # the new leader plans around its team in the lead it led out in too
+    around_team_after_lead_out: false   # the new leader plans around its team in the lead it led out in too (with the hand-back on, it hands back first)
     swing_check_m: 1.5          # ... where this much of its arc is free, m
     straddle_check_m: 1.0       # a leader whose next this much of way drags the object across an echo pulls straight out first, m (0: off)
     straddle_half_width_m: 0.3  # ... checked over a band this wide each side (the partner platform), m

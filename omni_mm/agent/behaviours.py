@@ -253,8 +253,9 @@ class ActionSelectionParams:
                                            'docs/team.md)', dynamic=True)
     around_team_after_lead_out: bool = param(False, 'the new leader that led the team out '
                                              'plans around its team too in that lead (off: it '
-                                             'holds, and the lead goes back to the old leader)',
-                                             dynamic=True)
+                                             'holds, and the lead goes back to the old leader; '
+                                             'with hand_back_after_lead_out the lead goes back '
+                                             'before any plan)', dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
