@@ -22,6 +22,7 @@ from omni_mm.control.vfh import vfh_velocity
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.params import from_mapping, load_yaml
+from omni_mm.world.sensors import Scene, SonarModel, sonar_true_ranges
 import pytest
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
@@ -504,6 +505,49 @@ def test_a_complying_follower_pushed_toward_a_wall_pushes_back_only_through_its_
         assert f_wrist[0] == pytest.approx(-obs.force_world[0], rel=0.05)
     with pytest.raises(ConfigError, match='comply.obstacle_force'):
         ComplyParams(obstacle_force='wrist')
+
+
+@pytest.mark.parametrize('corner', [False, True])
+def test_a_kinematic_platform_stands_off_a_wall_where_the_last_newtons_balance(
+        model, params, corner):
+    # docs/team.md, "Where a platform can stand": referenced 0.55 m from a wall (the docking
+    # fit's margin, map_inflate_m) the ring's sensors facing it sum to about 80 N, the fuzzy
+    # schedule softens the impedance under that force, and the platform stands about 1.04 m
+    # out, as for any reference nearer than 1.1 m (body 0.3 m + influence 0.8 m); in a corner
+    # the same from each wall. The simulator's cone model (5 rays per sensor), noiseless
+    rp = load_robot_params()
+    sonar = SonarModel(rp.sonar.count, rp.sonar.fov_rad, rp.sonar.min_range_m,
+                       rp.sonar.max_range_m, 0.0, rp.sonar.mount_radius_m)
+    none = np.zeros((0, 2))
+
+    def force(q):
+        scene = Scene((12.0, 12.0), True, (none, np.zeros(0)), (none, none, np.zeros(0)),
+                      (none, none, np.zeros(0)), q[None, :2], np.array([rp.body_radius_m]))
+        ranges = sonar_true_ranges(scene, q[None, :3], sonar)[0]
+        return obstacle_force(ranges, sonar.bearings(), q[2], params.obstacle)
+
+    stood = []
+    for d_ref in (0.55, 0.75, 0.95):
+        ctl = WholeBodyController(model, params)
+        q = np.array([d_ref, d_ref if corner else 6.0, 0.0, -0.6, 1.2])
+        ctl.reset(q)
+        ee = model.end_effector(q)[:2].copy()
+        ref = Reference(ee, np.zeros(2), np.zeros(2), 0.0, q[:2] - ee)
+        qd = np.zeros(5)
+        first = force(q)
+        for k in range(400):
+            obs = force(q)
+            qd = ctl.step(k * 0.05, q, qd, ref, obs.force_world, 0.05, 'kinematic',
+                          closest_range=obs.closest_m).qd_cmd
+            q = q + qd * 0.05
+        if d_ref == 0.55:
+            assert np.linalg.norm(first.force_world) > 70.0
+        assert np.linalg.norm(obs.force_world) < 8.0           # at rest: a few newtons
+        stood.append(q[0])
+        if corner:
+            assert q[1] == pytest.approx(q[0], abs=0.01)
+    assert all(1.0 < x < 1.1 for x in stood), stood
+    assert max(stood) - min(stood) < 0.05, stood
 
 
 def test_a_complying_follower_pulled_toward_an_echo_is_braked_along_it(model, params):
