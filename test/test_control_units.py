@@ -22,7 +22,7 @@ from omni_mm.control.vfh import vfh_velocity
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.params import from_mapping, load_yaml
-from omni_mm.world.sensors import Scene, SonarModel, sonar_true_ranges
+from omni_mm.world.sensors import Scene, sonar_true_ranges, SonarModel
 import pytest
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config'
