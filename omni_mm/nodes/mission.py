@@ -354,8 +354,12 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervisor,
-           signals: _Signals, progress: Progress, wall0: float):
-    """Spin until the mission is decided; return ``(outcome, reason, failure or None)``."""
+           signals: _Signals, progress: Progress, wall0: float, first_step: list):
+    """
+    Spin until the mission is decided; return ``(outcome, reason, failure or None)``.
+
+    :param first_step: filled with ``(wall s, sim s)`` of the first world state past time 0
+    """
     from omni_mm.nodes.runner import spin_for
     p = plan.params
     last_sim, last_advance = -1.0, time.monotonic()
@@ -390,6 +394,8 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             return verdict[0], verdict[1], None
         if trace.sim_time_s > last_sim:
             last_sim, last_advance = trace.sim_time_s, now
+            if not first_step and trace.sim_time_s > 0.0:
+                first_step.extend((now, trace.sim_time_s))
         if trace.world_states == 0 and now - wall0 > p.startup_timeout_s:
             return 'startup_timeout', (f'no /sim/world_state within {p.startup_timeout_s:g} s '
                                        'of wall time'), None
@@ -401,6 +407,17 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             next_shm = now + p.shm_scan_period_s
         progress.update(now, trace.sim_time_s, status_text(
             trace.phase(), trace.delivered(), len(trace.objects), trace.roles()))
+
+
+def _timing(wall0: float, wall_end: float, first_step: Sequence[float], sim_end: float) -> dict:
+    """Return the report's ``timing``: start-up, then the stepping span and its rtf."""
+    if not first_step:
+        return {'startup_s': None, 'stepping_wall_s': 0.0, 'stepping_sim_s': 0.0,
+                'stepping_real_time_factor': None}
+    wall, sim = max(0.0, wall_end - first_step[0]), max(0.0, sim_end - first_step[1])
+    return {'startup_s': round(first_step[0] - wall0, 3), 'stepping_wall_s': round(wall, 3),
+            'stepping_sim_s': round(sim, 3),
+            'stepping_real_time_factor': round(sim / wall, 3) if wall > 0.0 else None}
 
 
 def run(plan: Plan) -> int:
@@ -428,6 +445,7 @@ def run(plan: Plan) -> int:
     record_counts: Dict[str, int] = {}
     wall0 = time.monotonic()
     wall_end = None
+    first_step: List[float] = []
     with _Signals() as signals:
         rclpy.init(context=context, domain_id=plan.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -451,7 +469,7 @@ def run(plan: Plan) -> int:
                     progress.message(f'not installed, not started: {", ".join(plan.skipped)}')
                 try:
                     outcome, reason, failure = _watch(plan, executor, node, trace, supervisor,
-                                                      signals, progress, wall0)
+                                                      signals, progress, wall0, first_step)
                 except Exception as error:  # noqa: B902 - any bug still ends in a report
                     import traceback
                     traceback.print_exc()
@@ -479,6 +497,7 @@ def run(plan: Plan) -> int:
              'domain_id': plan.domain_id,
              'nodes': [c.summary() for c in supervisor.children], 'logs_dir': str(log_dir),
              'removed_shm_files': list(supervisor.removed_shm)}
+    extra['timing'] = _timing(wall0, wall_end or time.monotonic(), first_step, trace.sim_time_s)
     if failure is not None:
         extra['failure'] = failure
     if opts.record:

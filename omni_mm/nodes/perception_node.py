@@ -28,6 +28,7 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
+from omni_mm.nodes import latest
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of
 from omni_mm.nodes.runner import run_nodes
@@ -71,8 +72,9 @@ class PerceptionNode(AgentNodeTools, Node):
         self.dropped: Dict[str, int] = {}
         qos10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         qos5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos10)
-        self.create_subscription(JointState, 'joint_states', self._on_joints, qos10)
+        # odom and joint_states come every simulator step: kept raw, decoded once per tick
+        self.raw_odom = latest.attach(self, Odometry, 'odom', qos10)
+        self.raw_joints = latest.attach(self, JointState, 'joint_states', qos10)
         self.create_subscription(LaserScan, 'sonar', self._on_sonar, qos5)
         self.create_subscription(String, 'detections', self._on_detections, qos5)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos5)
@@ -124,7 +126,19 @@ class PerceptionNode(AgentNodeTools, Node):
                                  data.get('grasp_index'))
 
     # ------------------------------------------------------------------ sampling
+    def _take_raw(self) -> None:
+        for name, raw, handle in (('odom', self.raw_odom, self._on_odom),
+                                  ('joint_states', self.raw_joints, self._on_joints)):
+            try:
+                msg = raw.take()
+            except ValueError as error:
+                self._drop(name, error)
+                continue
+            if msg is not None:
+                handle(msg)
+
     def _tick(self) -> None:
+        self._take_raw()
         now = self._now()
         snap = perceive(self.store, now, self.robot, self._law,
                         ee_of=lambda q: self.model.end_effector(q),

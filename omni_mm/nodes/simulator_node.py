@@ -20,6 +20,7 @@ from nav_msgs.msg import Odometry
 from omni_mm.io import payloads
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.cdr import CdrTemplate
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.world.params import SimulatorParams
 from omni_mm.world.world import load_checked_scenario, World
@@ -30,6 +31,13 @@ from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
+
+
+#: the stamp of a message's header, then the odometry fields the simulator fills
+STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
+ODOM_FIELDS = ('pose.pose.position.x', 'pose.pose.position.y', 'pose.pose.orientation.z',
+               'pose.pose.orientation.w', 'twist.twist.linear.x', 'twist.twist.linear.y',
+               'twist.twist.angular.z')
 
 
 def _every(rate_hz: float, step_s: float) -> int:
@@ -81,6 +89,8 @@ class SimulatorNode(Node):
                                      lambda m, r=rid: self.world.set_estop(r, m.data), latched)
             self.create_service(SetBool, ns + 'grasp',
                                 lambda req, res, r=rid: self._on_grasp(r, req, res))
+        self._tpl = {r.id: self._templates(r.id) for r in self.world.robots}
+        self._clock_template = CdrTemplate(Clock(), ('clock.sec', 'clock.nanosec'))
         self.clock_pub = self.create_publisher(Clock, '/clock', depth10)
         self.state_pub = self.create_publisher(String, '/sim/world_state', depth10)
         self.marker_pub = self.create_publisher(MarkerArray, '/sim/markers', depth5)
@@ -210,36 +220,71 @@ class SimulatorNode(Node):
         return response
 
     # ------------------------------------------------------------------------- publishing
+    def _templates(self, rid: str) -> Dict[str, CdrTemplate]:
+        """Return the CDR templates of one robot's per-step messages (see omni_mm.nodes.cdr)."""
+        zero = cv.to_time(0.0)
+        names = self._names[rid]
+        sm = self.world.sonar_model
+        return {
+            'odom': CdrTemplate(cv.odometry_msg(zero, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                                self.p.frame_id, f'{rid}/base_link'),
+                                STAMP + ODOM_FIELDS),
+            'joint_states': CdrTemplate(cv.joint_state_msg(
+                zero, names, [0.0] * len(names), [0.0] * len(names), [0.0] * len(names)),
+                STAMP + ('position', 'velocity', 'effort')),
+            'wrist_wrench': CdrTemplate(cv.wrench_msg(zero, self.p.frame_id, (0.0, 0.0)),
+                                        STAMP + ('wrench.force.x', 'wrench.force.y')),
+            'sonar': CdrTemplate(cv.laser_scan_msg(
+                zero, f'{rid}/base_link', [0.0] * sm.count, sm.min_range_m,
+                sm.max_range_m, self._every['sonar'] * self.p.step_s),
+                STAMP + ('ranges',)),
+        }
+
     def _publish(self, force_all: bool = False) -> None:
-        w, stamp, frame = self.world, self._stamp, self.p.frame_id
+        """
+        Publish the round's state: per robot odom, joint_states, wrist_wrench (every step).
+
+        sonar, detections, world_state and markers go out at their rates. The per-step messages
+        are CDR templates filled in place (50 µs -> 1 µs an Odometry); a topic nobody
+        subscribes to is not published (a ``--nodes none`` run publishes only what the runner
+        reads).
+        """
+        w, stamp = self.world, self._stamp
+        sec, nanosec = stamp.sec, stamp.nanosec
         k = w.step_count
-        self.clock_pub.publish(Clock(clock=stamp))
+        self.clock_pub.publish(self._clock_template.serialize(sec, nanosec))
         for robot in w.robots:
-            pub = self.pub[robot.id]
-            pub['odom'].publish(cv.odometry_msg(stamp, robot.q[:3], robot.twist_body(), frame,
-                                                f'{robot.id}/base_link'))
-            pub['joint_states'].publish(cv.joint_state_msg(
-                stamp, self._names[robot.id],
-                list(robot.axles) + list(robot.q[3:]),
-                list(robot.axle_rates) + list(robot.qd[3:]), list(robot.tau)))
-            pub['wrist_wrench'].publish(cv.wrench_msg(stamp, frame, robot.f_ee))
+            pub, tpl = self.pub[robot.id], self._tpl[robot.id]
+            if pub['odom'].get_subscription_count():
+                x, y, yaw = robot.q[:3]
+                vx, vy, wz = robot.twist_body()
+                pub['odom'].publish(tpl['odom'].serialize(
+                    sec, nanosec, x, y, math.sin(0.5 * yaw), math.cos(0.5 * yaw), vx, vy, wz))
+            if pub['joint_states'].get_subscription_count():
+                pub['joint_states'].publish(tpl['joint_states'].serialize(
+                    sec, nanosec, (*robot.axles, *robot.q[3:]),
+                    (*robot.axle_rates, *robot.qd[3:]), robot.tau))
+            if pub['wrist_wrench'].get_subscription_count():
+                pub['wrist_wrench'].publish(tpl['wrist_wrench'].serialize(
+                    sec, nanosec, robot.f_ee[0], robot.f_ee[1]))
         due = {name: force_all or k % n == 0 for name, n in self._every.items()}
         if due['sonar']:
             ranges = w.sonar()
-            sm = w.sonar_model
             for robot, row in zip(w.robots, ranges):
-                self.pub[robot.id]['sonar'].publish(cv.laser_scan_msg(
-                    stamp, f'{robot.id}/base_link', row, sm.min_range_m, sm.max_range_m,
-                    self._every['sonar'] * self.p.step_s))
+                if self.pub[robot.id]['sonar'].get_subscription_count():
+                    self.pub[robot.id]['sonar'].publish(
+                        self._tpl[robot.id]['sonar'].serialize(sec, nanosec, row))
             self._last_sonar = ranges
         if due['detections']:
             for rid in self.ids:
-                self.pub[rid]['detections'].publish(String(
-                    data=payloads.encode('detections', w.detections(rid))))
+                if self.pub[rid]['detections'].get_subscription_count():
+                    self.pub[rid]['detections'].publish(String(
+                        data=payloads.encode('detections', w.detections(rid))))
         if due['world_state']:
             self.state_pub.publish(String(data=payloads.encode(
                 'world_state', w.world_state(paused=self.paused))))
-        if due['markers'] and self.p.markers_rate_hz > 0.0:
+        if due['markers'] and self.p.markers_rate_hz > 0.0 and \
+                self.marker_pub.get_subscription_count():
             self.marker_pub.publish(self._markers(stamp))
 
     def _markers(self, stamp) -> MarkerArray:

@@ -29,6 +29,7 @@ from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
+from omni_mm.nodes import latest
 from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
@@ -78,13 +79,15 @@ class WatchdogNode(AgentNodeTools, Node):
                 continue  # decoded below: they also feed the progress check
             self.create_subscription(STREAM_TYPES[stream], stream, self._heard_cb(stream),
                                      watch, raw=True)
-        self.create_subscription(Odometry, 'odom', self._on_odom, watch)
+        # odom comes every simulator step: heard on arrival, its position decoded per check
+        self.raw_odom = latest.attach(self, Odometry, 'odom', watch, self._heard_odom)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, watch)
         self.create_subscription(String, 'assignment', self._on_assignment, latched_qos())
         self.create_subscription(String, TEAM_TOPIC, self._on_team, team_qos())
         self.create_service(Trigger, 'reset', self._on_reset)
         self.create_timer(self.params.check_period_s, self._on_check)
         self._e_stop = False
+        self._odom_heard_s = -math.inf
         self.pub_e_stop.publish(Bool(data=False))
         self.get_logger().info(
             f'watching {", ".join(self.params.streams) or "no stream"} of {self.robot}; '
@@ -96,12 +99,21 @@ class WatchdogNode(AgentNodeTools, Node):
             self.core.heard(stream, self._now())
         return callback
 
-    def _on_odom(self, msg: Odometry) -> None:
-        now = self._now()
-        self.core.heard('odom', now)
+    def _heard_odom(self) -> None:
+        self._odom_heard_s = self._now()
+        self.core.heard('odom', self._odom_heard_s)
+
+    def _take_odom(self) -> None:
+        try:
+            msg = self.raw_odom.take()
+        except ValueError as error:
+            self._drop('odom', error)
+            return
+        if msg is None:
+            return
         p = msg.pose.pose.position
         if math.isfinite(p.x) and math.isfinite(p.y):
-            self.core.odom(p.x, p.y, now)
+            self.core.odom(p.x, p.y, self._odom_heard_s)
 
     def _on_behaviour(self, msg: String) -> None:
         now = self._now()
@@ -146,6 +158,7 @@ class WatchdogNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ verdict
     def _on_check(self) -> None:
+        self._take_odom()
         now = self._now()
         status = self.core.check(now)
         last = self._last_status
