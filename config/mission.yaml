@@ -10,7 +10,6 @@ mission:
     lockstep: true
     fast_real_time_factor: 0.0
     fast_poll_period_s: 0.05    # simulator poll without --realtime (lockstep times out rounds only)
-    fast_watchdog_timeout_s: 1.0  # watchdog time-outs (sim s) without --realtime; 0 = keep watchdog.yaml
     hold_start_s: 10.0
     startup_timeout_s: 60.0
     stall_timeout_s: 30.0

@@ -25,8 +25,9 @@
     release_grace_s: 1.0                    # A carrier touching the bar it let go this recently is handling it [s]
     scenario: carry_bar_2robots             # Scenario file, or a name in config/scenarios/ (without .yaml)
     real_time_factor: 1.0                   # Sim seconds per wall second; 0 = as fast as possible
-    lockstep: false                         # Advance a step only when every robot answered the last one
-    lockstep_timeout_s: 1.0                 # Wall time a lockstep round waits for a robot [s]
+    lockstep: false                         # Publish the next step only when every robot answered this one and every agent process with work due reported it done
+    lockstep_timeout_s: 1.0                 # Wall time a lockstep round waits for a robot or a process [s]
+    lockstep_participants: 0                # Agent processes to hear on /sim/lockstep before the first step in lockstep
     start_paused: false                     # Start paused (resume with /sim/resume)
     sonar_rate_hz: 10.0                     # Sonar (LaserScan) publish rate [Hz]
     detections_rate_hz: 5.0                 # Detections publish rate [Hz]

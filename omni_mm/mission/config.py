@@ -29,11 +29,6 @@ class MissionParams:
         'the step is taken when the last answer arrives, the poll only times out a round; '
         'its default 1 ms poll would burn ~40 % of a core while waiting', unit='s', low=0.0,
         low_open=True)
-    fast_watchdog_timeout_s: float = param(
-        1.0, 'watchdog stream and partner time-outs (simulated s) without --realtime: '
-        'simulated time then runs 2-4x faster than the host schedules the nodes, so the '
-        'real-time 0.2 s limits would be 0.05-0.1 s of wall time and trip on scheduling '
-        'jitter (0 keeps config/watchdog.yaml)', unit='s', low=0.0)
     hold_start_s: float = param(
         10.0, 'the simulator starts paused and is resumed once the runner hears it (its '
         'world state, and every topic it publishes when recording), or after this much wall '

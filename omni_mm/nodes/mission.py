@@ -298,25 +298,20 @@ class Plan:
             # At rtf 0 a lockstep step is taken in the callback of the last answer; the
             # simulator's timer only times a round out (measured: 1 ms polls ~40 % of a core).
             sim += ['-p', f'poll_period_s:={self.params.fast_poll_period_s}']
+        if lockstep:
+            # the first step waits until every agent process is heard on /sim/lockstep
+            count = len(self.facts.robots) * len(self.agent_exes)
+            sim += ['-p', f'lockstep_participants:={count}']
         if self.params.hold_start_s > 0.0:
             sim += ['-p', 'start_paused:=true']   # resumed once the runner hears it (_watch)
         for item in self.sim_params:
             sim += ['-p', item]
         specs = [ChildSpec('simulator', sim, env)]
-        agent_params = []
-        if not self.opts.realtime and self.params.fast_watchdog_timeout_s > 0.0:
-            from omni_mm.agent.watchdog import WatchdogParams
-            limit = self.params.fast_watchdog_timeout_s
-            count = len(WatchdogParams().streams)
-            agent_params = ['-p', f'partner_timeout_s:={limit}',
-                            '-p', f'stream_timeouts_s:=[{", ".join([str(limit)] * count)}]']
         for rid in self.facts.robots:
             for name, exe in self.agent_exes:
                 argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', *_params_files(name),
                         '-p', 'use_sim_time:=true',
                         '-p', f'scenario:={scenario}', '-p', f'seed:={self.seed}']
-                if name in ('agent', 'watchdog'):
-                    argv += agent_params
                 specs.append(ChildSpec(f'{rid}/{name}', argv, env))
         return specs
 

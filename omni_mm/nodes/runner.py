@@ -23,6 +23,7 @@ import sys
 import time
 from typing import Callable, List, Optional, Sequence, Tuple, Type
 
+from omni_mm.nodes.lockstep import ProcessClock
 from omni_mm.params import ConfigError
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -51,27 +52,6 @@ def make_executor(context=None):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
-
-
-def share_clock(nodes: Sequence[Node]) -> None:
-    """
-    Let the nodes of one process share one ``/clock`` subscription.
-
-    Every node with ``use_sim_time`` subscribes to ``/clock`` by itself (rclpy's per-node
-    ``TimeSource``), so a composed agent took five deliveries of every simulator step. The
-    first node that uses simulated time keeps its subscription; the others give theirs up and
-    have their clocks attached to its time source, which sets them all from each message, as
-    it sets its own. ``use_sim_time`` keeps its value on every node (``ros2 param get``);
-    setting it to false at run time still switches that node to system time, but the shared
-    subscription belongs to the first node: switch the process' nodes together.
-    """
-    users = [n for n in nodes if n.get_parameter('use_sim_time').value]
-    if len(users) < 2:
-        return
-    source = users[0]._time_source
-    for node in users[1:]:
-        node._time_source.detach_node()
-        source.attach_clock(node.get_clock())
 
 
 def spin_for(executor, seconds: float) -> None:
@@ -126,7 +106,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] =
     try:
         executor = make_executor()
         nodes = list(factory())
-        share_clock(nodes)
+        ProcessClock(nodes)   # one /clock subscription and the lockstep reports (kept by them)
         for node in nodes:
             executor.add_node(node)
         spin_until_shutdown(executor)

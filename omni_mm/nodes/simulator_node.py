@@ -21,13 +21,15 @@ from omni_mm.io import payloads
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.cdr import CdrTemplate
+from omni_mm.nodes.lockstep import LOCKSTEP_READER_QOS, LOCKSTEP_TOPIC, time_ns
 from omni_mm.nodes.runner import run_nodes
+from omni_mm.world.lockstep import LockstepBarrier
 from omni_mm.world.params import SimulatorParams
 from omni_mm.world.world import load_checked_scenario, World
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import JointState, LaserScan, TimeReference
 from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -94,6 +96,9 @@ class SimulatorNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', depth10)
         self.state_pub = self.create_publisher(String, '/sim/world_state', depth10)
         self.marker_pub = self.create_publisher(MarkerArray, '/sim/markers', depth5)
+        self.barrier = LockstepBarrier()
+        self.create_subscription(TimeReference, LOCKSTEP_TOPIC, self._on_lockstep,
+                                 LOCKSTEP_READER_QOS)
         self.create_service(Trigger, '/sim/reset', self._on_reset)
         self.create_service(Trigger, '/sim/pause', self._on_pause)
         self.create_service(Trigger, '/sim/resume', self._on_resume)
@@ -116,6 +121,7 @@ class SimulatorNode(Node):
         self._stamp_key = cv.stamp_key(self._stamp)
         self._joint_answered = dict.fromkeys(self.ids, False)
         self._twist_answered = dict.fromkeys(self.ids, False)
+        self._stepped = False
         self._round_start = time.monotonic()
         if not hasattr(self, '_next_due'):
             self._next_due = self._round_start
@@ -125,40 +131,78 @@ class SimulatorNode(Node):
             return False
         return self.world.robot(rid).mode == 'effort' or self._twist_answered[rid]
 
+    def _on_lockstep(self, msg: TimeReference) -> None:
+        known = msg.source in self.barrier.next_due_ns
+        self.barrier.report(msg.source, time_ns(msg.header.stamp), time_ns(msg.time_ref))
+        if not known:
+            self.get_logger().info(f'lockstep: {msg.source} takes part '
+                                   f'({self.barrier.participants} processes)')
+        self._maybe_step()
+
     def _tick(self) -> None:
-        """Step when due: not paused, wall clock allows it, every robot answered (lockstep)."""
+        """
+        Advance the round when it is due; called by the poll timer and by every answer.
+
+        A round: the state of t_k is out; once every robot's commands stamped t_k came (or the
+        round timed out) the world is integrated to t_k+1; once every agent process with work
+        due at or before t_k reported it done (or timed out), the state of t_k+1 goes out. The
+        integration thus overlaps the agents' ticks of t_k.
+        """
         if self.paused:
             return
         now = time.monotonic()
         rtf = self.p.real_time_factor
-        if rtf > 0.0 and now < self._next_due:
-            return
         if not self._published:
-            # Publish the round's state once every robot's joint_states has a subscriber
-            # (a volatile message sent earlier would be lost), or after the lockstep time-out.
-            subscribed = all(self.pub[rid]['joint_states'].get_subscription_count() > 0
-                             for rid in self.ids)
-            if subscribed or now - self._round_start >= self.p.lockstep_timeout_s:
-                self._published = True
-                self._round_start = now
-                self._publish(force_all=True)
+            self._start(now)
             return
+        late = now - self._round_start >= self.p.lockstep_timeout_s
+        if not self._stepped:
+            if rtf > 0.0 and now < self._next_due:
+                return
+            if self.p.lockstep:
+                missing = [rid for rid in self.ids if not self._answered(rid)]
+                if missing:
+                    if not late:
+                        return
+                    for rid in missing:
+                        self.world.count_lockstep_timeout(rid)
+                    self.get_logger().warning(
+                        f'lockstep: no answer from {", ".join(missing)} within '
+                        f'{self.p.lockstep_timeout_s} s', throttle_duration_sec=5.0)
+            self.world.step()
+            self._stepped = True
+            if rtf > 0.0:
+                # Keep pace with the wall clock, but never try to catch up more than one step.
+                self._next_due = max(self._next_due + self.p.step_s / rtf, now)
         if self.p.lockstep:
-            missing = [rid for rid in self.ids if not self._answered(rid)]
-            if missing:
-                if now - self._round_start < self.p.lockstep_timeout_s:
+            waiting = self.barrier.waiting(self._stamp_key)
+            if waiting:
+                if not late:
                     return
-                for rid in missing:
-                    self.world.count_lockstep_timeout(rid)
+                self.barrier.time_out(waiting)
                 self.get_logger().warning(
-                    f'lockstep: no answer from {", ".join(missing)} within '
-                    f'{self.p.lockstep_timeout_s} s', throttle_duration_sec=5.0)
-        self.world.step()
-        if rtf > 0.0:
-            # Keep pace with the wall clock, but never try to catch up more than one step.
-            self._next_due = max(self._next_due + self.p.step_s / rtf, now)
+                    f'lockstep: {", ".join(waiting)} did not report t = '
+                    f'{self._stamp_key * 1e-9:.3f} s within {self.p.lockstep_timeout_s} s: '
+                    'not waited for until it reports again', throttle_duration_sec=5.0)
         self._open_round()
         self._publish()
+
+    def _start(self, now: float) -> None:
+        """
+        Publish the first state once the agents listen, or after the lockstep time-out.
+
+        Waits for a subscriber on every robot's joint_states (a volatile message sent earlier
+        would be lost) and, in lockstep, for ``lockstep_participants`` agent processes.
+        """
+        subscribed = all(self.pub[rid]['joint_states'].get_subscription_count() > 0
+                         for rid in self.ids)
+        if self.p.lockstep:
+            subscribed = subscribed and \
+                self.barrier.participants >= self.p.lockstep_participants
+        if subscribed or now - self._round_start >= self.p.lockstep_timeout_s:
+            self._published = True
+            self._round_start = now
+            self._publish(force_all=True)
 
     # ------------------------------------------------------------------------ commands
     def _log_rejection(self, rid: str, reason: Optional[str]) -> None:
@@ -191,8 +235,7 @@ class SimulatorNode(Node):
         self._maybe_step()
 
     def _maybe_step(self) -> None:
-        if self.p.lockstep and self.p.real_time_factor == 0.0 and self._published and \
-                all(self._answered(r) for r in self.ids):
+        if self.p.lockstep and self.p.real_time_factor == 0.0 and self._published:
             self._tick()
 
     def _on_grasp(self, rid: str, request, response):
@@ -244,7 +287,7 @@ class SimulatorNode(Node):
         """
         Publish the round's state: per robot odom, joint_states, wrist_wrench (every step).
 
-        sonar, detections, world_state and markers go out at their rates. The per-step messages
+        sonar, detections, world_state and markers go out at their rates, ``/clock`` last. The per-step messages
         are CDR templates filled in place (50 µs -> 1 µs an Odometry); a topic nobody
         subscribes to is not published (a ``--nodes none`` run publishes only what the runner
         reads).
@@ -252,7 +295,6 @@ class SimulatorNode(Node):
         w, stamp = self.world, self._stamp
         sec, nanosec = stamp.sec, stamp.nanosec
         k = w.step_count
-        self.clock_pub.publish(self._clock_template.serialize(sec, nanosec))
         for robot in w.robots:
             pub, tpl = self.pub[robot.id], self._tpl[robot.id]
             if pub['odom'].get_subscription_count():
@@ -286,6 +328,9 @@ class SimulatorNode(Node):
         if due['markers'] and self.p.markers_rate_hz > 0.0 and \
                 self.marker_pub.get_subscription_count():
             self.marker_pub.publish(self._markers(stamp))
+        # /clock last: an agent answers the step's joint_states before its clock message
+        # runs the ticks due at this time (their work overlaps the next integration)
+        self.clock_pub.publish(self._clock_template.serialize(sec, nanosec))
 
     def _markers(self, stamp) -> MarkerArray:
         w, frame = self.world, self.p.frame_id

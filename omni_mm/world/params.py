@@ -83,9 +83,13 @@ class SimulatorParams(WorldParams):
                           'Scenario file, or a name in config/scenarios/ (without .yaml)')
     real_time_factor: float = param(1.0, 'Sim seconds per wall second; 0 = as fast as possible',
                                     low=0.0, high=1000.0)
-    lockstep: bool = param(False, 'Advance a step only when every robot answered the last one')
-    lockstep_timeout_s: float = param(1.0, 'Wall time a lockstep round waits for a robot',
-                                      unit='s', low=0.0, low_open=True)
+    lockstep: bool = param(False, 'Publish the next step only when every robot answered this '
+                           'one and every agent process with work due reported it done')
+    lockstep_timeout_s: float = param(1.0, 'Wall time a lockstep round waits for a robot or a '
+                                      'process', unit='s', low=0.0, low_open=True)
+    lockstep_participants: int = param(0, 'Agent processes to hear on /sim/lockstep before the '
+                                       'first step in lockstep (more may join later)',
+                                       low=0, high=100000)
     start_paused: bool = param(False, 'Start paused (resume with /sim/resume)')
     sonar_rate_hz: float = param(10.0, 'Sonar (LaserScan) publish rate', unit='Hz', low=0.0,
                                  low_open=True)
