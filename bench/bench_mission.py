@@ -72,7 +72,7 @@ def run_layout(layout: str, scenario: str, time_limit: float, folder: Path,
 def bench_payloads(reps: int = 200) -> None:
     """Print jsonschema vs fast-path validation time per payload kind."""
     import numpy as np
-    from omni_mm.io import payloads
+    from omni_mm import msgs
     from omni_mm.world.params import SimulatorParams
     from omni_mm.world.scenario import load_scenario
     from omni_mm.world.world import load_default_robot_params, World

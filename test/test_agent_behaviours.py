@@ -3,6 +3,7 @@
 
 import dataclasses
 import importlib.util
+import json
 import math
 from pathlib import Path
 
@@ -11,7 +12,7 @@ from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionParams, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -122,12 +123,12 @@ def test_transition_table(case, overrides, start, memory, view, assignment, stat
     assert m.state == state, m.m.reason
     assert decision.reference.mode == mode
     assert decision.grasp_request == grasp
-    payloads.encode('behaviour_state', decision.state)
-    payloads.encode('reference', decision.reference.to_payload(0.1, m.state))
+    msgs.encode('behaviour_state', decision.state)
+    msgs.encode('reference', decision.reference.to_payload(0.1, m.state))
 
 
 def test_every_state_is_in_the_schema():
-    assert set(STATES) == set(payloads.schema('behaviour_state')['properties']['state']['enum'])
+    assert set(STATES) == set(msgs.schema('behaviour_state')['properties']['state']['enum'])
 
 
 def test_announces_once_at_the_end():
@@ -1001,7 +1002,7 @@ def test_the_state_tells_the_point_the_platform_heads_for():
     m = machine(carry_plan=False, lead_out_m=2.0)
     out, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert out.state['aim'] == pytest.approx([1.0, 1.0])
-    payloads.encode('behaviour_state', out.state)   # valid against its schema
+    msgs.encode('behaviour_state', out.state)   # valid against its schema
     m.m.lead_out = None
     out = m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
     # (the way to the goal goes back at an angle: the swing across the axis, the goal's side)
@@ -1012,7 +1013,7 @@ def test_the_state_tells_the_point_the_platform_heads_for():
     assert m.step(0.0, snap(t=0.0), None).state['aim'] is not None   # the search's way
     out = m.step(0.1, snap(t=0.1, ok=False), None)                    # no data: holds, no aim
     assert m.state == 'wait_data' and out.state['aim'] is None
-    payloads.encode('behaviour_state', out.state)
+    msgs.encode('behaviour_state', out.state)
 
 
 def test_a_holding_leader_tells_the_way_it_would_take():
@@ -1021,7 +1022,7 @@ def test_a_holding_leader_tells_the_way_it_would_take():
     assert way[0] == pytest.approx((3.0, 1.0)) and way[-1][0] > 3.0
     assert float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1))) <= \
         m.params.share_way_m + 1e-6
-    payloads.encode('behaviour_state', out.state)   # valid against its schema
+    msgs.encode('behaviour_state', out.state)   # valid against its schema
     m, out = _carrying_leader(goal=(-5.0, 1.0), share_way_m=10.0)   # leads: nothing to tell
     assert out.state['way'] == []
     m, out = _carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)
@@ -1104,10 +1105,12 @@ def test_the_assignment_payload_carries_the_way_handed_over():
                           grasp_point=(3.6, 1.0), role='leader', leader='robot1',
                           partners=('robot2',), goal=(9.0, 5.0), phase='transport',
                           way=HANDED_WAY)
-    text = payloads.encode('assignment', sent.to_dict(1.0))
-    got = Assignment.from_payload(payloads.decode('assignment', text))
+    text = msgs.encode('assignment', sent.to_payload(1.0))
+    got = Assignment.from_payload(msgs.decode('assignment', text))
     assert got.way == HANDED_WAY and got.role == 'leader'
-    assert Assignment.from_payload({'role': 'leader'}).way == ()      # an older payload
+    older = json.loads(text)
+    del older['way']                                                  # an older payload
+    assert Assignment.from_payload(msgs.decode('assignment', json.dumps(older))).way == ()
 
 
 def test_a_handed_over_way_ends_where_the_new_leaders_memory_finds_it_blocked_ahead():
@@ -1466,8 +1469,8 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
     for k in range(1, 4):
         near = m.step(0.1 * k, snap(t=0.1 * k, pose=(3.45, 1.0, 0.0), objects=[bar()]), task)
     assert m.m.approach_final and near.reference.obstacle_gain == 0.0
-    text = payloads.encode('reference', near.reference.to_payload(0.3, m.state))
-    assert reference_from_payload(payloads.decode('reference', text)).obstacle_gain == 0.0
+    text = msgs.encode('reference', near.reference.to_payload(0.3, m.state))
+    assert reference_from_payload(msgs.decode('reference', text)).obstacle_gain == 0.0
 
 
 def _carrier(name, state, grasp_index, pose, **params):

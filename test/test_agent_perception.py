@@ -9,7 +9,7 @@ from omni_mm.agent.perception import (
     Detections, echoes_world, free_rays_world, Joints, nearest_free_end, ObjectSeen, Odom,
     perceive, PerceptionParams, ReactionStore, Scan, sector_of, sector_picture,
     snapshot_from_payload)
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -68,7 +68,7 @@ def test_a_masked_echo_still_ends_its_free_ray():
     np.testing.assert_allclose(snap.free_rays[2], [1.0, 2.0, 1.0, 1.5], atol=1e-12)
     back = snapshot_from_payload(snap.to_payload())
     assert back.free_rays == snap.free_rays
-    assert payloads.decode('perception', payloads.encode('perception', snap.to_payload()))
+    assert msgs.decode('perception', msgs.encode('perception', snap.to_payload()))
 
 
 def test_sector_picture_hand_computed():
@@ -155,8 +155,8 @@ def test_objects_remembered_then_forgotten_and_payload_roundtrip():
     assert view.distance_m == pytest.approx(4.0)
     assert view.nearest_free == 0
     assert view.age_s == pytest.approx(0.5)
-    text = payloads.encode('perception', snap.to_payload())
-    back = snapshot_from_payload(payloads.decode('perception', text))
+    text = msgs.encode('perception', snap.to_payload())
+    back = snapshot_from_payload(msgs.decode('perception', text))
     assert back.objects == snap.objects
     assert back.sector_ranges == snap.sector_ranges
     assert back.vfh == tuple(range(8))

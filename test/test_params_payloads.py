@@ -9,7 +9,7 @@ from typing import Tuple
 
 import jsonschema
 import numpy as np
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.params import ConfigError, from_mapping, load_node_params, load_yaml, param
 from omni_mm.params import to_mapping, validate
 import pytest
@@ -103,8 +103,8 @@ def schema_folder(tmp_path, monkeypatch):
 
 
 def test_payload_round_trip(schema_folder):
-    text = payloads.encode('probe', {'version': 1, 'value': 2.5})
-    assert payloads.decode('probe', text) == {'version': 1, 'value': 2.5}
+    text = msgs.encode('probe', {'version': 1, 'value': 2.5})
+    assert msgs.decode('probe', text) == {'version': 1, 'value': 2.5}
 
 
 @pytest.mark.parametrize('text, message', [
@@ -116,15 +116,15 @@ def test_payload_round_trip(schema_folder):
     ('[1, 2]', 'is not of type'),
 ])
 def test_bad_payloads_raise_payload_error(schema_folder, text, message):
-    with pytest.raises(payloads.PayloadError, match=message):
-        payloads.decode('probe', text)
+    with pytest.raises(msgs.PayloadError, match=message):
+        msgs.decode('probe', text)
 
 
 def test_encode_rejects_nan_and_unknown_kind(schema_folder):
-    with pytest.raises(payloads.PayloadError, match='NaN'):
-        payloads.encode('probe', {'version': 1, 'value': math.nan})
-    with pytest.raises(payloads.PayloadError, match="unknown payload kind 'nope'"):
-        payloads.decode('nope', '{}')
+    with pytest.raises(msgs.PayloadError, match='NaN'):
+        msgs.encode('probe', {'version': 1, 'value': math.nan})
+    with pytest.raises(msgs.PayloadError, match="unknown payload kind 'nope'"):
+        msgs.decode('nope', '{}')
 
 
 # ------------------------------------------------------------------ the compiled fast path
@@ -275,13 +275,13 @@ def test_fast_path_not_compiled_for_unknown_keywords(schema_folder):
         '$schema': 'https://json-schema.org/draft/2020-12/schema',
         'type': 'object', 'properties': {'n': {'type': 'number', 'multipleOf': 2}}}))
     assert payloads._validator('odd').fast is None  # jsonschema alone, still enforced
-    assert payloads.decode('odd', '{"n": 4}') == {'n': 4}
-    with pytest.raises(payloads.PayloadError, match='n: 3 is not a multiple of 2'):
-        payloads.decode('odd', '{"n": 3}')
+    assert msgs.decode('odd', '{"n": 4}') == {'n': 4}
+    with pytest.raises(msgs.PayloadError, match='n: 3 is not a multiple of 2'):
+        msgs.decode('odd', '{"n": 3}')
 
 
 def test_rejections_keep_jsonschema_messages(schema_folder):
-    with pytest.raises(payloads.PayloadError, match=r"probe: value: 'x' is not of type"):
-        payloads.encode('probe', {'version': 1, 'value': 'x'})
-    with pytest.raises(payloads.PayloadError, match='probe: not JSON'):
-        payloads.encode('probe', {'version': 1, 'value': {1, 2}})
+    with pytest.raises(msgs.PayloadError, match=r"probe: value: 'x' is not of type"):
+        msgs.encode('probe', {'version': 1, 'value': 'x'})
+    with pytest.raises(msgs.PayloadError, match='probe: not JSON'):
+        msgs.encode('probe', {'version': 1, 'value': {1, 2}})

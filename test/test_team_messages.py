@@ -4,8 +4,8 @@
 import json
 
 from omni_mm.agent import team_messages as tm
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
 import pytest
 
 CARRIERS = (tm.Carrier('robot1', 0, 1.5), tm.Carrier('robot2', 1, 2.0))
@@ -49,11 +49,15 @@ def test_every_kind_round_trips_through_the_schema(body):
 
 
 def test_every_kind_has_a_body_and_a_schema_definition():
-    schema = payloads.schema('team_message')
-    assert set(schema['$defs']) == set(tm.KINDS)
-    assert set(schema['properties']['kind']['enum']) == set(tm.KINDS)
-    for kind, definition in schema['$defs'].items():
-        assert definition['additionalProperties'] is False, kind
+    schema = msgs.schema('team_message')
+    assert set(schema['discriminator']['mapping']) == set(tm.KINDS)
+    for kind, ref in schema['discriminator']['mapping'].items():
+        envelope = schema['$defs'][ref.split('/')[-1]]
+        assert envelope['properties']['kind'] == {'enum': [kind]}
+        body = schema['$defs'][envelope['properties']['body']['$ref'].split('/')[-1]]
+        assert body['title'] == tm.BODY_TYPES[kind].__name__
+    for name, definition in schema['$defs'].items():
+        assert definition['additionalProperties'] is False, name
     assert {type(b) for b in BODIES} == set(tm.BODY_TYPES.values())
 
 
@@ -94,17 +98,19 @@ def test_garbage_raises_payload_error(text):
         tm.decode(text)
 
 
-def test_encode_refuses_a_bad_body():
-    with pytest.raises(PayloadError):
-        tm.encode(_message(tm.Reject('c', 'bar1', 'because', None)))
-    with pytest.raises(PayloadError):
-        tm.encode(_message(tm.Bid('c', 'bar1', (float('nan'),))))
-    with pytest.raises(PayloadError):     # a way longer than MAX_WAY_POINTS
-        tm.encode(_message(tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked', tuple(
-            (0.1 * k, 0.0) for k in range(tm.MAX_WAY_POINTS + 1)))))
-    with pytest.raises(PayloadError):
-        tm.encode(_message(tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked',
-                                         ((0.0, 1.0, 2.0),))))
+def test_encode_refuses_nan_and_the_receiver_refuses_a_bad_body():
+    for bad in (float('nan'), float('inf'), -float('inf')):
+        with pytest.raises(PayloadError, match='NaN or infinite'):
+            tm.encode(_message(tm.Bid('c', 'bar1', (1.0, bad))))
+    # encode trusts the typed body (no validation twice); the receiver's decode checks it
+    for body in (tm.Reject('c', 'bar1', 'because', None),
+                 tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked', tuple(
+                     (0.1 * k, 0.0) for k in range(tm.MAX_WAY_POINTS + 1))),
+                 tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked',
+                               ((0.0, 1.0, 2.0),))):
+        text = tm.encode(_message(body))
+        with pytest.raises(PayloadError):
+            tm.decode(text)
 
 
 def test_addressing():

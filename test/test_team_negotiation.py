@@ -17,7 +17,7 @@ from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import (Assignment, BehaviourInput, Negotiation,
                                        NegotiationParams, Sighting)
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.params import ConfigError, from_mapping, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -413,9 +413,8 @@ def test_the_blocked_leaders_way_goes_with_the_lead_to_the_new_leader_only():
     new, old = sim.cores['robot1'].assignment, sim.cores['robot2'].assignment
     assert new.role == 'leader' and new.way == way
     assert old.role == 'follower' and old.way == ()
-    payload = new.to_dict(sim.now)
-    payloads.encode('assignment', payload)                   # valid against its schema
-    assert payload['way'] == [list(w) for w in way]
+    payload = msgs.decode('assignment', msgs.encode('assignment', new.to_payload(sim.now)))
+    assert payload.way == way
     assert not [m for m in sim.sent if m.kind == 'role_switch' and m.sender == 'robot1']
 
 

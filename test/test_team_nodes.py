@@ -12,7 +12,7 @@ import time
 
 from conftest import spin_until
 from omni_mm.agent import team_messages as tm
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.params import ConfigError
 import pytest
 
@@ -23,7 +23,7 @@ GOAL = (10.0, 0.0)
 
 def _perception(robot, pose, bar_center):
     cx, cy = bar_center
-    return payloads.encode('perception', {
+    return msgs.encode('perception', {
         'version': 1, 'stamp_s': 0.0, 'robot': robot, 'ok': True, 'stale': [],
         'ages': {'odom': 0.0, 'joint_states': 0.0, 'sonar': 0.0, 'detections': 0.0},
         'pose': list(pose), 'twist': [0.0, 0.0, 0.0], 'q_arm': [0.0, 0.0],
@@ -57,7 +57,7 @@ class _Peer:
                                  latched_qos())
 
     def _on_assignment(self, msg):
-        self.assignment = payloads.decode('assignment', msg.data)
+        self.assignment = msgs.decode('assignment', msg.data)
 
     def publish(self, pose, bar_center, state, grasped=False):
         from std_msgs.msg import String
@@ -240,7 +240,7 @@ def test_watchdog_trips_on_a_lost_carrying_partner(ros_context, executor):
     fake.create_timer(0.05, beat)
     executor.add_node(watchdog)
     executor.add_node(fake)
-    assignment.publish(String(data=payloads.encode('assignment', {
+    assignment.publish(String(data=msgs.encode('assignment', {
         'version': 1, 'stamp_s': 0.0, 'robot': 'robot1', 'object_id': 'bar1',
         'grasp_index': 0, 'grasp_point': [0.0, 0.0], 'role': 'follower', 'leader': 'robot2',
         'partners': ['robot2'], 'goal': None, 'phase': 'transport'})))

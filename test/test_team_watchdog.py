@@ -149,8 +149,8 @@ def test_blocked_trips_when_asked():
 
 
 def test_status_payload_matches_the_schema():
-    from omni_mm.io import payloads
+    from omni_mm import msgs
     wd = Watchdog(WatchdogParams())
     wd.heard('odom', 0.0)
     status = wd.check(1.0)
-    payloads.encode('watchdog_state', status.to_dict('robot1'))
+    msgs.encode('watchdog_state', status.to_dict('robot1'))

@@ -6,7 +6,7 @@ import json
 import math
 
 import numpy as np
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import load_default_robot_params, World
@@ -243,9 +243,9 @@ def test_carried_bar_internal_force_rest_and_opposing_pulls():
     # straighten, then the tension builds
     run(w, 80, {'robot1': (-0.2, 0.0, 0.0), 'robot2': (-0.2, 0.0, 0.0)})
     assert w.bars[0].internal_force_n > 30.0
-    state = payloads.decode('world_state', json.dumps(w.world_state()))
-    assert state['objects'][0]['internal_force_n'] > 30.0
-    assert state['objects'][0]['carried_by'] == ['robot1', 'robot2']
+    state = msgs.decode('world_state', json.dumps(w.world_state()))
+    assert state.objects[0].internal_force_n > 30.0
+    assert state.objects[0].carried_by == ['robot1', 'robot2']
 
 
 def test_carried_bar_moves_with_both_and_is_delivered():
@@ -467,7 +467,7 @@ def test_a_carried_bar_passing_through_an_obstacle_or_a_wall_is_counted_once_per
     assert w.tracker.object_collisions['bar1'] == 1
     assert w.tracker.object_touching('bar1') == ['obstacle:pillar']
     state = w.world_state()
-    payloads.encode('world_state', state)               # valid against its schema
+    msgs.encode('world_state', state)               # valid against its schema
     assert state['objects'][0]['collisions'] == 1
     assert state['objects'][0]['touching'] == ['obstacle:pillar']
     w.bars[0].pose[:] = home

@@ -41,6 +41,7 @@ from typing import Any, Callable, Deque, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
+from omni_mm import msgs
 from omni_mm.agent.local_map import closest_on_segment, EchoMap, lookahead, PathKeeper
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot, sector_of, wrap
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
@@ -332,18 +333,15 @@ class Assignment:
     way: Tuple[Tuple[float, float], ...] = ()   # the old leader's way, given with the lead
 
     @classmethod
-    def from_payload(cls, data: Mapping[str, Any]) -> 'Assignment':
-        """Build from a decoded ``assignment`` payload (unknown keys ignored)."""
-        gp = data.get('grasp_point')
-        goal = data.get('goal')
-        return cls(object_id=data.get('object_id'), grasp_index=data.get('grasp_index'),
+    def from_payload(cls, data: msgs.team.Assignment) -> 'Assignment':
+        """Build from a decoded ``assignment`` payload (:class:`omni_mm.msgs.team.Assignment`)."""
+        gp, goal = data.grasp_point, data.goal
+        return cls(object_id=data.object_id, grasp_index=data.grasp_index,
                    grasp_point=None if gp is None else (float(gp[0]), float(gp[1])),
-                   role=data.get('role', 'none') or 'none',
-                   partners=tuple(data.get('partners') or ()),
+                   role=data.role, partners=tuple(data.partners),
                    goal=None if goal is None else (float(goal[0]), float(goal[1])),
-                   phase=data.get('phase', 'idle') or 'idle',
-                   stamp_s=float(data.get('stamp_s', 0.0)),
-                   way=tuple((float(w[0]), float(w[1])) for w in data.get('way') or ()))
+                   phase=data.phase, stamp_s=float(data.stamp_s),
+                   way=tuple((float(w[0]), float(w[1])) for w in data.way))
 
     def from_partner(self, sender: str, object_id: Optional[str]) -> bool:
         """Return whether ``sender``'s word on ``object_id`` is a partner's on this task."""
@@ -363,15 +361,16 @@ class ReferenceOut:
     base_target: Optional[Tuple[float, float]] = None
     obstacle_gain: float = 1.0
 
-    def to_payload(self, stamp_s: float, behaviour: str) -> Dict[str, Any]:
+    def to_payload(self, stamp_s: float, behaviour: str) -> msgs.behaviour.Reference:
         """Return the ``reference`` payload."""
         def xy(v):
-            return None if v is None else [float(v[0]), float(v[1])]
-        return {'version': 1, 'stamp_s': float(stamp_s), 'mode': self.mode,
-                'x_d': xy(self.x_d), 'xd_d': xy(self.xd_d), 'xdd_d': xy(self.xdd_d),
-                'theta_d': None if self.theta_d is None else float(self.theta_d),
-                'base_offset': xy(self.base_offset), 'base_target': xy(self.base_target),
-                'obstacle_gain': float(self.obstacle_gain), 'behaviour': behaviour}
+            return None if v is None else (float(v[0]), float(v[1]))
+        return msgs.behaviour.Reference(
+            version=1, stamp_s=float(stamp_s), mode=self.mode, x_d=xy(self.x_d),
+            xd_d=xy(self.xd_d), xdd_d=xy(self.xdd_d),
+            theta_d=None if self.theta_d is None else float(self.theta_d),
+            base_offset=xy(self.base_offset), base_target=xy(self.base_target),
+            obstacle_gain=float(self.obstacle_gain), behaviour=behaviour)
 
 
 @dataclass(frozen=True)

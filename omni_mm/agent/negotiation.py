@@ -41,6 +41,7 @@ import itertools
 import math
 from typing import Dict, List, Mapping, Optional, Sequence, Set, Tuple
 
+from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.team_messages import (Accept, Award, Bid, Blocked, CallForProposals, Carrier,
                                          Done, Heartbeat, ObjectFound, Ready, Reject, RoleSwitch,
@@ -158,14 +159,15 @@ class Assignment:
     phase: str = 'idle'
     way: Tuple[XY, ...] = ()    # new leader: the way the old leader handed over with the lead
 
-    def to_dict(self, stamp_s: float) -> Dict[str, object]:
-        """Return the JSON-ready ``assignment`` payload."""
-        return {'version': 1, 'stamp_s': float(max(stamp_s, 0.0)), 'robot': self.robot,
-                'object_id': self.object_id, 'grasp_index': self.grasp_index,
-                'grasp_point': list(self.grasp_point) if self.grasp_point else None,
-                'role': self.role, 'leader': self.leader, 'partners': list(self.partners),
-                'goal': list(self.goal) if self.goal else None, 'phase': self.phase,
-                'way': [list(w) for w in self.way]}
+    def to_payload(self, stamp_s: float) -> msgs.team.Assignment:
+        """Return the ``assignment`` payload (read by :class:`behaviours.Assignment`)."""
+        return msgs.team.Assignment(
+            version=1, stamp_s=float(max(stamp_s, 0.0)), robot=self.robot,
+            object_id=self.object_id, grasp_index=self.grasp_index,
+            grasp_point=tuple(self.grasp_point) if self.grasp_point else None,
+            role=self.role, leader=self.leader, partners=tuple(self.partners),
+            goal=tuple(self.goal) if self.goal else None, phase=self.phase,
+            way=tuple(tuple(w) for w in self.way))
 
 
 def sightings_from_perception(data: Mapping[str, object], default_carriers: int = 2

@@ -21,6 +21,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from omni_mm.msgs.perception import Ages, ObjectSeen as ObjectSeenPayload, Perception
+from omni_mm.msgs.perception import Sectors
 from omni_mm.params import param, validate
 
 INPUTS = ('odom', 'joint_states', 'sonar', 'detections')
@@ -428,66 +430,56 @@ class PerceptionSnapshot:
     #: on ``obstacle_damping`` for the impedance filter, not part of the JSON payload
     echo_damping: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def to_payload(self) -> Dict[str, Any]:
-        """Return the JSON-ready ``perception`` payload (msg_schemas/perception.schema.json)."""
+    def to_payload(self) -> Perception:
+        """Return the ``perception`` payload (:class:`omni_mm.msgs.perception.Perception`)."""
         def num(v: Optional[float]) -> Optional[float]:
             return None if v is None or not math.isfinite(v) else float(v)
 
-        return {
-            'version': 1,
-            'stamp_s': float(self.stamp_s),
-            'robot': self.robot,
-            'ok': bool(self.ok),
-            'stale': list(self.stale),
-            'ages': {k: num(v) for k, v in self.ages.items()},
-            'pose': [float(v) for v in self.pose],
-            'twist': [float(v) for v in self.twist],
-            'q_arm': [float(v) for v in self.q_arm],
-            'qd_arm': [float(v) for v in self.qd_arm],
-            'ee': None if self.ee is None else [float(v) for v in self.ee],
-            'f_obs': [float(v) for v in self.f_obs],
-            'closest_range_m': num(self.closest_range_m),
-            'closest_bearing_rad': num(self.closest_bearing_rad),
-            'sectors': {'count': len(self.sector_ranges),
-                        'ranges_m': [num(v) for v in self.sector_ranges],
-                        'free_range_m': float(self.free_range_m)},
-            'objects': [{
-                'id': o.object_id, 'pose': [float(v) for v in o.pose], 'carriers': int(o.carriers),
-                'grasp_points': [[float(p[0]), float(p[1])] for p in o.grasp_points],
-                'taken': [bool(t) for t in o.taken], 'age_s': float(o.age_s),
-                'distance_m': float(o.distance_m), 'nearest_free': o.nearest_free,
-            } for o in self.objects],
-            'vfh': [float(v) for v in self.vfh],
-            'echoes': [[float(p[0]), float(p[1])] for p in self.echoes],
-            'free_rays': [[float(v) for v in ray] for ray in self.free_rays],
-        }
+        def floats(values: Sequence[float]) -> Tuple[float, ...]:
+            return tuple(float(v) for v in values)
+
+        return Perception(
+            version=1, stamp_s=float(self.stamp_s), robot=self.robot, ok=bool(self.ok),
+            stale=list(self.stale), ages=Ages(**{k: num(v) for k, v in self.ages.items()}),
+            pose=floats(self.pose), twist=floats(self.twist), q_arm=list(floats(self.q_arm)),
+            qd_arm=list(floats(self.qd_arm)),
+            ee=None if self.ee is None else floats(self.ee), f_obs=floats(self.f_obs),
+            closest_range_m=num(self.closest_range_m),
+            closest_bearing_rad=num(self.closest_bearing_rad),
+            sectors=Sectors(count=len(self.sector_ranges),
+                            ranges_m=[num(v) for v in self.sector_ranges],
+                            free_range_m=float(self.free_range_m)),
+            objects=[ObjectSeenPayload(
+                id=o.object_id, pose=floats(o.pose), carriers=int(o.carriers),
+                grasp_points=[(float(p[0]), float(p[1])) for p in o.grasp_points],
+                taken=[bool(t) for t in o.taken], age_s=float(o.age_s),
+                distance_m=float(o.distance_m), nearest_free=o.nearest_free)
+                for o in self.objects],
+            vfh=list(floats(self.vfh)),
+            echoes=[(float(p[0]), float(p[1])) for p in self.echoes],
+            free_rays=[floats(ray) for ray in self.free_rays])
 
 
-def snapshot_from_payload(data: Mapping[str, Any]) -> PerceptionSnapshot:
+def snapshot_from_payload(data: Perception) -> PerceptionSnapshot:
     """Rebuild a :class:`PerceptionSnapshot` from a decoded ``perception`` payload."""
-    def num(v: Optional[float]) -> Optional[float]:
-        return None if v is None else float(v)
-
-    sectors = data['sectors']
+    sectors = data.sectors
+    ages = data.ages
     return PerceptionSnapshot(
-        stamp_s=float(data['stamp_s']), robot=data['robot'], ok=bool(data['ok']),
-        stale=tuple(data['stale']), ages={k: num(v) for k, v in data['ages'].items()},
-        pose=tuple(data['pose']), twist=tuple(data['twist']), q_arm=tuple(data['q_arm']),
-        qd_arm=tuple(data['qd_arm']), ee=None if data['ee'] is None else tuple(data['ee']),
-        f_obs=tuple(data['f_obs']), closest_range_m=num(data['closest_range_m']),
-        closest_bearing_rad=num(data['closest_bearing_rad']),
-        sector_ranges=tuple(math.inf if v is None else float(v)
-                            for v in sectors['ranges_m']),
-        free_range_m=float(sectors['free_range_m']),
+        stamp_s=data.stamp_s, robot=data.robot, ok=data.ok, stale=tuple(data.stale),
+        ages={'odom': ages.odom, 'joint_states': ages.joint_states, 'sonar': ages.sonar,
+              'detections': ages.detections},
+        pose=data.pose, twist=data.twist, q_arm=tuple(data.q_arm), qd_arm=tuple(data.qd_arm),
+        ee=data.ee, f_obs=data.f_obs, closest_range_m=data.closest_range_m,
+        closest_bearing_rad=data.closest_bearing_rad,
+        sector_ranges=tuple(math.inf if v is None else v for v in sectors.ranges_m),
+        free_range_m=sectors.free_range_m,
         objects=tuple(ObjectView(
-            object_id=o['id'], pose=tuple(o['pose']), carriers=int(o['carriers']),
-            grasp_points=tuple(tuple(p) for p in o['grasp_points']),
-            taken=tuple(bool(t) for t in o['taken']), age_s=float(o['age_s']),
-            distance_m=float(o['distance_m']), nearest_free=o['nearest_free'])
-            for o in data['objects']),
-        vfh=tuple(float(v) for v in data.get('vfh', ())),
-        echoes=tuple((float(p[0]), float(p[1])) for p in data.get('echoes', ())),
-        free_rays=tuple(tuple(float(v) for v in ray) for ray in data.get('free_rays', ())))
+            object_id=o.id, pose=o.pose, carriers=o.carriers,
+            grasp_points=tuple(o.grasp_points), taken=tuple(o.taken), age_s=o.age_s,
+            distance_m=o.distance_m, nearest_free=o.nearest_free)
+            for o in data.objects),
+        vfh=tuple(data.vfh or ()), echoes=tuple(data.echoes or ()),
+        free_rays=tuple(data.free_rays or ()))
 
 
 def nearest_free_end(position: Sequence[float], obj: ObjectSeen) -> Optional[int]:

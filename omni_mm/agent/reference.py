@@ -10,6 +10,7 @@ controller does this tick (hold still or track). Pure Python.
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Tuple
 
+from omni_mm import msgs
 from omni_mm.params import param, validate
 
 
@@ -59,14 +60,12 @@ class TrackedReference:
     obstacle_gain: float = 1.0
 
 
-def reference_from_payload(data: Mapping[str, Any]) -> TrackedReference:
+def reference_from_payload(data: msgs.behaviour.Reference) -> TrackedReference:
     """Build a :class:`TrackedReference` from a decoded ``reference`` payload."""
-    offset = data.get('base_offset')
     return TrackedReference(
-        stamp_s=float(data['stamp_s']), mode=data['mode'], x_d=tuple(data['x_d']),
-        xd_d=tuple(data['xd_d']), xdd_d=tuple(data['xdd_d']), theta_d=data.get('theta_d'),
-        base_offset=None if offset is None else tuple(offset),
-        obstacle_gain=float(data.get('obstacle_gain', 1.0)))
+        stamp_s=data.stamp_s, mode=data.mode, x_d=data.x_d, xd_d=data.xd_d,
+        xdd_d=data.xdd_d, theta_d=data.theta_d, base_offset=data.base_offset,
+        obstacle_gain=data.obstacle_gain)
 
 
 def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: bool,

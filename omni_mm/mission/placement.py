@@ -20,7 +20,7 @@ import re
 import sys
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.mission.recorder import recorded_messages
 
 _TOPIC = re.compile(r'^/([^/]+)/(perception|reference)$')
@@ -54,8 +54,8 @@ def placements(path: Path, over_m: float = 0.12) -> List[Placement]:
     for topic, msg in recorded_messages(path, lambda name: _TOPIC.match(name) is not None):
         robot, kind = _TOPIC.match(topic).groups()
         try:
-            data = payloads.decode(kind, msg.data)
-        except payloads.PayloadError:
+            data = msgs.decode_dict(kind, msg.data)
+        except msgs.PayloadError:
             continue    # the nodes drop it too
         if kind == 'reference':
             refs[robot] = data

@@ -30,7 +30,7 @@ from omni_mm.agent import team_messages
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.mission.recorder import recorded_messages
 from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
@@ -79,18 +79,18 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     for topic, msg in recorded_messages(path, set(topics).__contains__):
         text = msg.data
         if topic == topics[0]:
-            percept = snapshot_from_payload(payloads.decode('perception', text))
+            percept = snapshot_from_payload(msgs.decode('perception', text))
         elif topic == topics[1]:
-            assignment = Assignment.from_payload(payloads.decode('assignment', text))
+            assignment = Assignment.from_payload(msgs.decode('assignment', text))
         elif topic == topics[3]:
-            data = payloads.decode('shared_echoes', text)
+            data = msgs.decode_dict('shared_echoes', text)
             if assignment is not None and \
                     assignment.from_partner(data['sender'], data['object_id']):
                 machine.add_shared_echoes(now, data['object_id'], data['points'])
         elif topic == topics[4]:
             try:
                 team.on_message(now, team_messages.decode(text), machine)
-            except payloads.PayloadError:
+            except msgs.PayloadError:
                 pass    # the node drops it too (negotiation counts it)
         else:
             state = json.loads(text)

@@ -20,8 +20,9 @@ from typing import Any, Dict, Optional
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
+from omni_mm.msgs.echoes import SharedEchoes
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog, robot_id_of
 from omni_mm.nodes.runner import run_nodes
@@ -127,14 +128,14 @@ class ActionSelectionNode(AgentNodeTools, Node):
 
     def _on_perception(self, msg: String) -> None:
         percept = self._decode('perception', msg.data,
-                               lambda text: snapshot_from_payload(payloads.decode('perception',
-                                                                                  text)))
+                               lambda text: snapshot_from_payload(msgs.decode('perception',
+                                                                              text)))
         if percept is not None:
             self.percept = percept
 
     def _on_assignment(self, msg: String) -> None:
         assignment = self._decode('assignment', msg.data, lambda text: Assignment.from_payload(
-            payloads.decode('assignment', text)))
+            msgs.decode('assignment', text)))
         if assignment is not None:
             self.assignment = assignment
 
@@ -166,9 +167,9 @@ class ActionSelectionNode(AgentNodeTools, Node):
             return
         self.echoes_sent_s = now
         try:
-            self.pub_echoes.publish(String(data=payloads.encode('shared_echoes', {
-                'version': 1, 'sender': self.robot, 'object_id': shared[0],
-                'stamp_s': max(0.0, float(now)), 'points': [list(p) for p in shared[1]]})))
+            self.pub_echoes.publish(String(data=msgs.encode('shared_echoes', SharedEchoes(
+                version=1, sender=self.robot, object_id=shared[0],
+                stamp_s=max(0.0, float(now)), points=tuple(tuple(p) for p in shared[1])))))
         except PayloadError as error:
             self.get_logger().error(f'invalid output payload: {error}',
                                     throttle_duration_sec=5.0)
@@ -191,10 +192,10 @@ class ActionSelectionNode(AgentNodeTools, Node):
             if line is not None:
                 self.get_logger().info(f'carry: {line}')
         try:
-            self.pub_reference.publish(String(data=payloads.encode(
+            self.pub_reference.publish(String(data=msgs.encode(
                 'reference', decision.reference.to_payload(now, self.machine.state))))
-            self.pub_state.publish(String(data=payloads.encode('behaviour_state',
-                                                               decision.state)))
+            self.pub_state.publish(String(data=msgs.encode('behaviour_state',
+                                                           decision.state)))
         except PayloadError as error:
             self.get_logger().error(f'invalid output payload: {error}',
                                     throttle_duration_sec=5.0)

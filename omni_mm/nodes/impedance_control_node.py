@@ -24,7 +24,7 @@ from omni_mm.agent.reference import (
     ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference)
 from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
@@ -108,7 +108,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg: String) -> None:
         ref = self._decode('reference', msg.data,
-                           lambda text: reference_from_payload(payloads.decode('reference', text)))
+                           lambda text: reference_from_payload(msgs.decode('reference', text)))
         if ref is None:
             return
         if self.reference is None or ref.mode != self.reference.mode:

@@ -10,13 +10,12 @@ with a QoS compatible with its publishers, writing every message to the MCAP fil
 """
 
 import importlib
-import json
 import os
 from pathlib import Path
 import time
 from typing import Dict, List, Optional
 
-from omni_mm.io.payloads import decode, PayloadError
+from omni_mm.msgs import decode_dict, PayloadError
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
 from rclpy.node import Node
@@ -123,13 +122,10 @@ class MissionMonitorNode(Node):
         return True
 
     def _on_world_state(self, msg: String) -> None:
-        # Ground truth from the simulator at every step: parsed, not schema-checked (the
-        # simulator checks what it publishes; validating here would cost more than the step).
+        # Ground truth from the simulator at every step, validated like every payload
         try:
-            data = json.loads(msg.data)
-        except ValueError:
-            data = None
-        if not isinstance(data, dict):
+            data = decode_dict('world_state', msg.data)
+        except PayloadError:
             self.trace.count_bad('/sim/world_state')
             return
         self.wall_last_world_state = time.monotonic()
@@ -137,7 +133,7 @@ class MissionMonitorNode(Node):
 
     def _on_team(self, msg: String) -> None:
         try:
-            data = decode('team_message', msg.data)
+            data = decode_dict('team_message', msg.data)
         except PayloadError as error:
             self.trace.count_bad('/team/messages')
             self.get_logger().warning(f'bad team message: {error}', throttle_duration_sec=5.0)
@@ -146,7 +142,7 @@ class MissionMonitorNode(Node):
 
     def _on_payload(self, robot_id: str, kind: str, msg: String) -> None:
         try:
-            data = decode(kind, msg.data)
+            data = decode_dict(kind, msg.data)
         except PayloadError as error:
             self.trace.count_bad(f'/{robot_id}/{kind}')
             self.get_logger().warning(f'bad {kind} of {robot_id}: {error}',

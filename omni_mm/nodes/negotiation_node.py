@@ -19,8 +19,8 @@ from typing import Dict, Optional
 from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
@@ -120,7 +120,7 @@ class NegotiationNode(AgentNodeTools, Node):
         assignment = self.core.assignment
         if assignment != self._published:
             try:
-                text = payloads.encode('assignment', assignment.to_dict(self._now()))
+                text = msgs.encode('assignment', assignment.to_payload(self._now()))
             except PayloadError as error:
                 self.get_logger().error(f'invalid assignment: {error}',
                                         throttle_duration_sec=LOG_THROTTLE_S)

@@ -8,11 +8,10 @@ impedance_control, watchdog, negotiation). Dropped inputs are counted per kind i
 payload never stops a node.
 """
 
-import json
 from typing import Any, Callable, Dict, Optional
 
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
 
 #: one warning per kind of dropped input at most this often, s
 LOG_THROTTLE_S = 5.0
@@ -25,22 +24,11 @@ def robot_id_of(node: Any, configured: str) -> str:
 
 def decode_behaviour(text: str) -> Dict[str, Any]:
     """
-    Decode a ``behaviour_state`` payload (schema-checked when the schema is installed).
+    Decode a ``behaviour_state`` payload into its mapping shape.
 
     :raises PayloadError: when the text is not a valid behaviour state
     """
-    try:
-        return payloads.decode('behaviour_state', text)
-    except PayloadError as error:
-        if 'unknown payload kind' not in str(error):
-            raise
-    try:  # no schema installed: a minimal local check
-        data = json.loads(text)
-    except (TypeError, ValueError) as error:
-        raise PayloadError(f'behaviour_state: invalid JSON: {error}') from None
-    if not isinstance(data, dict) or not isinstance(data.get('state'), str):
-        raise PayloadError('behaviour_state: expected an object with a string "state"')
-    return data
+    return msgs.decode_dict('behaviour_state', text)
 
 
 class ChangeLog:
@@ -86,11 +74,12 @@ class AgentNodeTools:
         """
         Return ``text`` decoded, or None when it is dropped (counted and logged as ``what``).
 
-        :param decode: the decoder (default: the ``what`` payload schema); a
-            :class:`~omni_mm.io.payloads.PayloadError` it raises drops the input
+        :param decode: the decoder (default: the ``what`` payload kind's, into its
+            mapping shape, :func:`omni_mm.msgs.decode_dict`); a
+            :class:`~omni_mm.msgs.PayloadError` it raises drops the input
         """
         try:
-            return decode(text) if decode is not None else payloads.decode(what, text)
+            return decode(text) if decode is not None else msgs.decode_dict(what, text)
         except PayloadError as error:
             self._drop(what, error)
             return None

@@ -23,8 +23,8 @@ from omni_mm.agent.perception import (
 from omni_mm.control.obstacle_force import obstacle_force
 from omni_mm.control.params import ControlParams
 from omni_mm.control.vfh import polar_histogram
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
@@ -140,7 +140,7 @@ class PerceptionNode(AgentNodeTools, Node):
             dxx, dxy, dyy = snap.echo_damping
             self.pub_damping.publish(cv.damping_matrix_msg(((dxx, dxy), (dxy, dyy))))
         try:
-            text = payloads.encode('perception', snap.to_payload())
+            text = msgs.encode('perception', snap.to_payload())
         except PayloadError as error:
             self.get_logger().error(f'perception payload invalid: {error}',
                                     throttle_duration_sec=5.0)

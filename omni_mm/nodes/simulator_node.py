@@ -17,7 +17,7 @@ from typing import Dict, List, Optional
 
 from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.runner import run_nodes
@@ -235,9 +235,9 @@ class SimulatorNode(Node):
         if due['detections']:
             for rid in self.ids:
                 self.pub[rid]['detections'].publish(String(
-                    data=payloads.encode('detections', w.detections(rid))))
+                    data=msgs.encode('detections', w.detections(rid))))
         if due['world_state']:
-            self.state_pub.publish(String(data=payloads.encode(
+            self.state_pub.publish(String(data=msgs.encode(
                 'world_state', w.world_state(paused=self.paused))))
         if due['markers'] and self.p.markers_rate_hz > 0.0:
             self.marker_pub.publish(self._markers(stamp))

@@ -27,8 +27,8 @@ from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
-from omni_mm.io import payloads
-from omni_mm.io.payloads import PayloadError
+from omni_mm import msgs
+from omni_mm.msgs import PayloadError
 from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
@@ -169,7 +169,7 @@ class WatchdogNode(AgentNodeTools, Node):
 
     def _publish_status(self, status: WatchdogStatus, now: float) -> None:
         try:
-            self.pub_state.publish(String(data=payloads.encode(
+            self.pub_state.publish(String(data=msgs.encode(
                 'watchdog_state', status.to_dict(self.robot))))
         except PayloadError as error:
             self.get_logger().error(f'invalid watchdog_state: {error}',
