@@ -21,13 +21,12 @@ module         kinds                                        structs
 :func:`decode` validates at the trust boundary and raises :class:`PayloadError` only;
 :func:`encode` serialises without validating a struct again and refuses NaN/inf. The published
 contract ``msg_schemas/<kind>.schema.json`` is generated from the structs
-(``python -m omni_mm.msgs.schema --write``).
+(``python -m omni_mm.msgs.generate --write``).
 """
 
 from omni_mm.msgs import behaviour, echoes, perception, team, watchdog, world  # noqa: F401
 from omni_mm.msgs.base import (as_dict, decode, decode_dict, encode, kinds, MAX_PAYLOAD_SIZE,
-                               PayloadError, type_of)
-from omni_mm.msgs.schema import schema
+                               PayloadError, schema, type_of)
 
 __all__ = ['as_dict', 'decode', 'decode_dict', 'encode', 'kinds', 'MAX_PAYLOAD_SIZE',
            'PayloadError', 'schema', 'type_of']

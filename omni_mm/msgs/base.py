@@ -65,6 +65,7 @@ class Part(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 _KINDS: Dict[str, Any] = {}
 _DECODERS: Dict[Any, msgspec.json.Decoder] = {}
 _ENCODER = msgspec.json.Encoder()
+_PLAIN = msgspec.json.Decoder()
 _PROBE = msgspec.msgpack.Encoder()
 #: a non-finite double in msgpack: 0xcb, then an exponent of all ones (7ff or fff)
 _NON_FINITE = re.compile(rb'\xcb[\x7f\xff][\xf0-\xff]')
@@ -134,17 +135,19 @@ def decode(kind_or_type: Any, text: Union[str, bytes]) -> Any:
 
 def decode_dict(kind_or_type: Any, text: Union[str, bytes]) -> Dict[str, Any]:
     """
-    Return :func:`decode`'s struct as plain JSON values (dicts, lists; absent fields left out).
+    Validate payload text like :func:`decode`, and return it as plain JSON values.
 
-    For readers written against the mapping shape of a payload.
+    For readers written against the mapping shape of a payload: dicts and lists exactly as on
+    the wire (an absent optional field stays absent), parsed once more after validation.
 
     :raises PayloadError: as :func:`decode`
     """
-    return msgspec.to_builtins(decode(kind_or_type, text))
+    decode(kind_or_type, text)
+    return _PLAIN.decode(text)
 
 
 def as_dict(payload: Any) -> Dict[str, Any]:
-    """Return a payload struct as plain JSON values (dicts, lists; absent fields left out)."""
+    """Return a payload struct as builtin values (dicts; tuples stay tuples; unset left out)."""
     return msgspec.to_builtins(payload)
 
 
@@ -196,3 +199,24 @@ def _is_instance(payload: Any, tp: Any) -> bool:
         return isinstance(payload, members)
     return isinstance(payload, tp)
 
+
+DIALECT = 'https://json-schema.org/draft/2020-12/schema'
+
+
+def schema(kind: str) -> Dict[str, Any]:
+    """Return the JSON Schema document of payload ``kind`` (generated from its type)."""
+    tp = type_of(kind)
+    generated = msgspec.json.schema(tp)
+    defs = generated.pop('$defs', {})
+    ref = generated.get('$ref', '')
+    if ref.startswith('#/$defs/'):
+        root = dict(defs.pop(ref[len('#/$defs/'):]))
+    else:
+        root = generated
+    doc: Dict[str, Any] = {'$schema': DIALECT, '$id': f'omni_mm/{kind}.schema.json',
+                           'title': kind}
+    doc.update(root)
+    doc['title'] = kind
+    if defs:
+        doc['$defs'] = defs
+    return doc

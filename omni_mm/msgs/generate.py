@@ -2,7 +2,7 @@
 """
 Generate the published JSON Schemas of the payloads from their structs.
 
-``python -m omni_mm.msgs.schema --write`` rewrites ``msg_schemas/<kind>.schema.json`` of every
+``python -m omni_mm.msgs.generate --write`` rewrites ``msg_schemas/<kind>.schema.json`` of every
 payload kind; ``--check`` exits 1 naming the files that differ (a test runs the same
 comparison). ``scenario`` and ``mission_report`` are files, not topics: their schemas are
 written by hand and not touched here.
@@ -12,32 +12,9 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Any, Dict, List, Optional
+from typing import List, Optional
 
-import msgspec
-
-from omni_mm.msgs.base import kinds, type_of
-
-DIALECT = 'https://json-schema.org/draft/2020-12/schema'
-
-
-def schema(kind: str) -> Dict[str, Any]:
-    """Return the JSON Schema document of payload ``kind`` (generated from its type)."""
-    tp = type_of(kind)
-    generated = msgspec.json.schema(tp)
-    defs = generated.pop('$defs', {})
-    ref = generated.get('$ref', '')
-    if ref.startswith('#/$defs/'):
-        root = dict(defs.pop(ref[len('#/$defs/'):]))
-    else:
-        root = generated
-    doc: Dict[str, Any] = {'$schema': DIALECT, '$id': f'omni_mm/{kind}.schema.json',
-                           'title': kind}
-    doc.update(root)
-    doc['title'] = kind
-    if defs:
-        doc['$defs'] = defs
-    return doc
+from omni_mm.msgs.base import kinds, schema
 
 
 def text(kind: str) -> str:
