@@ -13,8 +13,8 @@ a shared machine; wall time depends on what else runs. Ratios are against the si
 children's environment, see :mod:`omni_mm.nodes.runner`) and prints, per layout, the ratio of
 their CPU time per simulated second.
 
-``--payloads`` also times the JSON payload validation: jsonschema against the compiled fast path
-of :mod:`omni_mm.io.payloads`, per payload of the shipped kinds.
+``--payloads`` also times the payload codec per kind (:mod:`omni_mm.msgs` against the JSON
+Schema path it replaced): the table of ``bench/bench_payloads.py``.
 
 Run: ``ROS_DOMAIN_ID=N .venv/bin/python bench/bench_mission.py [--time-limit 20]
 [--layouts composed,processes,simulator] [--executors events] [--repeat 1] [--payloads]``.
@@ -69,39 +69,11 @@ def run_layout(layout: str, scenario: str, time_limit: float, folder: Path,
             'outcome': data.get('outcome', '?')}
 
 
-def bench_payloads(reps: int = 200) -> None:
-    """Print jsonschema vs fast-path validation time per payload kind."""
-    import numpy as np
-    from omni_mm import msgs
-    from omni_mm.world.params import SimulatorParams
-    from omni_mm.world.scenario import load_scenario
-    from omni_mm.world.world import load_default_robot_params, World
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-    from test_params_payloads import _generate
-    radius = load_default_robot_params('two_link').body_radius_m
-    world = World(load_scenario('carry_bar_2robots', body_radius_m=radius), SimulatorParams())
-    samples = {'world_state': world.world_state(), 'detections': world.detections('robot1')}
-    rng = np.random.default_rng(1)
-    for kind in ('perception', 'team_message', 'behaviour_state', 'reference', 'assignment'):
-        compiled = payloads._validator(kind)
-        for _ in range(500):
-            data = _generate(compiled.schema, compiled.schema, rng)
-            if compiled.validator.is_valid(data) and len(json.dumps(data)) > 200:
-                samples[kind] = data
-                break
-    print(f'{"kind":16} {"bytes":>6} {"jsonschema us":>14} {"fast us":>8} {"ratio":>6} '
-          f'{"json.dumps us":>14}')
-    for kind, data in samples.items():
-        compiled = payloads._validator(kind)
-        timings = []
-        for check in (compiled.validator.is_valid, compiled.fast,
-                      lambda d: json.dumps(d, separators=(',', ':'))):
-            t0 = time.perf_counter()
-            for _ in range(reps):
-                check(data)
-            timings.append((time.perf_counter() - t0) / reps * 1e6)
-        print(f'{kind:16} {len(json.dumps(data)):6d} {timings[0]:14.1f} {timings[1]:8.1f} '
-              f'{timings[0] / timings[1]:6.1f} {timings[2]:14.1f}')
+def bench_payloads(reps: int = 300) -> None:
+    """Print the payload codec table of bench/bench_payloads.py (old path vs msgspec)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_payloads
+    bench_payloads.main(['--reps', str(reps)])
 
 
 def main() -> int:
@@ -114,7 +86,7 @@ def main() -> int:
                         help='comma-separated OMNI_MM_EXECUTOR values (default: the default)')
     parser.add_argument('--repeat', type=int, default=1)
     parser.add_argument('--config', default='', help="the runner's parameters (mission.yaml)")
-    parser.add_argument('--payloads', action='store_true', help='also time payload validation')
+    parser.add_argument('--payloads', action='store_true', help='also time the payload codec')
     opts = parser.parse_args()
     if opts.payloads:
         bench_payloads()

@@ -8,11 +8,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+from omni_mm import msgs
 from omni_mm.agent.behaviours import (
     ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionParams, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
-from omni_mm import msgs
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest

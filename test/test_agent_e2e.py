@@ -16,8 +16,8 @@ import sys
 import time
 
 from conftest import spin_until
-from omni_mm.agent import team_messages
 from omni_mm import msgs
+from omni_mm.agent import team_messages
 import pytest
 from std_msgs.msg import String
 
@@ -62,7 +62,7 @@ def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, ti
     executor.add_node(observer)
     world, team = {}, []
     observer.create_subscription(String, '/sim/world_state', lambda m: world.update(
-        msgs.decode('world_state', m.data)), 10)
+        msgs.decode_dict('world_state', m.data)), 10)
     observer.create_subscription(String, '/team/messages',
                                  lambda m: team.append(team_messages.decode(m.data)), 10)
     agent_args = ['-r', '__ns:=/robot1', '-p', 'use_sim_time:=true',

@@ -9,8 +9,8 @@ from conftest import spin_until
 from geometry_msgs.msg import Twist, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from omni_mm.agent.perception import Joints, Odom, perceive, PerceptionParams, ReactionStore
 from omni_mm import msgs
+from omni_mm.agent.perception import Joints, Odom, perceive, PerceptionParams, ReactionStore
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -144,7 +144,7 @@ def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
         return bool(percepts.msgs) and json.loads(percepts.msgs[-1].data)['ages']['sonar'] \
             is not None and forces.msgs[-1].vector.x < 0.0
     assert spin_until(executor, fresh, 10.0)
-    data = msgs.decode('perception', percepts.msgs[-1].data)
+    data = msgs.decode_dict('perception', percepts.msgs[-1].data)
     assert data['robot'] == 'robot1' and data['ok']
     assert abs(forces.msgs[-1].vector.y) < 1e-9 and forces.msgs[-1].header.frame_id == 'map'
     assert data['closest_range_m'] == pytest.approx(0.3)
@@ -190,8 +190,8 @@ def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, e
             'perception', _percept_payload(node.get_clock().now().nanoseconds * 1e-9))))
         return len(refs.msgs) > 2 and len(states.msgs) > 2
     assert spin_until(executor, tick, 10.0)
-    ref = msgs.decode('reference', refs.msgs[-1].data)
-    state = msgs.decode('behaviour_state', states.msgs[-1].data)
+    ref = msgs.decode_dict('reference', refs.msgs[-1].data)
+    state = msgs.decode_dict('behaviour_state', states.msgs[-1].data)
     assert state['state'] == 'fix_target' and ref['mode'] == 'kinematic'
     assert ref['x_d'][0] > 1.6 - 1e-9 and ref['base_target'] == [5.0, 1.0]
     bad = node.set_parameters([Parameter('goal_xy', value=[1.0])])[0]
@@ -242,7 +242,7 @@ def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
         executor.add_node(n)
     world = {}
     nodes[0].create_subscription(String, '/sim/world_state',
-                                 lambda m: world.update(msgs.decode('world_state', m.data)),
+                                 lambda m: world.update(msgs.decode_dict('world_state', m.data)),
                                  10)
     action = nodes[1]
     assert spin_until(executor, lambda: action.machine.state == 'done', 90.0), \

@@ -5,11 +5,11 @@ import dataclasses
 import math
 
 import numpy as np
+from omni_mm import msgs
 from omni_mm.agent.perception import (
     Detections, echoes_world, free_rays_world, Joints, nearest_free_end, ObjectSeen, Odom,
     perceive, PerceptionParams, ReactionStore, Scan, sector_of, sector_picture,
     snapshot_from_payload)
-from omni_mm import msgs
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest

@@ -7,6 +7,7 @@ import sys
 
 import jsonschema
 from mcap.reader import make_reader
+from omni_mm import msgs
 from omni_mm.mission import config as mission_config
 from omni_mm.mission.plot import draw
 from omni_mm.mission.progress import Progress, status_text
@@ -415,7 +416,7 @@ def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset(
             ee=(pose[0] + 0.6, pose[1]), f_obs=(0.0, 0.0), closest_range_m=None,
             closest_bearing_rad=None, sector_ranges=(float('inf'),) * 8, free_range_m=1.2,
             objects=tuple(objects))
-        text = json.dumps(percept.to_payload())
+        text = msgs.encode('perception', percept.to_payload())
         recorder.write('/robot1/perception', serialize_message(String(data=text)), 3 * k + 1)
         state = machine.step(t, percept, None).state
         recorder.write('/robot1/behaviour_state',
@@ -492,7 +493,8 @@ def test_placement_reads_each_robots_place_against_its_reference_and_the_time_of
                 qd_arm=(0.0, 0.0), ee=(5.0, 5.0), f_obs=(0.0, 0.0), closest_range_m=None,
                 closest_bearing_rad=None, sector_ranges=(float('inf'),) * 8,
                 free_range_m=1.2, objects=())
-            write(f'/{robot}/perception', json.dumps(percept.to_payload()), 10 * k + 2)
+            write(f'/{robot}/perception', msgs.encode('perception', percept.to_payload()),
+                  10 * k + 2)
     recorder.close()
     rows = {(p.robot, p.behaviour): p for p in placement.placements(path)}
     assert set(rows) == {('robot1', 'comply'), ('robot2', 'carry')}

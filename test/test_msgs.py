@@ -68,7 +68,7 @@ def generate_instance(root, s, rng, depth=0):
         return bool(rng.random() < 0.5)
     if kind == 'null':
         return None
-    low = s.get('minimum', s.get('exclusiveMinimum', -5.0))
+    low = max(s.get('minimum', s.get('exclusiveMinimum', -5.0)), -5.0)   # sizes of the world
     high = min(s.get('maximum', s.get('exclusiveMaximum', low + 10.0)), low + 10.0)
     value = float(rng.uniform(low, high)) if high > low else float(low)
     if 'exclusiveMinimum' in s and value <= s['exclusiveMinimum']:

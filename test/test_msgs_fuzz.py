@@ -1,5 +1,5 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Property-based fuzzing of every payload decoder: whatever comes in, PayloadError or a payload."""
+"""Property-based fuzzing of every payload decoder: any input gives a payload or a PayloadError."""
 
 import json
 

@@ -2,14 +2,9 @@
 """Tests of the parameter dataclass helpers (the payload codec: test_msgs.py)."""
 
 import dataclasses
-import json
-import math
 import re
 from typing import Tuple
 
-import jsonschema
-import numpy as np
-from omni_mm import msgs
 from omni_mm.params import ConfigError, from_mapping, load_node_params, load_yaml, param
 from omni_mm.params import to_mapping, validate
 import pytest

@@ -3,8 +3,8 @@
 
 import json
 
-from omni_mm.agent import team_messages as tm
 from omni_mm import msgs
+from omni_mm.agent import team_messages as tm
 from omni_mm.msgs import PayloadError
 import pytest
 

@@ -13,11 +13,11 @@ import heapq
 from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
+from omni_mm import msgs
 from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import (Assignment, BehaviourInput, Negotiation,
                                        NegotiationParams, Sighting)
-from omni_mm import msgs
 from omni_mm.params import ConfigError, from_mapping, load_node_params
 from omni_mm.resources import config_path
 import pytest

@@ -11,8 +11,8 @@ import json
 import time
 
 from conftest import spin_until
-from omni_mm.agent import team_messages as tm
 from omni_mm import msgs
+from omni_mm.agent import team_messages as tm
 from omni_mm.params import ConfigError
 import pytest
 
@@ -57,7 +57,7 @@ class _Peer:
                                  latched_qos())
 
     def _on_assignment(self, msg):
-        self.assignment = msgs.decode('assignment', msg.data)
+        self.assignment = msgs.decode_dict('assignment', msg.data)
 
     def publish(self, pose, bar_center, state, grasped=False):
         from std_msgs.msg import String

@@ -36,8 +36,7 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 from collections import deque
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Callable, Deque, Dict, List, Mapping, Optional, Sequence, \
-    Tuple, Union
+from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 

@@ -17,7 +17,7 @@ Pure Python + numpy: time is an argument, no ROS import, no logging.
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 

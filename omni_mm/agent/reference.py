@@ -8,7 +8,7 @@ controller does this tick (hold still or track). Pure Python.
 """
 
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional, Tuple
+from typing import Optional, Tuple
 
 from omni_mm import msgs
 from omni_mm.params import param, validate

@@ -18,7 +18,7 @@ Pure Python: no ROS import here.
 
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Dict, Optional, Tuple, Union
+from typing import Dict, Tuple, Union
 
 from omni_mm import msgs
 from omni_mm.msgs import PayloadError

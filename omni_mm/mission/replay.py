@@ -26,11 +26,11 @@ from pathlib import Path
 import sys
 from typing import List, Optional, Sequence, Tuple
 
+from omni_mm import msgs
 from omni_mm.agent import team_messages
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
-from omni_mm import msgs
 from omni_mm.mission.recorder import recorded_messages
 from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \

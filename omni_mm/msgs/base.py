@@ -1,7 +1,9 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-The machinery every payload family shares: the base struct, the constrained field types, the
-kind registry, and the one decode and encode path.
+The machinery every payload family shares: base structs, field types, one decode and encode.
+
+The base structs, the constrained field types, the kind registry, and the one decode and encode
+path.
 
 A payload kind is one :class:`Payload` subclass (or a union of them, ``team_message``)
 registered under its kind name with :func:`register`. :func:`decode` is the trust boundary: it

@@ -11,7 +11,7 @@ from typing import Annotated, List, Literal, Optional, Tuple, Union
 
 import msgspec
 
-from omni_mm.msgs.base import (Float, Index, NonNeg, Part, Payload, Pose, register, UNSET,
+from omni_mm.msgs.base import (Float, Index, Name, NonNeg, Part, Payload, Pose, register, UNSET,
                                UnsetType, Version, XY)
 
 Age = Optional[NonNeg]
@@ -38,7 +38,7 @@ class Sectors(Part):
 class ObjectSeen(Part):
     """An object in the perception's memory."""
 
-    id: Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
+    id: Name  # noqa: A003 (the wire name)
     pose: Pose
     carriers: Annotated[int, msgspec.Meta(ge=1, le=1 << 16)]
     grasp_points: List[XY]

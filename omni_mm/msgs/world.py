@@ -21,14 +21,14 @@ Names = List[Name]
 class Grasping(Part):
     """What a robot holds: the object and the grasp point's index."""
 
-    object: Name
+    object: Name  # noqa: A003 (the wire name)
     point: Index
 
 
 class RobotState(Part):
     """One robot's ground truth."""
 
-    id: Name
+    id: Name  # noqa: A003 (the wire name)
     pose: Annotated[Pose, msgspec.Meta(description='x, y, yaw of base_link in map')]
     twist: Annotated[Pose, msgspec.Meta(description='vx, vy, wz in base_link')]
     q_arm: List[Float]
@@ -54,7 +54,7 @@ class RobotState(Part):
 class ObjectState(Part):
     """One object's ground truth."""
 
-    id: Name
+    id: Name  # noqa: A003 (the wire name)
     pose: Pose
     length_m: Float
     mass_kg: Float
@@ -75,7 +75,7 @@ class ObjectState(Part):
 class Obstacle(Part):
     """A static obstacle: a circle (radius) or a box (size, yaw)."""
 
-    id: Name
+    id: Name  # noqa: A003 (the wire name)
     kind: Literal['circle', 'box']
     center: XY
     radius: Union[Float, UnsetType] = UNSET
@@ -130,7 +130,7 @@ class WorldState(Payload):
 class Detected(Part):
     """One object a robot's detector sees; ``taken[k]``/``mine[k]``: grasp point k is held."""
 
-    id: Name
+    id: Name  # noqa: A003 (the wire name)
     pose: Pose
     length_m: Positive
     carriers: Annotated[int, msgspec.Meta(ge=1, le=1 << 16)]

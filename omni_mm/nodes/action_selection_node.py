@@ -17,10 +17,10 @@ import sys
 import time
 from typing import Any, Dict, Optional
 
+from omni_mm import msgs
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
-from omni_mm import msgs
 from omni_mm.msgs import PayloadError
 from omni_mm.msgs.echoes import SharedEchoes
 from omni_mm.nodes.agent_params import declare_dataclass, on_change

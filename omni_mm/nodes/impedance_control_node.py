@@ -20,11 +20,11 @@ from typing import Dict, Optional
 from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from omni_mm import msgs
 from omni_mm.agent.reference import (
     ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference)
 from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
-from omni_mm import msgs
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv

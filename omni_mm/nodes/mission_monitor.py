@@ -15,9 +15,9 @@ from pathlib import Path
 import time
 from typing import Dict, List, Optional
 
-from omni_mm.msgs import decode_dict, PayloadError
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
+from omni_mm.msgs import decode_dict, PayloadError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray, String

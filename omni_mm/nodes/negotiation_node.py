@@ -16,10 +16,10 @@ import dataclasses
 import sys
 from typing import Dict, Optional
 
+from omni_mm import msgs
 from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
-from omni_mm import msgs
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,

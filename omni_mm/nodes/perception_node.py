@@ -18,15 +18,15 @@ from typing import Dict, Optional
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
+from omni_mm import msgs
 from omni_mm.agent.perception import (
     Detections, Joints, ObjectSeen, Odom, perceive, PerceptionParams, ReactionStore, Scan)
 from omni_mm.control.obstacle_force import obstacle_force
 from omni_mm.control.params import ControlParams
 from omni_mm.control.vfh import polar_histogram
-from omni_mm import msgs
-from omni_mm.msgs import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.models.params import load_robot_params
+from omni_mm.msgs import PayloadError
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of

@@ -25,9 +25,9 @@ from typing import Dict, Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
-from omni_mm import msgs
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
