@@ -11,10 +11,11 @@ from typing import Annotated, List, Literal, Optional, Tuple, Union
 
 import msgspec
 
-from omni_mm.msgs.base import (Float, Index, Name, NonNeg, Part, Payload, Pose, register, UNSET,
+from omni_mm.msgs.base import (Float, Index, NonNeg, Part, Payload, Pose, register, UNSET,
                                UnsetType, Version, XY)
 
 Age = Optional[NonNeg]
+ObjectId = Annotated[str, msgspec.Meta(min_length=1, max_length=256)]
 Source = Literal['odom', 'joint_states', 'sonar', 'detections']
 
 
@@ -38,7 +39,7 @@ class Sectors(Part):
 class ObjectSeen(Part):
     """An object in the perception's memory."""
 
-    id: Name  # noqa: A003 (the wire name)
+    id: ObjectId  # noqa: A003 (the wire name)
     pose: Pose
     carriers: Annotated[int, msgspec.Meta(ge=1, le=1 << 16)]
     grasp_points: List[XY]
