@@ -11,7 +11,9 @@ encoded, in one run, by:
   :mod:`omni_mm.msgs`, kept here only for this comparison, applied to the published schemas);
 - ``jsonschema``: ``json.loads`` plus ``jsonschema`` Draft 2020-12 validation;
 - ``msgspec``: :func:`omni_mm.msgs.decode` (validating) and :func:`omni_mm.msgs.encode` of the
-  typed struct (no validation, the NaN/inf check only).
+  typed struct (no validation, the NaN/inf check only); ``from dict``: ``encode`` of the plain
+  mapping (converted to the struct first, as for the simulator's and the behaviour state's
+  dict-built payloads).
 
 Prints a table (microseconds per payload) and one summary line: the ratio of the summed old
 decode + encode time to the summed msgspec time.
@@ -424,12 +426,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                      _time(js_decode, max(opts.reps // 10, 3)),
                      _time(lambda: msgs.decode(kind, text), opts.reps),
                      _time(old_encode, opts.reps),
-                     _time(lambda: msgs.encode(kind, struct), opts.reps)))
+                     _time(lambda: msgs.encode(kind, struct), opts.reps),
+                     _time(lambda: msgs.encode(kind, data), opts.reps)))
     print(f'{"kind":16} {"bytes":>6} | {"decode us: old":>14} {"jsonschema":>10} '
-          f'{"msgspec":>8} {"x":>5} | {"encode us: old":>14} {"msgspec":>8} {"x":>5}')
-    for kind, size, od, jd, md, oe, me in rows:
+          f'{"msgspec":>8} {"x":>5} | {"encode us: old":>14} {"msgspec":>8} {"x":>5} '
+          f'{"from dict":>9}')
+    for kind, size, od, jd, md, oe, me, mm in rows:
         print(f'{kind:16} {size:6d} | {od:14.1f} {jd:10.1f} {md:8.1f} {od / md:5.1f} | '
-              f'{oe:14.1f} {me:8.1f} {oe / me:5.1f}')
+              f'{oe:14.1f} {me:8.1f} {oe / me:5.1f} {mm:9.1f}')
     old = sum(r[2] + r[5] for r in rows)
     new = sum(r[4] + r[6] for r in rows)
     js = sum(r[3] for r in rows) / sum(r[4] for r in rows)

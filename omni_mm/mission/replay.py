@@ -78,35 +78,36 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     percept, assignment, now = None, None, 0.0
     for topic, msg in recorded_messages(path, set(topics).__contains__):
         text = msg.data
-        if topic == topics[0]:
-            percept = snapshot_from_payload(msgs.decode('perception', text))
-        elif topic == topics[1]:
-            assignment = Assignment.from_payload(msgs.decode('assignment', text))
-        elif topic == topics[3]:
-            data = msgs.decode_dict('shared_echoes', text)
-            if assignment is not None and \
-                    assignment.from_partner(data['sender'], data['object_id']):
-                machine.add_shared_echoes(now, data['object_id'], data['points'])
-        elif topic == topics[4]:
-            try:
+        try:
+            if topic == topics[0]:
+                percept = snapshot_from_payload(msgs.decode('perception', text))
+            elif topic == topics[1]:
+                assignment = Assignment.from_payload(msgs.decode('assignment', text))
+            elif topic == topics[3]:
+                data = msgs.decode_dict('shared_echoes', text)
+                if assignment is not None and \
+                        assignment.from_partner(data['sender'], data['object_id']):
+                    machine.add_shared_echoes(now, data['object_id'], data['points'])
+            elif topic == topics[4]:
                 team.on_message(now, team_messages.decode(text), machine)
-            except msgs.PayloadError:
-                pass    # the node drops it too (negotiation counts it)
-        else:
-            state = json.loads(text)
-            now = float(state['stamp_s'])
-            if percept is None:
-                continue
-            machine.m.grasped = bool(state['grasped'])
-            machine.claimed = team.claimed(now)
-            decided = machine.step(now, percept, assignment).state
-            out.ticks += 1
-            if start_s <= now <= end_s:
-                out.compared += 1
-                rec = (state['state'], state['reason'])
-                rep = (decided['state'], decided['reason'])
-                if rec != rep:
-                    out.differences.append(Difference(now, rec, rep))
+        except msgs.PayloadError:
+            continue    # the node drops it too (and counts it)
+        if topic != topics[2]:
+            continue
+        state = json.loads(text)
+        now = float(state['stamp_s'])
+        if percept is None:
+            continue
+        machine.m.grasped = bool(state['grasped'])
+        machine.claimed = team.claimed(now)
+        decided = machine.step(now, percept, assignment).state
+        out.ticks += 1
+        if start_s <= now <= end_s:
+            out.compared += 1
+            rec = (state['state'], state['reason'])
+            rep = (decided['state'], decided['reason'])
+            if rec != rep:
+                out.differences.append(Difference(now, rec, rep))
     if out.ticks == 0:
         raise ValueError(f'{path}: no /{robot}/behaviour_state (with perception before it)')
     return out
