@@ -386,7 +386,8 @@ def test_mcap_written_from_cdr_reads_back_with_mcap_ros2(tmp_path):
     assert xs == [0.0, 1.0, 2.0, 3.0, 4.0]
 
 
-def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset()):
+def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset(),
+                  garbage=()):
     """
     Record a BehaviourMachine's run as action_selection would publish it (perception in).
 
@@ -421,6 +422,9 @@ def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset(
         state = machine.step(t, percept, None).state
         recorder.write('/robot1/behaviour_state',
                        serialize_message(String(data=json.dumps(state))), 3 * k + 2)
+        for topic in topics:
+            for text in garbage:     # what the nodes drop, between the good messages
+                recorder.write(topic, serialize_message(String(data=text)), 3 * k + 2)
     recorder.close()
 
 
@@ -442,6 +446,11 @@ def test_a_recorded_robot_replays_to_its_own_decisions_and_a_change_shows_where_
     assert first.recorded[0] == 'fix_target' and first.replayed == ('done', 'target reached')
     assert 6.0 < wider.first_difference_s < 7.35
     assert all(d.t_s < 7.35 for d in wider.differences)
+    # payloads the nodes drop are skipped: 100 kB of nesting, a NaN, an unknown field
+    _recorded_run(tmp_path / 'garbage.mcap', params, poses, garbage=(
+        '[' * 100_000, '{"version": 1, "stamp_s": NaN}', json.dumps({'version': 1, 'x': 1})))
+    dirty = replay.replay(tmp_path / 'garbage.mcap', 'robot1', params)
+    assert dirty.ticks == 200 and dirty.differences == []
     # the command line: 0 without differences, 1 with, 2 on bad input, naming it
     assert replay.main([str(path), '--robot', 'robot1', '--scenario',
                         'single_avoid_one_obstacle']) == 0

@@ -20,7 +20,6 @@ a later time on).
 
 import argparse
 import dataclasses
-import json
 import math
 from pathlib import Path
 import sys
@@ -90,11 +89,12 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
                     machine.add_shared_echoes(now, data['object_id'], data['points'])
             elif topic == topics[4]:
                 team.on_message(now, team_messages.decode(text), machine)
+            else:
+                state = msgs.decode_dict('behaviour_state', text)
         except msgs.PayloadError:
             continue    # the node drops it too (and counts it)
         if topic != topics[2]:
             continue
-        state = json.loads(text)
         now = float(state['stamp_s'])
         if percept is None:
             continue
