@@ -20,17 +20,16 @@ a later time on).
 
 import argparse
 import dataclasses
-import json
 import math
 from pathlib import Path
 import sys
 from typing import List, Optional, Sequence, Tuple
 
+from omni_mm import msgs
 from omni_mm.agent import team_messages
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
-from omni_mm.io import payloads
 from omni_mm.mission.recorder import recorded_messages
 from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
@@ -78,35 +77,37 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
     percept, assignment, now = None, None, 0.0
     for topic, msg in recorded_messages(path, set(topics).__contains__):
         text = msg.data
-        if topic == topics[0]:
-            percept = snapshot_from_payload(payloads.decode('perception', text))
-        elif topic == topics[1]:
-            assignment = Assignment.from_payload(payloads.decode('assignment', text))
-        elif topic == topics[3]:
-            data = payloads.decode('shared_echoes', text)
-            if assignment is not None and \
-                    assignment.from_partner(data['sender'], data['object_id']):
-                machine.add_shared_echoes(now, data['object_id'], data['points'])
-        elif topic == topics[4]:
-            try:
+        try:
+            if topic == topics[0]:
+                percept = snapshot_from_payload(msgs.decode('perception', text))
+            elif topic == topics[1]:
+                assignment = Assignment.from_payload(msgs.decode('assignment', text))
+            elif topic == topics[3]:
+                data = msgs.decode_dict('shared_echoes', text)
+                if assignment is not None and \
+                        assignment.from_partner(data['sender'], data['object_id']):
+                    machine.add_shared_echoes(now, data['object_id'], data['points'])
+            elif topic == topics[4]:
                 team.on_message(now, team_messages.decode(text), machine)
-            except payloads.PayloadError:
-                pass    # the node drops it too (negotiation counts it)
-        else:
-            state = json.loads(text)
-            now = float(state['stamp_s'])
-            if percept is None:
-                continue
-            machine.m.grasped = bool(state['grasped'])
-            machine.claimed = team.claimed(now)
-            decided = machine.step(now, percept, assignment).state
-            out.ticks += 1
-            if start_s <= now <= end_s:
-                out.compared += 1
-                rec = (state['state'], state['reason'])
-                rep = (decided['state'], decided['reason'])
-                if rec != rep:
-                    out.differences.append(Difference(now, rec, rep))
+            else:
+                state = msgs.decode_dict('behaviour_state', text)
+        except msgs.PayloadError:
+            continue    # the node drops it too (and counts it)
+        if topic != topics[2]:
+            continue
+        now = float(state['stamp_s'])
+        if percept is None:
+            continue
+        machine.m.grasped = bool(state['grasped'])
+        machine.claimed = team.claimed(now)
+        decided = machine.step(now, percept, assignment).state
+        out.ticks += 1
+        if start_s <= now <= end_s:
+            out.compared += 1
+            rec = (state['state'], state['reason'])
+            rep = (decided['state'], decided['reason'])
+            if rec != rep:
+                out.differences.append(Difference(now, rec, rep))
     if out.ticks == 0:
         raise ValueError(f'{path}: no /{robot}/behaviour_state (with perception before it)')
     return out

@@ -11,7 +11,8 @@ One process' simulated clock, and its part in the simulator's lockstep round.
   ``TimeSource`` does (the nodes keep ``use_sim_time`` true: ``ros2 param get`` says so).
 * **The ticks, run in step.** The nodes' timers on simulated time (perception, behaviour,
   negotiation and watchdog ticks) are taken over: each clock message runs those that have come
-  due, in the nodes' order, at the timers' own period and phase (:meth:`ProcessClock._take_timers`).
+  due, in the nodes' order, at the timers' own period and phase
+  (:meth:`ProcessClock._take_timers`).
 * **The lockstep report.** Once the due ticks of a step have returned, the process publishes
   on ``/sim/lockstep`` (``sensor_msgs/TimeReference``: ``header.stamp``
   = the simulated time whose work is done, ``time_ref`` = the next simulated time at which one
@@ -26,16 +27,15 @@ Outside lockstep nothing waits for the reports; they cost a message per tick.
 
 import os
 import sys
-from typing import Dict, List, Optional, Sequence
+from typing import List, Optional, Sequence
 
 from builtin_interfaces.msg import Time
+from omni_mm.world.lockstep import NEVER_NS
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import TimeReference
-
-from omni_mm.world.lockstep import NEVER_NS
 
 #: the participants' reports
 LOCKSTEP_TOPIC = '/sim/lockstep'

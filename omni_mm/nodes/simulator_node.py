@@ -17,7 +17,7 @@ from typing import Dict, List, Optional
 
 from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from omni_mm.io import payloads
+from omni_mm import msgs
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.cdr import CdrTemplate
@@ -287,10 +287,10 @@ class SimulatorNode(Node):
         """
         Publish the round's state: per robot odom, joint_states, wrist_wrench (every step).
 
-        sonar, detections, world_state and markers go out at their rates, ``/clock`` last. The per-step messages
-        are CDR templates filled in place (50 µs -> 1 µs an Odometry); a topic nobody
-        subscribes to is not published (a ``--nodes none`` run publishes only what the runner
-        reads).
+        sonar, detections, world_state and markers go out at their rates, ``/clock`` last. The
+        per-step messages are CDR templates filled in place (50 µs -> 1 µs an Odometry); a
+        topic nobody subscribes to is not published (a ``--nodes none`` run publishes only
+        what the runner reads).
         """
         w, stamp = self.world, self._stamp
         sec, nanosec = stamp.sec, stamp.nanosec
@@ -321,9 +321,9 @@ class SimulatorNode(Node):
             for rid in self.ids:
                 if self.pub[rid]['detections'].get_subscription_count():
                     self.pub[rid]['detections'].publish(String(
-                        data=payloads.encode('detections', w.detections(rid))))
+                        data=msgs.encode('detections', w.detections(rid))))
         if due['world_state']:
-            self.state_pub.publish(String(data=payloads.encode(
+            self.state_pub.publish(String(data=msgs.encode(
                 'world_state', w.world_state(paused=self.paused))))
         if due['markers'] and self.p.markers_rate_hz > 0.0 and \
                 self.marker_pub.get_subscription_count():

@@ -34,7 +34,7 @@ class LockstepBarrier:
 
     def report(self, name: str, done_ns: int, next_due_ns: int) -> None:
         """
-        Record that ``name`` has done its work up to ``done_ns`` and is next due at ``next_due_ns``.
+        Record that ``name`` has done its work up to ``done_ns``, next due at ``next_due_ns``.
 
         A report older than one already heard (reordered delivery) is ignored; a report brings
         a late participant back.

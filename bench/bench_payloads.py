@@ -1,50 +1,49 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Encode and decode the JSON payloads carried on ``std_msgs/String`` topics.
+Benchmark the payload codec: msgspec structs against the JSON Schema path they replaced.
 
-One versioned JSON Schema per payload kind lives in ``msg_schemas/<kind>.schema.json``
-(``additionalProperties: false``, a required ``version``). :func:`decode` parses and validates,
-:func:`encode` validates and serialises; both raise :class:`PayloadError` and nothing else, so a
-node callback catches exactly that error, counts and logs the drop, and goes on.
+For each payload kind, one payload of realistic size (world_state and detections from the
+``carry_bar_2robots`` world, the others generated from their published schema) is decoded and
+encoded, in one run, by:
 
-Validation has a fast path: each schema is compiled once into plain Python predicates
-(:func:`compile_schema`, the keywords the payload schemas use); only a payload the predicate
-rejects goes through jsonschema, which words the error (and has the last word). Measured
-(``bench/bench_mission.py --payloads``): 17-46x faster than jsonschema per valid payload.
+- ``old``: ``json.loads``/``json.dumps(allow_nan=False)`` plus validation of every payload by a
+  JSON Schema compiled into Python predicates (a copy of the compiler the package used before
+  :mod:`omni_mm.msgs`, kept here only for this comparison, applied to the published schemas);
+- ``jsonschema``: ``json.loads`` plus ``jsonschema`` Draft 2020-12 validation;
+- ``msgspec``: :func:`omni_mm.msgs.decode` (validating) and :func:`omni_mm.msgs.encode` of the
+  typed struct (no validation, the NaN/inf check only); ``from dict``: ``encode`` of the plain
+  mapping (converted to the struct first, as for the simulator's and the behaviour state's
+  dict-built payloads).
 
-Pure Python (json + jsonschema): no ROS import here.
+Prints a table (microseconds per payload) and one summary line: the ratio of the summed old
+decode + encode time to the summed msgspec time.
+
+Run: ``.venv/bin/python bench/bench_payloads.py [--reps 300]``.
 """
 
+import argparse
 from collections.abc import Mapping, Sequence
-import functools
 import json
 import numbers
 from pathlib import Path
 import re
-from typing import Any, Callable, Dict, List, NamedTuple, Optional
+import sys
+import time
+from typing import Any, Callable, Dict, List, Optional
 
 import jsonschema
+from omni_mm import msgs
 
-from omni_mm.resources import schema_dir
-
-
-class PayloadError(ValueError):
-    """A payload is not valid JSON, or violates its schema, or names an unknown kind."""
-
-
-# ----------------------------------------------------------------------------- fast path
-# A JSON Schema compiled into plain Python predicates, for the keywords the payload schemas use.
-# It only answers "valid or not"; an invalid payload is then run through jsonschema for the
-# message, and jsonschema stays the authority (a schema with any other keyword is not compiled,
-# and a disagreement goes jsonschema's way). test/test_params_payloads.py checks that both agree
-# on generated and mutated payloads of every shipped schema.
-
+# ----------------------------------------------------------------------------- the old path
+# The predicate compiler of the JSON Schema codec msgspec replaced (two keywords added:
+# prefixItems, and discriminator as an annotation, which the generated schemas use).
 _Check = Callable[[Any], bool]
 
 #: keywords that never make an instance invalid (no format checker is used)
 _ANNOTATIONS = frozenset((
     '$schema', '$id', '$comment', '$defs', 'definitions', 'title', 'description', 'default',
-    'examples', 'deprecated', 'readOnly', 'writeOnly', 'format', 'then', 'else'))
+    'examples', 'deprecated', 'readOnly', 'writeOnly', 'format', 'then', 'else',
+    'discriminator'))
 
 
 class _Unsupported(Exception):
@@ -82,7 +81,8 @@ _TYPES: Dict[str, _Check] = {
 #: the instance type a keyword constrains (it ignores instances of other types)
 _APPLIES_TO = {
     'properties': 'object', 'additionalProperties': 'object', 'required': 'object',
-    'minProperties': 'object', 'items': 'array', 'minItems': 'array', 'maxItems': 'array',
+    'minProperties': 'object', 'items': 'array', 'prefixItems': 'array', 'minItems': 'array',
+    'maxItems': 'array',
     'minLength': 'string', 'maxLength': 'string', 'pattern': 'string', 'minimum': 'number',
     'maximum': 'number', 'exclusiveMinimum': 'number', 'exclusiveMaximum': 'number'}
 
@@ -247,11 +247,24 @@ class _Compiler:
     def _k_minProperties(self, v, s):
         return lambda x: len(x) >= v
 
+    def _k_prefixItems(self, v, s):
+        subs = tuple(self.build(sub) for sub in v)
+
+        def prefix(x: Any) -> bool:
+            for check, item in zip(subs, x):
+                if not check(item):
+                    return False
+            return True
+        return prefix
+
     def _k_items(self, v, s):
-        if 'prefixItems' in s or not isinstance(v, (bool, dict)):
-            raise _Unsupported('prefixItems / array items')
+        if not isinstance(v, (bool, dict)):
+            raise _Unsupported('array items')
+        skip = len(s.get('prefixItems', ()))
         if v is False:
-            return lambda x: not x
+            return lambda x: len(x) <= skip
+        if skip:
+            raise _Unsupported('prefixItems with items')
         sub = self.build(v)
 
         def items(x: Any) -> bool:
@@ -345,72 +358,90 @@ def compile_schema(schema_doc: Any) -> Optional[_Check]:
         return None
 
 
-class _Kind(NamedTuple):
-    schema: Dict[str, Any]
-    validator: Any  # jsonschema.protocols.Validator: the authority, words the errors
-    fast: Optional[_Check]
+# ----------------------------------------------------------------------------- the bench
+def samples() -> Dict[str, Any]:
+    """Return one payload mapping per kind."""
+    from omni_mm.world.params import SimulatorParams
+    from omni_mm.world.scenario import load_scenario
+    from omni_mm.world.world import load_default_robot_params, World
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+    from test_msgs import sample
+    radius = load_default_robot_params('two_link').body_radius_m
+    world = World(load_scenario('carry_bar_2robots', body_radius_m=radius), SimulatorParams())
+    out = {'world_state': json.loads(msgs.encode('world_state', world.world_state())),
+           'detections': json.loads(msgs.encode('detections', world.detections('robot1')))}
+    for kind in sorted(msgs.kinds()):
+        if kind in out:
+            continue
+        best = None
+        for seed in range(60):
+            data = json.loads(msgs.encode(kind, sample(kind, seed)))
+            if best is None or len(json.dumps(data)) > len(json.dumps(best)):
+                best = data
+        out[kind] = best
+    return out
 
 
-@functools.lru_cache(maxsize=None)
-def _validator(kind: str, folder: Optional[str] = None) -> _Kind:
-    path = Path(folder) if folder else schema_dir()
-    file = path / f'{kind}.schema.json'
-    try:
-        schema_doc = json.loads(file.read_text(encoding='utf-8'))
-    except FileNotFoundError:
-        raise PayloadError(f'unknown payload kind {kind!r} (no {file.name})') from None
-    cls = jsonschema.validators.validator_for(schema_doc)
-    cls.check_schema(schema_doc)
-    fast = compile_schema(schema_doc) if cls is jsonschema.Draft202012Validator else None
-    return _Kind(schema_doc, cls(schema_doc), fast)
+def _time(fn: Callable[[], Any], reps: int) -> float:
+    """Return the best of 5 mean times of ``fn``, microseconds."""
+    best = float('inf')
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / reps * 1e6)
+    return best
 
 
-def schema(kind: str) -> Dict[str, Any]:
-    """Return the JSON Schema of a payload kind."""
-    return _validator(kind).schema
+def main(argv: Optional[List[str]] = None) -> int:
+    """Time every codec on every payload kind and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--reps', type=int, default=300)
+    opts = parser.parse_args(argv)
+    rows = []
+    for kind, data in samples().items():
+        doc = msgs.schema(kind)
+        fast = compile_schema(doc)
+        if fast is None:
+            raise SystemExit(f'{kind}: the old compiler does not cover the published schema')
+        reference = jsonschema.Draft202012Validator(doc)
+        text = json.dumps(data, separators=(',', ':'))
+        struct = msgs.decode(kind, text)
+        assert fast(data) and reference.is_valid(data), kind
+
+        def old_decode():
+            got = json.loads(text)
+            if not fast(got):
+                raise ValueError(kind)
+
+        def old_encode():
+            json.dumps(data, separators=(',', ':'), allow_nan=False)
+            if not fast(data):
+                raise ValueError(kind)
+
+        def js_decode():
+            reference.validate(json.loads(text))
+
+        rows.append((kind, len(text), _time(old_decode, opts.reps),
+                     _time(js_decode, max(opts.reps // 10, 3)),
+                     _time(lambda: msgs.decode(kind, text), opts.reps),
+                     _time(old_encode, opts.reps),
+                     _time(lambda: msgs.encode(kind, struct), opts.reps),
+                     _time(lambda: msgs.encode(kind, data), opts.reps)))
+    print(f'{"kind":16} {"bytes":>6} | {"decode us: old":>14} {"jsonschema":>10} '
+          f'{"msgspec":>8} {"x":>5} | {"encode us: old":>14} {"msgspec":>8} {"x":>5} '
+          f'{"from dict":>9}')
+    for kind, size, od, jd, md, oe, me, mm in rows:
+        print(f'{kind:16} {size:6d} | {od:14.1f} {jd:10.1f} {md:8.1f} {od / md:5.1f} | '
+              f'{oe:14.1f} {me:8.1f} {oe / me:5.1f} {mm:9.1f}')
+    old = sum(r[2] + r[5] for r in rows)
+    new = sum(r[4] + r[6] for r in rows)
+    js = sum(r[3] for r in rows) / sum(r[4] for r in rows)
+    print(f'summary: decode + encode of one payload of each kind: old {old:.0f} us, msgspec '
+          f'{new:.0f} us: {old / new:.1f}x faster (decode alone: {js:.0f}x faster than '
+          f'jsonschema)')
+    return 0
 
 
-def _check(kind: str, data: Any) -> None:
-    compiled = _validator(kind)
-    if compiled.fast is not None and compiled.fast(data):
-        return
-    errors = sorted(compiled.validator.iter_errors(data), key=lambda e: list(e.absolute_path))
-    if errors:
-        first = errors[0]
-        where = '/'.join(str(p) for p in first.absolute_path) or '(root)'
-        raise PayloadError(f'{kind}: {where}: {first.message}')
-
-
-def encode(kind: str, data: Mapping[str, Any]) -> str:
-    """
-    Validate ``data`` against the schema of ``kind`` and return its compact JSON text.
-
-    :raises PayloadError: when the data violates the schema, holds NaN/inf or is not JSON
-    """
-    try:
-        text = json.dumps(data, separators=(',', ':'), allow_nan=False)
-    except ValueError as error:
-        if 'Out of range float' in str(error):
-            raise PayloadError(f'{kind}: NaN or infinite number in payload') from None
-        raise PayloadError(f'{kind}: not JSON: {error}') from None
-    except TypeError as error:
-        raise PayloadError(f'{kind}: not JSON: {error}') from None
-    _check(kind, data)
-    return text
-
-
-def decode(kind: str, text: str) -> Dict[str, Any]:
-    """
-    Parse JSON text and validate it against the schema of ``kind``.
-
-    :raises PayloadError: for invalid JSON, NaN/inf, or a schema violation
-    """
-    def _reject_constant(name: str) -> None:
-        raise PayloadError(f'{kind}: {name} is not allowed in payloads')
-
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except (json.JSONDecodeError, TypeError) as error:
-        raise PayloadError(f'{kind}: invalid JSON: {error}') from None
-    _check(kind, data)
-    return data
+if __name__ == '__main__':
+    sys.exit(main())
