@@ -441,6 +441,187 @@ class MobileManipulator:
             tau = (r * np.linalg.solve(jac.T, np.array(gen[:3]))).tolist()
         return np.array(tau + gen[3:])
 
+    # ------------------------------------------------------------------- batched evaluation
+    def _batch(self, v, name: str) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        if v.ndim != 2 or v.shape[1] != self.n_dof:
+            raise ValueError(f'{name}: expected shape (N, {self.n_dof}), got {v.shape}')
+        return v
+
+    def _batch_constants(self):
+        """Return (and cache) the constant arrays of the batched closed forms."""
+        cached = getattr(self, '_bc', None)
+        if cached is None:
+            na = self.n_arm + 1
+            g = np.array(self._g, dtype=float)
+            g_off = g * (1.0 - np.eye(na))
+            k = np.array(self._k_list)
+            s_off = (g - np.outer(k, k) / self._m_trans) * (1.0 - np.eye(na))
+            r = self.base.wheel_radius
+            big_l = self.base.base_radius
+            axle = np.array(self._axle_cs)                       # (3, 2): cos, sin alpha_i
+            cached = self._bc = {
+                'k': k, 'g_off': g_off, 's_off': s_off,
+                's_diag': np.diag(self._schur_diag),
+                'h_diag': np.diag(g) + np.array(self._inertia, dtype=float),
+                'lengths': np.array(self._lengths, dtype=float),
+                # axle torques -> (sum cos a_i t_i, sum sin a_i t_i, L sum t_i) / r
+                'w_axle': np.column_stack([axle[:, 0], axle[:, 1], np.full(3, big_l)]) / r,
+                'ca': axle[:, 0] * r, 'sa': axle[:, 1] * r, 'r': r,
+                'inv_3l': 1.0 / (3.0 * big_l), 'big_l_r': big_l / r,
+                'ca_r': axle[:, 0] / r, 'sa_r': axle[:, 1] / r,
+                'd': np.array(self._d_list)}
+        return cached
+
+    def end_effector_batch(self, q) -> np.ndarray:
+        """Return :meth:`end_effector` of N configurations (N, 3+n): shape (N, 2), or (N, 3)."""
+        q = self._batch(q, 'q')
+        bc = self._batch_constants()
+        phi = np.cumsum(q[:, 2:], axis=1)
+        x = q[:, 0] + np.cos(phi) @ bc['lengths']
+        y = q[:, 1] + np.sin(phi) @ bc['lengths']
+        if self.n_task == 3:
+            return np.column_stack([x, y, phi[:, -1]])
+        return np.column_stack([x, y])
+
+    def ee_velocity_batch(self, q, qd) -> np.ndarray:
+        """Return the end-effector translation velocity J[:2] qd of N states, shape (N, 2)."""
+        q = self._batch(q, 'q')
+        qd = self._batch(qd, 'qd')
+        lengths = self._batch_constants()['lengths']
+        phi = np.cumsum(q[:, 2:], axis=1)
+        lw = lengths * np.cumsum(qd[:, 2:], axis=1)
+        return np.column_stack([qd[:, 0] - (np.sin(phi) * lw).sum(axis=1),
+                                qd[:, 1] + (np.cos(phi) * lw).sum(axis=1)])
+
+    def ee_force_to_generalized_batch(self, q, f_world) -> np.ndarray:
+        """Return J[:2]^T F of N configurations and end-effector forces (N, 2), shape (N, 3+n)."""
+        q = self._batch(q, 'q')
+        f = np.asarray(f_world, dtype=float)
+        if f.shape != (len(q), 2):
+            raise ValueError(f'f_world: expected shape ({len(q)}, 2), got {f.shape}')
+        lengths = self._batch_constants()['lengths']
+        phi = np.cumsum(q[:, 2:], axis=1)
+        # Js^T F in absolute coordinates, then T^T: suffix sums over the angles
+        ang = lengths * (np.cos(phi) * f[:, 1:2] - np.sin(phi) * f[:, 0:1])
+        out = np.empty((len(q), self.n_dof))
+        out[:, :2] = f
+        out[:, 2:] = np.cumsum(ang[:, ::-1], axis=1)[:, ::-1]
+        return out
+
+    def wheel_speeds_batch(self, q, qd) -> np.ndarray:
+        """Return the axle speeds of N nominal platforms (:meth:`OmniBase.wheel_speeds`), (N, 3)."""
+        bc = self._batch_constants()
+        c, s = np.cos(q[:, 2:3]), np.sin(q[:, 2:3])
+        # r omega_i = -sin(th + a_i) vx + cos(th + a_i) vy + L wz
+        u = -s * qd[:, 0:1] + c * qd[:, 1:2]          # cos a_i coefficient
+        v = -c * qd[:, 0:1] - s * qd[:, 1:2]          # sin a_i coefficient
+        return u * bc['ca_r'] + v * bc['sa_r'] + bc['big_l_r'] * qd[:, 2:3]
+
+    def forward_dynamics_batch(self, q, qd, tau, f_ext=None) -> np.ndarray:
+        """
+        Return :meth:`forward_dynamics` of N states at once (nominal platform), shape (N, 3+n).
+
+        The same closed form over arrays: the Schur complement S = G - K^T K / m of every
+        robot, (N, n+1, n+1), solved by ``numpy.linalg.solve`` in one call; the translation
+        and the differences over the angles as in the scalar code. The tests check it against
+        :meth:`forward_dynamics` row by row.
+
+        :param q: configurations, shape (N, 3+n)
+        :param qd: velocities, shape (N, 3+n)
+        :param tau: torques (3 axles, n joints), shape (N, 3+n)
+        :param f_ext: optional generalized external forces, shape (N, 3+n)
+        """
+        q = self._batch(q, 'q')
+        qd = self._batch(qd, 'qd')
+        tau = self._batch(tau, 'tau')
+        bc = self._batch_constants()
+        k = bc['k']
+        phi = np.cumsum(q[:, 2:], axis=1)
+        phid = np.cumsum(qd[:, 2:], axis=1)
+        c, s = np.cos(phi), np.sin(phi)
+        sq = phid * phid
+        d = bc['d']
+        # B tau - D qd (+ f_ext)
+        w = tau[:, :3] @ bc['w_axle']
+        c_th, s_th = c[:, 0], s[:, 0]
+        rx = -(s_th * w[:, 0] + c_th * w[:, 1]) - d[0] * qd[:, 0]
+        ry = c_th * w[:, 0] - s_th * w[:, 1] - d[1] * qd[:, 1]
+        rhs = np.empty_like(phi)
+        rhs[:, 0] = w[:, 2] - d[2] * qd[:, 2]
+        rhs[:, 1:] = tau[:, 3:] - d[3:] * qd[:, 3:]
+        if f_ext is not None:
+            f_ext = self._batch(f_ext, 'f_ext')
+            rx = rx + f_ext[:, 0]
+            ry = ry + f_ext[:, 1]
+            rhs += f_ext[:, 2:]
+        # T^-T (differences over the angles), minus the velocity terms n_s
+        ra = rhs
+        ra[:, :-1] -= rhs[:, 1:].copy()
+        sin_d = s[:, :, None] * c[:, None, :] - c[:, :, None] * s[:, None, :]
+        cos_d = c[:, :, None] * c[:, None, :] + s[:, :, None] * s[:, None, :]
+        ra -= np.einsum('nji,ni->nj', sin_d * bc['g_off'], sq)
+        kc, ks = k * c, k * s
+        rx = rx + (kc * sq).sum(axis=1)
+        ry = ry + (ks * sq).sum(axis=1)
+        inv_m = self._inv_m
+        schur = cos_d * bc['s_off'] + bc['s_diag']
+        b = ra + ks * (rx * inv_m)[:, None] - kc * (ry * inv_m)[:, None]
+        acc = np.linalg.solve(schur, b[:, :, None])[:, :, 0]
+        rx = rx + (ks * acc).sum(axis=1)
+        ry = ry - (kc * acc).sum(axis=1)
+        out = np.empty_like(q)
+        out[:, 0] = rx * inv_m
+        out[:, 1] = ry * inv_m
+        out[:, 2] = acc[:, 0]
+        out[:, 3:] = acc[:, 1:] - acc[:, :-1]
+        return out
+
+    def inverse_dynamics_batch(self, q, qd, qdd) -> np.ndarray:
+        """
+        Return :meth:`inverse_dynamics` of N states at once (nominal platform), shape (N, 3+n).
+
+        The scalar closed form over arrays (M_s T qdd + n_s, T^T as suffix sums, B^-1 of the
+        platform as r J (J^T J)^-1); the tests check it against the scalar code row by row.
+        """
+        q = self._batch(q, 'q')
+        qd = self._batch(qd, 'qd')
+        qdd = self._batch(qdd, 'qdd')
+        bc = self._batch_constants()
+        k = bc['k']
+        phi = np.cumsum(q[:, 2:], axis=1)
+        phid = np.cumsum(qd[:, 2:], axis=1)
+        phidd = np.cumsum(qdd[:, 2:], axis=1)
+        c, s = np.cos(phi), np.sin(phi)
+        sq = phid * phid
+        ax, ay = qdd[:, 0], qdd[:, 1]
+        kc, ks = k * c, k * s
+        m_t = self._m_trans
+        gx = m_t * ax - (ks * phidd + kc * sq).sum(axis=1)
+        gy = m_t * ay + (kc * phidd - ks * sq).sum(axis=1)
+        sin_d = s[:, :, None] * c[:, None, :] - c[:, :, None] * s[:, None, :]
+        cos_d = c[:, :, None] * c[:, None, :] + s[:, :, None] * s[:, None, :]
+        g_off = bc['g_off']
+        gen_a = (kc * ay[:, None] - ks * ax[:, None] + bc['h_diag'] * phidd
+                 + np.einsum('nji,ni->nj', cos_d * g_off, phidd)
+                 + np.einsum('nji,ni->nj', sin_d * g_off, sq))
+        # T^T: suffix sums over the angle block; friction
+        gen_a = np.cumsum(gen_a[:, ::-1], axis=1)[:, ::-1]
+        d = bc['d']
+        gx = gx + d[0] * qd[:, 0]
+        gy = gy + d[1] * qd[:, 1]
+        out = np.empty_like(q)
+        out[:, 3:] = gen_a[:, 1:] + d[3:] * qd[:, 3:]
+        g_th = gen_a[:, 0] + d[2] * qd[:, 2]
+        # r J^-T = r J diag(1/1.5, 1/1.5, 1/(3 L^2)); J's third column is L
+        c_th, s_th = c[:, 0], s[:, 0]
+        bx, by = gx / 1.5, gy / 1.5
+        bth = g_th * bc['inv_3l']
+        u = -s_th * bx + c_th * by               # coefficient of cos alpha_i
+        v = -c_th * bx - s_th * by               # coefficient of sin alpha_i
+        out[:, :3] = u[:, None] * bc['ca'] + v[:, None] * bc['sa'] + (bc['r'] * bth)[:, None]
+        return out
+
     def kinetic_energy(self, q: Sequence[float], qd: Sequence[float]) -> float:
         """Return T = 1/2 qd^T M(q) qd (platform, axles and links), J."""
         qd = self._vec(qd, 'qd')

@@ -20,7 +20,7 @@ class WorldParams:
     physics_dt_s: float = param(0.002, 'Integration step inside a world step', unit='s',
                                 low=1e-5, high=0.1)
     integrator: str = param('rk4', 'Integration method passed to models.integrator.step',
-                            choices=('rk4', 'semi_implicit'))
+                            choices=('rk4', 'rk2', 'semi_implicit'))
     servo_gain_platform_per_s: float = param(
         25.0, 'Velocity servo bandwidth of the platform (computed torque on velocity error)',
         unit='1/s', low=0.0, low_open=True, high=500.0)

@@ -176,6 +176,11 @@ class World:
             rp, model = self._variant(spec.arm)
             self.robots.append(Robot(spec.id, model, rp, spec.pose, spec.q_arm))
         self.index = {r.id: i for i, r in enumerate(self.robots)}
+        # robots of one arm variant share a model and are integrated as one batch
+        variants: Dict[str, List[int]] = {}
+        for i, spec in enumerate(sc.robots):
+            variants.setdefault(spec.arm, []).append(i)
+        self._groups = [np.array(rows) for rows in variants.values()]
         self.bars = [Bar(o) for o in sc.objects]
         self.bar_index = {b.id: i for i, b in enumerate(self.bars)}
         self.obstacles: List[Obstacle] = list(sc.obstacles)
@@ -474,8 +479,11 @@ class World:
                 self._boxes, self.scenario.size_m, self.scenario.walls,
                 self._clearance_mask) - 1e-9)
             for bar in self.bars if bar.lifted and self.contact_broadphase}
+        batches = [_Batch(self, rows, targets) for rows in self._groups]
         for _ in range(self.n_sub):
-            self._substep(targets, dt)
+            self._substep(batches, dt)
+        for batch in batches:
+            batch.scatter()
         end = np.array([r.q[:2] for r in self.robots])
         for r, d in zip(self.robots, np.linalg.norm(end - start, axis=1)):
             r.distance_m += float(d)
@@ -487,13 +495,25 @@ class World:
         self._check_grasps()
         self._check_delivery()
 
-    def _substep(self, targets, dt: float) -> None:
+    def _substep(self, batches: Sequence['_Batch'], dt: float) -> None:
+        """
+        Advance every robot and lifted bar by one physics step ``dt``.
+
+        The bars first, under the grasp springs of the holders' state at the start of the
+        sub-step; then each batch of robots (one arm variant): the rate-limited reference,
+        the computed-torque servo (or the commanded efforts), saturation and the integration
+        of all its robots at once, with the wrist forces held over the sub-step; then the
+        contacts of all robots.
+        """
         p = self.params
-        ee = {r.id: r.ee() for r in self.robots if r.grasp is not None}
-        ee_vel = {r.id: r.ee_velocity() for r in self.robots if r.grasp is not None}
         forces: Dict[str, np.ndarray] = {}
-        for bar in self.bars:
-            if bar.holder_count():
+        held = [bar for bar in self.bars if bar.holder_count()]
+        if held:
+            ee: Dict[str, np.ndarray] = {}
+            ee_vel: Dict[str, np.ndarray] = {}
+            for batch in batches:
+                batch.end_effectors(ee, ee_vel)
+            for bar in held:
                 f = bar.spring_forces(ee, ee_vel, p.grasp_stiffness_npm, p.grasp_damping_nspm)
                 forces.update(f)
                 bar.integrate(f, dt, p.object_damping_nspm)
@@ -504,28 +524,26 @@ class World:
                                          bar.inertia, self._circles, self._boxes,
                                          self.scenario.size_m, self.scenario.walls,
                                          self._clearance_mask)
-        for robot, (des, _) in zip(self.robots, targets):
-            if des is None:
-                tau = robot.effort_cmd
-            else:
-                tau = self._servo(robot, self._ramp(robot, des, dt))
-            robot.tau = self._saturate(robot, tau)
-            robot.f_ee = forces.get(robot.id, np.zeros(2))
-            f_ext = (robot.model.ee_force_to_generalized(robot.q, robot.f_ee)
-                     if robot.id in forces else None)
-            robot.q, robot.qd = _integrate(robot, dt, f_ext, p.integrator)
-            robot.axle_rates = robot.model.base.wheel_speeds(robot.q[2], robot.qd[:3])
-            robot.axles = robot.axles + dt * robot.axle_rates
-        pos = np.array([r.q[:2] for r in self.robots])
+        for batch in batches:
+            batch.advance(dt, forces)
+        if len(batches) == 1:
+            pos = batches[0].q[:, :2]
+        else:
+            pos = np.empty((len(self.robots), 2))
+            for batch in batches:
+                pos[batch.rows] = batch.q[:, :2]
         if self._budget is not None and _contact_free(self._budget, pos):
             return
-        vel = np.array([r.qd[:2] for r in self.robots])
+        pos = pos.copy()
+        vel = np.empty((len(self.robots), 2))
+        for batch in batches:
+            vel[batch.rows] = batch.qd[:, :2]
         radii = np.array([r.radius for r in self.robots])
         contacts.resolve(pos, vel, radii, self._circles, self._boxes, self.scenario.size_m,
                          self.scenario.walls)
-        for r, pp, vv in zip(self.robots, pos, vel):
-            r.q[:2] = pp
-            r.qd[:2] = vv
+        for batch in batches:
+            batch.q[:, :2] = pos[batch.rows]
+            batch.qd[:, :2] = vel[batch.rows]
 
     def _bar_clear(self, bar) -> bool:
         """Return whether a lifted bar moved less this step than its gap at the start."""
@@ -741,10 +759,111 @@ class World:
         }
 
 
-def _integrate(robot: Robot, dt: float, f_ext, method: str):
-    from omni_mm.models import integrator
-    return integrator.step(robot.model, robot.q, robot.qd, robot.tau, dt, f_ext=f_ext,
-                           method=method)
+class _Batch:
+    """
+    The robots of one arm variant during a world step, their state stacked as (N, n) arrays.
+
+    Built from the robots at the start of :meth:`World.step` (so a state set on a
+    :class:`Robot` between steps is taken), advanced sub-step by sub-step, and written back
+    to the robots by :meth:`scatter` (each robot's arrays become rows of the batch's).
+    """
+
+    def __init__(self, world: World, rows: np.ndarray, targets) -> None:
+        """Stack the state, references and commands of the robots ``rows`` of ``world``."""
+        self.world = world
+        self.rows = rows
+        self.robots = [world.robots[i] for i in rows]
+        first = self.robots[0]
+        self.model = first.model
+        p = world.params
+        n_arm = first.n_arm
+        lim = first.limits
+        self.gains = np.array([p.servo_gain_platform_per_s] * 3
+                              + [p.servo_gain_arm_per_s] * n_arm)
+        self.limit = np.array([lim.max_axle_torque_nm] * 3 + [lim.max_joint_torque_nm] * n_arm)
+        self.q = np.array([r.q for r in self.robots], dtype=float)
+        self.qd = np.array([r.qd for r in self.robots], dtype=float)
+        self.ref = np.array([r.ref for r in self.robots], dtype=float)
+        self.axles = np.array([r.axles for r in self.robots], dtype=float)
+        des = [targets[i][0] for i in rows]
+        self.servo = np.array([d is not None for d in des])
+        self.all_servo = bool(self.servo.all())
+        zero = np.zeros(first.n_dof)
+        self.des = np.array([zero if d is None else d for d in des])
+        self.effort = None if self.all_servo else \
+            np.array([r.effort_cmd for r in self.robots], dtype=float)
+        self.grasping = [k for k, r in enumerate(self.robots) if r.grasp is not None]
+        self.tau = np.zeros_like(self.q)
+        self.f_ee = np.zeros((len(rows), 2))
+        self.axle_rates = np.zeros((len(rows), 3))
+        p = world.params
+        self._lin_acc = p.max_linear_accel_mps2
+        self._ang_acc = p.max_angular_accel_radps2
+        self._joint_acc = p.max_joint_accel_radps2
+
+    def end_effectors(self, ee: Dict[str, np.ndarray], ee_vel: Dict[str, np.ndarray]) -> None:
+        """Add the end-effector position and velocity of each grasping robot, by id."""
+        if not self.grasping:
+            return
+        q, qd = self.q[self.grasping], self.qd[self.grasping]
+        pos = self.model.end_effector_batch(q)
+        vel = self.model.ee_velocity_batch(q, qd)
+        for k, row in enumerate(self.grasping):
+            rid = self.robots[row].id
+            ee[rid] = pos[k, :2]
+            ee_vel[rid] = vel[k]
+
+    def ramp(self, dt: float) -> np.ndarray:
+        """Rate-limit the servo references toward the targets; return the reference accel."""
+        delta = self.des - self.ref
+        lin = np.hypot(delta[:, 0], delta[:, 1])
+        cap = self._lin_acc * dt
+        scale = np.minimum(1.0, np.divide(cap, lin, out=np.zeros_like(lin), where=lin > 0.0))
+        step = np.empty_like(delta)
+        step[:, :2] = delta[:, :2] * scale[:, None]
+        ang = self._ang_acc * dt
+        joint = self._joint_acc * dt
+        step[:, 2] = np.clip(delta[:, 2], -ang, ang)
+        step[:, 3:] = np.clip(delta[:, 3:], -joint, joint)
+        if self.all_servo:
+            self.ref = self.ref + step
+        else:
+            self.ref = np.where(self.servo[:, None], self.ref + step, self.ref)
+        return step / dt
+
+    def advance(self, dt: float, forces: Dict[str, np.ndarray]) -> None:
+        """Servo (or apply the efforts), saturate and integrate every robot by ``dt``."""
+        from omni_mm.models import integrator
+        ref_acc = self.ramp(dt)
+        qdd = self.gains * (self.ref - self.qd) + ref_acc
+        tau = self.model.inverse_dynamics_batch(self.q, self.qd, qdd)
+        if not self.all_servo:
+            tau = np.where(self.servo[:, None], tau, self.effort)
+        self.tau = np.clip(tau, -self.limit, self.limit)
+        f_ext = None
+        self.f_ee = np.zeros((len(self.rows), 2))
+        if forces and self.grasping:
+            for row in self.grasping:
+                f = forces.get(self.robots[row].id)
+                if f is not None:
+                    self.f_ee[row] = f
+            f_ext = self.model.ee_force_to_generalized_batch(self.q, self.f_ee)
+        self.q, self.qd = integrator.step_batch(self.model, self.q, self.qd, self.tau, dt,
+                                                f_ext, self.world.params.integrator)
+        self.axle_rates = self.model.wheel_speeds_batch(self.q, self.qd)
+        self.axles = self.axles + dt * self.axle_rates
+
+    def scatter(self) -> None:
+        """Write the batch's state back to its robots (as rows of the batch's arrays)."""
+        for k, r in enumerate(self.robots):
+            r.q = self.q[k]
+            r.qd = self.qd[k]
+            r.tau = self.tau[k]
+            r.f_ee = self.f_ee[k]
+            r.axles = self.axles[k]
+            r.axle_rates = self.axle_rates[k]
+            if self.servo[k]:
+                r.ref = self.ref[k]
 
 
 def _contact_free(budget: Tuple[np.ndarray, np.ndarray, np.ndarray], pos: np.ndarray) -> bool:
