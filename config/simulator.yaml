@@ -3,8 +3,8 @@
 /**/simulator:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     step_s: 0.02                            # Control/publish step: one world step, one lockstep round [s]
-    physics_dt_s: 0.002                     # Integration step inside a world step [s]
-    integrator: rk4                         # Integration method passed to models.integrator.step
+    physics_dt_s: 0.005                     # Integration step inside a world step (servo, grasp springs and contacts are updated at this rate; chosen by the error budget of docs/simulator.md) [s]
+    integrator: rk2                         # Integration method of models.integrator (rk4, rk2 midpoint, semi_implicit Euler)
     servo_gain_platform_per_s: 25.0         # Velocity servo bandwidth of the platform (computed torque on velocity error) [1/s]
     servo_gain_arm_per_s: 25.0              # Velocity servo bandwidth of the arm joints [1/s]
     max_linear_accel_mps2: 1.5              # Rate limit of the servo reference (platform translation); also the stop ramp [m/s^2]

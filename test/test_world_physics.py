@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from omni_mm.io import payloads
+from omni_mm.world.error_budget import TOLERANCE
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import load_default_robot_params, World
@@ -106,8 +107,14 @@ def _frictionless():
     return dataclasses.replace(RP, base=base, arm=arm)
 
 
-def test_zero_torque_conserves_energy_without_friction():
-    w = World(scenario([(5.0, 5.0, 0.0)]), WorldParams(), {'two_link': _frictionless()})
+@pytest.mark.parametrize('method, dt, rel', [
+    # the default scheme (rk2, 5 ms): within the error budget's energy bound
+    (WorldParams().integrator, WorldParams().physics_dt_s, TOLERANCE['energy_rel']),
+    # RK4 at 2 ms keeps it to 1e-6 over this second
+    ('rk4', 0.002, 1e-6)])
+def test_zero_torque_conserves_energy_without_friction(method, dt, rel):
+    w = World(scenario([(5.0, 5.0, 0.0)]), WorldParams(integrator=method, physics_dt_s=dt),
+              {'two_link': _frictionless()})
     r = w.robot('robot1')
     w.set_joint_command('robot1', effort=np.zeros(5))
     r.qd[:] = [0.1, -0.05, 0.3, 0.8, -0.6]
@@ -115,7 +122,7 @@ def test_zero_torque_conserves_energy_without_friction():
     for _ in range(50):
         w.set_joint_command('robot1', effort=np.zeros(5))
         w.step()
-    assert r.model.kinetic_energy(r.q, r.qd) == pytest.approx(e0, rel=1e-6)
+    assert r.model.kinetic_energy(r.q, r.qd) == pytest.approx(e0, rel=rel)
 
 
 def test_robot_robot_contact_conserves_momentum_and_counts_both():

@@ -461,7 +461,7 @@ class MobileManipulator:
             big_l = self.base.base_radius
             axle = np.array(self._axle_cs)                       # (3, 2): cos, sin alpha_i
             cached = self._bc = {
-                'k': k, 'g_off': g_off, 's_off': s_off,
+                'k': k, 'g_off_t': g_off.T.copy(), 's_off': s_off,
                 's_diag': np.diag(self._schur_diag),
                 'h_diag': np.diag(g) + np.array(self._inertia, dtype=float),
                 'lengths': np.array(self._lengths, dtype=float),
@@ -558,9 +558,10 @@ class MobileManipulator:
         # T^-T (differences over the angles), minus the velocity terms n_s
         ra = rhs
         ra[:, :-1] -= rhs[:, 1:].copy()
-        sin_d = s[:, :, None] * c[:, None, :] - c[:, :, None] * s[:, None, :]
+        # sum_i G_ji sin(phi_j - phi_i) sq_i = s_j (G (c sq))_j - c_j (G (s sq))_j
+        g_t = bc['g_off_t']
+        ra -= s * ((c * sq) @ g_t) - c * ((s * sq) @ g_t)
         cos_d = c[:, :, None] * c[:, None, :] + s[:, :, None] * s[:, None, :]
-        ra -= np.einsum('nji,ni->nj', sin_d * bc['g_off'], sq)
         kc, ks = k * c, k * s
         rx = rx + (kc * sq).sum(axis=1)
         ry = ry + (ks * sq).sum(axis=1)
@@ -599,12 +600,10 @@ class MobileManipulator:
         m_t = self._m_trans
         gx = m_t * ax - (ks * phidd + kc * sq).sum(axis=1)
         gy = m_t * ay + (kc * phidd - ks * sq).sum(axis=1)
-        sin_d = s[:, :, None] * c[:, None, :] - c[:, :, None] * s[:, None, :]
-        cos_d = c[:, :, None] * c[:, None, :] + s[:, :, None] * s[:, None, :]
-        g_off = bc['g_off']
+        # sum_i G_ji (cos(phi_j - phi_i) phidd_i + sin(phi_j - phi_i) sq_i), expanded
+        g_t = bc['g_off_t']
         gen_a = (kc * ay[:, None] - ks * ax[:, None] + bc['h_diag'] * phidd
-                 + np.einsum('nji,ni->nj', cos_d * g_off, phidd)
-                 + np.einsum('nji,ni->nj', sin_d * g_off, sq))
+                 + c * ((c * phidd - s * sq) @ g_t) + s * ((s * phidd + c * sq) @ g_t))
         # T^T: suffix sums over the angle block; friction
         gen_a = np.cumsum(gen_a[:, ::-1], axis=1)[:, ::-1]
         d = bc['d']

@@ -14,7 +14,7 @@ Its contacts are counted per object (:meth:`ContactTracker.update_objects`). It 
 bars lying on the floor.
 """
 
-from typing import Collection, Dict, List, Sequence, Set, Tuple
+from typing import Collection, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -222,7 +222,8 @@ class ContactTracker:
 
     def update(self, pos: np.ndarray, radii: np.ndarray, shapes: List[str], circles, boxes,
                size, walls: bool, slop: float, clearance_mask: np.ndarray,
-               uncounted: Collection[Tuple[str, str]] = ()) -> None:
+               uncounted: Collection[Tuple[str, str]] = (),
+               distances: Optional[np.ndarray] = None) -> None:
         """
         Register the contacts of one instant.
 
@@ -234,28 +235,34 @@ class ContactTracker:
             ``object:id``, ``wall:left`` ...)
         :param clearance_mask: bool per static column: counts for the clearance (obstacles,
             walls) or not (objects lying on the floor)
+        :param distances: the signed distances of :func:`static_distances` at ``pos``, when
+            the caller has them already
         """
         touching = set()
-        d, _ = static_distances(pos, circles, boxes, size, walls)
-        gap = d - radii[:, None] if d.size else d
-        for r, rid in enumerate(self.ids):
-            if d.size:
-                for s in np.nonzero(gap[r] <= slop)[0]:
-                    touching.add((rid, shapes[s]))
-                if clearance_mask.any():
-                    self.min_clearance[rid] = min(self.min_clearance[rid],
-                                                  float(gap[r][clearance_mask].min()))
+        d = distances if distances is not None else \
+            static_distances(pos, circles, boxes, size, walls)[0]
+        ids = self.ids
+        clearance = np.full(len(ids), np.inf)
+        if d.size:
+            gap = d - radii[:, None]
+            rows, cols = np.nonzero(gap <= slop)
+            touching.update((ids[r], shapes[s]) for r, s in zip(rows.tolist(), cols.tolist()))
+            if clearance_mask.any():
+                clearance = gap[:, clearance_mask].min(axis=1)
         n = len(pos)
         if n > 1:
-            dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+            dist = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(axis=2))
             gap_rr = dist - radii[:, None] - radii[None, :]
             np.fill_diagonal(gap_rr, np.inf)
-            for r, rid in enumerate(self.ids):
-                self.min_clearance[rid] = min(self.min_clearance[rid], float(gap_rr[r].min()))
+            clearance = np.minimum(clearance, gap_rr.min(axis=1))
             iu = np.triu_indices(n, 1)
-            for i, j in zip(iu[0][gap_rr[iu] <= slop], iu[1][gap_rr[iu] <= slop]):
-                touching.add((self.ids[i], 'robot:' + self.ids[j]))
-                touching.add((self.ids[j], 'robot:' + self.ids[i]))
+            close = gap_rr[iu] <= slop
+            for i, j in zip(iu[0][close].tolist(), iu[1][close].tolist()):
+                touching.add((ids[i], 'robot:' + ids[j]))
+                touching.add((ids[j], 'robot:' + ids[i]))
+        for rid, c in zip(ids, clearance.tolist()):
+            if c < self.min_clearance[rid]:
+                self.min_clearance[rid] = c
         for pair in touching - self._touching:
             if pair not in uncounted:
                 self.collisions[pair[0]] += 1

@@ -17,9 +17,12 @@ class WorldParams:
 
     step_s: float = param(0.02, 'Control/publish step: one world step, one lockstep round',
                           unit='s', low=1e-4, high=1.0)
-    physics_dt_s: float = param(0.002, 'Integration step inside a world step', unit='s',
+    physics_dt_s: float = param(0.005, 'Integration step inside a world step (servo, grasp '
+                                'springs and contacts are updated at this rate; chosen by the '
+                                'error budget of docs/simulator.md)', unit='s',
                                 low=1e-5, high=0.1)
-    integrator: str = param('rk4', 'Integration method passed to models.integrator.step',
+    integrator: str = param('rk2', 'Integration method of models.integrator (rk4, rk2 '
+                            'midpoint, semi_implicit Euler)',
                             choices=('rk4', 'rk2', 'semi_implicit'))
     servo_gain_platform_per_s: float = param(
         25.0, 'Velocity servo bandwidth of the platform (computed torque on velocity error)',

@@ -21,6 +21,7 @@ from typing import Collection, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from omni_mm.models import integrator
 from omni_mm.world import contacts, geometry, sensors
 from omni_mm.world.carrying import Bar
 from omni_mm.world.params import WorldParams
@@ -244,6 +245,23 @@ class World:
                                if self.scenario.walls else []))
         self._clearance_mask = np.array([not k.startswith('object:') for k in self._shape_keys],
                                         dtype=bool)
+        self._distance_cache = None
+
+    def _static_distances(self, pos: np.ndarray) -> np.ndarray:
+        """
+        Return :func:`contacts.static_distances` at ``pos`` (signed distances, no normals).
+
+        The end of a step and the start of the next ask at the same positions (the contact
+        update, then the broad phase): the last answer is kept until the positions or the
+        shapes change (:meth:`_update_bar_boxes` drops it).
+        """
+        key = pos.tobytes()
+        if self._distance_cache is not None and self._distance_cache[0] == key:
+            return self._distance_cache[1]
+        d, _ = contacts.static_distances(pos, self._circles, self._boxes, self.scenario.size_m,
+                                         self.scenario.walls)
+        self._distance_cache = (key, d)
+        return d
 
     def scene(self) -> sensors.Scene:
         """Return the shapes the sensors see now."""
@@ -567,8 +585,7 @@ class World:
         :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
         """
         radii = np.array([r.radius for r in self.robots])
-        d, _ = contacts.static_distances(start, self._circles, self._boxes,
-                                         self.scenario.size_m, self.scenario.walls)
+        d = self._static_distances(start)
         margin = 1e-9
         static = (d - radii[:, None]).min(axis=1) - margin if d.size else \
             np.full(len(start), math.inf)
@@ -588,7 +605,8 @@ class World:
         radii = np.array([r.radius for r in self.robots])
         self.tracker.update(pos, radii, self._shape_keys, self._circles, self._boxes,
                             self.scenario.size_m, self.scenario.walls,
-                            self.params.contact_slop_m, self._clearance_mask, uncounted)
+                            self.params.contact_slop_m, self._clearance_mask, uncounted,
+                            distances=self._static_distances(pos))
 
     def _lifted_axes(self) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
         """Return the two ends of each lifted bar's axis, by bar id."""
@@ -796,7 +814,6 @@ class _Batch:
         self.tau = np.zeros_like(self.q)
         self.f_ee = np.zeros((len(rows), 2))
         self.axle_rates = np.zeros((len(rows), 3))
-        p = world.params
         self._lin_acc = p.max_linear_accel_mps2
         self._ang_acc = p.max_angular_accel_radps2
         self._joint_acc = p.max_joint_accel_radps2
@@ -833,7 +850,6 @@ class _Batch:
 
     def advance(self, dt: float, forces: Dict[str, np.ndarray]) -> None:
         """Servo (or apply the efforts), saturate and integrate every robot by ``dt``."""
-        from omni_mm.models import integrator
         ref_acc = self.ramp(dt)
         qdd = self.gains * (self.ref - self.qd) + ref_acc
         tau = self.model.inverse_dynamics_batch(self.q, self.qd, qdd)
