@@ -1,47 +1,137 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Benchmark the simulator: world steps/s, sonar vectorisation, node real-time factor.
+Benchmark the simulator: batched vs per-robot world step, sonar, node real-time factor.
 
-The per-sub-step robot dynamics: ``MobileManipulator.forward_dynamics`` (scalar Schur-complement
-solve) vs the matrix form ``solve(mass_matrix(q), B tau - n - D qd)``, and the servo's
-``inverse_dynamics`` (scalar) vs ``solve(input_matrix(q), M qdd + n + D qd)``, 2- and 3-link
-arms. Steps/s for 1, 4, 16, 64 robots without agents; a pair carrying a bar with its contacts
-resolved (``carried_contacts: stop``) vs passed through (``pass``), clear of everything and
-pressed against a wall; the sonar ring cast for all robots at once vs one robot at a time; the
-real-time factor of the node in lockstep with a trivial controller.
+The world step: the batched world (every arm variant's robots servoed, saturated and integrated
+as one set of arrays, the default scheme) against the per-robot loop through the scalar model
+(:class:`ScalarWorld`, kept here as the baseline only) at the same scheme, and against the
+per-robot loop at RK4 with a 2 ms sub-step; robot-steps/s and real-time factor for 1 to 64
+robots without agents, all measured in alternation in the same run. The per-call robot
+dynamics: ``MobileManipulator.forward_dynamics`` (scalar Schur-complement solve) vs the matrix
+form and the batched form per robot; a pair carrying a bar with its contacts resolved
+(``carried_contacts: stop``) vs passed through (``pass``); the sonar ring cast for all robots
+at once vs one robot at a time; the simulator node alone through ``mission --nodes none`` (16
+and 64 robots, scenario files generated in a temporary folder) and in lockstep with a trivial
+in-process controller.
 
-Run: ``.venv/bin/python bench/bench_simulator.py [--quick]``. Ratios are against baselines
-measured in the same run (the matrix forms, timed in alternation with the scalar code; 1 robot;
-``pass``; the per-robot sonar loop), so they compare across machines.
+Run: ``.venv/bin/python bench/bench_simulator.py [--quick] [--no-mission]``. Ratios are against
+baselines measured in the same run, so they compare across machines.
 """
 
 import argparse
+import json
 import math
 import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 from omni_mm.control import scenarios as control_scenarios
-from omni_mm.world import sensors
+from omni_mm.models import integrator
+from omni_mm.world import contacts, geometry, sensors
+from omni_mm.world import world as world_module
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import World
+import yaml
+
+BATCH_SIZES = (1, 2, 4, 8, 16, 32, 64)
 
 
-def grid_scenario(n: int):
-    """Return a scenario with n robots on a 2 m grid and two obstacles."""
+def grid_data(n: int) -> dict:
+    """Return the scenario data of n robots on a 2 m grid with two obstacles."""
     side = int(math.ceil(math.sqrt(n)))
     size = 2.0 * side + 2.0
     robots = [{'id': f'robot{i + 1}',
                'pose': [2.0 + 2.0 * (i % side), 2.0 + 2.0 * (i // side), 0.0]}
               for i in range(n)]
-    obstacles = [{'circle': {'center': [size - 0.5, size / 2.0], 'radius': 0.3}},
-                 {'box': {'center': [size / 2.0, size - 0.5], 'size': [1.0, 0.4]}}]
-    return parse_scenario({'name': f'grid{n}', 'seed': 1, 'time_limit_s': 100.0,
-                           'world': {'size_m': [size, size], 'obstacles': obstacles},
-                           'robots': robots, 'objects': [],
-                           'goal': {'position': [1.0, 1.0], 'tolerance_m': 0.5}},
-                          f'grid{n}', body_radius_m=0.3)
+    obstacles = [{'id': 'pillar', 'circle': {'center': [size - 0.5, size / 2.0],
+                                             'radius': 0.3}},
+                 {'id': 'crate', 'box': {'center': [size / 2.0, size - 0.5],
+                                         'size': [1.0, 0.4]}}]
+    return {'name': f'grid{n}', 'seed': 1, 'time_limit_s': 100.0,
+            'world': {'size_m': [size, size], 'obstacles': obstacles},
+            'robots': robots, 'objects': [],
+            'goal': {'position': [1.0, 1.0], 'tolerance_m': 0.5}}
+
+
+def grid_scenario(n: int):
+    """Return a scenario with n robots on a 2 m grid and two obstacles."""
+    return parse_scenario(grid_data(n), f'grid{n}', body_radius_m=0.3)
+
+
+class ScalarWorld(World):
+    """The world integrated one robot at a time through the scalar model (the baseline)."""
+
+    def step(self) -> None:
+        """Advance like :meth:`World.step`, each robot through ``integrator.step`` alone."""
+        self._fire_events()
+        p = self.params
+        targets = [self._targets(r) for r in self.robots]
+        start = np.array([r.q[:2] for r in self.robots])
+        self._budget = self._contact_budget(start) if self.contact_broadphase else None
+        self._bar_budget = {
+            bar.id: (bar.pose.copy(), contacts.bar_gap(
+                bar.pose, bar.spec.length_m, 0.5 * p.bar_thickness_m, self._circles,
+                self._boxes, self.scenario.size_m, self.scenario.walls,
+                self._clearance_mask) - 1e-9)
+            for bar in self.bars if bar.lifted and self.contact_broadphase}
+        for _ in range(self.n_sub):
+            self._scalar_substep(targets, p.physics_dt_s)
+        end = np.array([r.q[:2] for r in self.robots])
+        for r, d in zip(self.robots, np.linalg.norm(end - start, axis=1)):
+            r.distance_m += float(d)
+            r.q[2] = float(geometry.wrap_angle(r.q[2]))
+        self.time_s = (self.step_count + 1) * p.step_s
+        self.step_count += 1
+        self._contacts_update()
+        self._object_contacts_update()
+        self._check_grasps()
+        self._check_delivery()
+
+    def _scalar_substep(self, targets, dt: float) -> None:
+        """Advance every robot by one sub-step, one at a time (the bars first)."""
+        p = self.params
+        ee = {r.id: r.ee() for r in self.robots if r.grasp is not None}
+        ee_vel = {r.id: r.ee_velocity() for r in self.robots if r.grasp is not None}
+        forces = {}
+        for bar in self.bars:
+            if bar.holder_count():
+                f = bar.spring_forces(ee, ee_vel, p.grasp_stiffness_npm, p.grasp_damping_nspm)
+                forces.update(f)
+                bar.integrate(f, dt, p.object_damping_nspm)
+                if bar.lifted and p.carried_contacts == 'stop' and not self._bar_clear(bar):
+                    contacts.resolve_bar(bar.pose, bar.vel, bar.spec.length_m,
+                                         0.5 * p.bar_thickness_m, bar.spec.mass_kg,
+                                         bar.inertia, self._circles, self._boxes,
+                                         self.scenario.size_m, self.scenario.walls,
+                                         self._clearance_mask)
+        for robot, (des, _) in zip(self.robots, targets):
+            tau = robot.effort_cmd if des is None else \
+                self._servo(robot, self._ramp(robot, des, dt))
+            robot.tau = self._saturate(robot, tau)
+            robot.f_ee = forces.get(robot.id, np.zeros(2))
+            f_ext = (robot.model.ee_force_to_generalized(robot.q, robot.f_ee)
+                     if robot.id in forces else None)
+            robot.q, robot.qd = integrator.step(robot.model, robot.q, robot.qd, robot.tau, dt,
+                                                f_ext=f_ext, method=p.integrator)
+            robot.axle_rates = robot.model.base.wheel_speeds(robot.q[2], robot.qd[:3])
+            robot.axles = robot.axles + dt * robot.axle_rates
+        pos = np.array([r.q[:2] for r in self.robots])
+        if self._budget is not None and world_module._contact_free(self._budget, pos):
+            return
+        vel = np.array([r.qd[:2] for r in self.robots])
+        radii = np.array([r.radius for r in self.robots])
+        contacts.resolve(pos, vel, radii, self._circles, self._boxes, self.scenario.size_m,
+                         self.scenario.walls)
+        for r, pp, vv in zip(self.robots, pos, vel):
+            r.q[:2] = pp
+            r.qd[:2] = vv
+
+
 
 
 def dynamics_us(n_links: int, rounds: int, number: int = 200):
@@ -75,9 +165,8 @@ def dynamics_us(n_links: int, rounds: int, number: int = 200):
     return tuple(best)
 
 
-def steps_per_second(n: int, steps: int) -> float:
-    """Return World steps per second with n robots under constant commands."""
-    world = World(grid_scenario(n), WorldParams())
+def _drive(world: World, steps: int) -> float:
+    """Return the wall seconds of ``steps`` world steps under varying commands, sensors on."""
     t0 = time.perf_counter()
     for k in range(steps):
         for i, rid in enumerate(world.robot_ids):
@@ -87,7 +176,68 @@ def steps_per_second(n: int, steps: int) -> float:
         if k % 5 == 0:                      # sonar 10 Hz, world state 10 Hz at 50 steps/s
             world.sonar()
             world.world_state()
-    return steps / (time.perf_counter() - t0)
+    return time.perf_counter() - t0
+
+
+def steps_per_second(n: int, steps: int, rounds: int = 3):
+    """
+    Return world steps/s with n robots: (batched, per-robot loop, per-robot loop at RK4 2 ms).
+
+    The three alternate for ``rounds`` rounds; the best round of each is kept.
+    """
+    fine = WorldParams(integrator='rk4', physics_dt_s=0.002)
+    makers = (lambda: World(grid_scenario(n), WorldParams()),
+              lambda: ScalarWorld(grid_scenario(n), WorldParams()),
+              lambda: ScalarWorld(grid_scenario(n), fine))
+    best = [math.inf] * len(makers)
+    for _ in range(rounds):
+        for i, make in enumerate(makers):
+            best[i] = min(best[i], _drive(make(), steps) / steps)
+    return tuple(1.0 / b for b in best)
+
+
+def trajectories_agree(n: int, steps: int) -> float:
+    """Return the largest |q_batched - q_loop| after ``steps`` steps of n robots, m or rad."""
+    a, b = World(grid_scenario(n), WorldParams()), ScalarWorld(grid_scenario(n), WorldParams())
+    _drive(a, steps)
+    _drive(b, steps)
+    return max(float(np.abs(ra.q - rb.q).max()) for ra, rb in zip(a.robots, b.robots))
+
+
+def batched_dynamics_us(n_links: int, n: int, rounds: int, number: int = 100):
+    """Return best us per robot: (forward_dynamics_batch on n robots, scalar per robot)."""
+    mm, _ = control_scenarios.robot(n_links)
+    rng = np.random.default_rng(0)
+    q, qd, tau = (rng.uniform(-2.0, 2.0, (n, mm.n_dof)) for _ in range(3))
+
+    def loop():
+        for k in range(n):
+            mm.forward_dynamics(q[k], qd[k], tau[k])
+    calls = (lambda: mm.forward_dynamics_batch(q, qd, tau), loop)
+    best = [math.inf, math.inf]
+    for _ in range(rounds):
+        for i, call in enumerate(calls):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                call()
+            best[i] = min(best[i], (time.perf_counter() - t0) / number / n * 1e6)
+    return tuple(best)
+
+
+def mission_rtf(n: int, sim_s: float, sim_params=()) -> float:
+    """Return the real-time factor of ``mission --nodes none`` (the simulator alone), n robots."""
+    mission = Path(sys.executable).parent / 'mission'
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f'grid{n}.yaml'
+        path.write_text(yaml.safe_dump(grid_data(n)))
+        report = Path(tmp) / 'report.json'
+        cmd = [str(mission), '--scenario', str(path), '--nodes', 'none', '--time-limit',
+               str(sim_s), '--quiet', '--report', str(report), '--log-dir', str(Path(tmp) / 'l')]
+        for item in sim_params:
+            cmd += ['--sim-param', item]
+        subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                       timeout=600)
+        return float(json.loads(report.read_text())['real_time_factor'])
 
 
 def carried_steps_per_second(mode: str, pressed: bool, steps: int) -> float:
@@ -211,6 +361,8 @@ def main() -> int:
     """Run every measurement and print it."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='fewer steps (smoke run)')
+    parser.add_argument('--no-mission', action='store_true',
+                        help='skip the simulator-alone runs through mission')
     args = parser.parse_args()
     step_s = WorldParams().step_s
     print('Robot dynamics per call (scalar code vs the matrix form, alternating batches)')
@@ -219,14 +371,31 @@ def main() -> int:
         print(f'  {n_links}-link arm: forward_dynamics {fd:6.2f} us vs {fd_mat:6.2f} us  '
               f'speed-up {fd_mat / fd:4.1f}x; inverse_dynamics (servo) {inv:6.2f} us vs '
               f'{inv_mat:6.2f} us  speed-up {inv_mat / inv:4.1f}x')
-    print('World.step (no agents; sonar + world_state at 10 Hz), step 0.02 s, 10 sub-steps')
-    base = None
-    for n in (1, 4, 16, 64):
-        steps = max(10, int((20 if args.quick else 200) / max(1, n // 4)))
-        sps = steps_per_second(n, steps)
-        base = base or sps
-        print(f'  {n:3d} robots: {sps:8.1f} steps/s  rtf {sps * step_s:6.2f}  '
-              f'ratio to 1 robot {sps / base:5.3f}  robot-steps/s ratio {n * sps / base:5.2f}')
+    p = WorldParams()
+    print(f'World.step, no agents, sonar + world_state at 10 Hz; step {step_s} s; batched = '
+          f'{p.integrator} at {p.physics_dt_s} s (default), loop = per-robot scalar model at '
+          f'the same scheme, loop RK4 = per-robot at rk4 0.002 s; robot-steps/s (rtf)')
+    ratios = []
+    for n in BATCH_SIZES:
+        steps = max(5, int((10 if args.quick else 60) * 8 / max(8, n)))
+        new, loop, loop_fine = steps_per_second(n, steps, 1 if args.quick else 3)
+        ratios.append((n, new / loop, new / loop_fine))
+        print(f'  {n:3d} robots: batched {n * new:8.0f} ({new * step_s:6.2f})  loop '
+              f'{n * loop:8.0f} ({loop * step_s:6.2f})  loop RK4 {n * loop_fine:8.0f} '
+              f'({loop_fine * step_s:6.2f})  batched/loop {new / loop:5.2f}x  '
+              f'batched/loop RK4 {new / loop_fine:5.2f}x')
+    print('  summary: batched / per-robot loop ' + ', '.join(
+        f'{n}: {a:.2f}x' for n, a, _ in ratios) + '; vs the loop at RK4 2 ms ' + ', '.join(
+        f'{n}: {b:.2f}x' for n, _, b in ratios))
+    print(f'  batched vs loop trajectories, 4 robots 2 s: max |dq| '
+          f'{trajectories_agree(4, 100):.1e}')
+    print('Forward dynamics per robot: batched call vs the scalar code robot by robot')
+    for n_links in (2, 3):
+        cells = []
+        for n in (1, 16, 64):
+            batch, scalar = batched_dynamics_us(n_links, n, 5 if args.quick else 20)
+            cells.append(f'{n} robots {batch:6.2f} us vs {scalar:6.2f} us')
+        print(f'  {n_links}-link arm: ' + '; '.join(cells))
     print('A pair carrying a bar: its contacts resolved (stop) vs passed through (pass)')
     for pressed in (False, True):
         steps = 150 if args.quick else 500
@@ -245,6 +414,14 @@ def main() -> int:
         rtf, timeouts = node_rtf(n, 2.0 if args.quick else 10.0)
         print(f'  {n:3d} robots: real-time factor {rtf:6.2f} (sim s per wall s), '
               f'lockstep timeouts {timeouts}')
+    if not args.no_mission:
+        print('The simulator alone: mission --nodes none (no agents: the robots stop), rtf')
+        for n in (16, 64):
+            sim_s = 10.0 if args.quick else 20.0
+            rtf = mission_rtf(n, sim_s)
+            rtf_fine = mission_rtf(n, sim_s, ('integrator:=rk4', 'physics_dt_s:=0.002'))
+            print(f'  {n:3d} robots: default {rtf:6.2f}, rk4 0.002 s {rtf_fine:6.2f}  '
+                  f'ratio {rtf / rtf_fine:5.2f}')
     return 0
 
 

@@ -8,7 +8,7 @@ caller owns (seeded from the scenario seed), so a run is reproducible.
 """
 
 import dataclasses
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -51,7 +51,8 @@ class SonarModel:
         return 2.0 * np.pi * np.arange(self.count) / self.count
 
 
-def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel) -> np.ndarray:
+def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel,
+                      cutoff_m: float = np.inf) -> np.ndarray:
     """
     Return the noiseless cone range of every sensor of every robot.
 
@@ -60,6 +61,10 @@ def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel) -> np.
     never sees its own body.
 
     :param poses: robot poses ``(x, y, yaw)``, shape (R, 3)
+    :param cutoff_m: other robots' bodies entirely farther than this from a robot's mount
+        circle are not cast against (their hits would be beyond it): a range beyond the
+        cutoff may be ``inf`` instead (:meth:`World.sonar` passes the largest range that can
+        still read finite with the noise already drawn, so the readings are the same)
     :returns: ranges from each mount point, shape (R, count); ``inf`` when nothing is hit
     """
     n_r, n_s, n_k = len(poses), model.count, model.rays_per_sensor
@@ -78,27 +83,69 @@ def sonar_true_ranges(scene: Scene, poses: np.ndarray, model: SonarModel) -> np.
     if len(scene.boxes[0]):
         t = np.minimum(t, geometry.ray_boxes(o, dirs, *scene.boxes).min(axis=1))
     if len(scene.robot_centers) > 1:
-        hits = geometry.ray_circles(o, dirs, scene.robot_centers, scene.robot_radii)
-        owner = np.repeat(np.arange(n_r), n_s * n_k)
-        hits[np.arange(len(o)), owner] = np.inf
-        t = np.minimum(t, hits.min(axis=1))
+        t = np.minimum(t, _ray_robots(o, dirs, poses, scene, model, cutoff_m))
     return t.reshape(n_r, n_s, n_k).min(axis=2)
 
 
+def _ray_robots(o: np.ndarray, dirs: np.ndarray, poses: np.ndarray, scene: Scene,
+                model: SonarModel, cutoff_m: float) -> np.ndarray:
+    """Return each ray's nearest hit on another robot's body (pairs beyond the cutoff skipped)."""
+    n_r = len(poses)
+    per = model.count * model.rays_per_sensor
+    centers, radii = scene.robot_centers, scene.robot_radii
+    rel = poses[:, None, :2] - centers[None, :, :]
+    # no point of body j is nearer robot i's mount circle than this
+    bound = np.sqrt((rel ** 2).sum(axis=2)) - model.mount_radius_m - radii[None, :]
+    near = bound <= cutoff_m
+    np.fill_diagonal(near, False)
+    out = np.full((n_r, per), np.inf)
+    pi, pj = np.nonzero(near)
+    if not len(pi):
+        return out.reshape(-1)
+    rays = o.reshape(n_r, per, 2)[pi]                                       # (P, per, 2)
+    ray_dirs = dirs.reshape(n_r, per, 2)[pi]
+    hits = _ray_circle_pairs(rays, ray_dirs, centers[pj], radii[pj])       # (P, per)
+    # the pairs come row by row (np.nonzero): the nearest hit per robot in one reduction
+    rows, starts = np.unique(pi, return_index=True)
+    out[rows] = np.minimum.reduceat(hits, starts, axis=0)
+    return out.reshape(-1)
+
+
+def _ray_circle_pairs(origins: np.ndarray, dirs: np.ndarray, centers: np.ndarray,
+                      radii: np.ndarray) -> np.ndarray:
+    """Return :func:`geometry.ray_circles` of each row's rays (P, n, 2) against its circle (P,)."""
+    f = origins - centers[:, None, :]
+    b = (f * dirs).sum(axis=2)
+    c = (f * f).sum(axis=2) - radii[:, None] ** 2
+    disc = b * b - c
+    with np.errstate(invalid='ignore'):
+        t = -b - np.sqrt(disc)
+    hit = (disc >= 0.0) & (t >= 0.0)
+    out = np.where(hit, t, np.inf)
+    return np.where(c <= 0.0, 0.0, out)
+
+
 def sonar_readings(true_ranges: np.ndarray, model: SonarModel,
-                   rng: np.random.Generator) -> np.ndarray:
+                   rng: Optional[np.random.Generator], noise: Optional[np.ndarray] = None
+                   ) -> np.ndarray:
     """
     Add Gaussian noise and apply the range limits (below min -> min, beyond max -> ``inf``).
 
     Noise is drawn for every sensor (hit or not) so the generator advances the same way
-    whatever the geometry.
+    whatever the geometry; :func:`sonar_noise` draws it ahead (then pass it as ``noise``).
     """
-    noise = rng.normal(0.0, model.noise_std_m, size=true_ranges.shape) \
-        if model.noise_std_m > 0 else np.zeros(true_ranges.shape)
+    if noise is None:
+        noise = sonar_noise(true_ranges.shape, model, rng)
     with np.errstate(invalid='ignore'):
         r = true_ranges + noise
     r = np.where(r > model.max_range_m, np.inf, r)
     return np.where(r < model.min_range_m, model.min_range_m, r)
+
+
+def sonar_noise(shape, model: SonarModel, rng: np.random.Generator) -> np.ndarray:
+    """Return the noise of one scan of every sensor, shape ``shape``."""
+    return rng.normal(0.0, model.noise_std_m, size=shape) \
+        if model.noise_std_m > 0 else np.zeros(shape)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -707,8 +707,12 @@ class World:
     def sonar(self) -> np.ndarray:
         """Return the noisy sonar ring of every robot, shape (R, count), advancing the noise."""
         poses = np.array([r.q[:3] for r in self.robots])
-        true = sensors.sonar_true_ranges(self.scene(), poses, self.sonar_model)
-        return sensors.sonar_readings(true, self.sonar_model, self.rng)
+        sm = self.sonar_model
+        noise = sensors.sonar_noise((len(poses), sm.count), sm, self.rng)
+        # a hit farther than this reads beyond max_range_m whatever its noise: inf
+        cutoff = sm.max_range_m - float(noise.min())
+        true = sensors.sonar_true_ranges(self.scene(), poses, sm, cutoff_m=cutoff)
+        return sensors.sonar_readings(true, sm, None, noise=noise)
 
     def detections(self, rid: str) -> dict:
         """Return the ``detections`` payload of one robot (objects its detector sees)."""
