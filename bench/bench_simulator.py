@@ -132,8 +132,6 @@ class ScalarWorld(World):
             r.qd[:2] = vv
 
 
-
-
 def dynamics_us(n_links: int, rounds: int, number: int = 200):
     """
     Return best us per call: (forward_dynamics, its matrix form, inverse_dynamics, its form).

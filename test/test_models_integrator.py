@@ -52,10 +52,10 @@ def _final_state(model, dt, method, duration_s=1.0):
     return np.concatenate([q, qd])
 
 
-@pytest.mark.parametrize('method, low, high', [('rk4', 12.0, 20.0),
+@pytest.mark.parametrize('method, low, high', [('rk4', 12.0, 20.0), ('rk2', 3.0, 5.5),
                                                ('semi_implicit', 1.7, 2.6)])
 def test_convergence_order(frictionless, method, low, high):
-    """Halving dt divides the error by ~2^order (16 for RK4, 2 for semi-implicit Euler)."""
+    """Halving dt divides the error by ~2^order (16 for RK4, 4 for rk2, 2 semi-implicit)."""
     reference = _final_state(frictionless, 0.0005, 'rk4')
     # measured: ratio 14.6 (rk4) and 2.3 (semi-implicit) from dt = 10 ms to 5 ms
     err_coarse = np.abs(_final_state(frictionless, 0.01, method) - reference).max()
@@ -84,3 +84,17 @@ def test_bad_arguments_raise(frictionless):
         integrator.step(frictionless, Q0, QD0, np.zeros(5), 0.01, method='euler')
     with pytest.raises(ValueError, match='dt'):
         integrator.step(frictionless, Q0, QD0, np.zeros(5), 0.0)
+
+
+@pytest.mark.parametrize('method', integrator.METHODS)
+def test_step_batch_is_step_row_by_row(frictionless, method):
+    rng = np.random.default_rng(5)
+    q, qd, tau, f_ext = (rng.uniform(-2.0, 2.0, (7, 5)) for _ in range(4))
+    q_b, qd_b = integrator.step_batch(frictionless, q, qd, tau, 0.005, f_ext, method)
+    for k in range(7):
+        q_s, qd_s = integrator.step(frictionless, q[k], qd[k], tau[k], 0.005, f_ext=f_ext[k],
+                                    method=method)
+        np.testing.assert_allclose(q_b[k], q_s, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(qd_b[k], qd_s, rtol=0.0, atol=1e-11)
+    with pytest.raises(ValueError, match='dt'):
+        integrator.step_batch(frictionless, q, qd, tau, -1.0)

@@ -277,3 +277,42 @@ def test_platform_block_equals_the_base_model_for_a_light_arm(mm2):
     model = MobileManipulator(mm2.base, light, mm2.arm_offset)
     q = np.array([0.3, -0.2, 0.7, 0.4, 1.1])
     np.testing.assert_allclose(model.mass_matrix(q)[:3, :3], mm2.base.mass_matrix(), atol=1e-8)
+
+
+def _random_batch(mm, n, seed):
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-3.0, 3.0, (n, mm.n_dof)) for _ in range(4)] + \
+        [rng.uniform(-30.0, 30.0, (n, 2))]
+
+
+def _close(batched, rows):
+    """Agree to 1e-12 relative to the largest value (both are closed forms in floats)."""
+    rows = np.array(rows)
+    np.testing.assert_allclose(batched, rows, rtol=0.0, atol=1e-12 * max(1.0, np.abs(rows).max()))
+
+
+def test_batched_dynamics_equal_the_scalar_closed_forms(mm):
+    q, qd, tau, f_ext, f_world = _random_batch(mm, 40, 11)
+    _close(mm.forward_dynamics_batch(q, qd, tau),
+           [mm.forward_dynamics(*row) for row in zip(q, qd, tau)])
+    _close(mm.forward_dynamics_batch(q, qd, tau, f_ext),
+           [mm.forward_dynamics(*row) for row in zip(q, qd, tau, f_ext)])
+    _close(mm.inverse_dynamics_batch(q, qd, tau),
+           [mm.inverse_dynamics(*row) for row in zip(q, qd, tau)])
+
+
+def test_batched_kinematics_equal_the_scalar_ones(mm):
+    q, qd, _, _, f_world = _random_batch(mm, 40, 12)
+    _close(mm.end_effector_batch(q), [mm.end_effector(row) for row in q])
+    _close(mm.ee_velocity_batch(q, qd), [mm.jacobian(a)[:2] @ b for a, b in zip(q, qd)])
+    _close(mm.ee_force_to_generalized_batch(q, f_world),
+           [mm.ee_force_to_generalized(a, f) for a, f in zip(q, f_world)])
+    _close(mm.wheel_speeds_batch(q, qd),
+           [mm.base.wheel_speeds(a[2], b[:3]) for a, b in zip(q, qd)])
+
+
+def test_batched_forms_reject_bad_shapes(mm2):
+    with pytest.raises(ValueError, match=r'q: expected shape \(N, 5\)'):
+        mm2.forward_dynamics_batch(np.zeros(5), np.zeros(5), np.zeros(5))
+    with pytest.raises(ValueError, match='f_world'):
+        mm2.ee_force_to_generalized_batch(np.zeros((3, 5)), np.zeros((2, 2)))

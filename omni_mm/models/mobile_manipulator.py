@@ -510,7 +510,7 @@ class MobileManipulator:
         return out
 
     def wheel_speeds_batch(self, q, qd) -> np.ndarray:
-        """Return the axle speeds of N nominal platforms (:meth:`OmniBase.wheel_speeds`), (N, 3)."""
+        """Return the axle speeds of N nominal platforms (``OmniBase.wheel_speeds``), (N, 3)."""
         bc = self._batch_constants()
         c, s = np.cos(q[:, 2:3]), np.sin(q[:, 2:3])
         # r omega_i = -sin(th + a_i) vx + cos(th + a_i) vy + L wz

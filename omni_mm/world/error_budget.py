@@ -186,7 +186,7 @@ def energy_drift(method: str, dt: float, duration_s: float = 10.0) -> float:
 
 
 def run(name: str, method: str, dt: float) -> Dict[str, object]:
-    """Return the record of one representative run (a name of :data:`RUNS`)."""
+    """Return the record of the representative run ``name`` (one of :data:`RUNS`)."""
     if name == 'free_two_link':
         return free_run(method, dt, 'two_link')
     if name == 'free_three_link':

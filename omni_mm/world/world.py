@@ -153,6 +153,9 @@ class World:
         #: skip the contact resolution of a sub-step when no body can touch anything yet
         #: (exact: see :meth:`_contact_budget`); False only to compare in tests
         self.contact_broadphase = True
+        #: batches below this size are advanced row by row (:data:`ROWWISE_BELOW`); 0 always
+        #: batches, a large number always goes row by row (the tests compare both)
+        self.rowwise_below = ROWWISE_BELOW
         self._budget: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
         self._bar_budget: Dict[str, Tuple[np.ndarray, float]] = {}   # start pose, gap (m)
         self.reset()
@@ -454,19 +457,9 @@ class World:
 
     def _ramp(self, robot: Robot, des: np.ndarray, dt: float) -> List[float]:
         """Rate-limit the servo reference toward ``des``; return the reference acceleration."""
-        # plain floats: numpy's per-call overhead on 5-element arrays cost more than the maths
-        p = self.params
-        ref = robot.ref.tolist()
-        delta = [d - r for d, r in zip(des.tolist(), ref)]
-        lin = math.hypot(delta[0], delta[1])
-        cap = p.max_linear_accel_mps2 * dt
-        scale = min(1.0, cap / lin) if lin > 0 else 0.0
-        ang = p.max_angular_accel_radps2 * dt
-        joint = p.max_joint_accel_radps2 * dt
-        step = [delta[0] * scale, delta[1] * scale, min(max(delta[2], -ang), ang)]
-        step += [min(max(v, -joint), joint) for v in delta[3:]]
-        robot.ref = np.array([r + v for r, v in zip(ref, step)])
-        return [v / dt for v in step]
+        ref, acc = _ramp(self.params, robot.ref.tolist(), des.tolist(), dt)
+        robot.ref = np.array(ref)
+        return acc
 
     def _servo(self, robot: Robot, ref_acc: Sequence[float]) -> np.ndarray:
         """Computed-torque velocity servo: tau = B^-1 (M (K e + a_ref) + n + D qd)."""
@@ -781,6 +774,27 @@ class World:
         }
 
 
+def _ramp(p: WorldParams, ref: List[float], des: List[float],
+          dt: float) -> Tuple[List[float], List[float]]:
+    """Return the reference rate-limited toward ``des`` over ``dt``, and its acceleration."""
+    # plain floats: numpy's per-call overhead on 5-element arrays cost more than the maths
+    delta = [d - r for d, r in zip(des, ref)]
+    lin = math.hypot(delta[0], delta[1])
+    cap = p.max_linear_accel_mps2 * dt
+    scale = min(1.0, cap / lin) if lin > 0 else 0.0
+    ang = p.max_angular_accel_radps2 * dt
+    joint = p.max_joint_accel_radps2 * dt
+    step = [delta[0] * scale, delta[1] * scale, min(max(delta[2], -ang), ang)]
+    step += [min(max(v, -joint), joint) for v in delta[3:]]
+    return [r + v for r, v in zip(ref, step)], [v / dt for v in step]
+
+
+#: a batch of fewer robots is advanced row by row through the scalar closed forms, whose
+#: plain-float arithmetic costs less than numpy's per-call overhead at that size (measured:
+#: bench/bench_simulator.py prints both paths)
+ROWWISE_BELOW = 5
+
+
 class _Batch:
     """
     The robots of one arm variant during a world step, their state stacked as (N, n) arrays.
@@ -818,6 +832,7 @@ class _Batch:
         self.tau = np.zeros_like(self.q)
         self.f_ee = np.zeros((len(rows), 2))
         self.axle_rates = np.zeros((len(rows), 3))
+        self.rowwise = len(rows) < world.rowwise_below
         self._lin_acc = p.max_linear_accel_mps2
         self._ang_acc = p.max_angular_accel_radps2
         self._joint_acc = p.max_joint_accel_radps2
@@ -854,6 +869,9 @@ class _Batch:
 
     def advance(self, dt: float, forces: Dict[str, np.ndarray]) -> None:
         """Servo (or apply the efforts), saturate and integrate every robot by ``dt``."""
+        if self.rowwise:
+            self._advance_rows(dt, forces)
+            return
         ref_acc = self.ramp(dt)
         qdd = self.gains * (self.ref - self.qd) + ref_acc
         tau = self.model.inverse_dynamics_batch(self.q, self.qd, qdd)
@@ -872,6 +890,36 @@ class _Batch:
                                                 f_ext, self.world.params.integrator)
         self.axle_rates = self.model.wheel_speeds_batch(self.q, self.qd)
         self.axles = self.axles + dt * self.axle_rates
+
+    def _advance_rows(self, dt: float, forces: Dict[str, np.ndarray]) -> None:
+        """Do what :meth:`advance` does, one robot at a time through the scalar model."""
+        model, p = self.model, self.world.params
+        gains = self.gains.tolist()
+        limit = self.limit.tolist()
+        for k, robot in enumerate(self.robots):
+            q, qd = self.q[k], self.qd[k]
+            if self.servo[k]:
+                ref, ref_acc = _ramp(p, self.ref[k].tolist(), self.des[k].tolist(), dt)
+                self.ref[k] = ref
+                qdd = [g * (r - v) + a for g, r, v, a in zip(gains, ref, qd.tolist(), ref_acc)]
+                tau = model.inverse_dynamics(q, qd, qdd).tolist()
+            else:
+                tau = self.effort[k].tolist()
+            tau = np.array([min(max(v, -lim), lim) for v, lim in zip(tau, limit)])
+            f = forces.get(robot.id) if self.grasping else None
+            f_ext = None
+            if f is not None:
+                self.f_ee[k] = f
+                f_ext = model.ee_force_to_generalized(q, f)
+            else:
+                self.f_ee[k] = 0.0
+            q, qd = integrator.step(model, q, qd, tau, dt, f_ext=f_ext, method=p.integrator)
+            self.q[k] = q
+            self.qd[k] = qd
+            self.tau[k] = tau
+            rates = model.base.wheel_speeds(q[2], qd[:3])
+            self.axle_rates[k] = rates
+            self.axles[k] += dt * rates
 
     def scatter(self) -> None:
         """Write the batch's state back to its robots (as rows of the batch's arrays)."""
