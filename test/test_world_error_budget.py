@@ -3,8 +3,9 @@
 The default integration scheme meets the error budget of docs/simulator.md.
 
 Each representative run of :mod:`omni_mm.world.error_budget` with the default ``integrator`` and
-``physics_dt_s`` against the reference (RK4 at 0.5 ms): trajectories within the tolerance, the
-same collisions counted and no interpenetration, and the unservoed frictionless energy drift
+``physics_dt_s`` against the reference (RK4 at 0.5 ms): trajectories within the tolerance (the
+contact run's within its own, looser by the contact timing), the same collisions counted and no
+interpenetration, and the unservoed frictionless energy drift
 within its bound. A scheme outside the budget (semi-implicit Euler at 10 ms, whose grasp springs
 ring) must fail it, so the comparison can tell.
 """
@@ -24,10 +25,11 @@ def references():
 @pytest.mark.parametrize('name', eb.RUNS)
 def test_default_scheme_within_the_budget(references, name):
     errors = eb.compare(eb.run(name, *DEFAULT), references[name])
-    assert errors['position_m'] <= eb.TOLERANCE['position_m'], errors
-    assert errors['angle_rad'] <= eb.TOLERANCE['angle_rad'], errors
-    assert errors['wrist_force_n'] <= eb.TOLERANCE['wrist_force_n'], errors
-    assert eb.within(errors), errors
+    tol = dict(eb.TOLERANCE, **(eb.CONTACT_TOLERANCE if name == 'contact' else {}))
+    assert errors['position_m'] <= tol['position_m'], errors
+    assert errors['angle_rad'] <= tol['angle_rad'], errors
+    assert errors['wrist_force_n'] <= tol['wrist_force_n'], errors
+    assert eb.within(errors, name), errors
 
 
 def test_contact_outcomes_unchanged(references):
@@ -46,6 +48,6 @@ def test_energy_drift_bound():
 
 def test_a_scheme_outside_the_budget_fails_it(references):
     errors = eb.compare(eb.run('carry', 'semi_implicit', 0.01), references['carry'])
-    assert not eb.within(errors)
+    assert not eb.within(errors, 'carry')
     with pytest.raises(ValueError, match='run'):
         eb.run('nothing', *DEFAULT)

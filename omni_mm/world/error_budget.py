@@ -40,6 +40,10 @@ TOLERANCE = {
     'wrist_force_n': 0.5,        # grasp-spring force on each end effector
     'energy_rel': 1e-4,          # relative kinetic-energy drift in 10 s, unservoed, frictionless
 }
+#: the contact run, after its collisions: a contact is found and projected out at a sub-step,
+#: so where a body stands after it depends on that timing (up to the closing speed times the
+#: sub-step, 9 mm per contact at 1.8 m/s and 5 ms), not smoothly on the scheme
+CONTACT_TOLERANCE = {'position_m': 2e-2, 'angle_rad': 5e-2}
 RUNS = ('free_two_link', 'free_three_link', 'carry', 'contact')
 DURATION_S = 4.0
 
@@ -232,21 +236,33 @@ def compare(candidate: Dict[str, object], reference: Dict[str, object]) -> Dict[
             'penetration_m': float(np.max(pen)) if pen is not None else 0.0}
 
 
-def within(errors: Dict[str, float]) -> bool:
-    """Return whether the errors of :func:`compare` meet :data:`TOLERANCE` (no overlap)."""
-    return (errors['position_m'] <= TOLERANCE['position_m']
-            and errors['angle_rad'] <= TOLERANCE['angle_rad']
-            and errors['wrist_force_n'] <= TOLERANCE['wrist_force_n']
+def within(errors: Dict[str, float], name: str) -> bool:
+    """
+    Return whether the errors of :func:`compare` on run ``name`` meet the budget.
+
+    :data:`TOLERANCE` (:data:`CONTACT_TOLERANCE` for the positions and angles of the contact
+    run), the same collisions, and no interpenetration.
+    """
+    tol = dict(TOLERANCE, **CONTACT_TOLERANCE) if name == 'contact' else TOLERANCE
+    return (errors['position_m'] <= tol['position_m']
+            and errors['angle_rad'] <= tol['angle_rad']
+            and errors['wrist_force_n'] <= tol['wrist_force_n']
             and errors['collisions_equal'] == 1.0 and errors['penetration_m'] <= 1e-9)
 
 
 def table(candidates: List[Tuple[str, float]]) -> List[Dict[str, object]]:
-    """Return one row per candidate: its worst errors over :data:`RUNS` and its energy drift."""
+    """
+    Return one row per candidate: its worst errors and its energy drift.
+
+    ``worst`` over the runs without contacts, ``contact`` the contact run's errors, ``runs``
+    every run's, ``ok`` whether every run is :func:`within` the budget and the drift too.
+    """
     refs = {name: run(name, *REFERENCE) for name in RUNS}
     rows = []
     for method, dt in candidates:
         worst: Dict[str, float] = {}
         per_run = {}
+        ok = True
         for name in RUNS:
             try:
                 errors = compare(run(name, method, dt), refs[name])
@@ -255,13 +271,16 @@ def table(candidates: List[Tuple[str, float]]) -> List[Dict[str, object]]:
                           'wrist_force_n': math.inf, 'collisions_equal': 0.0,
                           'penetration_m': math.inf, 'failed': str(error)}
             per_run[name] = errors
+            ok = ok and within(errors, name)
+            if name == 'contact':
+                continue
             for key, value in errors.items():
                 if key == 'collisions_equal':
                     worst[key] = min(worst.get(key, 1.0), value)
                 elif key != 'failed':
                     worst[key] = max(worst.get(key, -math.inf), value)
         drift = energy_drift(method, dt)
-        rows.append({'method': method, 'dt': dt, 'worst': worst, 'runs': per_run,
-                     'energy_rel': drift,
-                     'ok': within(worst) and drift <= TOLERANCE['energy_rel']})
+        rows.append({'method': method, 'dt': dt, 'worst': worst, 'contact': per_run['contact'],
+                     'runs': per_run, 'energy_rel': drift,
+                     'ok': ok and drift <= TOLERANCE['energy_rel']})
     return rows
