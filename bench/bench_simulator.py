@@ -355,6 +355,53 @@ def node_rtf(n: int, sim_seconds: float) -> float:
         os.unlink(path)
 
 
+def _simulator_cpu_s(root: int) -> float:
+    """Return the CPU seconds of the simulator process below process ``root`` (/proc), or 0."""
+    tick = os.sysconf('SC_CLK_TCK')
+    parents, stats = {}, {}
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            fields = (proc / 'stat').read_text().rsplit(')', 1)[1].split()
+            cmd = (proc / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        parents[int(proc.name)] = int(fields[1])
+        if any(part.endswith(b'omni_mm/simulator') for part in cmd):
+            stats[int(proc.name)] = (int(fields[11]) + int(fields[12])) / tick
+    for pid, cpu in stats.items():
+        ancestor = pid
+        while ancestor in parents and ancestor != root:
+            ancestor = parents[ancestor]
+        if ancestor == root:
+            return cpu
+    return 0.0
+
+
+def lockstep_simulator_cpu(sim_s: float, sim_params=()):
+    """
+    Return (simulator CPU s per simulated s, real-time factor) of a 2-robot mission with agents.
+
+    ``mission --scenario carry_bar_2robots --composed`` in lockstep as fast as possible; the
+    simulator's CPU time is read from /proc while it runs (the last reading before it exits).
+    """
+    mission = Path(sys.executable).parent / 'mission'
+    with tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / 'report.json'
+        cmd = [str(mission), '--scenario', 'carry_bar_2robots', '--composed', '--time-limit',
+               str(sim_s), '--quiet', '--report', str(report), '--log-dir', str(Path(tmp) / 'l')]
+        for item in sim_params:
+            cmd += ['--sim-param', item]
+        child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        cpu = 0.0
+        while child.poll() is None:
+            cpu = max(cpu, _simulator_cpu_s(child.pid))
+            time.sleep(0.2)
+        data = json.loads(report.read_text())
+        return cpu / float(data['sim_time_s']), float(data['real_time_factor'])
+
+
 def main() -> int:
     """Run every measurement and print it."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -420,6 +467,14 @@ def main() -> int:
             rtf_fine = mission_rtf(n, sim_s, ('integrator:=rk4', 'physics_dt_s:=0.002'))
             print(f'  {n:3d} robots: default {rtf:6.2f}, rk4 0.002 s {rtf_fine:6.2f}  '
                   f'ratio {rtf / rtf_fine:5.2f}')
+        print('The simulator in a 2-robot lockstep mission with agents (carry_bar_2robots, '
+              'composed): its CPU s per simulated s, and the mission rtf')
+        sim_s = 10.0 if args.quick else 30.0
+        cpu, rtf = lockstep_simulator_cpu(sim_s)
+        cpu_fine, rtf_fine = lockstep_simulator_cpu(
+            sim_s, ('integrator:=rk4', 'physics_dt_s:=0.002'))
+        print(f'  default {cpu:5.3f} CPU s/s (rtf {rtf:4.2f}); rk4 0.002 s {cpu_fine:5.3f} '
+              f'(rtf {rtf_fine:4.2f}); ratio {cpu_fine / cpu:4.2f}x')
     return 0
 
 

@@ -212,6 +212,9 @@ def compare(candidate: Dict[str, object], reference: Dict[str, object]) -> Dict[
     ``penetration_m`` the candidate's deepest overlap (contact run; 0 elsewhere).
     """
     q, q_ref = candidate['q'], reference['q']
+    if not all(np.all(np.isfinite(candidate[k])) for k in ('q', 'ee', 'f_ee', 'bars')):
+        return {'position_m': math.inf, 'angle_rad': math.inf, 'wrist_force_n': math.inf,
+                'collisions_equal': 0.0, 'penetration_m': math.inf}
     pos_cols, ang_cols = [], []
     col = 0
     for n_arm in candidate['n_arm']:
@@ -265,7 +268,8 @@ def table(candidates: List[Tuple[str, float]]) -> List[Dict[str, object]]:
         ok = True
         for name in RUNS:
             try:
-                errors = compare(run(name, method, dt), refs[name])
+                with np.errstate(over='ignore', invalid='ignore'):     # a scheme diverging
+                    errors = compare(run(name, method, dt), refs[name])
             except (FloatingPointError, ValueError, np.linalg.LinAlgError) as error:
                 errors = {'position_m': math.inf, 'angle_rad': math.inf,
                           'wrist_force_n': math.inf, 'collisions_equal': 0.0,
