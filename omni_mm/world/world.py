@@ -7,7 +7,10 @@ The simulated world and its fixed step: robots, obstacles, bars, sensors, contac
 layer turns the active command into joint torques (a velocity servo in kinematic mode, the
 commanded efforts in effort mode, a controlled stop on time-out, rejection or e-stop), saturates
 them to the actuator limits, and the whole-body dynamics of :mod:`omni_mm.models` integrate them
-together with the wrist force of a carried bar (``f_ext = J^T F``). Lifted bars move and are
+together with the wrist force of a carried bar (``f_ext = J^T F``). The robots of one arm
+variant do this as one batch (:class:`_Batch`: their states stacked as (N, n) arrays, the
+batched closed forms of :class:`~omni_mm.models.mobile_manipulator.MobileManipulator`; a small
+batch row by row through the scalar ones). Lifted bars move and are
 pushed out of the obstacles and walls they meet (:func:`contacts.resolve_bar`; with
 ``carried_contacts: pass`` they pass through), the robots' contacts are resolved, and after the
 sub-steps both robots' and lifted bars' touches are counted. Time is the world's own
