@@ -391,6 +391,36 @@ def test_arm_joint_does_not_wind_up_over_a_long_run_of_heading_changes(model, pa
     assert math.remainder(q[3] + math.pi / 4.0, 2.0 * math.pi) == pytest.approx(0.0, abs=0.02)
 
 
+@pytest.mark.parametrize('turn', [1.0, -1.0])
+def test_a_yaw_ramp_across_pi_with_a_world_fixed_placement_is_followed(model, params, turn):
+    # the platform turns once on the spot under a fixed end effector and a world-fixed
+    # placement, its yaw reference wrapped to [-pi, pi): the references themselves wind q1 by
+    # a full turn; the yaw must follow its ramp across +-pi without an extra platform turn
+    # (before: the unwinding injected a 2 pi yaw error half-way)
+    ctl = WholeBodyController(model, params)
+    yaw0, rate, dt = math.copysign(2.5, turn), turn * 2.0 * math.pi / 16.0, 0.02
+    q = np.array([0.0, 0.0, yaw0, -0.6, 1.8])
+    ctl.reset(q)
+    x = model.end_effector(q)[:2].copy()
+    placement = q[:2] - x
+    worst_yaw = worst_ee = worst_placement = 0.0
+    for k in range(int(round(16.0 / dt))):
+        yaw_d = yaw0 + rate * k * dt
+        out = ctl.step(k * dt, q, np.zeros(5),
+                       Reference(x_d=x, xd_d=np.zeros(2), xdd_d=np.zeros(2),
+                                 theta_d=(math.remainder(yaw_d, 2.0 * math.pi), rate, 0.0),
+                                 base_offset=placement), np.zeros(2), dt)
+        q = q + out.qd_cmd * dt
+        worst_yaw = max(worst_yaw, abs(q[2] - yaw_d - rate * dt))
+        worst_ee = max(worst_ee, float(np.linalg.norm(model.end_effector(q)[:2] - x)))
+        worst_placement = max(worst_placement, float(np.linalg.norm(
+            q[:2] - model.end_effector(q)[:2] - placement)))
+    assert worst_yaw < 0.01                      # rad: the ramp, never a turn more
+    assert worst_ee < 1e-3 and worst_placement < 1e-3     # m
+    # one platform turn: the arm is back in its posture with q1 wound by the reference
+    np.testing.assert_allclose(q[3:], [-0.6 - turn * 2.0 * math.pi, 1.8], atol=0.01)
+
+
 def test_damped_least_squares_stays_bounded_at_a_singularity(model, params):
     # placement that needs the arm fully stretched: q2 = 0, the extended Jacobian is singular
     ik = WholeBodyIK(model, params.ik)

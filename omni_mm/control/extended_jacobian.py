@@ -33,9 +33,13 @@ wrapped yaw error makes the platform turn one way while the placement turns the 
 :math:`q_1` gains a turn (the end effector and the platform end where they should, the arm
 cable does not). The yaw error is therefore taken among :math:`e_0, e_0 \pm 2\pi` (all reach
 the same yaw): the one whose predicted :math:`q_1 + \Delta\varphi - e` (:math:`\Delta\varphi`,
-the turn of the placement vector still to go) is nearest the nominal ``joint_q1_rad``; a longer
+the turn of the placement vector still to go) is nearest a target :math:`q_1^*`; a longer
 turn is taken only when it brings :math:`q_1` closer by more than a quarter turn (hysteresis), so
-:math:`|q_1 - q_{1,nom}| \le 5\pi/4` plus the transient tracking error.
+:math:`|q_1 - q_1^*| \le 5\pi/4` plus the transient tracking error. The target starts at
+``joint_q1_rad`` (:meth:`WholeBodyIK.reset`) and accumulates the wrapped increments of the
+winding the references ask for (the placement's world direction less :math:`\vartheta_d`): a yaw
+ramp under a world-fixed placement winds :math:`q_1` as asked instead of being answered with a
+full platform turn.
 
 Both use the SVD: when the smallest singular value :math:`\sigma_{min}` drops below
 ``singular_threshold`` :math:`\epsilon` the inverse is damped (damped least squares with
@@ -135,6 +139,12 @@ class WholeBodyIK:
             if t == 'platform_offset':
                 self._offset_rows.append(r)
             r += TASK_DIMENSIONS[t]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the references' winding: q1 is next kept near ``joint_q1_rad`` itself."""
+        self._implied_q1: Optional[float] = None
+        self._q1_target = self.params.joint_q1_rad
 
     # ------------------------------------------------------------------------ task functions
     def _constant_jacobian_rows(self) -> np.ndarray:
@@ -259,7 +269,16 @@ class WholeBodyIK:
             turn = float(wrap(math.atan2(want[1], want[0]) - math.atan2(now[1], now[0])))
         else:
             turn = 0.0
-        nominal = self.params.joint_q1_rad
+        # the winding the references themselves ask for: the wrapped increments of the
+        # placement's world direction less the yaw reference's, accumulated tick by tick
+        implied = (math.atan2(want[1], want[0]) if math.hypot(want[0], want[1]) > 1e-6
+                   else 0.0) - float(ref.x[self._yaw_row])
+        if self._implied_q1 is None:
+            self._q1_target = self.params.joint_q1_rad
+        else:
+            self._q1_target += float(wrap(implied - self._implied_q1))
+        self._implied_q1 = implied
+        nominal = self._q1_target
         q1 = float(q[3])
 
         def distance(e: float) -> float:

@@ -116,6 +116,7 @@ class WholeBodyController:
         if self.fuzzy is not None:
             self.fuzzy.reset()
         self.linearization.reset()
+        self.ik.reset()
         self._task_integral = np.zeros(self.ik.m)
         self._saturated_last = False
         self._q_r = self._q_hold.copy()
