@@ -59,7 +59,9 @@ control:
       forgetting_factor: 0.999
       initial_covariance: 10000.0
       max_condition_number: 10000.0
-      convergence_tolerance: 0.001
+      max_validation_residual: 0.05
+      validation_samples: 200
+      validation_fraction: 0.3
       min_samples: 50
     potential_field:              # baseline
       attraction_per_s: 1.0

@@ -136,6 +136,50 @@ def chapter4(out: Path) -> None:
     plt.close(fig)
 
 
+def identification(out: Path) -> str:
+    """Write control_ch4_robot_data.png: identification on a robot's records; return a summary."""
+    model, _ = sc.robot(2)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    prior = sc.physical_prior(2, 0.1, seed=3)
+    good = sc.identify_on_robot_data(model, prior, params, seed=11)
+    raw = sc.identify_on_robot_data(model, prior, params, seed=11, filtered=False)
+    truth = good.truth
+    names = [f'Pe{i + 1}' for i in range(len(prior))] + ['fc_axle'] + [
+        f'fc{j + 1}' for j in range(model.n_arm)]
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    idx = np.arange(truth.size)
+    n = len(prior)
+    pad = [np.nan] * (truth.size - n)
+    bars = (('servo prior (physical, 10 %)', np.r_[prior / truth[:n] - 1, pad]),
+            (f'raw differences, batch (converged: {raw.batch.converged})',
+             np.r_[raw.batch.estimate / truth[:n] - 1, pad]),
+            (f'filtered, RLS (converged: {good.rls.converged})', good.rls.estimate / truth - 1),
+            (f'filtered, batch (converged: {good.batch.converged})',
+             good.batch.estimate / truth - 1))
+    for k, (label, rel) in enumerate(bars):
+        ax.bar(idx + (k - 1.5) * 0.2, np.clip(rel, -0.6, 0.6), 0.2, label=label)
+    ax.axhspan(-0.05, 0.05, color='0.85', zorder=0)
+    ax.set_ylim(-0.62, 0.62)
+    ax.set_xticks(idx, names, fontsize=8)
+    ax.set_ylabel('relative error (clipped at 60 %)')
+    ax.set_title(f'identification on robot records: cond {good.batch.condition_number:.0f}, '
+                 f'{good.saturated_fraction * 100:.0f} % of samples saturated')
+    ax.legend(fontsize=7, loc='upper left')
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch4_robot_data.png', dpi=90)
+    plt.close(fig)
+    worst = lambda est, m: float(np.max(np.abs(est[:m] / truth[:m] - 1)))  # noqa: E731
+    return (f'cond {good.batch.condition_number:.0f}, saturated {good.saturated_fraction:.3f}; '
+            f'filtered RLS Pe1-8 {worst(good.rls.estimate, 8):.4f} all '
+            f'{worst(good.rls.estimate, truth.size):.4f} val {good.rls.validation_residual:.4f}; '
+            f'batch Pe1-8 {worst(good.batch.estimate, 8):.4f} all '
+            f'{worst(good.batch.estimate, truth.size):.4f} val '
+            f'{good.batch.validation_residual:.4f}; raw batch Pe1-8 '
+            f'{worst(raw.batch.estimate, 8):.3f} val {raw.batch.validation_residual:.3f}, '
+            f'RLS Pe1-8 {worst(raw.rls.estimate, 8):.3f} val {raw.rls.validation_residual:.3f}')
+
+
 def chapter5(out: Path) -> str:
     """Write control_ch5_fuzzy.png and return the markdown table fuzzy vs fixed."""
     table = sc.chapter5_table()
@@ -199,14 +243,17 @@ def main(argv=None) -> int:
     """Generate every figure; print the chapter V table; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--out', type=Path, default=ROOT / 'docs' / 'figures')
-    parser.add_argument('--chapters', nargs='+', choices=('3', '4', '5'),
-                        default=['3', '4', '5'], help='chapters to regenerate (default: all)')
+    parser.add_argument('--chapters', nargs='+', choices=('3', '4', 'identification', '5'),
+                        default=['3', '4', 'identification', '5'],
+                        help='chapters to regenerate (default: all)')
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if '3' in args.chapters:
         chapter3(args.out)
     if '4' in args.chapters:
         chapter4(args.out)
+    if 'identification' in args.chapters:
+        print(identification(args.out))
     if '5' in args.chapters:
         print(chapter5(args.out))
     return 0

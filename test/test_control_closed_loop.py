@@ -87,6 +87,30 @@ def test_identification_refuses_without_excitation():
     assert not rls.converged
 
 
+def test_identification_on_robot_data_filtered_and_validated_on_held_out_residuals():
+    # the servo (computed torque with a CAD-like prior: every mass, inertia, centre of mass and
+    # friction 10 % off) tracks the designed excitation on a plant that saturates (an actuator
+    # at its limit on about a fifth of the samples) and has Coulomb friction; the records are
+    # quantised and noisy (positions 1e-4, velocities 1e-3, torques 2 % of each channel's RMS)
+    model, _ = sc.robot(2)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    prior = sc.physical_prior(2, 0.1, seed=3)
+    good = sc.identify_on_robot_data(model, prior, params, seed=11)
+    truth = good.truth
+    assert good.saturated_fraction > 0.1
+    assert good.batch.condition_number < 500.0
+    for est in (good.rls.estimate, good.batch.estimate):
+        np.testing.assert_allclose(est[:8], truth[:8], rtol=0.05)     # Pe1..Pe8 of the thesis
+        np.testing.assert_allclose(est, truth, rtol=0.10)             # frictions included
+    assert good.rls.converged and good.batch.converged
+    assert good.batch.validation_residual < 0.05
+    # the same records with accelerations by raw differences and no friction model: estimates
+    # tens of percent off, and neither estimator claims convergence
+    raw = sc.identify_on_robot_data(model, prior, params, seed=11, filtered=False)
+    assert np.max(np.abs(raw.batch.estimate[:8] / truth[:8] - 1.0)) > 0.3
+    assert not raw.rls.converged and not raw.batch.converged
+
+
 def test_torque_saturation_holds_the_limits_without_wind_up():
     model, _ = sc.robot(2)
     params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')

@@ -11,7 +11,8 @@ from omni_mm.control.extended_jacobian import WholeBodyIK
 from omni_mm.control.feedback_linearization import saturate_affine
 from omni_mm.control.fuzzy import FuzzyImpedance, FuzzyParams, MembershipFunction
 from omni_mm.control.identification import (batch_least_squares, RecursiveLeastSquares,
-                                            scaled_condition_number)
+                                            savitzky_golay, scaled_condition_number,
+                                            zero_phase)
 from omni_mm.control.impedance import critical_damping, ImpedanceFilter, zoh_matrices
 from omni_mm.control.obstacle_force import obstacle_force
 from omni_mm.control.params import (ComplyParams, ConfigError, ControlParams, ForceGuardParams,
@@ -304,6 +305,41 @@ def test_rls_and_batch_recover_synthetic_parameters_and_refuse_without_excitatio
         rls.update(y, y @ truth)
     assert not rls.excited and not rls.converged
     assert scaled_condition_number(np.array([[1.0, 1.0], [2.0, 2.0]])) > 1e12
+
+
+def test_rls_convergence_is_decided_on_held_out_residuals_not_on_the_update_size(params):
+    # a tiny initial covariance: every update is small from the first sample on, the estimate
+    # stays wrong; the a-priori residuals show it
+    rng = np.random.default_rng(3)
+    truth = np.array([3.0, -1.0, 0.5, 2.0])
+    ident = dataclasses.replace(params.identification, initial_covariance=1e-6)
+    rls = RecursiveLeastSquares(4, ident, initial=np.ones(4))
+    for _ in range(400):
+        y = rng.normal(size=(2, 4))
+        before = rls.estimate.copy()
+        rls.update(y, y @ truth)
+        assert np.linalg.norm(rls.estimate - before) < 1e-3 * np.linalg.norm(before)
+    assert rls.excited and not rls.converged
+    assert rls.validation_residual > 0.5
+    # batch LS: a fit that does not explain the held-out part is not converged either
+    ys = rng.normal(size=(300, 2, 4))
+    bs = np.einsum('kij,j->ki', ys, truth)
+    bs[200:] *= 1.5                               # the held-out 30 % follow another law
+    batch = batch_least_squares(ys, bs, params.identification)
+    assert batch.excited and batch.validation_residual > 0.2 and not batch.converged
+    assert batch_least_squares(ys[:200], bs[:200], params.identification).converged
+
+
+def test_savitzky_golay_weights_differentiate_polynomials_exactly():
+    dt = 0.01
+    t = np.arange(200) * dt
+    x = 1.0 + 2.0 * t - 3.0 * t ** 2 + 0.5 * t ** 4
+    d = zero_phase(x, savitzky_golay(10, 4, 1, dt))
+    np.testing.assert_allclose(d, (2.0 - 6.0 * t + 2.0 * t ** 3)[10:-10], atol=1e-9)
+    np.testing.assert_allclose(zero_phase(x, savitzky_golay(10, 4, 0, dt)), x[10:-10],
+                               atol=1e-9)
+    with pytest.raises(ValueError, match='savitzky_golay'):
+        savitzky_golay(2, 5, 1, dt)
 
 
 # ------------------------------------------------------------------------------- baselines

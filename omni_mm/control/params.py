@@ -229,9 +229,14 @@ class IdentificationParams:
     max_condition_number: float = param(1e4, 'column-scaled regressor condition number '
                                         'above which the data are not exciting', low=1.0,
                                         high=1e16)
-    convergence_tolerance: float = param(1e-3, 'relative parameter change per update below '
-                                         'which (with excitation) RLS reports convergence',
-                                         low=0.0, high=1.0, low_open=True)
+    max_validation_residual: float = param(0.05, 'held-out residual RMS / RMS of B tau (worst '
+                                           'channel) below which, with excitation, the '
+                                           'estimate is reported converged', low=0.0,
+                                           high=1.0, low_open=True)
+    validation_samples: int = param(200, 'RLS: recent samples whose a-priori residuals decide '
+                                    'convergence', low=1, high=10 ** 7)
+    validation_fraction: float = param(0.3, 'batch LS: last fraction of the record held out '
+                                       'for validation', low=0.0, high=0.9)
     min_samples: int = param(50, 'samples needed before convergence may be reported', low=1,
                              high=10 ** 9)
 

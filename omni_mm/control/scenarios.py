@@ -9,7 +9,7 @@ numeric criteria on them and ``scripts/make_control_figures.py`` plots them.
 
 import dataclasses
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -18,7 +18,8 @@ from omni_mm.control.closed_loop import (Circle, initial_configuration, PathRefe
 from omni_mm.control.feedback_linearization import (ComputedTorque, perturbed_parameters,
                                                     RegressorDynamics)
 from omni_mm.control.fuzzy import FuzzyParams
-from omni_mm.control.identification import batch_least_squares, RecursiveLeastSquares
+from omni_mm.control.identification import (batch_least_squares, coulomb_columns,
+                                            filtered_samples, RecursiveLeastSquares)
 from omni_mm.control.impedance import critical_damping
 from omni_mm.control.params import ControlParams
 from omni_mm.control.pipeline import WholeBodyController
@@ -216,6 +217,150 @@ def identify(model, wrong: np.ndarray, params: ControlParams, exciting: bool = T
     return rls, batch_least_squares(ys, bs, params.identification, scale=wrong)
 
 
+@dataclasses.dataclass(frozen=True)
+class RobotPlant:
+    """
+    The robot identification runs on: the models' dynamics plus what they leave out.
+
+    The actuators saturate at ``axle_limit_nm`` / ``joint_limit_nm`` (below the controller's
+    own limits, so the servo does hit them) and lose Coulomb friction f sign(omega) (smoothed
+    over ``friction_smoothing`` rad/s) before the torque reaches the mechanism; the torque a
+    robot measures (motor current) is the saturated command, before friction.
+    """
+
+    axle_limit_nm: float = 0.5
+    joint_limit_nm: float = 2.5
+    axle_coulomb_nm: float = 0.04
+    joint_coulomb_nm: Tuple[float, ...] = (0.3, 0.15)
+    friction_smoothing: float = 0.002
+
+    def limits(self, model) -> np.ndarray:
+        """Return the actuator torque limits, shape (3+n,)."""
+        return np.array([self.axle_limit_nm] * 3 + [self.joint_limit_nm] * model.n_arm)
+
+    def friction(self, model) -> np.ndarray:
+        """Return the Coulomb coefficients (axles, joint 1..n) in :func:`coulomb_columns` order."""
+        return np.array((self.axle_coulomb_nm,) + tuple(self.joint_coulomb_nm[:model.n_arm]))
+
+    def step(self, model, q: np.ndarray, qd: np.ndarray, tau_cmd: np.ndarray, dt: float
+             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Apply one held torque; return (q, qd, the measured, i.e. saturated, torque)."""
+        tau = np.clip(tau_cmd, -self.limits(model), self.limits(model))
+        # B (tau - f sign(omega)) = B tau - C(q, qd) f, C from coulomb_columns
+        loss = coulomb_columns(model, q, qd, self.friction_smoothing) @ self.friction(model)
+        f_ext = -loss
+        q, qd = integrator.step(model, q, qd, tau, dt, f_ext=f_ext)
+        return q, qd, tau
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSensors:
+    """
+    What the robot measures: encoders, tachometers / odometry, motor currents.
+
+    Positions: Gaussian noise ``position_noise`` (m, rad), then quantised to ``encoder_step``
+    (rad on every angle, m on x, y). Velocities: Gaussian ``velocity_noise`` (m/s, rad/s).
+    Torques: Gaussian noise ``torque_noise_fraction`` of each channel's RMS over the record.
+    """
+
+    position_noise: float = 1e-4
+    encoder_step: float = 2.0 * np.pi / 2 ** 16
+    velocity_noise: float = 1e-3
+    torque_noise_fraction: float = 0.02
+
+    def measure(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, seed: int
+                ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return noisy, quantised copies of recorded (samples, dof) q, qd, tau."""
+        rng = np.random.default_rng(seed)
+        q_m = q + rng.normal(scale=self.position_noise, size=q.shape)
+        q_m = np.round(q_m / self.encoder_step) * self.encoder_step
+        qd_m = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
+        rms = np.sqrt(np.mean(tau ** 2, axis=0))
+        tau_m = tau + rng.normal(size=tau.shape) * (self.torque_noise_fraction * rms)
+        return q_m, qd_m, tau_m
+
+
+#: excitation trajectory of the identification runs: per coordinate (x, y, theta, q1, q2) a
+#: sum of harmonics of 2 pi / 10 s: (harmonic, amplitude (m or rad), phase (rad))
+EXCITATION = (((1, 0.25, 0.0), (3, 0.06, 1.0)),
+              ((2, 0.2, 0.5), (5, 0.03, 2.0)),
+              ((1, 0.6, 1.5), (4, 0.15, 0.3)),
+              ((2, 0.7, 0.0), (7, 0.12, 1.2), (3, 0.3, 2.5)),
+              ((3, 0.6, 0.7), (1, 0.3, 0.0), (6, 0.1, 1.9)))
+
+
+def excitation_reference(q0: np.ndarray, period_s: float = 10.0, design=EXCITATION):
+    """Return t -> (q_r, qd_r, qdd_r): the periodic :data:`EXCITATION` around q0."""
+    w0 = 2.0 * np.pi / period_s
+
+    def ref(t: float):
+        q, qd, qdd = np.array(q0, float), np.zeros(len(q0)), np.zeros(len(q0))
+        for i, terms in enumerate(design[:len(q0)]):
+            for h, a, ph in terms:
+                w = h * w0
+                q[i] += a * np.sin(w * t + ph) - a * np.sin(ph)
+                qd[i] += a * w * np.cos(w * t + ph)
+                qdd[i] -= a * w * w * np.sin(w * t + ph)
+        return q, qd, qdd
+    return ref
+
+
+class RobotIdentification(NamedTuple):
+    """Result of :func:`identify_on_robot_data`."""
+
+    rls: RecursiveLeastSquares   #: online estimate over the filtered samples
+    batch: object                #: :class:`~omni_mm.control.identification.BatchResult`
+    truth: np.ndarray            #: the plant's P_e followed by its Coulomb coefficients
+    saturated_fraction: float    #: share of samples with an actuator at its limit
+
+
+def identify_on_robot_data(model, wrong: np.ndarray, params: ControlParams, seed: int = 0,
+                           filtered: bool = True, duration_s: float = 20.0,
+                           dt: float = 0.005, plant: RobotPlant = RobotPlant(),
+                           sensors: RobotSensors = RobotSensors(), half_width: int = 20,
+                           decimate: int = 5) -> RobotIdentification:
+    """
+    Identify P_e from what a robot would record while its servo tracks :data:`EXCITATION`.
+
+    The servo is the computed torque with the ``wrong`` parameters; the plant is
+    :class:`RobotPlant` (saturation, Coulomb friction), the records pass through
+    :class:`RobotSensors`. ``filtered``: :func:`~omni_mm.control.identification.filtered_samples`
+    (zero-phase filtering, Coulomb columns); else the raw midpoint differences of
+    :func:`identification_samples` on the measured signals.
+    """
+    law = ComputedTorque(model, params.linearization, RegressorDynamics(model, wrong))
+    ref = excitation_reference(np.concatenate([[0.0, 0.0, 0.0], ARM_POSTURE[model.n_arm]]))
+    q, qd = (np.array(v) for v in ref(0.0)[:2])
+    qs, qds, taus = [], [], []
+    saturated = False
+    for k in range(int(round(duration_s / dt))):
+        q_r, qd_r, qdd_r = ref(k * dt)
+        out = law.torque(q, qd, law.joint_pd(q, qd, q_r, qd_r, qdd_r, dt, saturated))
+        saturated = out.saturated
+        qs.append(q)
+        qds.append(qd)
+        q, qd, tau = plant.step(model, q, qd, out.tau, dt)
+        taus.append(tau)
+    qs, qds, taus = np.array(qs), np.array(qds), np.array(taus)
+    sat = float(np.mean(np.any(np.abs(taus) >= plant.limits(model) * (1 - 1e-9), axis=1)))
+    q_m, qd_m, tau_m = sensors.measure(qs, qds, taus, seed)
+    truth = np.concatenate([model.grouped_parameters(), plant.friction(model)])
+    if filtered:
+        ys, bs = filtered_samples(model, q_m, qd_m, tau_m, dt, half_width, decimate=decimate)
+        initial = np.concatenate([wrong, 0.1 * np.ones(1 + model.n_arm)])
+    else:
+        ys, bs = identification_samples(model, np.vstack([q_m, q_m[-1:]]),
+                                        np.vstack([qd_m, qd_m[-1:]]), tau_m, dt)
+        ys, bs = ys[:-1], bs[:-1]
+        initial = wrong
+        truth = truth[:len(wrong)]
+    rls = RecursiveLeastSquares(len(initial), params.identification, initial=initial)
+    for y, b in zip(ys, bs):
+        rls.update(y, b)
+    return RobotIdentification(rls, batch_least_squares(ys, bs, params.identification,
+                                                        scale=initial), truth, sat)
+
+
 def chapter4_manipulator(dynamics=None, duration_s: float = 10.0, dt: float = 0.005,
                          circles_name: Optional[str] = None,
                          params: Optional[ControlParams] = None) -> Tuple[Run, List[Circle]]:
@@ -237,6 +382,45 @@ def chapter4_manipulator(dynamics=None, duration_s: float = 10.0, dt: float = 0.
 def perturbed(model, fraction: float = 0.3) -> np.ndarray:
     """Return the grouped parameters with alternating ±fraction errors."""
     return perturbed_parameters(model.grouped_parameters(), fraction)
+
+
+def physically_perturbed(rp, fraction: float, seed: Optional[int] = None):
+    """
+    Return robot params with every mass, inertia, centre of mass and friction wrong by ±fraction.
+
+    Signs are random (seeded) or, without a seed, alternating in the order platform mass, yaw
+    inertia, axle inertia, axle friction, then per link mass, centre of mass, inertia,
+    friction. Masses, inertias and frictions stay positive for fraction < 1, so the model
+    rebuilt from them (and its grouped parameters) is physical: its mass matrix is positive
+    definite, unlike a ±fraction error on every grouped parameter independently.
+    """
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f'physically_perturbed: fraction {fraction} outside [0, 1)')
+    arm, base = rp.arm, rp.base
+    n_values = 4 + 4 * len(arm.masses_kg)
+    if seed is None:
+        signs = np.where(np.arange(n_values) % 2 == 0, 1.0, -1.0)
+    else:
+        signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=n_values)
+    f = iter(1.0 + fraction * signs)
+    base = dataclasses.replace(base, mass_kg=base.mass_kg * next(f),
+                               yaw_inertia_kgm2=base.yaw_inertia_kgm2 * next(f),
+                               wheel_inertia_kgm2=base.wheel_inertia_kgm2 * next(f),
+                               wheel_friction_nms=base.wheel_friction_nms * next(f))
+    links = [(m * next(f), c * next(f), i * next(f), b * next(f)) for m, c, i, b in
+             zip(arm.masses_kg, arm.com_m, arm.inertias_kgm2, arm.joint_friction_nms)]
+    arm = dataclasses.replace(arm, masses_kg=tuple(v[0] for v in links),
+                              com_m=tuple(v[1] for v in links),
+                              inertias_kgm2=tuple(v[2] for v in links),
+                              joint_friction_nms=tuple(v[3] for v in links))
+    return dataclasses.replace(rp, arm=arm, base=base)
+
+
+def physical_prior(n_links: int, fraction: float, seed: Optional[int] = None) -> np.ndarray:
+    """Return the grouped parameters of the robot rebuilt from :func:`physically_perturbed`."""
+    _, rp = robot(n_links)
+    return MobileManipulator.from_params(physically_perturbed(rp, fraction, seed)
+                                         ).grouped_parameters()
 
 
 def chapter4_base(circles_name: Optional[str] = 'two', duration_s: float = 22.0,
