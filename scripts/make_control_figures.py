@@ -92,11 +92,11 @@ def chapter4(out: Path) -> None:
     plt.close(fig)
 
     model, _ = sc.robot(2)
-    wrong_pe = sc.perturbed(model, 0.3)
+    wrong_pe = sc.physical_prior(2, 0.3, seed=0)
     params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
     rls, batch = sc.identify(model, wrong_pe, params)
     runs = {'exact parameters': sc.chapter4_manipulator(None, 10.0, 0.002)[0],
-            '+-30 % parameters': sc.chapter4_manipulator(
+            'physical parameters +-30 %': sc.chapter4_manipulator(
                 RegressorDynamics(model, wrong_pe), 10.0, 0.002)[0],
             'after RLS identification': sc.chapter4_manipulator(
                 RegressorDynamics(model, rls.estimate), 10.0, 0.002)[0]}
@@ -123,7 +123,7 @@ def chapter4(out: Path) -> None:
     truth = model.grouped_parameters()
     fig, ax = plt.subplots(figsize=(10, 4))
     idx = np.arange(truth.size)
-    ax.bar(idx - 0.25, wrong_pe / truth - 1, 0.25, label='controller prior (+-30 %)')
+    ax.bar(idx - 0.25, wrong_pe / truth - 1, 0.25, label='controller prior (physical +-30 %)')
     ax.bar(idx, rls.estimate / truth - 1, 0.25,
            label=f'RLS (cond {rls.condition_number:.0f})')
     ax.bar(idx + 0.25, batch.estimate / truth - 1, 0.25, label='batch LS')

@@ -60,7 +60,7 @@ def test_manipulator_linearised_exact_wrong_and_identified():
     exact, _ = sc.chapter4_manipulator(None, duration_s=6.0, dt=0.005)
     e_exact = tracking_error(exact)[exact.t > 1.0].max()
     assert e_exact < 1e-4                                  # ZOH/integrator level
-    wrong_pe = sc.perturbed(model, 0.3)
+    wrong_pe = sc.physical_prior(2, 0.3, seed=0)      # masses, inertias, centres of mass
     wrong, _ = sc.chapter4_manipulator(RegressorDynamics(model, wrong_pe), duration_s=6.0,
                                        dt=0.005)
     e_wrong = tracking_error(wrong)[wrong.t > 1.0].max()
@@ -75,6 +75,29 @@ def test_manipulator_linearised_exact_wrong_and_identified():
                                        dt=0.005)
     e_ident = tracking_error(ident)[ident.t > 1.0].max()
     assert e_ident * 5.0 < e_wrong
+
+
+@pytest.mark.parametrize('fraction, q2_bound, joint_bound', [(0.1, 0.1, 0.03), (0.3, 0.35, 0.12)])
+def test_computed_torque_with_physically_wrong_parameters_stays_bounded(fraction, q2_bound,
+                                                                        joint_bound):
+    # every mass, inertia, centre of mass and friction +-fraction (alternating signs and four
+    # random draws), regrouped into P_e: the believed mass matrix stays positive definite and
+    # the exciting trajectory (one sinusoid per coordinate, q2 +-1 rad at 1.9 rad/s) is
+    # tracked within the stated bounds (rad for q1, q2; platform within 1 cm)
+    model, _ = sc.robot(2)
+    params = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
+    ref = sc.sinusoid_reference(model)
+    postures = [ref(t)[0] for t in np.linspace(0.0, 10.0, 40)]
+    for seed in (None, 0, 1, 2, 3):
+        believed = sc.physical_prior(2, fraction, seed)
+        assert sc.believed_min_eigenvalue(model, believed, postures) > 0.005
+        err = sc.joint_tracking_error(model, believed, params, ref)
+        assert err[4] < q2_bound and err[3] < joint_bound and err[:2].max() < 0.01, (seed, err)
+    # the same fraction on every grouped parameter independently is not a robot: indefinite
+    if fraction == 0.3:
+        wrong = sc.perturbed(model, 0.3)
+        assert sc.believed_min_eigenvalue(model, wrong, postures) < 0.0
+        assert sc.joint_tracking_error(model, wrong, params, ref)[4] > 0.5
 
 
 def test_identification_refuses_without_excitation():

@@ -176,6 +176,50 @@ def joint_tracking_run(model, law: ComputedTorque, reference, duration_s: float,
     return np.array(qs), np.array(qds), np.array(taus)
 
 
+def sinusoid_reference(model, exciting: bool = True):
+    """
+    Return the chapter IV joint reference: one sinusoid per coordinate, or x only.
+
+    Exciting: amplitudes (0.3 m, 0.3 m, 0.8 rad, 1 rad per joint) at 1.1, 1.7, 0.9, 2.3, 1.9
+    (2.9) rad/s around the nominal posture; else x alone, 0.3 m at 0.5 rad/s.
+    """
+    q0 = np.concatenate([[0.0, 0.0, 0.0], ARM_POSTURE[model.n_arm]])
+    n = model.n_dof
+    if exciting:
+        amp = np.array([0.3, 0.3, 0.8] + [1.0] * (n - 3))
+        freq = np.array([1.1, 1.7, 0.9, 2.3, 1.9, 2.9][:n])
+    else:
+        amp = np.array([0.3] + [0.0] * (n - 1))
+        freq = np.array([0.5] + [0.0] * (n - 1))
+    return exciting_joint_reference(q0, amp, freq)
+
+
+def believed_min_eigenvalue(model, grouped: np.ndarray, configurations) -> float:
+    """Return the smallest eigenvalue of the mass matrix rebuilt from P_e over configurations."""
+    n = model.n_dof
+    worst = float('inf')
+    for q in configurations:
+        m = np.column_stack([model.regressor(q, np.zeros(n), e) @ grouped for e in np.eye(n)])
+        worst = min(worst, float(np.linalg.eigvalsh(0.5 * (m + m.T))[0]))
+    return worst
+
+
+def joint_tracking_error(model, grouped: np.ndarray, params: ControlParams, reference=None,
+                         duration_s: float = 10.0, dt: float = 0.005,
+                         settle_s: float = 1.0) -> np.ndarray:
+    """
+    Return max |q - q_r| per coordinate after ``settle_s`` (m, rad), computed torque believing P_e.
+
+    The plant is the model itself; the reference defaults to :func:`sinusoid_reference`.
+    """
+    ref = sinusoid_reference(model) if reference is None else reference
+    law = ComputedTorque(model, params.linearization, RegressorDynamics(model, grouped))
+    q, _, _ = joint_tracking_run(model, law, ref, duration_s, dt)
+    t = np.arange(len(q)) * dt
+    q_r = np.array([ref(tt)[0] for tt in t])
+    return np.abs(q - q_r)[t > settle_s].max(axis=0)
+
+
 def identification_samples(model, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float
                            ) -> Tuple[np.ndarray, np.ndarray]:
     """
@@ -200,15 +244,7 @@ def identify(model, wrong: np.ndarray, params: ControlParams, exciting: bool = T
     :returns: (rls, batch result)
     """
     law = ComputedTorque(model, params.linearization, RegressorDynamics(model, wrong))
-    q0 = np.concatenate([[0.0, 0.0, 0.0], ARM_POSTURE[model.n_arm]])
-    n = model.n_dof
-    if exciting:
-        amp = np.array([0.3, 0.3, 0.8] + [1.0] * (n - 3))
-        freq = np.array([1.1, 1.7, 0.9, 2.3, 1.9, 2.9][:n])
-    else:
-        amp = np.array([0.3] + [0.0] * (n - 1))
-        freq = np.array([0.5] + [0.0] * (n - 1))
-    q, qd, tau = joint_tracking_run(model, law, exciting_joint_reference(q0, amp, freq),
+    q, qd, tau = joint_tracking_run(model, law, sinusoid_reference(model, exciting),
                                     duration_s, dt)
     ys, bs = identification_samples(model, q, qd, tau, dt)
     rls = RecursiveLeastSquares(len(wrong), params.identification, initial=wrong)
