@@ -180,14 +180,53 @@ def identification(out: Path) -> str:
             f'RLS Pe1-8 {worst(raw.rls.estimate, 8):.3f} val {raw.rls.validation_residual:.3f}')
 
 
+def _pareto_figure(out: Path, metrics) -> None:
+    """Write control_ch5_pareto.png: lag along the path vs clearance, per course."""
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4.2), sharey=True)
+    colours = dict(zip(sc.CHAPTER5_SETTINGS, plt.rcParams['axes.prop_cycle'].by_key()['color']))
+    for ax, (cname, row) in zip(np.atleast_1d(axes), metrics.items()):
+        front = sc.pareto_front(row)
+        for n, m in row.items():
+            ax.scatter(m['max_lag_m'], m['clearance_m'], s=40 + 4 * m['peak_force_n'],
+                       edgecolors=colours[n], linewidths=2.0,
+                       facecolors=colours[n] if n in front else 'none',
+                       label=n if cname == next(iter(metrics)) else None)
+            ax.annotate(f"{m['free_rms_m'] * 1e3:.1f} mm\n{m['completion_s']:.1f} s",
+                        (m['max_lag_m'], m['clearance_m']), fontsize=6,
+                        xytext=(4, 4), textcoords='offset points')
+        ax.set_title(cname)
+        ax.set_xlabel('max lag along the path (m)')
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel('min clearance (m)')
+    np.atleast_1d(axes)[0].legend(fontsize=7, loc='lower right')
+    fig.suptitle('fixed vs fuzzy impedance: filled = Pareto front over free-space RMS, lag, '
+                 'completion, clearance, peak |F_obs| (size); labels: free-space RMS, '
+                 'completion of the 18 s reference', fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / 'control_ch5_pareto.png', dpi=90)
+    plt.close(fig)
+
+
 def chapter5(out: Path) -> str:
-    """Write control_ch5_fuzzy.png and return the markdown table fuzzy vs fixed."""
-    table = sc.chapter5_table()
-    lines = ['| course | ' + ' | '.join(table[next(iter(table))]) + ' |',
-             '|---|' + '---|' * len(table[next(iter(table))])]
-    for cname, row in table.items():
-        cells = [f'{e * 1e3:.1f} mm / {c:.2f} m' for e, c in row.values()]
+    """Write control_ch5_fuzzy.png, control_ch5_pareto.png; return the markdown tables."""
+    metrics = sc.chapter5_metrics()
+    fixed_names = tuple(sc.FIXED_SETTINGS) + ('fuzzy',)
+    lines = ['| course | ' + ' | '.join(fixed_names) + ' |',
+             '|---|' + '---|' * len(fixed_names)]
+    for cname, row in metrics.items():
+        cells = [f"{row[n]['free_rms_m'] * 1e3:.1f} mm / {row[n]['clearance_m']:.2f} m"
+                 for n in fixed_names]
         lines.append(f'| {cname} | ' + ' | '.join(cells) + ' |')
+    lines += ['', '| course | setting | free-space RMS | max lag | final lag | completion '
+              '| clearance | peak force | front |', '|---|---|---|---|---|---|---|---|---|']
+    for cname, row in metrics.items():
+        front = sc.pareto_front(row)
+        for n, m in row.items():
+            lines.append(f"| {cname} | {n} | {m['free_rms_m'] * 1e3:.1f} mm | "
+                         f"{m['max_lag_m']:.2f} m | {m['final_lag_m']:.2f} m | "
+                         f"{m['completion_s']:.1f} s | {m['clearance_m']:.2f} m | "
+                         f"{m['peak_force_n']:.0f} N | {'yes' if n in front else ''} |")
+    _pareto_figure(out, metrics)
     model, rp = sc.robot(2)
     base = sc.ControlParams.load(sc.config_dir() / 'control.yaml')
     fuzzy = sc.FuzzyParams.load(sc.config_dir() / 'fuzzy.yaml')

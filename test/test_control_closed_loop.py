@@ -156,8 +156,14 @@ FREE_ABS_M = 1e-3
 CLEAR_TOL_M = 0.07
 
 
-def test_fuzzy_tracks_like_the_best_fixed_in_free_space_and_keeps_clearance():
-    table = sc.chapter5_table()
+@pytest.fixture(scope='module')
+def chapter5():
+    return sc.chapter5_metrics()
+
+
+def test_fuzzy_tracks_like_the_best_fixed_in_free_space_and_keeps_clearance(chapter5):
+    table = {c: {s: (m['free_rms_m'], m['clearance_m']) for s, m in row.items()}
+             for c, row in chapter5.items()}
     assert len(table) >= 4
     for course, row in table.items():
         fz_err, fz_clear = row['fuzzy']
@@ -170,6 +176,31 @@ def test_fuzzy_tracks_like_the_best_fixed_in_free_space_and_keeps_clearance():
         # the stiff setting that it matches in free space
         assert fz_clear >= best_clear - CLEAR_TOL_M, (course, row)
         assert fz_clear > row['stiff'][1], (course, row)
+
+
+def test_chapter5_comparison_sees_a_law_that_stalls_behind_its_reference(chapter5):
+    # the free-space error alone rewards stalling: the isotropic fuzzy schedule has the
+    # smallest free-space error of all on `two` while it ends 0.9 m behind its reference
+    iso = chapter5['two']['fuzzy_isotropic']
+    assert iso['free_rms_m'] < 1e-3
+    assert iso['final_lag_m'] > 0.5 and iso['completion_s'] > 21.0
+    for course, row in chapter5.items():
+        fz = row['fuzzy']
+        # the path-normal schedule keeps up: back on the reference by the end, at the finish
+        # (the reference's position at 18 s) within 0.2 s of it, lag never above 0.5 m
+        assert abs(fz['final_lag_m']) < 0.01, (course, fz)
+        assert fz['completion_s'] <= 18.2 and fz['max_lag_m'] < 0.5, (course, fz)
+        # it is on the Pareto front (free-space error, lag, completion, clearance, force peak)
+        assert 'fuzzy' in sc.pareto_front(row), (course, row)
+        # the soft fixed setting buys its clearance with a lag of more than half a metre
+        assert row['soft']['max_lag_m'] > 0.5 and row['soft']['clearance_m'] > fz['clearance_m']
+
+
+def test_pareto_front_keeps_exactly_the_undominated_settings():
+    row = {'a': {'x': 1.0, 'y': 1.0}, 'b': {'x': 2.0, 'y': 0.5}, 'c': {'x': 2.0, 'y': 2.0},
+           'd': {'x': 1.0, 'y': 1.0}}
+    assert sc.pareto_front(row, {'x': True, 'y': True}) == ['a', 'b', 'd']
+    assert sc.pareto_front(row, {'x': True, 'y': False}) == ['a', 'c', 'd']
 
 
 def test_input_state_form_tracks_like_the_input_output_form():

@@ -98,6 +98,105 @@ def chapter3(n_links: int, circles_name: Optional[str], duration_s: float = 22.0
     return run, circles
 
 
+#: every setting of the chapter V comparison: fixed impedances, the (1 kg, 40 N/m) fixed
+#: impedance of the fuzzy tangent, and the fuzzy schedule on the path normal or isotropic
+CHAPTER5_SETTINGS = tuple(FIXED_SETTINGS) + ('light_stiff', 'fuzzy', 'fuzzy_isotropic')
+
+#: the criteria of :func:`chapter5_metrics` and whether smaller is better
+CRITERIA = {'free_rms_m': True, 'max_lag_m': True, 'completion_s': True, 'clearance_m': False,
+            'peak_force_n': True}
+
+
+def _chapter5_controllers(model):
+    base = ControlParams.load(config_dir() / 'control.yaml')
+    fuzzy = FuzzyParams.load(config_dir() / 'fuzzy.yaml')
+    out = {name: (fixed(base, m, k), None) for name, (m, k) in FIXED_SETTINGS.items()}
+    out['light_stiff'] = (fixed(base, 1.0, 40.0), None)
+    out['fuzzy'] = (base.replace(fuzzy_enabled=True), fuzzy)
+    out['fuzzy_isotropic'] = (base.replace(fuzzy_enabled=True),
+                              dataclasses.replace(fuzzy, scheduled_axes='all'))
+    return base, out
+
+
+def path_lag(run: Run) -> np.ndarray:
+    """Return the end effector's lag along the desired path, t . (X_d - p_E), m (> 0: behind)."""
+    xd = np.gradient(run.x_d[:, :2], run.t, axis=0)
+    speed = np.linalg.norm(xd, axis=1, keepdims=True)
+    tangent = np.where(speed > 1e-9, xd / np.maximum(speed, 1e-12), 0.0)
+    return np.sum(tangent * (run.x_d[:, :2] - run.ee[:, :2]), axis=1)
+
+
+def completion_time(run: Run, finish_s: float) -> float:
+    """
+    Return when the end effector reaches the reference's position at ``finish_s``, s (inf: never).
+
+    Reached: the projection of p_E on the path direction there passes X_d(finish_s).
+    """
+    k = int(np.searchsorted(run.t, finish_s))
+    if k >= len(run.t):
+        raise ValueError(f'completion_time: finish {finish_s} s after the run ({run.t[-1]} s)')
+    t_dir = run.x_d[min(k + 1, len(run.t) - 1), :2] - run.x_d[max(k - 1, 0), :2]
+    t_dir = t_dir / np.linalg.norm(t_dir)
+    progress = (run.ee[:, :2] - run.x_d[k, :2]) @ t_dir
+    done = np.nonzero(progress >= 0.0)[0]
+    return float(run.t[done[0]]) if done.size else float('inf')
+
+
+def chapter5_metrics(courses: Sequence[str] = tuple(COURSES), dt: float = 0.02,
+                     duration_s: float = 22.0, finish_s: float = 18.0,
+                     settings: Sequence[str] = CHAPTER5_SETTINGS
+                     ) -> Dict[str, Dict[str, Dict[str, float]]]:
+    """
+    Return {course: {setting: {criterion: value}}} for the chapter V comparison.
+
+    Criteria (:data:`CRITERIA`): free-space RMS tracking error (:func:`free_space_rms`), the
+    largest lag along the path after 1 s and at the end (``final_lag_m``), completion time
+    (:func:`completion_time` of the reference's position at ``finish_s``), minimum clearance,
+    peak |F_obs|. A law that stalls behind its reference has a large lag and a late (or no)
+    completion however small its free-space error.
+    """
+    model, rp = robot(2)
+    base, controllers = _chapter5_controllers(model)
+    path = straight_path(model)
+    q0 = initial_configuration(model, path(0.0), ARM_POSTURE[2])
+    ring = Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
+    table = {}
+    for cname in courses:
+        circles = course(cname, model, path)
+        row = {}
+        for sname in settings:
+            p, fz = controllers[sname]
+            run = simulate(model, WholeBodyController(model, p, fz), path, q0, duration_s,
+                           dt, circles=circles, ring=ring, body_radius=rp.body_radius_m,
+                           sonar_every=max(1, int(round(0.1 / dt))))
+            lag = path_lag(run)
+            row[sname] = {'free_rms_m': free_space_rms(run, base.obstacle.influence_m),
+                          'max_lag_m': float(lag[run.t > 1.0].max()),
+                          'final_lag_m': float(lag[-1]),
+                          'completion_s': completion_time(run, finish_s),
+                          'clearance_m': float(run.clearance.min()),
+                          'peak_force_n': float(np.linalg.norm(run.f_obs, axis=1).max())}
+        table[cname] = row
+    return table
+
+
+def pareto_front(row: Dict[str, Dict[str, float]], criteria: Dict[str, bool] = CRITERIA
+                 ) -> List[str]:
+    """Return the settings of a course no other setting dominates on every criterion."""
+    def better_or_equal(a, b, key):
+        return a[key] <= b[key] if criteria[key] else a[key] >= b[key]
+
+    front = []
+    for name, m in row.items():
+        dominated = any(
+            all(better_or_equal(o, m, key) for key in criteria)
+            and any(not better_or_equal(m, o, key) for key in criteria)
+            for other, o in row.items() if other != name)
+        if not dominated:
+            front.append(name)
+    return front
+
+
 def chapter5_table(courses: Sequence[str] = tuple(COURSES), dt: float = 0.02,
                    duration_s: float = 22.0) -> Dict[str, Dict[str, Tuple[float, float]]]:
     """
@@ -107,26 +206,10 @@ def chapter5_table(courses: Sequence[str] = tuple(COURSES), dt: float = 0.02,
     and ``fuzzy`` (``config/fuzzy.yaml``, anisotropic with ``scheduled_axes: path_normal``).
     Free space as in :func:`free_space_rms` with d_0 = ``obstacle.influence_m``.
     """
-    model, rp = robot(2)
-    base = ControlParams.load(config_dir() / 'control.yaml')
-    fuzzy = FuzzyParams.load(config_dir() / 'fuzzy.yaml')
-    settings = {name: fixed(base, m, k) for name, (m, k) in FIXED_SETTINGS.items()}
-    settings['fuzzy'] = base.replace(fuzzy_enabled=True)
-    path = straight_path(model)
-    q0 = initial_configuration(model, path(0.0), ARM_POSTURE[2])
-    ring = Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
-    table = {}
-    for cname in courses:
-        circles = course(cname, model, path)
-        row = {}
-        for sname, p in settings.items():
-            run = simulate(model, WholeBodyController(model, p, fuzzy), path, q0, duration_s,
-                           dt, circles=circles, ring=ring, body_radius=rp.body_radius_m,
-                           sonar_every=max(1, int(round(0.1 / dt))))
-            row[sname] = (free_space_rms(run, base.obstacle.influence_m),
-                          float(run.clearance.min()))
-        table[cname] = row
-    return table
+    metrics = chapter5_metrics(courses, dt, duration_s,
+                               settings=tuple(FIXED_SETTINGS) + ('fuzzy',))
+    return {c: {s: (m['free_rms_m'], m['clearance_m']) for s, m in row.items()}
+            for c, row in metrics.items()}
 
 
 def free_space_rms(run: Run, influence_m: float) -> float:
