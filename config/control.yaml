@@ -17,6 +17,8 @@ control:
       task_weight: 1.0
       manipulability_q2_rad: 1.5707963267948966
       joint_q1_rad: 0.0
+      obstacle_platform_share: 0.5  # obstacle_distance task: F_obs share moving the platform
+      platform_max_offset_m: 0.15   # ... and the bound on that platform deviation, m
     impedance:                    # fixed impedance (fuzzy disabled), critically damped
       mass_kg: 2.0
       damping_ns_per_m: 17.9

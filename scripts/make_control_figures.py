@@ -180,6 +180,41 @@ def identification(out: Path) -> str:
             f'RLS Pe1-8 {worst(raw.rls.estimate, 8):.3f} val {raw.rls.validation_residual:.3f}')
 
 
+def whole_body(out: Path) -> None:
+    """Write control_whole_body.png: the arm absorbing part of the deviation, course two."""
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.6))
+    _, rp = sc.robot(2)
+    for red, name in ((False, 'yaw + placement (arm fixed)'),
+                      (True, 'manipulability + obstacle_distance')):
+        run, circles = sc.whole_body_run('two', red, dt=0.01)
+        dev = np.linalg.norm(run.ee[:, :2] - run.x_d[:, :2], axis=1)
+        line, = axes[0].plot(run.q[:, 0], run.q[:, 1], label=f'platform, {name}')
+        axes[0].plot(run.ee[:, 0], run.ee[:, 1], '--', color=line.get_color(),
+                     label=f'end effector, {name}')
+        axes[1].plot(run.t, dev, color=line.get_color(),
+                     label=f'{name}: max {dev.max():.2f} m, clearance '
+                     f'{run.clearance.min():.2f} m')
+        for j, style in ((3, '-'), (4, ':')):
+            axes[2].plot(run.t, run.q[:, j] - run.q[0, j], style, color=line.get_color(),
+                         label=f'q{j - 2} - q{j - 2}(0), {name}')
+    axes[0].plot(run.x_d[:, 0], run.x_d[:, 1], 'k:', lw=0.8, label='X_d')
+    _circles(axes[0], circles, rp.body_radius_m)
+    axes[0].set_aspect('equal')
+    axes[0].set_title('course two')
+    axes[0].legend(fontsize=6, loc='upper center', bbox_to_anchor=(0.5, -0.12), ncol=2)
+    axes[1].set_xlabel('t (s)')
+    axes[1].set_ylabel('|p_E - X_d| (m)')
+    axes[1].legend(fontsize=7)
+    axes[1].grid(alpha=0.3)
+    axes[2].set_xlabel('t (s)')
+    axes[2].set_ylabel('arm joint change (rad)')
+    axes[2].legend(fontsize=7)
+    axes[2].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / 'control_whole_body.png', dpi=90)
+    plt.close(fig)
+
+
 def _pareto_figure(out: Path, metrics) -> None:
     """Write control_ch5_pareto.png: lag along the path vs clearance, per course."""
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4.2), sharey=True)
@@ -282,13 +317,16 @@ def main(argv=None) -> int:
     """Generate every figure; print the chapter V table; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--out', type=Path, default=ROOT / 'docs' / 'figures')
-    parser.add_argument('--chapters', nargs='+', choices=('3', '4', 'identification', '5'),
-                        default=['3', '4', 'identification', '5'],
+    parser.add_argument('--chapters', nargs='+',
+                        choices=('3', 'whole_body', '4', 'identification', '5'),
+                        default=['3', 'whole_body', '4', 'identification', '5'],
                         help='chapters to regenerate (default: all)')
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if '3' in args.chapters:
         chapter3(args.out)
+    if 'whole_body' in args.chapters:
+        whole_body(args.out)
     if '4' in args.chapters:
         chapter4(args.out)
     if 'identification' in args.chapters:

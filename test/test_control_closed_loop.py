@@ -147,6 +147,30 @@ def test_torque_saturation_holds_the_limits_without_wind_up():
     assert err[run.t > 6.0].max() < 5e-3                   # recovers, no wind-up overshoot
 
 
+def test_whole_body_redundancy_lets_the_arm_absorb_part_of_the_obstacle_deviation():
+    # default tasks (yaw + placement): the whole robot swerves, the arm never moves. With the
+    # manipulability gradient and the obstacle_distance task (half of F_obs displaces the
+    # platform, at most 0.15 m) the arm takes part of the deviation: the end effector leaves
+    # its path 30 % less, still tracks its own reference, and the arm stays well-conditioned
+    model, _ = sc.robot(2)
+    w_max = model.arm.lengths[0] * model.arm.lengths[1]
+    for course in sc.COURSES:
+        runs = {red: sc.whole_body_run(course, red)[0] for red in (False, True)}
+        dev = {red: np.linalg.norm(r.ee[:, :2] - r.x_d[:, :2], axis=1) for red, r in
+               runs.items()}
+        arm = {red: np.abs(r.q[:, 3:] - r.q[0, 3:]).max(axis=0) for red, r in runs.items()}
+        assert arm[False].max() < 1e-3, course
+        run = runs[True]
+        assert arm[True][0] > 0.3 and arm[True][1] > 0.5, (course, arm[True])   # rad
+        assert dev[True].max() <= 0.7 * dev[False].max(), (course, dev[True].max())
+        on_ref = np.linalg.norm(run.ee[:, :2] - run.x_r[:, :2], axis=1)[run.t > 1.0]
+        assert on_ref.max() < 5e-3, course                         # m: the main task holds
+        assert w_max * np.abs(np.sin(run.q[:, 4])).min() > 0.7 * w_max, course
+        assert run.clearance.min() > 2.0 * MARGIN_M, course
+        # after the course: end effector on its path, arm back in its posture
+        assert dev[True][-1] < 1e-3 and np.abs(run.q[-1, 3:] - run.q[0, 3:]).max() < 0.01
+
+
 # ------------------------------------------------------------------------------ chapter V
 #: free space: fuzzy RMS error <= best fixed x (1 + FREE_REL) + FREE_ABS
 FREE_REL = 0.15

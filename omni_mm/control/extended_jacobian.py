@@ -12,7 +12,13 @@ task                          value                                  reference
 ``platform_offset``           :math:`(x, y) - p_E` (world frame)     desired placement
 ``manipulability_q2``         :math:`q_2`                            :math:`\pm\pi/2` (max w)
 ``joint_q1``                  :math:`q_1`                            ``joint_q1_rad``
+``obstacle_distance``         :math:`(x, y) - p_E` (world frame)     placement + :math:`d_p`
 ============================  =====================================  ======================
+
+``obstacle_distance`` is the placement task whose reference is shifted by the platform's own
+obstacle deviation :math:`d_p` (an impedance filter driven by the share
+``obstacle_platform_share`` of :math:`F_{obs}`, :mod:`.pipeline`): the platform moves away
+from the echoes while the end effector keeps its task, so the arm absorbs the deviation.
 
 **Extended Jacobian** (Baillieul; Seraji's configuration control): stack the task Jacobians into a
 square :math:`J_e(q)` and solve, at velocity level (closed-loop IK, drift-free),
@@ -53,6 +59,10 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from omni_mm.control.params import IkParams, TASK_DIMENSIONS
+
+
+#: the tasks whose value is the placement (x, y) - p_E
+_PLACEMENT_TASKS = ('platform_offset', 'obstacle_distance')
 
 
 class TaskReference(NamedTuple):
@@ -119,10 +129,13 @@ class WholeBodyIK:
         for t in self.tasks:
             if t == 'manipulability_q2' and model.n_arm < 2:
                 raise ValueError('ik.additional_tasks: manipulability_q2 needs two joints')
+        if 'platform_offset' in self.tasks and 'obstacle_distance' in self.tasks:
+            raise ValueError('ik.additional_tasks: platform_offset and obstacle_distance both '
+                             'set the placement; use one')
         # which stacked rows are angles (errors wrapped)
         angle = [False, False] + ([True] if self.n_main == 3 else [])
         for t in self.tasks:
-            angle += [t != 'platform_offset'] * TASK_DIMENSIONS[t]
+            angle += [t not in _PLACEMENT_TASKS] * TASK_DIMENSIONS[t]
         self._angle_rows = np.array(angle)
         self._yaw_row = self._offset_row = None
         r = self.n_main
@@ -136,7 +149,7 @@ class WholeBodyIK:
         self._offset_rows = []
         r = self.n_main
         for t in self.tasks:
-            if t == 'platform_offset':
+            if t in _PLACEMENT_TASKS:
                 self._offset_rows.append(r)
             r += TASK_DIMENSIONS[t]
         self.reset()
@@ -153,7 +166,7 @@ class WholeBodyIK:
         for t in self.tasks:
             if t == 'platform_yaw':
                 rows[r, 2] = 1.0
-            elif t == 'platform_offset':
+            elif t in _PLACEMENT_TASKS:
                 rows[r, 0] = rows[r + 1, 1] = 1.0
             elif t == 'manipulability_q2':
                 rows[r, 4] = 1.0
@@ -169,7 +182,7 @@ class WholeBodyIK:
         for t in self.tasks:
             if t == 'platform_yaw':
                 parts.append(q[2:3])
-            elif t == 'platform_offset':
+            elif t in _PLACEMENT_TASKS:
                 parts.append(q[0:2] - p[:2])
             elif t == 'manipulability_q2':
                 parts.append(q[4:5])
@@ -200,7 +213,9 @@ class WholeBodyIK:
 
     def reference(self, x_ee: np.ndarray, xd_ee: np.ndarray, xdd_ee: np.ndarray,
                   q_hold: np.ndarray, theta_d: Optional[Sequence[float]] = None,
-                  base_offset: Optional[Sequence[float]] = None) -> TaskReference:
+                  base_offset: Optional[Sequence[float]] = None,
+                  platform_deviation: Optional[Sequence[Sequence[float]]] = None
+                  ) -> TaskReference:
         """
         Stack the main-task reference with the additional tasks' references.
 
@@ -211,6 +226,8 @@ class WholeBodyIK:
         :param theta_d: platform yaw reference: a number, or (theta, rate, acceleration)
         :param base_offset: desired (x, y) - p_E in the world: (2,), or (3, 2) rows of value,
             rate and acceleration
+        :param platform_deviation: (3, 2) value, rate and acceleration added to the placement
+            of the ``obstacle_distance`` task (the platform's obstacle deviation)
         """
         x, xd, xdd = [np.asarray(x_ee, float)], [np.asarray(xd_ee, float)], [
             np.asarray(xdd_ee, float)]
@@ -223,7 +240,7 @@ class WholeBodyIK:
                 x.append(np.array(v[:1]))
                 xd.append(np.array(v[1:2]))
                 xdd.append(np.array(v[2:3]))
-            elif t == 'platform_offset':
+            elif t in _PLACEMENT_TASKS:
                 if base_offset is None:
                     off = np.vstack([q_hold[0:2] - self.model.end_effector(q_hold)[:2],
                                      np.zeros(2), np.zeros(2)])
@@ -231,6 +248,8 @@ class WholeBodyIK:
                     off = np.asarray(base_offset, float)
                     off = (np.vstack([off, np.zeros(2), np.zeros(2)]) if off.shape == (2,)
                            else off.reshape(3, 2))
+                if t == 'obstacle_distance' and platform_deviation is not None:
+                    off = off + np.asarray(platform_deviation, float).reshape(3, 2)
                 x.append(off[0])
                 xd.append(off[1])
                 xdd.append(off[2])

@@ -20,6 +20,7 @@ TASK_DIMENSIONS = {
     'platform_offset': 2,    # (x, y) - p_ee -> base_offset_d, world frame
     'manipulability_q2': 1,  # q2 -> +-manipulability_q2_rad (w = l1 l2 |sin q2| maximal)
     'joint_q1': 1,           # q1 -> joint_q1_rad (arm heading relative to the platform)
+    'obstacle_distance': 2,  # (x, y) - p_ee -> placement + the platform's obstacle deviation
 }
 
 SECTION = 'control'
@@ -58,6 +59,14 @@ class IkParams:
     joint_q1_rad: float = param(0.0, 'arm heading relative to the platform for the joint_q1 '
                                 'task', unit='rad', low=-3.141592653589793,
                                 high=3.141592653589793)
+    obstacle_platform_share: float = param(0.5, 'with the obstacle_distance task: share of '
+                                           'F_obs that displaces the platform (the arm '
+                                           'absorbs it) instead of bending the end-effector '
+                                           'reference', low=0.0, high=1.0)
+    platform_max_offset_m: float = param(0.15, 'obstacle_distance task: bound on the '
+                                         "platform's obstacle deviation (what the arm can "
+                                         'absorb away from its singularity)', unit='m',
+                                         low=0.0, high=10.0, low_open=True)
 
     def __post_init__(self):
         """Validate every field."""

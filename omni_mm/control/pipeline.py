@@ -88,6 +88,12 @@ class WholeBodyController:
         imp = p.impedance
         self.filter = ImpedanceFilter(imp.mass_kg, imp.damping_ns_per_m, imp.stiffness_n_per_m,
                                       2, imp.discretisation, imp.max_offset_m)
+        #: the platform's own obstacle deviation (obstacle_distance task), fixed impedance
+        self.platform_filter = ImpedanceFilter(imp.mass_kg, imp.damping_ns_per_m,
+                                               imp.stiffness_n_per_m, 2, imp.discretisation,
+                                               p.ik.platform_max_offset_m)
+        self._platform_share = (p.ik.obstacle_platform_share
+                                if 'obstacle_distance' in p.ik.additional_tasks else 0.0)
         c = p.comply
         self.comply_filter = ImpedanceFilter(c.mass_kg, c.damping_ns_per_m,
                                              c.stiffness_n_per_m, 2,
@@ -112,6 +118,7 @@ class WholeBodyController:
         """Start from configuration q: clear filters and integrals, hold q's yaw and placement."""
         self._q_hold = np.array(q, dtype=float).reshape(self.model.n_dof)
         self.filter.reset()
+        self.platform_filter.reset()
         self.comply_filter.reset()
         if self.fuzzy is not None:
             self.fuzzy.reset()
@@ -187,7 +194,13 @@ class WholeBodyController:
             raise ValueError(f'ref.x_d: expected shape ({self.model.n_task},), got {x_d.shape}')
         self._last_t = t
 
-        # 1-2. impedance (scheduled) bends the end-effector position reference
+        # 1-2. impedance (scheduled) bends the end-effector position reference; with the
+        # obstacle_distance task a share of the force displaces the platform instead
+        platform_deviation = None
+        if self._platform_share > 0.0:
+            platform_deviation = np.array(self.platform_filter.step(
+                self._platform_share * f_obs, dt))
+            f_obs = (1.0 - self._platform_share) * f_obs
         tangent = None
         if self.fuzzy is not None:
             self.filter.set_impedance(*self.fuzzy.update(math.hypot(f_obs[0], f_obs[1]), dt,
@@ -254,7 +267,7 @@ class WholeBodyController:
             xd_r[:2] += part[1]
             xdd_r[:2] += part[2]
         task_ref = self.ik.reference(x_r, xd_r, xdd_r, self._q_hold, ref.theta_d,
-                                     ref.base_offset)
+                                     ref.base_offset, platform_deviation)
 
         # 3-4. inverse kinematics, then velocity or torque commands
         tau = None

@@ -98,6 +98,41 @@ def chapter3(n_links: int, circles_name: Optional[str], duration_s: float = 22.0
     return run, circles
 
 
+#: arm posture of the whole-body runs: elbow near pi/2 (maximal manipulability), so the arm
+#: has room to absorb a platform deviation either way
+WHOLE_BODY_POSTURE = (-0.9, 1.6)
+
+
+def whole_body_run(circles_name: str, redundancy: bool, dt: float = 0.02,
+                   duration_s: float = 22.0, share: Optional[float] = None
+                   ) -> Tuple[Run, List[Circle]]:
+    """
+    Kinematic run past an obstacle course, the arm in :data:`WHOLE_BODY_POSTURE`.
+
+    ``redundancy`` False: the default additional tasks (yaw + placement, extended Jacobian),
+    the arm never moves. True: pseudo-inverse with the manipulability gradient in the null
+    space and the tasks ``platform_yaw`` + ``obstacle_distance``: a share of F_obs displaces
+    the platform (bounded by ``platform_max_offset_m``), the arm absorbs it.
+    """
+    model, rp = robot(2)
+    p = ControlParams.load(config_dir() / 'control.yaml').replace(fuzzy_enabled=False)
+    if redundancy:
+        ik = dataclasses.replace(p.ik, method='pseudoinverse',
+                                 additional_tasks=('platform_yaw', 'obstacle_distance'))
+        if share is not None:
+            ik = dataclasses.replace(ik, obstacle_platform_share=share)
+        p = p.replace(ik=ik)
+    q = np.concatenate([[0.0, 0.0, 0.0], WHOLE_BODY_POSTURE])
+    path = PathReference((1.0, 0.5), 0.3, ee_in_base=model.end_effector(q)[:2])
+    circles = course(circles_name, model, path)
+    q0 = initial_configuration(model, path(0.0), WHOLE_BODY_POSTURE)
+    ring = Ring(rp.sonar.count, rp.sonar.mount_radius_m, rp.sonar.max_range_m)
+    run = simulate(model, WholeBodyController(model, p), path, q0, duration_s, dt,
+                   circles=circles, ring=ring, body_radius=rp.body_radius_m,
+                   sonar_every=max(1, int(round(0.1 / dt))))
+    return run, circles
+
+
 #: every setting of the chapter V comparison: fixed impedances, the (1 kg, 40 N/m) fixed
 #: impedance of the fuzzy tangent, and the fuzzy schedule on the path normal or isotropic
 CHAPTER5_SETTINGS = tuple(FIXED_SETTINGS) + ('light_stiff', 'fuzzy', 'fuzzy_isotropic')
