@@ -17,6 +17,8 @@ control:
       task_weight: 1.0
       manipulability_q2_rad: 1.5707963267948966
       joint_q1_rad: 0.0
+      obstacle_platform_share: 0.5  # obstacle_distance task: F_obs share moving the platform
+      platform_max_offset_m: 0.15   # ... and the bound on that platform deviation, m
     impedance:                    # fixed impedance (fuzzy disabled), critically damped
       mass_kg: 2.0
       damping_ns_per_m: 17.9
@@ -59,7 +61,9 @@ control:
       forgetting_factor: 0.999
       initial_covariance: 10000.0
       max_condition_number: 10000.0
-      convergence_tolerance: 0.001
+      max_validation_residual: 0.05
+      validation_samples: 200
+      validation_fraction: 0.3
       min_samples: 50
     potential_field:              # baseline
       attraction_per_s: 1.0

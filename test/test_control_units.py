@@ -11,7 +11,8 @@ from omni_mm.control.extended_jacobian import WholeBodyIK
 from omni_mm.control.feedback_linearization import saturate_affine
 from omni_mm.control.fuzzy import FuzzyImpedance, FuzzyParams, MembershipFunction
 from omni_mm.control.identification import (batch_least_squares, RecursiveLeastSquares,
-                                            scaled_condition_number)
+                                            savitzky_golay, scaled_condition_number,
+                                            zero_phase)
 from omni_mm.control.impedance import critical_damping, ImpedanceFilter, zoh_matrices
 from omni_mm.control.obstacle_force import obstacle_force
 from omni_mm.control.params import (ComplyParams, ConfigError, ControlParams, ForceGuardParams,
@@ -306,6 +307,41 @@ def test_rls_and_batch_recover_synthetic_parameters_and_refuse_without_excitatio
     assert scaled_condition_number(np.array([[1.0, 1.0], [2.0, 2.0]])) > 1e12
 
 
+def test_rls_convergence_is_decided_on_held_out_residuals_not_on_the_update_size(params):
+    # a tiny initial covariance: every update is small from the first sample on, the estimate
+    # stays wrong; the a-priori residuals show it
+    rng = np.random.default_rng(3)
+    truth = np.array([3.0, -1.0, 0.5, 2.0])
+    ident = dataclasses.replace(params.identification, initial_covariance=1e-6)
+    rls = RecursiveLeastSquares(4, ident, initial=np.ones(4))
+    for _ in range(400):
+        y = rng.normal(size=(2, 4))
+        before = rls.estimate.copy()
+        rls.update(y, y @ truth)
+        assert np.linalg.norm(rls.estimate - before) < 1e-3 * np.linalg.norm(before)
+    assert rls.excited and not rls.converged
+    assert rls.validation_residual > 0.5
+    # batch LS: a fit that does not explain the held-out part is not converged either
+    ys = rng.normal(size=(300, 2, 4))
+    bs = np.einsum('kij,j->ki', ys, truth)
+    bs[200:] *= 1.5                               # the held-out 30 % follow another law
+    batch = batch_least_squares(ys, bs, params.identification)
+    assert batch.excited and batch.validation_residual > 0.2 and not batch.converged
+    assert batch_least_squares(ys[:200], bs[:200], params.identification).converged
+
+
+def test_savitzky_golay_weights_differentiate_polynomials_exactly():
+    dt = 0.01
+    t = np.arange(200) * dt
+    x = 1.0 + 2.0 * t - 3.0 * t ** 2 + 0.5 * t ** 4
+    d = zero_phase(x, savitzky_golay(10, 4, 1, dt))
+    np.testing.assert_allclose(d, (2.0 - 6.0 * t + 2.0 * t ** 3)[10:-10], atol=1e-9)
+    np.testing.assert_allclose(zero_phase(x, savitzky_golay(10, 4, 0, dt)), x[10:-10],
+                               atol=1e-9)
+    with pytest.raises(ValueError, match='savitzky_golay'):
+        savitzky_golay(2, 5, 1, dt)
+
+
 # ------------------------------------------------------------------------------- baselines
 @pytest.mark.parametrize('method', ['potential_field', 'vfh'])
 def test_baselines_reach_the_goal_around_an_obstacle(params, method):
@@ -389,6 +425,36 @@ def test_arm_joint_does_not_wind_up_over_a_long_run_of_heading_changes(model, pa
     # the tasks still hold: end effector on its reference, the arm back in its posture
     assert np.linalg.norm(model.end_effector(q)[:2] - x) < 0.02
     assert math.remainder(q[3] + math.pi / 4.0, 2.0 * math.pi) == pytest.approx(0.0, abs=0.02)
+
+
+@pytest.mark.parametrize('turn', [1.0, -1.0])
+def test_a_yaw_ramp_across_pi_with_a_world_fixed_placement_is_followed(model, params, turn):
+    # the platform turns once on the spot under a fixed end effector and a world-fixed
+    # placement, its yaw reference wrapped to [-pi, pi): the references themselves wind q1 by
+    # a full turn; the yaw must follow its ramp across +-pi without an extra platform turn
+    # (before: the unwinding injected a 2 pi yaw error half-way)
+    ctl = WholeBodyController(model, params)
+    yaw0, rate, dt = math.copysign(2.5, turn), turn * 2.0 * math.pi / 16.0, 0.02
+    q = np.array([0.0, 0.0, yaw0, -0.6, 1.8])
+    ctl.reset(q)
+    x = model.end_effector(q)[:2].copy()
+    placement = q[:2] - x
+    worst_yaw = worst_ee = worst_placement = 0.0
+    for k in range(int(round(16.0 / dt))):
+        yaw_d = yaw0 + rate * k * dt
+        out = ctl.step(k * dt, q, np.zeros(5),
+                       Reference(x_d=x, xd_d=np.zeros(2), xdd_d=np.zeros(2),
+                                 theta_d=(math.remainder(yaw_d, 2.0 * math.pi), rate, 0.0),
+                                 base_offset=placement), np.zeros(2), dt)
+        q = q + out.qd_cmd * dt
+        worst_yaw = max(worst_yaw, abs(q[2] - yaw_d - rate * dt))
+        worst_ee = max(worst_ee, float(np.linalg.norm(model.end_effector(q)[:2] - x)))
+        worst_placement = max(worst_placement, float(np.linalg.norm(
+            q[:2] - model.end_effector(q)[:2] - placement)))
+    assert worst_yaw < 0.01                      # rad: the ramp, never a turn more
+    assert worst_ee < 1e-3 and worst_placement < 1e-3     # m
+    # one platform turn: the arm is back in its posture with q1 wound by the reference
+    np.testing.assert_allclose(q[3:], [-0.6 - turn * 2.0 * math.pi, 1.8], atol=0.01)
 
 
 def test_damped_least_squares_stays_bounded_at_a_singularity(model, params):
