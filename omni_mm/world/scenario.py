@@ -5,8 +5,13 @@ Scenario files: load, validate (JSON Schema + geometry), and turn into frozen da
 A scenario is a YAML file of ``config/scenarios/`` in the minimal format of ARCHITECTURE.md (⚑)
 plus the simulator's additions (``description``, ``world.walls``, obstacle ``id``, per-robot
 ``arm`` and ``q_arm``, ``sensors`` overrides and scripted ``events``; see docs/simulator.md).
-Every problem is one :class:`ScenarioError` whose text names the file, the field and what is
-wrong, e.g. ``carry.yaml: robots[1].pose: inside obstacle world.obstacles[0]``.
+Every problem is one :class:`ScenarioError` whose one-line text names the file, the field and
+what is wrong, e.g. ``carry.yaml: robots[1].pose: inside obstacle world.obstacles[0]``.
+
+Before the schema and the geometry (whose cost grows with the number of items) the loader checks
+the bounds below: the file's size and encoding, the document's nesting and number of values, that
+every number is finite and of sane magnitude, and the number of robots, objects, obstacles and
+events (docs/mission.md).
 """
 
 import dataclasses
@@ -14,18 +19,46 @@ import functools
 import json
 import math
 from pathlib import Path
+import stat
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import jsonschema
 import numpy as np
-
-from omni_mm.params import ConfigError, load_yaml
+from omni_mm.params import ConfigError
 from omni_mm.resources import schema_dir
 from omni_mm.world import geometry
+import yaml
 
 
 class ScenarioError(ConfigError):
     """A scenario file is unreadable, violates the schema, or describes an impossible world."""
+
+
+#: the largest scenario file, bytes
+MAX_FILE_BYTES = 1 << 20
+#: the most items of each list of a scenario (each robot is at least one process)
+MAX_ITEMS = {'robots': 64, 'objects': 32, 'world.obstacles': 2000, 'events': 256}
+#: the largest magnitude of any number in a scenario (metres, seconds, kilograms, radians; also
+#: the largest seed, as ``mission --seed``)
+MAX_MAGNITUDE = 2 ** 31 - 1
+#: the deepest nesting of mappings and lists, and the most values of a document (YAML aliases
+#: are counted each time they are used, so a "billion laughs" document stops here)
+MAX_DEPTH = 12
+MAX_VALUES = 200_000
+#: the longest schema message (one quoting a huge value is cut) and the most geometric problems
+#: named in one error
+MAX_MESSAGE_CHARS = 300
+MAX_REPORTED = 8
+
+_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def _one_line(text: str, limit: Optional[int] = None) -> str:
+    """Return ``text`` on one line (line breaks become spaces), cut to ``limit`` characters."""
+    text = ' '.join(str(text).splitlines())
+    if limit is not None and len(text) > limit:
+        text = text[:limit - 3] + '...'
+    return text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,6 +171,49 @@ def _schema_message(error: jsonschema.ValidationError) -> str:
     return error.message
 
 
+def check_values(data: Any) -> Optional[str]:
+    """
+    Return the first value of a loaded document that no scenario may hold, as ``field: problem``.
+
+    Rejects a number that is not finite (YAML ``.nan``, ``.inf``: JSON Schema's bounds let NaN
+    through) or larger than :data:`MAX_MAGNITUDE`, a mapping key that is not a string, nesting
+    deeper than :data:`MAX_DEPTH`, more than :data:`MAX_VALUES` values, and a list of
+    :data:`MAX_ITEMS` that is too long. ``None`` when there is none.
+    """
+    stack: List[Tuple[Any, Tuple[Any, ...]]] = [(data, ())]
+    count = 0
+    while stack:
+        value, parts = stack.pop()
+        count += 1
+        if count > MAX_VALUES:
+            return f'(root): more than {MAX_VALUES} values (YAML aliases count each time used)'
+        if isinstance(value, bool) or value is None or isinstance(value, str):
+            continue
+        if isinstance(value, (int, float)):
+            if isinstance(value, float) and not math.isfinite(value):
+                return f'{field_path(parts)}: {value} is not a finite number'
+            if abs(value) > MAX_MAGNITUDE:
+                return (f'{field_path(parts)}: {_one_line(repr(value), 40)} is out of range '
+                        f'(at most {MAX_MAGNITUDE} in magnitude)')
+            continue
+        if not isinstance(value, (Mapping, list)):
+            continue   # other YAML types (dates, bytes) are left to the schema
+        if len(parts) >= MAX_DEPTH:
+            return f'{field_path(parts)}: nested deeper than {MAX_DEPTH} levels'
+        if isinstance(value, list):
+            limit = MAX_ITEMS.get(field_path(parts))
+            if limit is not None and len(value) > limit:
+                return f'{field_path(parts)}: {len(value)} items, at most {limit}'
+            stack.extend((item, parts + (i,)) for i, item in reversed(list(enumerate(value))))
+            continue
+        items = list(value.items())
+        for key, _ in items:
+            if not isinstance(key, str):
+                return f'{field_path(parts)}: key {_one_line(repr(key), 40)} is not a string'
+        stack.extend((item, parts + (key,)) for key, item in reversed(items))
+    return None
+
+
 def _obstacle(data: Mapping[str, Any], default_id: str) -> Obstacle:
     if 'circle' in data:
         c = data['circle']
@@ -175,13 +251,33 @@ def _segment_point_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> floa
     return float(np.linalg.norm(a + t * ab - p))
 
 
+def _distances(points: np.ndarray, obstacles: Tuple[Obstacle, ...]) -> np.ndarray:
+    """Return the signed distances from points (P, 2) to every obstacle, shape (P, O)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    out = np.full((len(points), len(obstacles)), np.inf)
+    circles = [i for i, o in enumerate(obstacles) if o.kind == 'circle']
+    boxes = [i for i, o in enumerate(obstacles) if o.kind != 'circle']
+    if circles and len(points):
+        d, _ = geometry.circle_distance(
+            points, np.array([obstacles[i].center for i in circles], dtype=float),
+            np.array([obstacles[i].radius for i in circles], dtype=float))
+        out[:, circles] = d
+    if boxes and len(points):
+        d, _ = geometry.box_distance(
+            points, np.array([obstacles[i].center for i in boxes], dtype=float),
+            np.array([obstacles[i].size for i in boxes], dtype=float) / 2.0,
+            np.array([obstacles[i].yaw for i in boxes], dtype=float))
+        out[:, boxes] = d
+    return out
+
+
 def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
     """
     Return every geometric problem of a scenario as ``field: problem`` strings.
 
     Checks robots and objects inside the world, robots not inside (or touching) obstacles,
-    robots not overlapping each other or objects, the goal inside the world, ids unique and
-    event references known.
+    robots not overlapping each other or objects, objects not inside obstacles, the goal inside
+    the world and not inside an obstacle, ids unique and event references known.
     """
     problems: List[str] = []
     w, h = sc.size_m
@@ -196,6 +292,7 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
         if not (0.0 <= ob.center[0] <= w and 0.0 <= ob.center[1] <= h):
             problems.append(f'world.obstacles[{i}]: centre {list(ob.center)} is outside the world '
                             f'[0, {w}] x [0, {h}]')
+    robot_d = _distances(np.array([r.pose[:2] for r in sc.robots]), sc.obstacles)
     for i, r in enumerate(sc.robots):
         p = np.array(r.pose[:2])
         where = f'robots[{i}].pose'
@@ -203,12 +300,11 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
                              and body_radius_m <= p[1] <= h - body_radius_m):
             problems.append(f'{where}: robot {r.id!r} (radius {body_radius_m} m) is not inside '
                             f'the world [0, {w}] x [0, {h}]')
-        for j, ob in enumerate(sc.obstacles):
-            d = obstacle_distance(p, ob)
-            if d < body_radius_m:
-                what = 'inside' if d < 0 else 'overlapping'
-                problems.append(f'{where}: robot {r.id!r} is {what} obstacle '
-                                f'world.obstacles[{j}] ({ob.kind} at {list(ob.center)})')
+        for j in np.flatnonzero(robot_d[i] < body_radius_m):
+            ob = sc.obstacles[j]
+            what = 'inside' if robot_d[i, j] < 0 else 'overlapping'
+            problems.append(f'{where}: robot {r.id!r} is {what} obstacle '
+                            f'world.obstacles[{j}] ({ob.kind} at {list(ob.center)})')
         for j in range(i):
             other = sc.robots[j]
             if np.linalg.norm(p - np.array(other.pose[:2])) < 2.0 * body_radius_m:
@@ -227,15 +323,20 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
                 problems.append(f'objects[{i}].pose: object {ob.id!r} reaches outside the world '
                                 f'(end at [{end[0]:.2f}, {end[1]:.2f}])')
                 break
-        for j, obst in enumerate(sc.obstacles):
-            a, b = bar_ends(ob)
-            samples = a + np.linspace(0.0, 1.0, 21)[:, None] * (b - a)
-            if min(obstacle_distance(s, obst) for s in samples) < 0.0:
-                problems.append(f'objects[{i}].pose: object {ob.id!r} lies inside obstacle '
-                                f'world.obstacles[{j}]')
+        a, b = bar_ends(ob)
+        samples = a + np.linspace(0.0, 1.0, 21)[:, None] * (b - a)
+        for j in np.flatnonzero(_distances(samples, sc.obstacles).min(axis=0, initial=np.inf)
+                                < 0.0):
+            problems.append(f'objects[{i}].pose: object {ob.id!r} lies inside obstacle '
+                            f'world.obstacles[{j}]')
     gx, gy = sc.goal.position
     if not (0.0 <= gx <= w and 0.0 <= gy <= h):
         problems.append(f'goal.position: {[gx, gy]} is outside the world [0, {w}] x [0, {h}]')
+    goal_d = _distances(np.array([[gx, gy]]), sc.obstacles)[0]
+    for j in np.flatnonzero(goal_d < 0.0):
+        ob = sc.obstacles[j]
+        problems.append(f'goal.position: {[gx, gy]} is inside obstacle world.obstacles[{j}] '
+                        f'({ob.kind} at {list(ob.center)})')
     object_ids = {o.id for o in sc.objects}
     obstacle_ids = {o.id for o in sc.obstacles} | {e.id for e in sc.events}
     for i, ev in enumerate(sc.events):
@@ -262,14 +363,18 @@ def parse_scenario(data: Any, source: str = '<scenario>', *,
     :raises ScenarioError: the first schema violation, or every geometric problem, each naming
         the file and field
     """
+    source = _one_line(source)
     if not isinstance(data, Mapping):
         raise ScenarioError(f'{source}: (root): expected a mapping of scenario fields')
+    problem = check_values(data)
+    if problem is not None:
+        raise ScenarioError(f'{source}: {problem}')
     errors = sorted(_validator().iter_errors(data),
                     key=lambda e: (list(map(str, e.absolute_path)), e.validator != 'required'))
     if errors:
         first = errors[0]
         raise ScenarioError(f'{source}: {field_path(first.absolute_path)}: '
-                            f'{_schema_message(first)}')
+                            f'{_one_line(_schema_message(first), MAX_MESSAGE_CHARS)}')
     world = data['world']
     obstacles = tuple(_obstacle(o, f'obstacle{i + 1}')
                       for i, o in enumerate(world.get('obstacles', [])))
@@ -301,6 +406,9 @@ def parse_scenario(data: Any, source: str = '<scenario>', *,
         events=tuple(events), source=source)
     if body_radius_m is not None:
         problems = check_geometry(sc, body_radius_m)
+        if len(problems) > MAX_REPORTED:
+            problems = problems[:MAX_REPORTED] + [f'and {len(problems) - MAX_REPORTED} more '
+                                                  'problems']
         if problems:
             raise ScenarioError(f'{source}: ' + f'; {source}: '.join(problems))
     return sc
@@ -318,8 +426,46 @@ def load_scenario(path, *, body_radius_m: Optional[float] = None) -> Scenario:
     if not path.suffix and not path.exists():
         from omni_mm.resources import config_path
         path = config_path('scenarios', path.name + '.yaml')
+    return parse_scenario(read_document(path), str(path), body_radius_m=body_radius_m)
+
+
+def read_document(path: Path) -> Any:
+    """
+    Read a scenario file as plain data, within :data:`MAX_FILE_BYTES`.
+
+    :raises ScenarioError: the file is missing, not a regular file, too large, not UTF-8 text
+        or not valid YAML (one line naming the file and, for YAML, the line and column)
+    """
+    name = _one_line(str(path))
     try:
-        data = load_yaml(path)
-    except ConfigError as error:
-        raise ScenarioError(str(error)) from None
-    return parse_scenario(data, str(path), body_radius_m=body_radius_m)
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ScenarioError(f'{name}: is a directory, not a scenario file')
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f'{name}: is not a regular file')
+        if info.st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f'{name}: {info.st_size} bytes, more than the '
+                                f'{MAX_FILE_BYTES} a scenario file may have')
+        with open(path, 'rb') as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise ScenarioError(f'{name}: no such file') from None
+    except OSError as error:
+        raise ScenarioError(f'{name}: cannot read it ({error.strerror or error})') from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(f'{name}: more than the {MAX_FILE_BYTES} bytes a scenario file may '
+                            'have')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f'{name}: not UTF-8 text (byte 0x{raw[error.start]:02x} at offset '
+                            f'{error.start})') from None
+    try:
+        return yaml.load(text, Loader=_LOADER)  # noqa: S506 (a safe loader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, 'problem_mark', None)
+        where = f':{mark.line + 1}:{mark.column + 1}' if mark else ''
+        problem = getattr(error, 'problem', None) or str(error)
+        raise ScenarioError(f'{name}{where}: invalid YAML: {_one_line(problem, 200)}') from None
+    except RecursionError:
+        raise ScenarioError(f'{name}: invalid YAML: nested too deeply') from None
