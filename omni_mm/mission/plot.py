@@ -7,7 +7,8 @@ end effector's trajectory, and the events (object found, negotiation concluded, 
 switch, lift, delivery, watchdog trip, collision) where they happened — the kind of figure of the
 thesis' chapter VI. Right: distance to the goal, internal force on the carried objects, the
 impedance parameters of each robot, and the watchdog trips, against simulated time.
-Uses matplotlib's object API with the Agg canvas (no pyplot, no display needed).
+Uses matplotlib's object API with the Agg canvas (no pyplot, no display needed). The file is
+written atomically (:mod:`omni_mm.mission.atomic`).
 """
 
 import math
@@ -16,6 +17,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from matplotlib import patches, rcParams
 from matplotlib.figure import Figure
+from omni_mm.mission.atomic import atomic_write
 from omni_mm.mission.report import MissionTrace
 
 EVENT_STYLE = {
@@ -182,5 +184,6 @@ def draw(trace: MissionTrace, report: Mapping[str, Any], path: Path) -> Path:
             if event['kind'] in ('delivery', 'role_switch'):
                 a.axvline(event['t_s'], color=EVENT_STYLE[event['kind']][1], lw=0.6, alpha=0.6)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    with atomic_write(path) as stream:
+        fig.savefig(stream, format=path.suffix.lstrip('.').lower() or 'png', dpi=110)
     return path

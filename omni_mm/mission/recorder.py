@@ -8,7 +8,9 @@ per topic, so Foxglove, ``ros2 bag`` (with the mcap plugin) and :mod:`mcap_ros2`
 The ROS side (raw subscriptions) lives in :mod:`omni_mm.nodes.mission_monitor`; this module
 only formats, so it needs no ROS import: message definitions are read from the ``share/<pkg>/msg``
 folders of the prefixes it is given. :func:`recorded_messages` reads a recording back for the
-tools that study a run (``replay``, ``placement``).
+tools that study a run (``replay``, ``placement``). The file is written atomically
+(:mod:`omni_mm.mission.atomic`): until :meth:`McapRecorder.close` the messages go to a hidden
+temporary file beside it, so the target is the previous recording or the complete new one.
 """
 
 from pathlib import Path
@@ -16,6 +18,7 @@ import re
 from typing import Any, BinaryIO, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from mcap.writer import CompressionType, Writer
+from omni_mm.mission.atomic import AtomicFile
 
 PRIMITIVES = frozenset((
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
@@ -126,7 +129,7 @@ class McapRecorder:
     """
     Write serialized ROS 2 messages to an MCAP file.
 
-    :param path: the ``.mcap`` file (created or replaced)
+    :param path: the ``.mcap`` file (created or replaced when :meth:`close` finishes it)
     :param share_dirs: where the ``.msg`` definitions are
     :param compression: ``zstd``, ``lz4`` or ``none``
     """
@@ -137,13 +140,14 @@ class McapRecorder:
         self.share_dirs = [Path(p) for p in share_dirs]
         kind = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}[compression]
-        self._stream: Optional[BinaryIO] = open(self.path, 'wb')
+        self._file = AtomicFile(self.path)
+        self._stream: Optional[BinaryIO] = self._file.stream
         try:
             self._writer = Writer(self._stream, compression=kind)
-        except Exception:
-            self._stream.close()
+            self._writer.start(profile='ros2', library='omni_mm mission')
+        except BaseException:
+            self._file.discard()
             raise
-        self._writer.start(profile='ros2', library='omni_mm mission')
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
         self._sequence: Dict[str, int] = {}
@@ -184,10 +188,28 @@ class McapRecorder:
         self._sequence[topic] += 1
         self.counts[topic] += 1
 
+    @property
+    def temporary_path(self) -> Path:
+        """Return the hidden file the messages go to until :meth:`close`."""
+        return self._file.tmp_path
+
     def close(self) -> Dict[str, int]:
-        """Finish the file (summary, index); return the message count per topic."""
+        """
+        Finish the file (summary, index) and put it in place; return the message count per topic.
+
+        When finishing fails the temporary file is removed and the target left as it was.
+        """
         if self._stream is not None:
-            self._writer.finish()
-            self._stream.close()
             self._stream = None
+            try:
+                self._writer.finish()
+            except BaseException:
+                self._file.discard()
+                raise
+            self._file.commit()
         return dict(self.counts)
+
+    def discard(self) -> None:
+        """Drop the recording: remove the temporary file, leave the target as it was."""
+        self._stream = None
+        self._file.discard()

@@ -348,9 +348,8 @@ class _Signals:
 
 def _write_json(path: Path, data: dict) -> None:
     import json
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + '\n', encoding='utf-8')
-    tmp.replace(path)
+    from omni_mm.mission.atomic import write_bytes
+    write_bytes(path, (json.dumps(data, indent=2, allow_nan=False) + '\n').encode('utf-8'))
 
 
 def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervisor,
