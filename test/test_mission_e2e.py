@@ -332,3 +332,144 @@ def test_the_real_simulator_and_agents_run_composed(tmp_path):
     assert not any(n['crashed'] for n in report['nodes'])
     assert all(not _alive(n['pid']) for n in report['nodes'])
     assert sum(r['distance_m'] for r in report['robots'].values()) > 0.0  # the agents drive
+
+
+# ------------------------------------------------------------- runs that end badly, nothing lost
+
+def _start_runner(setup, *extra):
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    return subprocess.Popen([sys.executable, '-m', 'omni_mm.nodes.mission', *_argv(setup),
+                             *extra], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _fake_pids(setup, count, timeout_s=40.0):
+    deadline = time.monotonic() + timeout_s
+    pids = {}
+    while time.monotonic() < deadline and len(pids) < count:
+        pids = {p.name.split('.')[0]: int(p.name.split('.')[1])
+                for p in (setup / 'pids').iterdir()}
+        time.sleep(0.05)
+    assert len(pids) == count or not timeout_s, f'the fakes did not start: {pids}'
+    return pids
+
+
+def _shm_of(pids):
+    from omni_mm.mission.supervisor import owned_shm_files
+    return {name for pid in pids for name in owned_shm_files(pid)}
+
+
+def _wait_gone(pids, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and any(_alive(pid) for pid in pids):
+        time.sleep(0.05)
+    return [pid for pid in pids if _alive(pid)]
+
+
+def _watcher_pids():
+    found = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / 'cmdline').read_bytes()
+            except OSError:
+                continue
+            if b'omni_mm.mission.watcher' in cmdline:
+                found.append(int(entry.name))
+    return found
+
+
+def test_a_sigkilled_runner_leaves_no_process_shared_memory_or_half_recording(
+        setup, monkeypatch):
+    monkeypatch.setenv('FAKE_NO_DONE', '1')
+    monkeypatch.setenv('FAKE_IGNORE_SIGNALS', '1')  # the agent needs SIGKILL from the watcher
+    watchers_before = set(_watcher_pids())
+    runner = _start_runner(setup, '--record', str(setup / 'run.mcap'), '--time-limit', '600')
+    try:
+        pids = _fake_pids(setup, 2)
+        time.sleep(1.0)   # the participants have created their shared memory
+        owned = _shm_of(pids.values())
+        watchers = set(_watcher_pids()) - watchers_before
+        assert len(watchers) == 1, watchers
+        assert [p.name for p in setup.iterdir() if p.name.startswith('.run.mcap.')]
+        killed = time.time()
+        runner.kill()
+        runner.wait(timeout=10.0)
+        # SIGTERM from the kernel (parent death) at once, SIGKILL from the watcher after
+        # sigterm_wait_s (1 s in this config)
+        left = _wait_gone(list(pids.values()) + list(watchers), 10.0)
+        assert not left, f'outlived the runner: {left}'
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.wait()
+        for pid in _fake_pids(setup, 2, 0.0).values():
+            if _alive(pid):
+                os.killpg(pid, signal.SIGKILL)
+    assert owned, 'the fakes held no shared memory: nothing was checked'
+    # a file still there was made anew after the kill by a participant of another run (see
+    # test_ctrl_c_mid_run_leaves_no_process_behind), never the children's own
+    stale = [f for f in owned if (Path('/dev/shm') / f).exists()
+             and (Path('/dev/shm') / f).stat().st_ctime < killed]
+    assert not stale, stale
+    assert not (setup / 'run.mcap').exists(), 'half a recording'
+    assert not [p.name for p in setup.iterdir() if p.name.startswith('.run.mcap.')]
+    assert not (setup / 'report.json').exists()
+
+
+@pytest.mark.parametrize('how', ['SIGTERM to the runner', 'simulator killed'])
+def test_a_run_ended_abnormally_still_writes_its_report(setup, monkeypatch, how):
+    monkeypatch.setenv('FAKE_NO_DONE', '1')
+    (setup / 'mission.yaml').write_text(CONFIG + '    shm_scan_period_s: 0.2\n')
+    runner = _start_runner(setup, '--record', str(setup / 'run.mcap'))
+    try:
+        pids = _fake_pids(setup, 2)
+        time.sleep(1.0)
+        if how == 'simulator killed':
+            os.kill(pids['simulator'], signal.SIGKILL)
+        else:
+            runner.send_signal(signal.SIGTERM)
+        out, _ = runner.communicate(timeout=30.0)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.wait()
+    assert runner.returncode == 1, out
+    assert 'Traceback' not in out, out
+    assert not [pid for pid in pids.values() if _alive(pid)]
+    report = json.loads((setup / 'report.json').read_text())
+    jsonschema.validate(report, _schema())
+    if how == 'simulator killed':
+        assert report['outcome'] == 'node_exited', report['reason']
+        assert report['failure']['node'] == 'simulator'
+        assert report['failure']['exit_code'] == -signal.SIGKILL
+    else:
+        assert report['outcome'] == 'interrupted'
+        assert report['reason'] == 'interrupted by SIGTERM'
+    with open(setup / 'run.mcap', 'rb') as stream:   # the recording is complete
+        assert make_reader(stream).get_summary().statistics.message_count > 0
+    assert not [p.name for p in setup.iterdir() if p.name.endswith('.tmp')]
+
+
+@pytest.mark.parametrize('delay_s', [0.4, 0.8, 1.6])
+def test_an_early_ctrl_c_ends_cleanly_with_a_report(setup, delay_s):
+    watchers_before = set(_watcher_pids())
+    runner = _start_runner(setup)
+    try:
+        time.sleep(delay_s)
+        runner.send_signal(signal.SIGINT)
+        out, _ = runner.communicate(timeout=30.0)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+            runner.wait()
+    assert runner.returncode == 1, out
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
+    report = json.loads((setup / 'report.json').read_text())
+    jsonschema.validate(report, _schema())
+    assert report['outcome'] == 'interrupted', report['reason']
+    assert report['reason'].startswith('interrupted by SIGINT')
+    if not report['nodes']:
+        assert report['reason'].endswith('before any process started')
+    assert not [n['pid'] for n in report['nodes'] if _alive(n['pid'])]
+    assert not (set(_watcher_pids()) - watchers_before)

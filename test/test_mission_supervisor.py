@@ -186,3 +186,89 @@ def test_children_stop_at_sigint_even_when_the_runner_ignores_it(tmp_path):
     finally:
         signal.signal(signal.SIGINT, previous)
     assert polite.signals == ['SIGINT'] and polite.returncode == 0
+
+
+RUNNER = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from omni_mm.mission.supervisor import ChildSpec, Supervisor
+    folder, mode, watch, shm, tmp = sys.argv[1:6]
+    sup = Supervisor(log_dir=Path(folder) / 'logs', sigterm_wait_s=0.5, watch=watch == '1',
+                     shm_dir=Path(shm))
+    args = [sys.executable, str(Path(folder) / 'script.py')]
+    a = sup.start(ChildSpec('a', args + [shm if mode == 'shm' else mode]))
+    sup.watch_file(Path(tmp))
+    print(a.pid, flush=True)
+    time.sleep(60)
+""")
+
+
+def _runner(tmp_path, mode, watch, shm=None):
+    """Start a runner (a Supervisor in a process of its own); return it and its child's pid."""
+    (tmp_path / 'script.py').write_text(SHM_HOLDER if mode == 'shm' else SLEEPER)
+    (tmp_path / 'runner.py').write_text(RUNNER)
+    tmp = tmp_path / '.run.mcap.x.tmp'
+    tmp.write_text('half')
+    runner = subprocess.Popen(
+        [sys.executable, str(tmp_path / 'runner.py'), str(tmp_path), mode, '1' if watch else '0',
+         str(shm or tmp_path), str(tmp)], stdout=subprocess.PIPE, text=True)
+    pid = int(runner.stdout.readline())
+    assert _wait_for(lambda: 'ready' in (tmp_path / 'logs' / 'a.log').read_text())
+    return runner, pid, tmp
+
+
+@pytest.mark.parametrize('mode', ['plain', 'ignore_int'])
+def test_children_die_with_a_sigkilled_runner_by_the_parent_death_signal(tmp_path, mode):
+    runner, pid, tmp = _runner(tmp_path, mode, watch=False)
+    assert _alive(pid)
+    runner.kill()
+    runner.wait()
+    try:
+        assert _wait_for(lambda: not _alive(pid), 5.0), 'the child outlived its runner'
+    finally:
+        if _alive(pid):
+            os.killpg(pid, signal.SIGKILL)
+    assert tmp.exists()   # without a watcher nothing removes the runner's temporary file
+
+
+def test_the_watcher_kills_a_stubborn_child_and_removes_what_it_left(tmp_path):
+    shm = tmp_path / 'shm'
+    shm.mkdir()
+    runner, pid, tmp = _runner(tmp_path, 'shm', watch=True, shm=shm)
+    time.sleep(0.6)   # the watcher has noted the child's files (every 0.25 s)
+    assert owned_shm_files(pid, shm)
+    runner.kill()
+    runner.wait()
+    try:
+        # SIGTERM (ignored by the holder), then SIGKILL after --term-wait 0.5 s
+        assert _wait_for(lambda: not _alive(pid), 5.0), 'the child outlived its runner'
+    finally:
+        if _alive(pid):
+            os.killpg(pid, signal.SIGKILL)
+    assert _wait_for(lambda: not tmp.exists(), 5.0)
+    assert _wait_for(lambda: sorted(p.name for p in shm.iterdir()) == [], 5.0), \
+        sorted(p.name for p in shm.iterdir())
+
+
+def test_the_watcher_exits_after_a_normal_stop_and_never_signals_a_stranger(tmp_path):
+    from omni_mm.mission.watcher import start_time, Watch
+    with Supervisor(log_dir=tmp_path, watch=True, sigint_wait_s=1.0) as supervisor:
+        child = supervisor.start(_spec(tmp_path, 'a', 'plain'))
+        assert _wait_for(lambda: _ready(child))
+        watcher = supervisor.watcher
+        assert watcher is not None and watcher.poll() is None
+    assert watcher.wait(timeout=5.0) == 0 and supervisor.watcher is None
+    # a pid registered with another start time (a reused pid) is not the child: left alone
+    stranger = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)'],
+                                start_new_session=True)
+    try:
+        assert start_time(stranger.pid) is not None
+        watch = Watch(tmp_path)
+        watch.children[stranger.pid] = 'not its start time'
+        assert watch.alive() == []
+        watch.clean_up(term_wait_s=0.1, kill_wait_s=0.1)
+        time.sleep(0.2)
+        assert stranger.poll() is None
+    finally:
+        stranger.kill()
+        stranger.wait()

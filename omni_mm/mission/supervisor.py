@@ -10,14 +10,22 @@ just before that signal the supervisor notes the ``/dev/shm`` files the child ho
 ``*_el`` lock files of the segments and ports it owns, and its ``fast_datasharing_*`` segments)
 and removes them afterwards when no other process still holds their lock. Files of processes that
 are not its children are never touched.
+
+Children die with the runner: each is started with ``prctl(PR_SET_PDEATHSIG, SIGTERM)``, so the
+kernel sends it SIGTERM when the runner dies, however it dies. With ``watch=True`` a watcher
+process (:mod:`omni_mm.mission.watcher`) in its own session follows the children and, if the
+runner dies without stopping them (SIGKILL), escalates to SIGKILL and removes the shared-memory
+files they left and the runner's temporary files.
 """
 
+import ctypes
 import dataclasses
 import fcntl
 import os
 from pathlib import Path
 import signal
 import subprocess
+import sys
 import time
 from typing import Dict, IO, List, Mapping, Optional, Sequence
 
@@ -70,10 +78,33 @@ class Child:
                 'log': str(self.log_path) if self.log_path else None}
 
 
+#: ``prctl(2)`` option: the signal a process gets when its parent dies (Linux)
+PR_SET_PDEATHSIG = 1
+try:
+    _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+except (AttributeError, OSError):   # not Linux: no parent-death signal
+    _PRCTL = None
+
+
 def _default_signals() -> None:
     """Reset SIGINT and SIGTERM to their default actions (in a child, before exec)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _child_setup(parent: int, reset_signals: bool) -> None:
+    """
+    Prepare a child between fork and exec: die with the parent; default signal actions.
+
+    Runs in the forked child, so it only makes system calls (the prctl function was looked up in
+    the parent). A parent that died before the prctl took effect is caught by ``getppid``.
+    """
+    if reset_signals:
+        _default_signals()
+    if _PRCTL is not None:
+        _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _signal_name(signum: int) -> str:
@@ -185,11 +216,13 @@ class Supervisor:
     :param sigkill_wait_s: how long after SIGKILL (the kernel needs a moment to reap)
     :param poll_s: polling period while waiting for exits
     :param shm_dir: where Fast DDS keeps its shared memory
+    :param watch: start a watcher process (:mod:`omni_mm.mission.watcher`) with the first child,
+        which stops the children and cleans up after them if this process dies first
     """
 
     def __init__(self, *, log_dir: Optional[Path] = None, sigint_wait_s: float = 5.0,
                  sigterm_wait_s: float = 3.0, sigkill_wait_s: float = 2.0,
-                 poll_s: float = 0.02, shm_dir: Path = SHM_DIR) -> None:
+                 poll_s: float = 0.02, shm_dir: Path = SHM_DIR, watch: bool = False) -> None:
         self.log_dir = Path(log_dir) if log_dir else None
         self.sigint_wait_s = sigint_wait_s
         self.sigterm_wait_s = sigterm_wait_s
@@ -201,6 +234,8 @@ class Supervisor:
         self._logs: List[IO[bytes]] = []
         self._reported: set = set()
         self.hurry = False
+        self.watch = watch
+        self.watcher: Optional[subprocess.Popen] = None
 
     def __enter__(self) -> 'Supervisor':
         """Return the supervisor."""
@@ -228,13 +263,57 @@ class Supervisor:
         # SIGTERM. Give them the default dispositions back (only then: the hook runs between
         # fork and exec, and only calls signal()).
         ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        if self.watch and self.watcher is None:
+            self._start_watcher()
+        parent = os.getpid()
         process = subprocess.Popen(
             list(spec.argv), env=dict(spec.env) if spec.env is not None else None,
             stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT if out else None,
-            start_new_session=True, preexec_fn=_default_signals if ignored else None)
+            start_new_session=True, preexec_fn=lambda: _child_setup(parent, ignored))
         child = Child(spec=spec, process=process, log_path=log_path, started_s=time.monotonic())
         self.children.append(child)
+        self._tell(f'child {child.pid}')
         return child
+
+    def _start_watcher(self) -> None:
+        """Start the watcher in its own session, its stdin a pipe from this process."""
+        self.watcher = subprocess.Popen(
+            [sys.executable, '-m', 'omni_mm.mission.watcher', '--term-wait',
+             str(self.sigterm_wait_s), '--shm-dir', str(self.shm_dir)],
+            stdin=subprocess.PIPE, start_new_session=True, close_fds=True)
+
+    def _tell(self, line: str) -> None:
+        """Send one line to the watcher (a watcher that is gone is ignored)."""
+        if self.watcher is None or self.watcher.stdin is None:
+            return
+        try:
+            self.watcher.stdin.write(line.encode('utf-8') + b'\n')
+            self.watcher.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            pass
+
+    def watch_file(self, path: Path, watched: bool = True) -> None:
+        """Have the watcher remove ``path`` if this process dies (``watched=False``: no more)."""
+        if self.watch and self.watcher is None:
+            self._start_watcher()
+        self._tell(f'{"tmp" if watched else "kept"} {path}')
+
+    def _stop_watcher(self) -> None:
+        """Tell the watcher every child is stopped; wait for it to exit."""
+        if self.watcher is None:
+            return
+        self._tell('done')
+        try:
+            if self.watcher.stdin is not None:
+                self.watcher.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.watcher.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self.watcher.kill()
+            self.watcher.wait()
+        self.watcher = None
 
     def poll(self) -> List[Child]:
         """Return the children that exited since the last call (each reported once)."""
@@ -244,6 +323,7 @@ class Supervisor:
                 child.returncode = child.process.poll()
             if child.returncode is not None and child.pid not in self._reported:
                 self._reported.add(child.pid)
+                self._tell(f'gone {child.pid}')
                 exited.append(child)
         return exited
 
@@ -316,6 +396,8 @@ class Supervisor:
         for handle in self._logs:
             handle.close()
         self._logs = []
+        if all(c.returncode is not None for c in self.children):
+            self._stop_watcher()
 
     def note_shm(self) -> None:
         """

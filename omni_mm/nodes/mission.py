@@ -346,6 +346,74 @@ class _Signals:
             self.supervisor.hurry = True
 
 
+class _Ros:
+    """The runner's own ROS side: context, monitor node (and recorder), executor."""
+
+    def __init__(self) -> None:
+        self.context = self.node = self.executor = self.recorder = None
+
+    def start(self, plan: Plan, trace: MissionTrace, supervisor: Supervisor) -> None:
+        """Start rclpy on the plan's domain, the monitor node and the recorder."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+
+        from omni_mm.mission.recorder import McapRecorder
+        from omni_mm.nodes.mission_monitor import MissionMonitorNode, share_dirs
+        from omni_mm.nodes.runner import make_executor
+        p, opts = plan.params, plan.opts
+        if opts.record:
+            self.recorder = McapRecorder(opts.record, share_dirs())
+            supervisor.watch_file(self.recorder.temporary_path)
+        os.environ['ROS_DOMAIN_ID'] = str(plan.domain_id)
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=plan.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = MissionMonitorNode(trace, recorder=self.recorder, context=self.context,
+                                       discovery_period_s=p.discovery_period_s,
+                                       record_depth=p.record_depth)
+        self.executor = make_executor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def drain(self, p) -> None:
+        """Keep receiving for ``drain_s`` so that messages in flight are counted."""
+        from omni_mm.nodes.runner import spin_for
+        until = time.monotonic() + p.drain_s
+        while time.monotonic() < until:
+            spin_for(self.executor, min(p.spin_period_s, p.drain_s))
+
+    def stop_recording(self) -> Dict[str, int]:
+        """Finish the recording (put in place atomically); return the counts per topic."""
+        if self.node is not None:
+            return self.node.stop_recording()
+        if self.recorder is not None:
+            return self.recorder.close()
+        return {}
+
+    def unrecordable(self) -> Dict[str, str]:
+        """Return the topics that could not be recorded."""
+        return dict(self.node.unrecordable) if self.node is not None else {}
+
+    def close(self) -> Optional[Dict[str, int]]:
+        """Finish a recording still open, shut rclpy down; return the recording's counts."""
+        counts = None
+        if self.recorder is not None and (self.node is None or self.node.recording):
+            try:
+                counts = self.stop_recording()
+            except Exception as error:  # noqa: B902 - keep the previous file, say why
+                self.recorder.discard()
+                print(f'error: --record {self.recorder.path}: {error}', file=sys.stderr)
+        if self.executor is not None:
+            self.executor.shutdown(timeout_sec=1.0)
+        if self.node is not None:
+            self.node.destroy_node()
+        if self.context is not None and self.context.ok():
+            import rclpy
+            rclpy.shutdown(context=self.context)
+        return counts
+
+
 def _write_json(path: Path, data: dict) -> None:
     import json
     from omni_mm.mission.atomic import write_bytes
@@ -402,16 +470,20 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             trace.phase(), trace.delivered(), len(trace.objects), trace.roles()))
 
 
-def run(plan: Plan) -> int:
-    """Run the planned mission; return the exit code (0 success, 1 failure)."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
+def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
+    """
+    Run the planned mission; return the exit code (0 success, 1 failure).
 
-    from omni_mm.mission.recorder import McapRecorder
-    from omni_mm.nodes.mission_monitor import MissionMonitorNode, share_dirs
-    from omni_mm.nodes.runner import make_executor, spin_for
+    However the run ends (the verdict, Ctrl-C, SIGTERM or SIGHUP, even before the first process
+    started, a node's exit, an error of the runner itself) every child is stopped and the
+    report says how it ended (``outcome``, ``reason``).
 
+    :param signals: the runner's signal flags, installed by :func:`main` before the plan was
+        made (``None``: installed here)
+    """
+    if signals is None:
+        with _Signals() as own:
+            return run(plan, own)
     p, opts = plan.params, plan.opts
     log_dir = opts.log_dir or Path(tempfile.mkdtemp(prefix='omni_mm_mission_'))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -419,60 +491,54 @@ def run(plan: Plan) -> int:
                          reach_tolerance_m=p.reach_tolerance_m)
     progress = Progress(plan.time_limit_s, enabled=not opts.quiet,
                         bar_period_s=p.progress_period_s, log_period_s=p.log_period_s)
-    recorder = McapRecorder(opts.record, share_dirs()) if opts.record else None
-    os.environ['ROS_DOMAIN_ID'] = str(plan.domain_id)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    context = Context()
+    supervisor = Supervisor(log_dir=log_dir, sigint_wait_s=p.sigint_wait_s,
+                            sigterm_wait_s=p.sigterm_wait_s, sigkill_wait_s=p.sigkill_wait_s,
+                            watch=True)
+    signals.supervisor = supervisor
     outcome, reason, failure = 'error', 'the runner stopped unexpectedly', None
     record_counts: Dict[str, int] = {}
     wall0 = time.monotonic()
     wall_end = None
-    with _Signals() as signals:
-        rclpy.init(context=context, domain_id=plan.domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        node = MissionMonitorNode(trace, recorder=recorder, context=context,
-                                  discovery_period_s=p.discovery_period_s,
-                                  record_depth=p.record_depth)
-        executor = make_executor(context=context)
-        executor.add_node(node)
-        supervisor = Supervisor(log_dir=log_dir, sigint_wait_s=p.sigint_wait_s,
-                                sigterm_wait_s=p.sigterm_wait_s, sigkill_wait_s=p.sigkill_wait_s)
-        signals.supervisor = supervisor
-        try:
-            with supervisor:
-                wall0 = time.monotonic()
-                for spec in plan.children(log_dir):
-                    supervisor.start(spec)
-                progress.message(f'mission {plan.facts.name}: {len(supervisor.children)} '
-                                 f'processes ({plan.mode}), domain {plan.domain_id}, '
-                                 f'logs in {log_dir}')
-                if plan.skipped:
-                    progress.message(f'not installed, not started: {", ".join(plan.skipped)}')
-                try:
-                    outcome, reason, failure = _watch(plan, executor, node, trace, supervisor,
-                                                      signals, progress, wall0)
-                except Exception as error:  # noqa: B902 - any bug still ends in a report
-                    import traceback
-                    traceback.print_exc()
-                    outcome, reason = 'error', f'internal error of the runner: {error!r}'
-                wall_end = time.monotonic()
-                drain_until = wall_end + p.drain_s
-                while time.monotonic() < drain_until:
-                    spin_for(executor, min(p.spin_period_s, p.drain_s))
-                progress.update(wall_end, trace.sim_time_s, status_text(
-                    trace.phase(), trace.delivered(), len(trace.objects), trace.roles()),
-                    force=True)
-                progress.close()
-                record_counts = node.stop_recording()
-                supervisor.stop_all(fast=signals.count > 1)
-        finally:
-            progress.close()
-            if recorder is not None and node.recording:
-                record_counts = node.stop_recording()
-            executor.shutdown(timeout_sec=1.0)
-            node.destroy_node()
-            if context.ok():
-                rclpy.shutdown(context=context)
+    ros = _Ros()
+    try:
+        with supervisor:
+            try:
+                if signals.count:
+                    outcome = 'interrupted'
+                    reason = f'interrupted by {signals.name} before any process started'
+                else:
+                    ros.start(plan, trace, supervisor)
+                    wall0 = time.monotonic()
+                    for spec in plan.children(log_dir):
+                        if signals.count:
+                            break
+                        supervisor.start(spec)
+                    progress.message(f'mission {plan.facts.name}: {len(supervisor.children)} '
+                                     f'processes ({plan.mode}), domain {plan.domain_id}, '
+                                     f'logs in {log_dir}')
+                    if plan.skipped:
+                        progress.message('not installed, not started: '
+                                         f'{", ".join(plan.skipped)}')
+                    outcome, reason, failure = _watch(plan, ros.executor, ros.node, trace,
+                                                      supervisor, signals, progress, wall0)
+                    if outcome == 'interrupted' and not supervisor.children:
+                        reason += ' before any process started'
+                    wall_end = time.monotonic()
+                    ros.drain(p)
+                    progress.update(wall_end, trace.sim_time_s, status_text(
+                        trace.phase(), trace.delivered(), len(trace.objects), trace.roles()),
+                        force=True)
+                    progress.close()
+                    record_counts = ros.stop_recording()
+            except Exception as error:  # noqa: B902 - any bug still ends in a report
+                import traceback
+                traceback.print_exc()
+                outcome, reason = 'error', f'internal error of the runner: {error!r}'
+            wall_end = wall_end or time.monotonic()
+            supervisor.stop_all(fast=signals.count > 1)
+    finally:
+        progress.close()
+        record_counts = ros.close() or record_counts
     wall_time_s = (wall_end or time.monotonic()) - wall0
     extra = {'mode': plan.mode, 'realtime': bool(opts.realtime), 'executor': plan.executor,
              'domain_id': plan.domain_id,
@@ -482,23 +548,33 @@ def run(plan: Plan) -> int:
         extra['failure'] = failure
     if opts.record:
         extra['recording'] = {'file': str(opts.record), 'topics': record_counts,
-                              'unrecordable': dict(node.unrecordable)}
+                              'unrecordable': ros.unrecordable()}
     if opts.plot:
         extra['plot'] = str(opts.plot)
     report = build_report(trace, outcome=outcome, reason=reason, wall_time_s=wall_time_s,
                           time_limit_s=plan.time_limit_s, extra=extra)
+    written = True
     if opts.report:
-        _write_json(opts.report, report)
+        try:
+            _write_json(opts.report, report)
+        except OSError as error:
+            written = False
+            print(f'error: --report {opts.report}: cannot write it ({error.strerror or error})',
+                  file=sys.stderr)
     if opts.plot:
         from omni_mm.mission.plot import draw
-        draw(trace, report, opts.plot)
+        try:
+            draw(trace, report, opts.plot)
+        except Exception as error:  # noqa: B902 - the report is written; say what failed
+            written = False
+            print(f'error: --plot {opts.plot}: cannot draw it ({error})', file=sys.stderr)
     if not opts.quiet:
         print(summary_line(report), flush=True)
         if failure is not None and failure['log_tail']:
             print(f'last lines of {failure["node"]}:', file=sys.stderr)
             for line in failure['log_tail']:
                 print(f'  {line}', file=sys.stderr)
-    return EXIT_SUCCESS if report['success'] else EXIT_FAILURE
+    return EXIT_SUCCESS if report['success'] and written else EXIT_FAILURE
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -506,13 +582,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if '--ros-args' in argv:  # `ros2 run ... --ros-args ...`: the runner itself has none
         argv = argv[:argv.index('--ros-args')]
-    try:
-        opts = make_parser().parse_args(argv)
-        plan = Plan(opts)
-    except UsageError as error:
-        print(f'error: {error}', file=sys.stderr)
-        return EXIT_USAGE
-    return run(plan)
+    # The signal flags from the start: a Ctrl-C while the inputs are checked ends in a report
+    # (outcome interrupted, no process started), never in a traceback.
+    with _Signals() as signals:
+        try:
+            opts = make_parser().parse_args(argv)
+            plan = Plan(opts)
+        except UsageError as error:
+            print('error: ' + ' '.join(str(error).splitlines()), file=sys.stderr)
+            return EXIT_USAGE
+        return run(plan, signals)
 
 
 if __name__ == '__main__':
