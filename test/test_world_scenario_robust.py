@@ -217,7 +217,7 @@ def _one_line_or_valid(load):
     return sc
 
 
-FUZZ = settings(max_examples=150, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 SCALARS = (st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20)
