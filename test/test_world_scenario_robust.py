@@ -194,6 +194,23 @@ def test_a_goal_inside_an_obstacle_is_rejected(tmp_path, goal, message):
     assert parse_scenario(data, 'x', body_radius_m=RADIUS).goal.position == (5.0, 6.0)
 
 
+def test_crossing_objects_and_event_obstacles_outside_the_world_are_rejected():
+    data = yaml.safe_load(GOOD)
+    data['objects'].append({'id': 'bar2', 'pose': [6.0, 8.0, 1.57], 'length_m': 1.0,
+                            'mass_kg': 2.0, 'carriers': 1})
+    assert "objects[1].pose: object 'bar2' lies across object 'bar1' (objects[0])" in \
+        _error(data)
+    data['objects'][1]['pose'] = [6.0, 7.0, 0.0]   # parallel, 1 m apart: accepted
+    assert len(parse_scenario(data, 'x', body_radius_m=RADIUS).objects) == 2
+    data['objects'][1]['pose'] = [7.2, 8.0, 0.0]   # the same line, overlapping
+    assert 'lies across' in _error(data)
+    data['objects'][1]['pose'] = [6.0, 7.0, 0.0]
+    data['events'][0]['obstacle']['box']['center'] = [13.0, 3.0]
+    assert 'events[0].obstacle: centre [13.0, 3.0] is outside the world' in _error(data)
+    data['events'][0]['relative_to'] = {'object': 'bar1', 'ahead_m': 1.0}
+    assert parse_scenario(data, 'x', body_radius_m=RADIUS).events[0].relative_to_object == 'bar1'
+
+
 def test_many_problems_are_cut_to_a_short_line():
     data = yaml.safe_load(GOOD)
     data['robots'] = [{'id': f'r{i}', 'pose': [5.0, 5.0, 0.0]} for i in range(40)]

@@ -251,6 +251,19 @@ def _segment_point_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> floa
     return float(np.linalg.norm(a + t * ab - p))
 
 
+def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> bool:
+    """Return whether segments ``ab`` and ``cd`` intersect (touching counts)."""
+    def side(p, q, r):
+        return float(np.sign((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])))
+    if side(a, b, c) * side(a, b, d) <= 0 and side(c, d, a) * side(c, d, b) <= 0:
+        # collinear segments: they cross only when they overlap
+        if side(a, b, c) == side(a, b, d) == 0:
+            return min(_segment_point_distance(a, b, c), _segment_point_distance(a, b, d),
+                       _segment_point_distance(c, d, a), _segment_point_distance(c, d, b)) == 0
+        return True
+    return False
+
+
 def _distances(points: np.ndarray, obstacles: Tuple[Obstacle, ...]) -> np.ndarray:
     """Return the signed distances from points (P, 2) to every obstacle, shape (P, O)."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -276,8 +289,9 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
     Return every geometric problem of a scenario as ``field: problem`` strings.
 
     Checks robots and objects inside the world, robots not inside (or touching) obstacles,
-    robots not overlapping each other or objects, objects not inside obstacles, the goal inside
-    the world and not inside an obstacle, ids unique and event references known.
+    robots not overlapping each other or objects, objects not inside obstacles nor lying across
+    each other, the goal inside the world and not inside an obstacle, the obstacles of events
+    placed in the world inside it, ids unique and event references known.
     """
     problems: List[str] = []
     w, h = sc.size_m
@@ -324,6 +338,10 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
                                 f'(end at [{end[0]:.2f}, {end[1]:.2f}])')
                 break
         a, b = bar_ends(ob)
+        for j in range(i):
+            if _segments_cross(a, b, *bar_ends(sc.objects[j])):
+                problems.append(f'objects[{i}].pose: object {ob.id!r} lies across object '
+                                f'{sc.objects[j].id!r} (objects[{j}])')
         samples = a + np.linspace(0.0, 1.0, 21)[:, None] * (b - a)
         for j in np.flatnonzero(_distances(samples, sc.obstacles).min(axis=0, initial=np.inf)
                                 < 0.0):
@@ -346,6 +364,10 @@ def check_geometry(sc: Scenario, body_radius_m: float) -> List[str]:
         if ev.relative_to_object is not None and ev.relative_to_object not in object_ids:
             problems.append(f'events[{i}].relative_to.object: unknown object '
                             f'{ev.relative_to_object!r}')
+        if ev.obstacle is not None and ev.relative_to_object is None and not (
+                0.0 <= ev.obstacle.center[0] <= w and 0.0 <= ev.obstacle.center[1] <= h):
+            problems.append(f'events[{i}].obstacle: centre {list(ev.obstacle.center)} is outside '
+                            f'the world [0, {w}] x [0, {h}]')
         if ev.action == 'add_obstacle' and ev.obstacle is None:
             problems.append(f'events[{i}].obstacle: add_obstacle needs an obstacle')
         if ev.action == 'remove_obstacle' and ev.target not in obstacle_ids:
