@@ -345,10 +345,11 @@ def _start_runner(setup, *extra):
 
 def _fake_pids(setup, count, timeout_s=40.0):
     deadline = time.monotonic() + timeout_s
-    pids = {}
-    while time.monotonic() < deadline and len(pids) < count:
+    while True:
         pids = {p.name.split('.')[0]: int(p.name.split('.')[1])
                 for p in (setup / 'pids').iterdir()}
+        if len(pids) >= count or time.monotonic() >= deadline:
+            break
         time.sleep(0.05)
     assert len(pids) == count or not timeout_s, f'the fakes did not start: {pids}'
     return pids
