@@ -426,6 +426,7 @@ def test_a_run_ended_abnormally_still_writes_its_report(setup, monkeypatch, how)
     try:
         pids = _fake_pids(setup, 2)
         time.sleep(1.0)
+        killed = time.time()
         if how == 'simulator killed':
             os.kill(pids['simulator'], signal.SIGKILL)
         else:
@@ -444,6 +445,11 @@ def test_a_run_ended_abnormally_still_writes_its_report(setup, monkeypatch, how)
         assert report['outcome'] == 'node_exited', report['reason']
         assert report['failure']['node'] == 'simulator'
         assert report['failure']['exit_code'] == -signal.SIGKILL
+        # its shared memory, noted every 0.2 s while it ran, is removed (see above for files
+        # made anew after the kill)
+        assert report['removed_shm_files'], 'the killed simulator left shared memory behind'
+        assert not [f for f in report['removed_shm_files'] if (Path('/dev/shm') / f).exists()
+                    and (Path('/dev/shm') / f).stat().st_ctime < killed]
     else:
         assert report['outcome'] == 'interrupted'
         assert report['reason'] == 'interrupted by SIGTERM'
