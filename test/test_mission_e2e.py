@@ -453,8 +453,10 @@ def test_a_run_ended_abnormally_still_writes_its_report(setup, monkeypatch, how)
     else:
         assert report['outcome'] == 'interrupted'
         assert report['reason'] == 'interrupted by SIGTERM'
-    with open(setup / 'run.mcap', 'rb') as stream:   # the recording is complete
-        assert make_reader(stream).get_summary().statistics.message_count > 0
+    with open(setup / 'run.mcap', 'rb') as stream:   # the recording is complete: its summary
+        summary = make_reader(stream).get_summary()   # and index are at its end (messages,
+    assert summary is not None and summary.statistics is not None   # if discovered in time)
+    assert summary.statistics.message_count == sum(report['recording']['topics'].values())
     assert not [p.name for p in setup.iterdir() if p.name.endswith('.tmp')]
 
 
