@@ -42,6 +42,10 @@ ODOM_FIELDS = ('pose.pose.position.x', 'pose.pose.position.y', 'pose.pose.orient
                'twist.twist.angular.z')
 
 
+#: wall time one poll callback keeps stepping a free-running world (no lockstep, rtf 0), s
+FREE_RUN_SLICE_S = 0.01
+
+
 def _every(rate_hz: float, step_s: float) -> int:
     """Return the publish period in steps for a rate (0 = every step)."""
     if rate_hz <= 0.0:
@@ -146,8 +150,19 @@ class SimulatorNode(Node):
         A round: the state of t_k is out; once every robot's commands stamped t_k came (or the
         round timed out) the world is integrated to t_k+1; once every agent process with work
         due at or before t_k reported it done (or timed out), the state of t_k+1 goes out. The
-        integration thus overlaps the agents' ticks of t_k.
+        integration thus overlaps the agents' ticks of t_k. Free running (no lockstep, real-time
+        factor 0) steps for :data:`FREE_RUN_SLICE_S` of wall time per call, so that the poll
+        timer's period does not bound the rate.
         """
+        if self.p.lockstep or self.p.real_time_factor > 0.0 or not self._published:
+            self._round()
+            return
+        end = time.monotonic() + FREE_RUN_SLICE_S
+        while not self.paused and time.monotonic() < end:
+            self._round()
+
+    def _round(self) -> None:
+        """Take the next step of the round when it is due (see :meth:`_tick`)."""
         if self.paused:
             return
         now = time.monotonic()
