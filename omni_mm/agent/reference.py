@@ -8,6 +8,7 @@ controller does this tick (hold still or track). Pure Python.
 """
 
 from dataclasses import dataclass
+import math
 from typing import Any, Mapping, Optional, Tuple
 
 from omni_mm.params import param, validate
@@ -86,3 +87,28 @@ def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: boo
     if reference.mode == 'idle':
         return 'stop', 'idle'
     return reference.mode, 'tracking'
+
+
+def with_wrist_heading(x_d, xd_d, xdd_d, theta_d, wrist_rel_rad: float, yaw_hold_rad: float,
+                       phi_now_rad: Optional[float] = None):
+    """
+    Return the 3-link arm's task reference: the 2-D end-effector one plus the wrist heading.
+
+    The behaviour layer gives the end effector's position only (a grasp holds a point); the
+    3-link arm's task also has the heading phi of its last link. It is kept at the angle
+    ``wrist_rel_rad`` to the platform: ``phi_d = theta_d + wrist_rel_rad``, with the rates of
+    ``theta_d`` (a number, or (yaw, rate, acceleration); None: the yaw held, ``yaw_hold_rad``).
+    The heading is taken within half a turn of ``phi_now_rad`` (the heading now), so that a yaw
+    wrapped at +-pi does not turn the wrist round.
+
+    :returns: ``(x_d, xd_d, xdd_d)``, three values each
+    """
+    if theta_d is None:
+        yaw, rate, accel = float(yaw_hold_rad), 0.0, 0.0
+    else:
+        values = (list(theta_d) if isinstance(theta_d, (list, tuple)) else [theta_d]) + [0.0] * 2
+        yaw, rate, accel = (float(v) for v in values[:3])
+    phi = yaw + wrist_rel_rad
+    if phi_now_rad is not None:
+        phi += 2.0 * math.pi * round((phi_now_rad - phi) / (2.0 * math.pi))
+    return ((*x_d[:2], phi), (*xd_d[:2], rate), (*xdd_d[:2], accel))

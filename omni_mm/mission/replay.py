@@ -31,8 +31,8 @@ from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, Behaviou
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.io import payloads
+from omni_mm.mission.agent_facts import scenario_params
 from omni_mm.mission.recorder import recorded_messages
-from omni_mm.nodes.action_selection_node import scenario_params
 from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
     to_mapping
 from omni_mm.resources import config_path

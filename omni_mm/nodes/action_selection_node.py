@@ -11,7 +11,6 @@ changed at run time (``ros2 param set``), validated against
 :class:`~omni_mm.agent.behaviours.ActionSelectionParams`.
 """
 
-import dataclasses
 import math
 import sys
 import time
@@ -25,9 +24,6 @@ from omni_mm.io.payloads import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
 from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog, robot_id_of
 from omni_mm.nodes.runner import run_nodes
-from omni_mm.params import ConfigError
-from omni_mm.world.scenario import load_scenario, ScenarioError
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -55,32 +51,6 @@ def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, An
                                     stamp_s=float(stamp_s), body=body))
 
 
-def scenario_params(params: ActionSelectionParams, scenario: str) -> ActionSelectionParams:
-    """
-    Return ``params`` completed from a scenario file.
-
-    The search area becomes the world; when neither goal is set, the scenario goal becomes the
-    target (a scenario without objects) or the delivery goal (with objects; the object centre
-    then docks at most 0.8 goal tolerances off it, ``dock_shift_max_m``).
-    :raises ConfigError: when the scenario cannot be loaded
-    """
-    try:
-        sc = load_scenario(scenario)
-    except ScenarioError as error:
-        raise ConfigError(f'scenario: {error}') from None
-    changes = {'search_area_m': (0.0, 0.0, float(sc.size_m[0]), float(sc.size_m[1]))}
-    if not params.goal_xy and not params.delivery_goal_xy:
-        key = 'delivery_goal_xy' if sc.objects else 'goal_xy'
-        changes[key] = tuple(float(v) for v in sc.goal.position)
-        if not sc.objects:
-            changes['goal_tolerance_m'] = min(params.goal_tolerance_m,
-                                              0.5 * float(sc.goal.tolerance_m))
-        else:
-            changes['dock_shift_max_m'] = min(params.dock_shift_max_m,
-                                              0.8 * float(sc.goal.tolerance_m))
-    return dataclasses.replace(params, **changes)
-
-
 class ActionSelectionNode(AgentNodeTools, Node):
     """Behaviour layer (the thesis' action module) of one robot."""
 
@@ -88,12 +58,6 @@ class ActionSelectionNode(AgentNodeTools, Node):
         """Wire subscriptions, publishers, the grasp client and the behaviour timer."""
         super().__init__('action_selection', **kwargs)
         self.params: ActionSelectionParams = declare_dataclass(self, ActionSelectionParams)
-        self.declare_parameter('scenario', '', ParameterDescriptor(
-            description='scenario file or name: fills search_area_m and the goal (a target '
-                        'without objects, a delivery goal with them)', read_only=True))
-        scenario = self.get_parameter('scenario').value
-        if scenario:
-            self.params = scenario_params(self.params, scenario)
         self.robot = robot_id_of(self, self.params.robot_id)
         self.machine = BehaviourMachine(self.params, self.robot)
         self.carry_log = ChangeLog(CARRY_LOG_PERIOD_S)   # 'carry: <reason>' lines, wall s

@@ -5,13 +5,15 @@ Declare a node's ROS parameters from its frozen dataclass, and validate run-time
 One ROS parameter per dataclass field, with the field's description and range in the
 :class:`rcl_interfaces.msg.ParameterDescriptor`; ``read_only`` unless the field is ``dynamic``.
 A ``ros2 param set`` is accepted only when the whole dataclass still validates; the reason of a
-refusal names the parameter, the value and the range.
+refusal names the parameter, the value and the range. A dataclass of dataclasses (the robot
+model, the control laws) is declared as nested parameters: ``robot.arm.lengths_m``,
+``control.obstacle.influence_m`` (:func:`declare_nested`).
 """
 
 import dataclasses
-from typing import Any, Callable, List, Type, TypeVar
+from typing import Any, Callable, Collection, Dict, List, Type, TypeVar
 
-from omni_mm.params import ConfigError, fields, to_mapping
+from omni_mm.params import ConfigError, fields, from_mapping, to_mapping
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -54,6 +56,23 @@ def _array_type(hint: Any) -> Parameter.Type:
     return Parameter.Type.DOUBLE_ARRAY
 
 
+def _declare_field(node: Node, name: str, f: dataclasses.Field, hint: Any, default: Any) -> Any:
+    """Declare one parameter ``name`` for field ``f``; return its value (tuples for lists)."""
+    desc = _descriptor(f, hint)
+    try:
+        if isinstance(default, tuple) and not default:
+            # an empty list has no ROS type: declare the type, keep the default when unset
+            value = node.declare_parameter(name, _array_type(hint), desc).value
+            return default if value is None else tuple(value)
+        value = node.declare_parameter(name, _ros_value(default), desc).value
+    except InvalidParameterValueException as error:
+        raise ConfigError(f'{name}: {error}') from None
+    except InvalidParameterTypeException:
+        raise ConfigError(f'{name}: expected a {type(_ros_value(default)).__name__} like '
+                          f'{_ros_value(default)!r} (write 1.0, not 1, for a float)') from None
+    return tuple(value) if isinstance(value, list) else value
+
+
 def declare_dataclass(node: Node, cls: Type[T]) -> T:
     """
     Declare one parameter per field of ``cls`` on ``node`` and return the validated values.
@@ -62,23 +81,41 @@ def declare_dataclass(node: Node, cls: Type[T]) -> T:
         the descriptor's range, or rejected by the dataclass' validation)
     """
     defaults = cls()
-    values = {}
-    for f, hint in fields(cls):
+    values = {f.name: _declare_field(node, f.name, f, hint, getattr(defaults, f.name))
+              for f, hint in fields(cls)}
+    return cls(**values)
+
+
+def _declare_values(node: Node, defaults: Any, prefix: str,
+                    exclude: Collection[str]) -> Dict[str, Any]:
+    values: Dict[str, Any] = {}
+    for f, hint in fields(type(defaults)):
+        name = prefix + f.name
         default = getattr(defaults, f.name)
-        desc = _descriptor(f, hint)
-        try:
-            if isinstance(default, tuple) and not default:
-                # an empty list has no ROS type: declare the type, keep the default when unset
-                value = node.declare_parameter(f.name, _array_type(hint), desc).value
-                values[f.name] = default if value is None else tuple(value)
-            else:
-                values[f.name] = node.declare_parameter(f.name, _ros_value(default), desc).value
-        except InvalidParameterValueException as error:
-            raise ConfigError(f'{f.name}: {error}') from None
-        except InvalidParameterTypeException:
-            raise ConfigError(f'{f.name}: expected a {type(_ros_value(default)).__name__} like '
-                              f'{_ros_value(default)!r} (write 1.0, not 1, for a float)') from None
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+        if name in exclude:
+            values[f.name] = to_mapping(default) if dataclasses.is_dataclass(default) \
+                else default
+        elif dataclasses.is_dataclass(default):
+            values[f.name] = _declare_values(node, default, name + '.', exclude)
+        else:
+            values[f.name] = _declare_field(node, name, f, hint, default)
+    return values
+
+
+def declare_nested(node: Node, cls: Type[T], prefix: str, exclude: Collection[str] = ()) -> T:
+    """
+    Declare a dataclass of dataclasses as nested parameters ``<prefix>.<group>.<field>``.
+
+    The defaults are those of ``cls()``; the values are validated as a whole (a 3-link arm
+    needs three masses), and the error names the parameter (``robot.arm.masses_kg: ...``).
+
+    :param prefix: the first part of every name (``robot``)
+    :param exclude: dotted names not declared (they keep the default), e.g. a group another
+        parameter of the node already sets
+    :raises ConfigError: naming the parameter when a given value is invalid
+    """
+    values = _declare_values(node, cls(), prefix + '.', exclude)
+    return from_mapping(cls, values, where=prefix)
 
 
 def on_change(node: Node, cls: Type[T], current: Callable[[], T],
@@ -106,3 +143,33 @@ def on_change(node: Node, cls: Type[T], current: Callable[[], T],
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
+
+
+def declare_robot_model(node: Node) -> Any:
+    """
+    Declare the robot model a node works with (``robot.arm.lengths_m`` ...) and return it.
+
+    The parameters are the fields of :class:`omni_mm.models.params.RobotParams`, read-only;
+    their defaults are the 2-link robot. The mission runner gives each robot's agent its own
+    model (a 3-link arm: ``robot.arm.lengths_m`` and the other arm lists with 3 values).
+
+    :raises ConfigError: naming the parameter when a value is invalid
+    """
+    from omni_mm.models.params import RobotParams
+    return declare_nested(node, RobotParams, 'robot')
+
+
+def joint_mismatch(n_arm: int, joint_names: Collection[str]) -> str:
+    """
+    Return why arm joints received do not fit a model with ``n_arm`` joints ('' if they do).
+
+    :param joint_names: the ``joint_<i>`` names of a joint_states message
+    """
+    names = sorted(joint_names)
+    expected = [f'joint_{i + 1}' for i in range(n_arm)]
+    if names == expected:
+        return ''
+    return (f'robot model mismatch: the model (robot.arm.lengths_m) has {n_arm} arm joints '
+            f'({", ".join(expected)}), joint_states has {len(names)} '
+            f'({", ".join(names) or "none"}); holding still until robot.* parameters match '
+            'the robot')

@@ -21,14 +21,15 @@ from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from omni_mm.agent.reference import (
-    ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference)
+    ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference,
+    with_wrist_heading)
 from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.io import payloads
 from omni_mm.models.mobile_manipulator import MobileManipulator
-from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
-from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.agent_params import (
+    declare_dataclass, declare_nested, declare_robot_model, joint_mismatch, on_change)
 from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.perception_node import stamp_s, yaw_of
 from omni_mm.nodes.runner import run_nodes
@@ -38,6 +39,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
 
 AXLES = ('axle_1', 'axle_2', 'axle_3')
+#: ControlParams fields set by this node's own parameters (fuzzy_enabled, impedance_*)
+OWN_CONTROL = ('control.fuzzy_enabled', 'control.impedance.mass_kg',
+               'control.impedance.damping_ns_per_m', 'control.impedance.stiffness_n_per_m')
 
 
 class ImpedanceControlNode(AgentNodeTools, Node):
@@ -47,14 +51,11 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         """Wire the inputs, the command publishers and the trigger."""
         super().__init__('impedance_control', **kwargs)
         self.params: ImpedanceControlParams = declare_dataclass(self, ImpedanceControlParams)
-        self.declare_parameter('robot_params_file', '')
-        self.declare_parameter('control_params_file', '')
-        robot_file = self.get_parameter('robot_params_file').value or None
-        control_file = self.get_parameter('control_params_file').value or None
-        self.model = MobileManipulator.from_params(load_robot_params(robot_file))
+        self.model = MobileManipulator.from_params(declare_robot_model(self))
         self.n_arm = self.model.n_dof - 3
         self.joint_names = tuple(f'joint_{i + 1}' for i in range(self.n_arm))
-        self.base_control = ControlParams.load(control_file)
+        # the control laws' parameters but those this node's own (dynamic) ones set
+        self.base_control = declare_nested(self, ControlParams, 'control', exclude=OWN_CONTROL)
         self.controller = self._make_controller(self.params)
         on_change(self, ImpedanceControlParams, lambda: self.params, self._apply)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -79,6 +80,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.echo_damping = (np.zeros((2, 2)), -math.inf)
         self.f_wrist = (0.0, 0.0, -math.inf)
         self.need_reset = True
+        self.wrist = (0.0, 0.0)   # 3-link arm: wrist heading to the platform, yaw held (rad)
         self.last_stamp: Optional[float] = None
         self.last_impedance_s = -math.inf
         self.mode = 'stop'
@@ -176,6 +178,15 @@ class ImpedanceControlNode(AgentNodeTools, Node):
     def _answer(self, joints: JointState, stamp=None) -> None:
         stamp = joints.header.stamp if stamp is None else stamp
         now = self._now()
+        mismatch = joint_mismatch(self.n_arm, [n for n in joints.name if n.startswith('joint_')])
+        if mismatch:
+            # hold: zero rates for the joints the robot has (an answer it accepts)
+            self.get_logger().error(mismatch, throttle_duration_sec=5.0)
+            self.need_reset = True
+            self._publish(stamp, np.zeros(3), None, None, joints=[
+                n for n in joints.name if n.startswith('joint_')])
+            self.answered += 1
+            return
         mode, why = select_mode(now, self.reference, self.e_stop, self.params)
         twist = np.zeros(3)
         joint_velocities = np.zeros(self.n_arm)
@@ -201,6 +212,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         q, qd = self._state(joints)
         if self.need_reset:
             self.controller.reset(q)
+            self.wrist = (float(self.model.end_effector(q)[-1] - q[2]), float(q[2])) \
+                if self.model.n_task == 3 else (0.0, 0.0)
             self.need_reset = False
             self.last_stamp = None
         dt = self.params.max_dt_s if self.last_stamp is None else t - self.last_stamp
@@ -217,7 +230,11 @@ class ImpedanceControlNode(AgentNodeTools, Node):
             else None
         f_wrist = np.array(self.f_wrist[:2]) \
             if now - self.f_wrist[2] <= self.params.wrench_timeout_s else np.zeros(2)
-        ref = Reference(x_d=np.array(r.x_d), xd_d=np.array(r.xd_d), xdd_d=np.array(r.xdd_d),
+        x_d, xd_d, xdd_d = r.x_d, r.xd_d, r.xdd_d
+        if self.model.n_task == 3:   # the 3-link arm's task has the wrist heading too
+            x_d, xd_d, xdd_d = with_wrist_heading(x_d, xd_d, xdd_d, r.theta_d, *self.wrist,
+                                                  phi_now_rad=self.model.end_effector(q)[-1])
+        ref = Reference(x_d=np.array(x_d), xd_d=np.array(xd_d), xdd_d=np.array(xdd_d),
                         theta_d=r.theta_d,
                         base_offset=None if r.base_offset is None else np.array(r.base_offset))
         out = self.controller.step(t, q, qd, ref, f_obs, dt, mode=mode, f_wrist=f_wrist,
@@ -231,8 +248,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         tau = out.tau if mode == 'dynamic' else None
         return np.asarray(out.twist_base), np.asarray(out.joint_velocities), tau
 
-    def _publish(self, stamp, twist: np.ndarray, joint_velocities: np.ndarray,
-                 tau: Optional[np.ndarray]) -> None:
+    def _publish(self, stamp, twist: np.ndarray, joint_velocities: Optional[np.ndarray],
+                 tau: Optional[np.ndarray], joints: Optional[list] = None) -> None:
         cmd = Twist()
         cmd.linear.x, cmd.linear.y, cmd.angular.z = (float(v) for v in twist)
         self.pub_cmd_vel.publish(cmd)
@@ -241,6 +258,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         if tau is not None:
             js.name = list(AXLES + self.joint_names)
             js.effort = [float(v) for v in tau]
+        elif joints is not None:
+            js.name, js.velocity = list(joints), [0.0] * len(joints)
         else:
             js.name = list(self.joint_names)
             js.velocity = [float(v) for v in joint_velocities]

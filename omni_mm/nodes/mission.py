@@ -310,11 +310,15 @@ class Plan:
             count = len(WatchdogParams().streams)
             agent_params = ['-p', f'partner_timeout_s:={limit}',
                             '-p', f'stream_timeouts_s:=[{", ".join([str(limit)] * count)}]']
+        from omni_mm.mission.agent_facts import agent_parameter_file
         for rid in self.facts.robots:
+            # what the agent knows of its mission: its robot model, the goal, the search area
+            mission_file = str(agent_parameter_file(log_dir / 'params' / f'{rid}.yaml',
+                                                    scenario, rid)) if self.agent_exes else ''
             for name, exe in self.agent_exes:
                 argv = [exe, '--ros-args', '-r', f'__ns:=/{rid}', *_params_files(name),
-                        '-p', 'use_sim_time:=true',
-                        '-p', f'scenario:={scenario}', '-p', f'seed:={self.seed}']
+                        '--params-file', mission_file,
+                        '-p', 'use_sim_time:=true', '-p', f'seed:={self.seed}']
                 if name in ('agent', 'watchdog'):
                     argv += agent_params
                 specs.append(ChildSpec(f'{rid}/{name}', argv, env))

@@ -26,7 +26,6 @@ from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THRO
                                       robot_id_of)
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -61,23 +60,6 @@ def declare_params(node: Node, cls):
         raise ConfigError(f'{error} (write 1.0, not 1, for a float)') from None
 
 
-def goal_from_scenario(params: NegotiationParams, scenario: str) -> NegotiationParams:
-    """
-    Return ``params`` with the goal and its tolerance of a scenario file (unless ``goal_set``).
-
-    :raises ConfigError: when the scenario cannot be loaded
-    """
-    if not scenario or params.goal_set:
-        return params
-    from omni_mm.world.scenario import load_scenario, ScenarioError
-    try:
-        sc = load_scenario(scenario)
-    except ScenarioError as error:
-        raise ConfigError(f'scenario: {error}') from None
-    return dataclasses.replace(params, goal_xy=tuple(float(v) for v in sc.goal.position),
-                               goal_set=True, goal_tolerance_m=float(sc.goal.tolerance_m))
-
-
 class NegotiationNode(AgentNodeTools, Node):
     """Team negotiation of one robot (see the module documentation)."""
 
@@ -85,10 +67,6 @@ class NegotiationNode(AgentNodeTools, Node):
         """Declare the parameters, wire the topics and start the protocol timer."""
         super().__init__('negotiation', **kwargs)
         params = declare_params(self, NegotiationParams)
-        scenario = self.declare_parameter('scenario', '', ParameterDescriptor(
-            description='scenario file: the goal and its tolerance come from it unless '
-            'goal_set', read_only=True)).value
-        params = goal_from_scenario(params, scenario)
         robot = robot_id_of(self, params.robot_id)
         self.params = dataclasses.replace(params, robot_id=robot)
         self.core = Negotiation(self.params, now_s=self._now())

@@ -21,16 +21,17 @@ from nav_msgs.msg import Odometry
 from omni_mm.agent.perception import (
     Detections, Joints, ObjectSeen, Odom, perceive, PerceptionParams, ReactionStore, Scan)
 from omni_mm.control.obstacle_force import obstacle_force
-from omni_mm.control.params import ControlParams
+from omni_mm.control.params import ObstacleForceParams, VfhParams
 from omni_mm.control.vfh import polar_histogram
 from omni_mm.io import payloads
 from omni_mm.io.payloads import PayloadError
 from omni_mm.models.mobile_manipulator import MobileManipulator
-from omni_mm.models.params import load_robot_params
 from omni_mm.nodes import conversions as cv
-from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.agent_params import (
+    declare_dataclass, declare_nested, declare_robot_model, joint_mismatch)
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of
 from omni_mm.nodes.runner import run_nodes
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -54,17 +55,15 @@ class PerceptionNode(AgentNodeTools, Node):
         """Wire subscriptions, publishers and the sampling timer."""
         super().__init__('perception', **kwargs)
         self.params: PerceptionParams = declare_dataclass(self, PerceptionParams)
-        self.declare_parameter('robot_id', '')
-        self.declare_parameter('robot_params_file', '')
-        self.declare_parameter('control_params_file', '')
+        self.declare_parameter('robot_id', '', ParameterDescriptor(
+            description='id of this robot; empty = the namespace without its slash',
+            read_only=True))
         self.robot = robot_id_of(self, self.get_parameter('robot_id').value)
-        robot_file = self.get_parameter('robot_params_file').value or None
-        control_file = self.get_parameter('control_params_file').value or None
-        robot_params = load_robot_params(robot_file)
-        control = ControlParams.load(control_file)
+        robot_params = declare_robot_model(self)
+        obstacle = declare_nested(self, ObstacleForceParams, 'control.obstacle')
+        vfh = declare_nested(self, VfhParams, 'control.vfh')
         self.model = MobileManipulator.from_params(robot_params)
         self.ring_radius_m = robot_params.sonar.mount_radius_m
-        obstacle, vfh = control.obstacle, control.vfh
         self._law = lambda r, b: obstacle_force(r, b, 0.0, obstacle).force_base
         self._histogram = lambda r, b, yaw: polar_histogram(r, b, yaw, vfh)
         self.store = ReactionStore(self.params)
@@ -91,6 +90,10 @@ class PerceptionNode(AgentNodeTools, Node):
 
     def _on_joints(self, msg: JointState) -> None:
         idx = [i for i, name in enumerate(msg.name) if name.startswith('joint_')]
+        mismatch = joint_mismatch(self.model.n_dof - 3, [msg.name[i] for i in idx])
+        if mismatch:   # held: the joints stay stale, the snapshot says so
+            self.get_logger().error(mismatch, throttle_duration_sec=5.0)
+            return
         pos = tuple(float(msg.position[i]) for i in idx) if msg.position else ()
         vel = tuple(float(msg.velocity[i]) for i in idx) if len(msg.velocity) == len(msg.name) \
             else (0.0,) * len(idx)
