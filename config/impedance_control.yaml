@@ -1,6 +1,8 @@
 # Parameters of the impedance_control node (omni_mm.agent.reference.ImpedanceControlParams).
-# The control laws' own parameters are in config/control.yaml; the impedance_* values here
-# replace its impedance group (used when fuzzy_enabled is false) and can change at run time.
+# The control laws' own parameters are the node's control.* parameters (defaults: the
+# dataclasses, mirrored by config/control.yaml); the impedance_* values here replace its
+# impedance group (used when fuzzy_enabled is false) and can change at run time. The robot
+# model is the node's robot.* parameters (default: the 2-link robot of config/robot.yaml).
 /**/impedance_control:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     period_s: 0.02              # control period with trigger: timer, s
@@ -14,3 +16,4 @@
     impedance_mass_kg: 2.0      # M_d, kg
     impedance_damping_ns_per_m: 17.9    # B_d, N s/m
     impedance_stiffness_n_per_m: 40.0   # K_d, N/m
+    wrist_max_error_rad: 0.05   # 3-link arm: wrist heading reference at most this off, rad

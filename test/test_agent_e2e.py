@@ -55,8 +55,10 @@ def _stop(procs) -> None:
             proc.wait(timeout=5.0)
 
 
-def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, timeout_s):
+def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, timeout_s,
+         folder: Path):
     """Run one scenario; return (world_state, team messages, wall time)."""
+    from omni_mm.mission.agent_facts import agent_parameter_file
     from rclpy.node import Node
     observer = Node('observer', context=ros_context)
     executor.add_node(observer)
@@ -65,8 +67,9 @@ def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, ti
         payloads.decode('world_state', m.data)), 10)
     observer.create_subscription(String, '/team/messages',
                                  lambda m: team.append(team_messages.decode(m.data)), 10)
-    agent_args = ['-r', '__ns:=/robot1', '-p', 'use_sim_time:=true',
-                  '-p', f'scenario:={scenario}']
+    # what the mission runner tells the agent: its robot model, the goal, the search area
+    told = agent_parameter_file(folder / 'robot1.yaml', scenario, 'robot1')
+    agent_args = ['-r', '__ns:=/robot1', '-p', 'use_sim_time:=true', '--params-file', str(told)]
     procs = []
     start = time.monotonic()
     try:
@@ -109,15 +112,15 @@ def _at_end(world, team) -> bool:
     ('single_u_trap', _at_goal, 90.0),
     ('single_avoid_obstacles', _at_goal, 120.0),
 ])
-def test_single_robot_scenario(executor, ros_context, ros_env, scenario, composed, done,
-                               timeout_s):
+def test_single_robot_scenario(executor, ros_context, ros_env, tmp_path, scenario, composed,
+                               done, timeout_s):
     # One retry, reported (as the team e2e tests): single_avoid_obstacles with one process per
     # node touched an obstacle once in a full-suite run on a fresh clone (0 of 6 alone, 0 in
     # the suite runs before); two failures in a row fail.
     failures = []
     for attempt in range(2):
         world, team, _ = _run(executor, ros_context, ros_env, scenario, composed, done,
-                              timeout_s)
+                              timeout_s, tmp_path)
         try:
             _check_single(world, team, done)
             return

@@ -236,8 +236,14 @@ def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
         Parameter('scenario', value=scenario), Parameter('lockstep', value=True),
         Parameter('real_time_factor', value=0.0), Parameter('step_s', value=0.05),
         Parameter('physics_dt_s', value=0.005), Parameter('markers_rate_hz', value=0.0)])
+    from omni_mm.mission.agent_facts import scenario_params
+    from omni_mm.agent.behaviours import ActionSelectionParams
+    told = scenario_params(ActionSelectionParams(), scenario)   # what the mission tells it
     nodes = make_nodes(context=ros_context, namespace=NS, parameter_overrides=[
-        Parameter('use_sim_time', value=True), Parameter('scenario', value=scenario)])
+        Parameter('use_sim_time', value=True),
+        Parameter('goal_xy', value=list(told.goal_xy)),
+        Parameter('goal_tolerance_m', value=told.goal_tolerance_m),
+        Parameter('search_area_m', value=list(told.search_area_m))])
     for n in [sim] + nodes:
         executor.add_node(n)
     world = {}
@@ -299,7 +305,7 @@ def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift
     # the object centre may dock at most 0.8 of the scenario's goal tolerance (0.6 m) off the
     # goal, so a docked object still counts as delivered; a smaller setting is kept
     from omni_mm.agent.behaviours import ActionSelectionParams
-    from omni_mm.nodes.action_selection_node import scenario_params
+    from omni_mm.mission.agent_facts import scenario_params
     out = scenario_params(ActionSelectionParams(), 'three_carrier_object')
     assert out.delivery_goal_xy == (10.0, 10.0) and not out.goal_xy
     assert out.dock_shift_max_m == pytest.approx(0.48)

@@ -15,15 +15,18 @@ GLOBAL_OK = ('/clock', '/rosout', '/parameter_events', '/team/messages', '/team/
 
 
 @pytest.mark.ros
-def test_simulator_and_agent_make_a_clean_namespaced_graph(executor, ros_context, ros_env):
+def test_simulator_and_agent_make_a_clean_namespaced_graph(executor, ros_context, ros_env,
+                                                           tmp_path):
     import rclpy
+    from omni_mm.mission.agent_facts import agent_parameter_file
     scenario = 'single_avoid_one_obstacle'
+    told = agent_parameter_file(tmp_path / 'robot1.yaml', scenario, 'robot1')
     procs = [
         subprocess.Popen([str(PREFIX / 'simulator'), '--ros-args', '-p', f'scenario:={scenario}'],
                          env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
                          start_new_session=True),
         subprocess.Popen([str(PREFIX / 'agent'), '--ros-args', '-r', '__ns:=/robot1',
-                          '-p', 'use_sim_time:=true', '-p', f'scenario:={scenario}'],
+                          '-p', 'use_sim_time:=true', '--params-file', str(told)],
                          env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
                          start_new_session=True),
     ]

@@ -2,9 +2,10 @@
 """
 Team scenarios end to end through the real ``mission`` executable, as a user runs them.
 
-Every team scenario runs composed (the default: one ``agent`` process per robot), and some with
-one process per node (all with ``OMNI_MM_E2E_ALL_MODES=1``). The outcome is read from the
-mission report: success, every object delivered by as many carriers as it needs, no collision,
+The team scenarios of :data:`SCENARIOS` run composed (the default: one ``agent`` process per
+robot) in test_scenarios_e2e.py, with every other shipped scenario, and with the expectations
+and helpers of this file; here some run with one process per node (all with
+``OMNI_MM_E2E_ALL_MODES=1``). The outcome is read from the mission report: success, every object delivered by as many carriers as it needs, no collision,
 the internal force on every object below :data:`MAX_INTERNAL_FORCE_N`, role switches where the
 scenario forces them and none where nothing blocks, the robot not needed released (role
 ``none``).
@@ -42,9 +43,7 @@ def _installed_dir() -> Path:
         return Path(sys.prefix) / 'lib' / 'omni_mm'
 
 
-def _mission(ros_env, tmp_path: Path, scenario: str, processes: bool, timeout_s: float) -> dict:
-    """Run one mission; return its report."""
-    report = tmp_path / f'{scenario}.json'
+XX
     argv = [str(_installed_dir() / 'mission'), '--scenario', scenario, '--report', str(report),
             '--quiet', '--log-dir', str(tmp_path / 'logs')]
     for item in SIM_PARAMS:
@@ -157,13 +156,6 @@ def _scenario_specific(scenario: str, data: dict) -> None:
     if scenario == 'leader_blocked':
         kinds = [e['kind'] for e in data['events']]
         assert 'obstacle' in kinds          # the pen did appear
-
-
-@pytest.mark.parametrize('scenario, switch, timeout_s', SCENARIOS,
-                         ids=[s[0] for s in SCENARIOS])
-def test_team_scenario_composed(ros_env, tmp_path, scenario, switch, timeout_s):
-    data = _run_checked(ros_env, tmp_path, scenario, False, switch, timeout_s)
-    _scenario_specific(scenario, data)
 
 
 @pytest.mark.parametrize('scenario, switch, timeout_s', PROCESS_SCENARIOS,

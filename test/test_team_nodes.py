@@ -251,18 +251,21 @@ def test_watchdog_trips_on_a_lost_carrying_partner(ros_context, executor):
     assert spin_until(executor, lambda: e_stop[-1] is True, 5.0)
 
 
-def test_the_goal_comes_from_the_scenario_unless_given(ros_context):
+def test_the_goal_comes_from_the_parameters_the_mission_writes(ros_context, tmp_path):
+    # the mission's parameter file for robot1 of carry_bar_2robots: negotiation's goal and
+    # tolerance are the scenario's, read from its own parameters only
     from rclpy.parameter import Parameter
+    from omni_mm.mission.agent_facts import agent_parameter_file
     from omni_mm.nodes.negotiation_node import NegotiationNode
-    from omni_mm.resources import config_path
-    path = str(config_path('scenarios', 'carry_bar_2robots.yaml'))
-    node = NegotiationNode(context=ros_context, namespace='/robot1', parameter_overrides=[
-        Parameter('scenario', value=path)])
     from omni_mm.world.scenario import load_scenario
-    goal = load_scenario(path).goal
+    path = agent_parameter_file(tmp_path / 'robot1.yaml', 'carry_bar_2robots', 'robot1')
+    node = NegotiationNode(context=ros_context, namespace='/robot1',
+                           cli_args=['--ros-args', '--params-file', str(path)])
+    goal = load_scenario('carry_bar_2robots').goal
     assert node.params.goal == tuple(goal.position)
     assert node.params.goal_tolerance_m == goal.tolerance_m and node.params.robot_id == 'robot1'
+    assert not node.has_parameter('scenario')
     node.destroy_node()
-    with pytest.raises(ConfigError, match='scenario'):
+    with pytest.raises(ConfigError, match='goal_tolerance_m'):
         NegotiationNode(context=ros_context, namespace='/robot1', parameter_overrides=[
-            Parameter('scenario', value='/nonexistent.yaml')])
+            Parameter('goal_tolerance_m', value=-1.0)])

@@ -40,6 +40,11 @@ class ImpedanceControlParams:
                                               low=0.0, high=1e5, dynamic=True)
     impedance_stiffness_n_per_m: float = param(40.0, 'K_d (fuzzy disabled)', unit='N/m',
                                                low=0.0, high=1e6, dynamic=True)
+    wrist_max_error_rad: float = param(
+        0.05, '3-link arm: the wrist heading reference is at most this far from the heading '
+        'now (a load turns the light wrist faster than its joint speed limit: it yields, and '
+        'comes back to its heading to the platform at most position_gain x this)', unit='rad',
+        low=0.0, low_open=True, high=math.pi, dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field."""
@@ -90,7 +95,8 @@ def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: boo
 
 
 def with_wrist_heading(x_d, xd_d, xdd_d, theta_d, wrist_rel_rad: float, yaw_hold_rad: float,
-                       phi_now_rad: Optional[float] = None):
+                       phi_now_rad: Optional[float] = None,
+                       max_error_rad: float = math.inf):
     """
     Return the 3-link arm's task reference: the 2-D end-effector one plus the wrist heading.
 
@@ -99,7 +105,12 @@ def with_wrist_heading(x_d, xd_d, xdd_d, theta_d, wrist_rel_rad: float, yaw_hold
     ``wrist_rel_rad`` to the platform: ``phi_d = theta_d + wrist_rel_rad``, with the rates of
     ``theta_d`` (a number, or (yaw, rate, acceleration); None: the yaw held, ``yaw_hold_rad``).
     The heading is taken within half a turn of ``phi_now_rad`` (the heading now), so that a yaw
-    wrapped at +-pi does not turn the wrist round.
+    wrapped at +-pi does not turn the wrist round, and at most ``max_error_rad`` from it: the
+    velocity-servoed wrist of the 3-link arm (its last link 0.15 m, 0.7 kg) is turned by the
+    grasp force of a pulled bar faster than its 2 rad/s limit, and a heading held against it
+    saturated the joint while the wrist spun round (the end effector swinging 0.3 m about the
+    wrist joint, mixed_arms); bounded, the wrist yields to the load (aligns with the pull) and
+    comes back once it is off.
 
     :returns: ``(x_d, xd_d, xdd_d)``, three values each
     """
@@ -111,4 +122,5 @@ def with_wrist_heading(x_d, xd_d, xdd_d, theta_d, wrist_rel_rad: float, yaw_hold
     phi = yaw + wrist_rel_rad
     if phi_now_rad is not None:
         phi += 2.0 * math.pi * round((phi_now_rad - phi) / (2.0 * math.pi))
+        phi = phi_now_rad + min(max(phi - phi_now_rad, -max_error_rad), max_error_rad)
     return ((*x_d[:2], phi), (*xd_d[:2], rate), (*xdd_d[:2], accel))

@@ -233,7 +233,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         x_d, xd_d, xdd_d = r.x_d, r.xd_d, r.xdd_d
         if self.model.n_task == 3:   # the 3-link arm's task has the wrist heading too
             x_d, xd_d, xdd_d = with_wrist_heading(x_d, xd_d, xdd_d, r.theta_d, *self.wrist,
-                                                  phi_now_rad=self.model.end_effector(q)[-1])
+                                                  phi_now_rad=self.model.end_effector(q)[-1],
+                                                  max_error_rad=self.params.wrist_max_error_rad)
         ref = Reference(x_d=np.array(x_d), xd_d=np.array(xd_d), xdd_d=np.array(xdd_d),
                         theta_d=r.theta_d,
                         base_offset=None if r.base_offset is None else np.array(r.base_offset))
