@@ -5,10 +5,10 @@ Team scenarios end to end through the real ``mission`` executable, as a user run
 The team scenarios of :data:`SCENARIOS` run composed (the default: one ``agent`` process per
 robot) in test_scenarios_e2e.py, with every other shipped scenario, and with the expectations
 and helpers of this file; here some run with one process per node (all with
-``OMNI_MM_E2E_ALL_MODES=1``). The outcome is read from the mission report: success, every object delivered by as many carriers as it needs, no collision,
-the internal force on every object below :data:`MAX_INTERNAL_FORCE_N`, role switches where the
-scenario forces them and none where nothing blocks, the robot not needed released (role
-``none``).
+``OMNI_MM_E2E_ALL_MODES=1``). The outcome is read from the mission report: success, every
+object delivered by as many carriers as it needs, no collision, the internal force on every
+object below :data:`MAX_INTERNAL_FORCE_N`, role switches where the scenario forces them and
+none where nothing blocks, the robot not needed released (role ``none``).
 
 The simulator runs with ``step_s`` 0.05 s and ``physics_dt_s`` 0.005 s (``mission
 --sim-param``, as the single-robot e2e tests) so that the file fits its wall-time budget on a
@@ -43,7 +43,10 @@ def _installed_dir() -> Path:
         return Path(sys.prefix) / 'lib' / 'omni_mm'
 
 
-XX
+def _mission(ros_env, tmp_path: Path, scenario: str, processes: bool, timeout_s: float,
+             report_name: Optional[str] = None) -> dict:
+    """Run one mission (a scenario name or file); return its report."""
+    report = tmp_path / f'{report_name or scenario}.json'
     argv = [str(_installed_dir() / 'mission'), '--scenario', scenario, '--report', str(report),
             '--quiet', '--log-dir', str(tmp_path / 'logs')]
     for item in SIM_PARAMS:
