@@ -328,3 +328,88 @@ def test_action_selection_drops_bad_shared_echoes_and_ignores_strangers(ros_cont
     assert spin_until(executor, lambda: node.dropped.get('shared_echoes', 0) >= 3, 5.0)
     assert node.dropped['shared_echoes'] == 3
     assert node.machine.m.echo_map is None      # no transport, no perception: nothing taken
+
+
+def test_the_robot_model_comes_from_read_only_nested_parameters(ros_context, tmp_path):
+    # defaults: the 2-link robot; the mission's file for mixed_arms' robot1: the 3-link arm,
+    # which both model-using nodes then drive (joint_3 in the commands)
+    from omni_mm.mission.agent_facts import agent_parameter_file
+    from omni_mm.models.params import RobotParams
+    from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+    from omni_mm.nodes.perception_node import PerceptionNode
+    node = PerceptionNode(context=ros_context, namespace=NS)
+    assert node.model.n_arm == 2
+    assert tuple(node.get_parameter('robot.arm.lengths_m').value) == RobotParams().arm.lengths_m
+    names = node.list_parameters([], 0).names     # what `ros2 param list` shows
+    assert {'robot.arm.lengths_m', 'robot.base.wheel_radius_m', 'robot.sonar.mount_radius_m',
+            'control.obstacle.influence_m', 'control.vfh.n_sectors'} <= set(names)
+    desc = node.describe_parameter('robot.arm.lengths_m')
+    assert desc.read_only and 'link lengths' in desc.description and '[m]' in desc.description
+    node.destroy_node()
+    told = agent_parameter_file(tmp_path / 'robot1.yaml', 'mixed_arms', 'robot1')
+    args = ['--ros-args', '--params-file', str(told)]
+    for cls in (PerceptionNode, ImpedanceControlNode):
+        node = cls(context=ros_context, namespace=NS, cli_args=args)
+        assert node.model.n_arm == 3, cls.__name__
+        assert list(node.get_parameter('robot.arm.lengths_m').value) == [0.3, 0.25, 0.15]
+        assert not node.has_parameter('robot_params_file')
+        node.destroy_node()
+    node = ImpedanceControlNode(context=ros_context, namespace=NS, cli_args=args)
+    assert node.joint_names == ('joint_1', 'joint_2', 'joint_3')
+    assert node.describe_parameter('control.ik.method').read_only
+    assert not node.has_parameter('control.fuzzy_enabled')   # the node's own fuzzy_enabled
+    node.destroy_node()
+
+
+def test_an_inconsistent_robot_model_is_an_error_naming_the_parameter(ros_context):
+    from omni_mm.nodes.perception_node import PerceptionNode
+    from omni_mm.params import ConfigError
+    with pytest.raises(ConfigError, match=r'robot\.arm\.masses_kg: expected 3 values'):
+        PerceptionNode(context=ros_context, namespace=NS, parameter_overrides=[
+            Parameter('robot.arm.lengths_m', value=[0.3, 0.25, 0.15])])
+    with pytest.raises(ConfigError, match=r'robot\.base\.mass_kg'):
+        PerceptionNode(context=ros_context, namespace=NS, parameter_overrides=[
+            Parameter('robot.base.mass_kg', value=-1.0)])
+
+
+def test_joint_states_that_do_not_fit_the_model_are_named_and_held(ros_context, executor):
+    # a 2-link model fed a 3-link robot's joints: perception keeps them out of its snapshot,
+    # impedance_control answers with zero rates for the joints the robot has; no traceback
+    from omni_mm.nodes.agent_params import joint_mismatch
+    from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+    from omni_mm.nodes.perception_node import PerceptionNode
+    text = joint_mismatch(2, ['joint_1', 'joint_2', 'joint_3'])
+    assert 'has 2 arm joints' in text and 'joint_states has 3' in text and 'joint_3' in text
+    assert joint_mismatch(2, ['joint_2', 'joint_1']) == ''
+    three = JointState(name=['axle_1', 'axle_2', 'axle_3', 'joint_1', 'joint_2', 'joint_3'],
+                       position=[0.0, 0.0, 0.0, 0.0, 1.5, -1.5], velocity=[0.0] * 6)
+    three.header.stamp = _stamp(10.0)
+    perception = PerceptionNode(context=ros_context, namespace=NS)
+    perception._on_joints(three)
+    assert perception.store.latest('joint_states') is None
+    perception._tick()      # the snapshot says joint_states are missing, nothing raised
+    assert not perception.last.ok
+    perception.destroy_node()
+    node = ImpedanceControlNode(context=ros_context, namespace=NS)
+    sent = []
+    node.pub_joints.publish = sent.append
+    node._on_odom(_odom(10.0))
+    node._on_joints(three)
+    assert len(sent) == 1 and list(sent[0].name) == ['joint_1', 'joint_2', 'joint_3']
+    assert list(sent[0].velocity) == [0.0, 0.0, 0.0] and node.answered == 1
+    node.destroy_node()
+
+
+def test_the_3_link_wrist_heading_follows_the_platform_and_yields_to_a_load():
+    from omni_mm.agent.reference import with_wrist_heading
+    x, xd, xdd = with_wrist_heading((1.0, 2.0), (0.1, 0.0), (0.0, 0.0), (0.5, 0.2, 0.1), 0.3,
+                                    0.0)
+    assert x == pytest.approx((1.0, 2.0, 0.8)) and xd[2] == 0.2 and xdd[2] == 0.1
+    held, _, _ = with_wrist_heading((1.0, 2.0), (0, 0), (0, 0), None, 0.3, -1.0)
+    assert held[2] == pytest.approx(-0.7)                 # no yaw reference: the yaw held
+    wrapped, _, _ = with_wrist_heading((0, 0), (0, 0), (0, 0), 3.1, 0.1, 0.0,
+                                       phi_now_rad=-3.1)   # 3.2 rad is -3.08 rad, 0.02 off
+    assert wrapped[2] == pytest.approx(3.2 - 2.0 * math.pi)
+    bounded, _, _ = with_wrist_heading((0, 0), (0, 0), (0, 0), 1.0, 0.0, 0.0,
+                                       phi_now_rad=0.2, max_error_rad=0.05)
+    assert bounded[2] == pytest.approx(0.25)               # pulled 0.8 rad off: 0.05 back

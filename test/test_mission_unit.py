@@ -136,13 +136,17 @@ def test_an_unknown_executor_is_bad_input_before_anything_starts(
     assert not (tmp_path / 'started').exists(), 'a process was started on bad input'
 
 
-def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir):
+def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir, tmp_path):
     opts = mission.make_parser().parse_args(
         ['--scenario', str(scenario_file), '--exe-dir', str(fake_exe_dir), '--seed', '7',
          '--domain-id', '42', '--realtime'])
     plan = mission.Plan(opts)
-    specs = plan.children(Path('/tmp'))
+    specs = plan.children(tmp_path)
     assert [s.name for s in specs] == ['simulator', 'robot1/agent']
+    # the agent learns its mission from a parameter file, not from the scenario
+    told = specs[1].argv[specs[1].argv.index(str(tmp_path / 'params' / 'robot1.yaml')) - 1:]
+    assert told[0] == '--params-file' and Path(told[1]).is_file()
+    assert not any(a.startswith('scenario:=') for a in specs[1].argv)
     assert '-p' in specs[0].argv and 'real_time_factor:=1.0' in specs[0].argv
     assert 'lockstep:=true' in specs[0].argv and 'seed:=7' in specs[0].argv
     assert 'start_paused:=true' in specs[0].argv      # held until the runner hears it
@@ -542,3 +546,26 @@ def test_a_replay_hears_the_team_messages_as_the_node_does(tmp_path):
     differ = replay.replay(unheard, 'robot1', params).differences
     assert differ and all(d.recorded[0] == 'search' and d.replayed[0] == 'approach'
                           for d in differ)
+
+
+def test_each_agent_is_told_its_robot_model_goal_and_search_area(tmp_path):
+    import yaml
+    from omni_mm.mission.agent_facts import agent_parameter_file, agent_parameters
+    from omni_mm.params import ConfigError
+    mixed = {rid: agent_parameters('mixed_arms', rid) for rid in ('robot1', 'robot2')}
+    arms = {rid: d['/**']['ros__parameters']['robot']['arm'] for rid, d in mixed.items()}
+    assert arms['robot1']['lengths_m'] == [0.3, 0.25, 0.15]          # arm: three_link
+    assert arms['robot2']['lengths_m'] == [0.4, 0.3]                 # arm: two_link
+    assert 'joint_min_rad' not in arms['robot1']     # empty lists: the node's default
+    selection = mixed['robot1']['/**/action_selection']['ros__parameters']
+    assert selection == {'search_area_m': [0.0, 0.0, 10.0, 10.0],
+                         'delivery_goal_xy': [8.5, 8.5], 'dock_shift_max_m': 0.4}
+    assert mixed['robot1']['/**/negotiation']['ros__parameters'] == {
+        'goal_xy': [8.5, 8.5], 'goal_set': True, 'goal_tolerance_m': 0.5}
+    alone = agent_parameters('single_u_trap', 'robot1')['/**/action_selection']
+    assert alone['ros__parameters'] == {'search_area_m': [0.0, 0.0, 12.0, 10.0],
+                                        'goal_xy': [10.5, 5.0], 'goal_tolerance_m': 0.2}
+    path = agent_parameter_file(tmp_path / 'p' / 'robot1.yaml', 'mixed_arms', 'robot1')
+    assert yaml.safe_load(path.read_text()) == mixed['robot1']
+    with pytest.raises(ConfigError, match="no robot 'robot7'"):
+        agent_parameters('mixed_arms', 'robot7')

@@ -4,7 +4,9 @@ What a robot's agent is told of its mission: its robot model, the goal and the s
 
 An agent knows only what its topics and parameters tell it. The mission runner turns a scenario
 into ROS parameters for each robot's agent, written as one parameter file per robot
-(:func:`agent_parameter_file`) and given with ``--params-file``:
+(:func:`agent_parameter_file`, in ``<log dir>/params/<robot>.yaml``) and given with
+``--params-file``; ``python -m omni_mm.mission.agent_facts SCENARIO ROBOT`` prints one, to start
+an agent by hand:
 
 * ``robot.*`` (every node that declares them: perception, impedance_control): the robot model
   of the robot's ``arm`` (:func:`robot_model`), e.g. ``robot.arm.lengths_m``;
@@ -18,7 +20,8 @@ Pure Python: no ROS import here.
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Dict, Optional
+import sys
+from typing import Any, Dict, Optional, Sequence
 
 from omni_mm.agent.behaviours import ActionSelectionParams
 from omni_mm.agent.negotiation import NegotiationParams
@@ -151,3 +154,26 @@ def agent_parameter_file(path: Path, scenario: Any, robot_id: str,
                                             sort_keys=False, default_flow_style=None),
                     encoding='utf-8')
     return path
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Print the parameter file of one robot's agent: ``agent_facts SCENARIO ROBOT``."""
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog='python -m omni_mm.mission.agent_facts',
+        description="Print the ROS parameter file that tells a robot's agent its mission (its "
+                    'robot model, the goal, the search area), as the mission runner writes it.')
+    parser.add_argument('scenario', help='scenario file, or the name of one in config/scenarios/')
+    parser.add_argument('robot', help='robot id in the scenario (robot1 ...)')
+    opts = parser.parse_args(argv)
+    try:
+        data = agent_parameters(opts.scenario, opts.robot)
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    sys.stdout.write(yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
