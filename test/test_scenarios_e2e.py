@@ -25,10 +25,11 @@ SWITCH = {name: switch for name, switch, _ in SCENARIOS}
 #: wall-time bound of a run, s (default: :func:`_wall_bound`)
 WALL_BOUND_S = {name: bound for name, _, bound in SCENARIOS}
 #: scenarios whose behaviour is known to be weak: expected to fail (not strictly), with the
-#: failure seen
+#: failure seen (narrow_passage, weak as well, delivered: 98.7 s simulated, 12.2 N)
 KNOWN_WEAK = {
-    'cluttered_four_robots.yaml': 'CLUTTERED',
-    'narrow_passage.yaml': 'NARROW',
+    'cluttered_four_robots.yaml': 'time limit of 500 s simulated reached with 1/2 objects '
+                                  'delivered (2 of 2 runs; 4 and 36 role switches, no '
+                                  'collision, internal force under 11 N)',
 }
 
 
