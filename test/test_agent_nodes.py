@@ -15,6 +15,7 @@ import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Bool, Float64MultiArray, String
 
@@ -385,16 +386,16 @@ def test_joint_states_that_do_not_fit_the_model_are_named_and_held(ros_context, 
                        position=[0.0, 0.0, 0.0, 0.0, 1.5, -1.5], velocity=[0.0] * 6)
     three.header.stamp = _stamp(10.0)
     perception = PerceptionNode(context=ros_context, namespace=NS)
-    perception._on_joints(three)
-    assert perception.store.latest('joint_states') is None
+    perception.raw_joints(serialize_message(three))
     perception._tick()      # the snapshot says joint_states are missing, nothing raised
+    assert perception.store.latest('joint_states') is None
     assert not perception.last.ok
     perception.destroy_node()
     node = ImpedanceControlNode(context=ros_context, namespace=NS)
     sent = []
     node.pub_joints.publish = sent.append
-    node._on_odom(_odom(10.0))
-    node._on_joints(three)
+    node._on_odom_raw(serialize_message(_odom(10.0)))
+    node._on_joints_raw(serialize_message(three))
     assert len(sent) == 1 and list(sent[0].name) == ['joint_1', 'joint_2', 'joint_3']
     assert list(sent[0].velocity) == [0.0, 0.0, 0.0] and node.answered == 1
     node.destroy_node()

@@ -5,8 +5,9 @@ import math
 import random
 
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from omni_mm.nodes import conversions as cv
-from omni_mm.nodes.cdr import CdrTemplate
+from omni_mm.nodes.cdr import CdrReader, CdrTemplate
 from omni_mm.nodes.simulator_node import ODOM_FIELDS, STAMP
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -74,3 +75,44 @@ def test_bad_fields_and_values_are_named():
                      ('position',))
     with pytest.raises(ValueError, match='3 values for a field of 2'):
         js.serialize([1.0, 2.0, 3.0])
+
+
+def _odometry(rng, frame='map', child='robot1/base_link', z=0.0):
+    msg = cv.odometry_msg(cv.to_time(rng.uniform(0.0, 1e4)),
+                          [rng.uniform(-9, 9) for _ in range(3)],
+                          [rng.uniform(-2, 2) for _ in range(3)], frame, child)
+    msg.pose.pose.position.z = z
+    return msg
+
+
+def test_reader_reads_what_rclpy_reads_and_relearns_a_new_layout():
+    rng = random.Random(7)
+    fields = STAMP + ODOM_FIELDS
+    reader = CdrReader(Odometry, fields)
+    for frame, child, z in [('map', 'robot1/base_link', 0.0)] * 30 + \
+            [('odom', 'r2/base_link', 0.0)] * 5 + [('map', 'robot1/base_link', 1.5)] * 5:
+        msg = _odometry(rng, frame, child, z)
+        data = serialize_message(msg)
+        got = reader.read(data)
+        back = deserialize_message(data, Odometry)
+        p, t = back.pose.pose, back.twist.twist
+        assert got == (back.header.stamp.sec, back.header.stamp.nanosec, p.position.x,
+                       p.position.y, p.orientation.z, p.orientation.w, t.linear.x, t.linear.y,
+                       t.angular.z)
+    assert reader.slow == 3     # one per layout: the first, another frame, another constant
+
+
+def test_reader_joint_states_and_bad_bytes():
+    rng = random.Random(11)
+    reader = CdrReader(JointState, STAMP + ('position', 'velocity', 'effort'))
+    for names in [cv.joint_names(2)] * 10 + [cv.joint_names(3)] * 3 + [['b', 'a']] * 2:
+        n = len(names)
+        values = [[rng.gauss(0, 2) for _ in range(n)] for _ in range(3)]
+        stamp = cv.to_time(rng.uniform(0, 100))
+        data = serialize_message(cv.joint_state_msg(stamp, names, *values))
+        got = reader.read(data)
+        assert got == (stamp.sec, stamp.nanosec, *(tuple(v) for v in values))
+    empty = serialize_message(cv.joint_state_msg(cv.to_time(1.0), ['a'], [0.5]))
+    assert reader.read(empty)[2:] == ((0.5,), (), ())
+    with pytest.raises(ValueError, match='cannot deserialise'):
+        reader.read(b'\x00\x01\x00\x00\xff')

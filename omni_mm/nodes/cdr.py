@@ -81,8 +81,14 @@ class CdrTemplate:
         self._formats: List[struct.Struct] = []
         self._offsets: List[int] = []
         self._counts: List[int] = []
+        self._sequence = [slot[4] for slot in slots]
         for path, (_, _, code, count, _), values in zip(self.fields, slots, sentinels):
             packer = struct.Struct('<' + code)
+            if count == 0:          # an empty sequence: nothing to fill or read
+                self._formats.append(packer)
+                self._offsets.append(0)
+                self._counts.append(0)
+                continue
             pattern = packer.pack(*values)
             offset = probe.find(pattern)
             if offset < 0 or probe.find(pattern, offset + 1) >= 0:
@@ -98,6 +104,28 @@ class CdrTemplate:
             return 100.0 + serial * 0.0078125 + 0.00048828125   # exact in float32 and float64
         return 0x5A3C0000 + serial
 
+    def constant_spans(self) -> List[Tuple[int, int]]:
+        """Return the ``(start, end)`` byte ranges that no listed field covers."""
+        spans, start = [], 0
+        slots = sorted((o, p.size) for o, p, c in zip(self._offsets, self._formats, self._counts)
+                       if c)
+        for offset, size in slots:
+            if offset > start:
+                spans.append((start, offset))
+            start = offset + size
+        if start < len(self._base):
+            spans.append((start, len(self._base)))
+        return spans
+
+    def unpack(self, data: bytes) -> Tuple[Any, ...]:
+        """Return the listed fields of ``data`` (bytes of this template's layout), in order."""
+        out = []
+        for packer, offset, count, sequence in zip(self._formats, self._offsets, self._counts,
+                                                   self._sequence):
+            values = packer.unpack_from(data, offset) if count else ()
+            out.append(values if sequence else values[0])
+        return tuple(out)
+
     def serialize(self, *values) -> bytes:
         """
         Return the message's CDR bytes with ``values`` in the listed fields, in order.
@@ -110,7 +138,10 @@ class CdrTemplate:
         out = bytearray(self._base)
         for packer, offset, count, value in zip(self._formats, self._offsets, self._counts,
                                                 values):
-            if count == 1 and not hasattr(value, '__len__'):
+            if count == 0:
+                if len(value):
+                    raise ValueError(f'{self.type_name}: {len(value)} values for a field of 0')
+            elif count == 1 and not hasattr(value, '__len__'):
                 packer.pack_into(out, offset, value)
             else:
                 if len(value) != count:
@@ -118,3 +149,78 @@ class CdrTemplate:
                                      f'{count}')
                 packer.pack_into(out, offset, *value)
         return bytes(out)
+
+
+class CdrReader:
+    """
+    Read some numeric fields of a message straight from its CDR bytes.
+
+    rclpy builds the whole Python message of every delivery (about 40 µs for an ``Odometry``).
+    A reader deserialises the first message of a layout with rclpy, makes a
+    :class:`CdrTemplate` of it (the message as prototype: the same strings, sequence lengths and
+    constant numbers) and from then on reads the listed fields at their offsets, after checking
+    that every other byte equals the prototype's. A message that differs anywhere else (another
+    frame id, another joint order, a covariance that changed) goes the slow way again and its
+    layout is kept too (the last :data:`LAYOUTS` of them). What is read is exactly what rclpy
+    would have given; ``test/test_node_cdr.py`` checks it on random messages.
+
+    :param msg_type: the message class
+    :param fields: dotted paths of the fields to read (as for :class:`CdrTemplate`)
+    """
+
+    #: layouts kept per reader
+    LAYOUTS = 4
+
+    def __init__(self, msg_type: Any, fields: Sequence[str]) -> None:
+        """Read ``fields`` of ``msg_type`` messages."""
+        self.msg_type = msg_type
+        self.fields = tuple(fields)
+        self._layouts: List[Tuple[bytes, List[Tuple[int, int]], Any, Any]] = []
+        self.slow = 0
+
+    def read(self, data: bytes) -> Tuple[Any, ...]:
+        """
+        Return the fields' values (a sequence field as a tuple) of the serialised ``data``.
+
+        :raises ValueError: when ``data`` is not a ``msg_type`` message
+        """
+        return self.read_with_prototype(data)[0]
+
+    def read_with_prototype(self, data: bytes) -> Tuple[Tuple[Any, ...], Any]:
+        """
+        Return ``(the fields' values, a message of the same layout)``.
+
+        The message is the first one of this layout seen, as rclpy deserialised it: its other
+        fields (frame ids, joint names, ...) are those of ``data``; do not modify it.
+
+        :raises ValueError: when ``data`` is not a ``msg_type`` message
+        """
+        for base, spans, template, prototype in self._layouts:
+            if len(data) == len(base) and all(data[a:b] == base[a:b] for a, b in spans):
+                return template.unpack(data), prototype
+        return self._learn(data)
+
+    def _learn(self, data: bytes) -> Tuple[Tuple[Any, ...], Any]:
+        from rclpy.serialization import deserialize_message
+        self.slow += 1
+        try:
+            msg = deserialize_message(data, self.msg_type)
+            prototype = deserialize_message(data, self.msg_type)
+        except Exception as error:  # rclpy raises several types for bad bytes
+            raise ValueError(f'{self.msg_type.__name__}: cannot deserialise {len(data)} bytes: '
+                             f'{error}') from None
+        values = []
+        for path in self.fields:
+            parent, leaf, _ = _field_type(msg, path)
+            value = getattr(parent, leaf)
+            values.append(tuple(float(v) for v in value) if hasattr(value, '__len__')
+                          else value)
+        try:
+            template = CdrTemplate(msg, self.fields)
+        except ValueError:
+            return tuple(values), prototype     # a layout the sentinels cannot map: no fast path
+        if template.serialize(*values) == bytes(data):
+            self._layouts.insert(0, (template._base, template.constant_spans(), template,
+                                     prototype))
+            del self._layouts[self.LAYOUTS:]
+        return tuple(values), prototype

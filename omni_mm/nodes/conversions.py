@@ -10,7 +10,7 @@ in SI units and radians; frames follow REP 105.
 """
 
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion, Twist, WrenchStamped
@@ -199,3 +199,51 @@ def damping_matrix(msg: Float64MultiArray) -> np.ndarray:
     if float(np.linalg.eigvalsh(d).min()) < -1e-9 * scale:
         raise ValueError(f'obstacle_damping: not positive semi-definite, {d.tolist()}')
     return d
+
+
+# ----------------------------------------------------- per-step inputs read from CDR bytes
+class OdomIn(NamedTuple):
+    """An ``Odometry`` as the controller uses it: pose in ``map``, twist in ``base_link``."""
+
+    stamp: Time
+    stamp_s: float
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+    wz: float
+
+
+class JointsIn(NamedTuple):
+    """A ``JointState`` as the controller uses it (velocity empty when not given per name)."""
+
+    stamp: Time
+    stamp_s: float
+    name: Tuple[str, ...]
+    position: Tuple[float, ...]
+    velocity: Tuple[float, ...]
+
+
+#: the fields of the per-step messages read from their CDR bytes (omni_mm.nodes.cdr.CdrReader)
+STAMP_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec')
+ODOM_FIELDS = ('pose.pose.position.x', 'pose.pose.position.y', 'pose.pose.orientation.x',
+               'pose.pose.orientation.y', 'pose.pose.orientation.z', 'pose.pose.orientation.w',
+               'twist.twist.linear.x', 'twist.twist.linear.y', 'twist.twist.angular.z')
+JOINT_FIELDS = ('position', 'velocity')
+WRENCH_FIELDS = ('wrench.force.x', 'wrench.force.y')
+
+
+def odom_in(values: Sequence) -> OdomIn:
+    """Return the :class:`OdomIn` of the values a reader of :data:`ODOM_FIELDS` gave."""
+    sec, nanosec, x, y, qx, qy, qz, qw, vx, vy, wz = values
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return OdomIn(Time(sec=sec, nanosec=nanosec), sec + nanosec * 1e-9, x, y, yaw, vx, vy, wz)
+
+
+def joints_in(values: Sequence, prototype: JointState) -> JointsIn:
+    """Return the :class:`JointsIn` of a reader's values and the message of that layout."""
+    sec, nanosec, position, velocity = values
+    names = tuple(prototype.name)
+    return JointsIn(Time(sec=sec, nanosec=nanosec), sec + nanosec * 1e-9, names,
+                    tuple(position), tuple(velocity) if len(velocity) == len(names) else ())

@@ -30,8 +30,8 @@ from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import (
     declare_dataclass, declare_nested, declare_robot_model, joint_mismatch, on_change)
+from omni_mm.nodes.cdr import CdrReader
 from omni_mm.nodes.node_tools import AgentNodeTools
-from omni_mm.nodes.perception_node import stamp_s, yaw_of
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -61,21 +61,26 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(JointState, 'joint_states', self._on_joints, qos)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos)
+        # the per-step inputs are read from their CDR bytes (omni_mm.nodes.cdr.CdrReader)
+        self._odom_reader = CdrReader(Odometry, cv.STAMP_FIELDS + cv.ODOM_FIELDS)
+        self._joints_reader = CdrReader(JointState, cv.STAMP_FIELDS + cv.JOINT_FIELDS)
+        self._wrench_reader = CdrReader(WrenchStamped, cv.WRENCH_FIELDS)
+        self.create_subscription(JointState, 'joint_states', self._on_joints_raw, qos, raw=True)
+        self.create_subscription(Odometry, 'odom', self._on_odom_raw, qos, raw=True)
         self.create_subscription(String, 'reference', self._on_reference, qos)
         self.create_subscription(Vector3Stamped, 'obstacle_force', self._on_force, qos)
         self.create_subscription(Float64MultiArray, 'obstacle_damping', self._on_damping, qos)
-        self.create_subscription(WrenchStamped, 'wrist_wrench', self._on_wrench, qos)
+        self.create_subscription(WrenchStamped, 'wrist_wrench', self._on_wrench_raw, qos,
+                                 raw=True)
         self.create_subscription(Bool, 'e_stop', self._on_e_stop, latched)
         self.pub_cmd_vel = self.create_publisher(Twist, 'cmd_vel', qos)
         self.pub_joints = self.create_publisher(JointState, 'joint_commands', qos)
         self.pub_impedance = self.create_publisher(Float64MultiArray, 'impedance', qos)
         self.e_stop = False
         self.reference: Optional[TrackedReference] = None
-        self.odom: Optional[Odometry] = None
-        self.joints: Optional[JointState] = None
-        self.pending: Optional[JointState] = None
+        self.odom: Optional[cv.OdomIn] = None
+        self.joints: Optional[cv.JointsIn] = None
+        self.pending: Optional[cv.JointsIn] = None
         self.f_obs = (0.0, 0.0, -math.inf)
         self.echo_damping = (np.zeros((2, 2)), -math.inf)
         self.f_wrist = (0.0, 0.0, -math.inf)
@@ -126,8 +131,27 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         except ValueError as error:
             self._drop('obstacle_damping', error)
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        self.f_wrist = (msg.wrench.force.x, msg.wrench.force.y, self._now())
+    def _on_wrench_raw(self, data: bytes) -> None:
+        try:
+            fx, fy = self._wrench_reader.read(data)
+        except ValueError as error:
+            self._drop('wrist_wrench', error)
+            return
+        self.f_wrist = (fx, fy, self._now())
+
+    def _on_odom_raw(self, data: bytes) -> None:
+        try:
+            self._on_odom(cv.odom_in(self._odom_reader.read(data)))
+        except ValueError as error:
+            self._drop('odom', error)
+
+    def _on_joints_raw(self, data: bytes) -> None:
+        try:
+            values, prototype = self._joints_reader.read_with_prototype(data)
+        except ValueError as error:
+            self._drop('joint_states', error)
+            return
+        self._on_joints(cv.joints_in(values, prototype))
 
     def _on_e_stop(self, msg: Bool) -> None:
         if bool(msg.data) != self.e_stop:
@@ -136,14 +160,13 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         if self.e_stop:
             self.need_reset = True
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, msg: cv.OdomIn) -> None:
         self.odom = msg
-        if self.pending is not None and stamp_s(msg.header.stamp) >= \
-                stamp_s(self.pending.header.stamp):
+        if self.pending is not None and msg.stamp_s >= self.pending.stamp_s:
             pending, self.pending = self.pending, None
             self._answer(pending)
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, msg: cv.JointsIn) -> None:
         self.joints = msg
         if self.params.trigger != 'joint_states':
             return
@@ -151,8 +174,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
             # the matching odom never came: answer the older step with the latest odom
             pending, self.pending = self.pending, None
             self._answer(pending)
-        if self.odom is not None and stamp_s(self.odom.header.stamp) >= \
-                stamp_s(msg.header.stamp):
+        if self.odom is not None and self.odom.stamp_s >= msg.stamp_s:
             self._answer(msg)
         else:
             self.pending = msg
@@ -162,21 +184,19 @@ class ImpedanceControlNode(AgentNodeTools, Node):
             self._answer(self.joints, stamp=self.get_clock().now().to_msg())
 
     # ------------------------------------------------------------------ control
-    def _state(self, joints: JointState):
-        p, t = self.odom.pose.pose, self.odom.twist.twist
-        yaw = yaw_of(p.orientation)
+    def _state(self, joints: cv.JointsIn):
+        o = self.odom
         index = {name: i for i, name in enumerate(joints.name)}
         q_arm = [joints.position[index[n]] for n in self.joint_names]
-        qd_arm = [joints.velocity[index[n]] if len(joints.velocity) == len(joints.name)
-                  else 0.0 for n in self.joint_names]
-        c, s = math.cos(yaw), math.sin(yaw)
-        q = np.array([p.position.x, p.position.y, yaw, *q_arm])
-        qd = np.array([c * t.linear.x - s * t.linear.y, s * t.linear.x + c * t.linear.y,
-                       t.angular.z, *qd_arm])
+        qd_arm = [joints.velocity[index[n]] if joints.velocity else 0.0
+                  for n in self.joint_names]
+        c, s = math.cos(o.yaw), math.sin(o.yaw)
+        q = np.array([o.x, o.y, o.yaw, *q_arm])
+        qd = np.array([c * o.vx - s * o.vy, s * o.vx + c * o.vy, o.wz, *qd_arm])
         return q, qd
 
-    def _answer(self, joints: JointState, stamp=None) -> None:
-        stamp = joints.header.stamp if stamp is None else stamp
+    def _answer(self, joints: cv.JointsIn, stamp=None) -> None:
+        stamp = joints.stamp if stamp is None else stamp
         now = self._now()
         mismatch = joint_mismatch(self.n_arm, [n for n in joints.name if n.startswith('joint_')])
         if mismatch:
@@ -193,7 +213,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         tau = None
         if mode != 'stop' and self.odom is not None:
             try:
-                twist, joint_velocities, tau = self._control(joints, stamp_s(stamp), mode, now)
+                twist, joint_velocities, tau = self._control(joints, cv.to_seconds(stamp), mode,
+                                                             now)
             except (ValueError, KeyError, IndexError, np.linalg.LinAlgError) as error:
                 self.errors += 1
                 self.get_logger().error(f'control step failed ({self.errors}): {error}',
@@ -208,7 +229,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self._publish(stamp, twist, joint_velocities, tau)
         self.answered += 1
 
-    def _control(self, joints: JointState, t: float, mode: str, now: float):
+    def _control(self, joints: cv.JointsIn, t: float, mode: str, now: float):
         q, qd = self._state(joints)
         if self.need_reset:
             self.controller.reset(q)

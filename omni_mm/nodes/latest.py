@@ -20,12 +20,16 @@ MsgT = TypeVar('MsgT')
 class LatestRaw(Generic[MsgT]):
     """Callback of a raw subscription that keeps only the newest message, undecoded."""
 
-    def __init__(self, msg_type: Type[MsgT], on_arrival=None) -> None:
+    def __init__(self, msg_type: Type[MsgT], on_arrival=None, decode=None) -> None:
         """
         Keep messages of ``msg_type``.
 
         :param on_arrival: optional ``f()`` called on every delivery (e.g. a liveness mark)
+        :param decode: optional ``f(bytes)`` that reads the bytes instead of rclpy's
+            deserialisation (e.g. a :class:`omni_mm.nodes.cdr.CdrReader`); it raises
+            ValueError for bad bytes
         """
+        self._decode = decode
         self.msg_type = msg_type
         self.count = 0
         self._data: Optional[bytes] = None
@@ -58,17 +62,18 @@ class LatestRaw(Generic[MsgT]):
         """Return the newest message (deserialised once), or None before the first."""
         if self._msg is None and self._data is not None:
             try:
-                self._msg = deserialize_message(self._data, self.msg_type)
+                self._msg = self._decode(self._data) if self._decode is not None else \
+                    deserialize_message(self._data, self.msg_type)
             except Exception as error:  # rclpy raises several types for bad bytes
                 size, self._data = len(self._data), None
-                raise ValueError(f'{self.msg_type.__name__}: cannot deserialise {size} '
-                                 f'bytes: {error}') from None
+                raise ValueError(f'{self.msg_type.__name__}: cannot read {size} bytes: '
+                                 f'{error}') from None
         return self._msg
 
 
 def attach(node: Any, msg_type: Type[MsgT], topic: str, qos: Any,
-           on_arrival=None) -> LatestRaw[MsgT]:
+           on_arrival=None, decode=None) -> LatestRaw[MsgT]:
     """Subscribe ``node`` to ``topic`` raw and return the :class:`LatestRaw` it fills."""
-    latest = LatestRaw(msg_type, on_arrival)
+    latest = LatestRaw(msg_type, on_arrival, decode)
     node.create_subscription(msg_type, topic, latest, qos, raw=True)
     return latest

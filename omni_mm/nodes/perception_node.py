@@ -30,6 +30,7 @@ from omni_mm.nodes import conversions as cv
 from omni_mm.nodes import latest
 from omni_mm.nodes.agent_params import (
     declare_dataclass, declare_nested, declare_robot_model, joint_mismatch)
+from omni_mm.nodes.cdr import CdrReader
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
@@ -72,8 +73,13 @@ class PerceptionNode(AgentNodeTools, Node):
         qos10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         qos5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
         # odom and joint_states come every simulator step: kept raw, decoded once per tick
-        self.raw_odom = latest.attach(self, Odometry, 'odom', qos10)
-        self.raw_joints = latest.attach(self, JointState, 'joint_states', qos10)
+        odom = CdrReader(Odometry, cv.STAMP_FIELDS + cv.ODOM_FIELDS)
+        joints = CdrReader(JointState, cv.STAMP_FIELDS + cv.JOINT_FIELDS)
+        self.raw_odom = latest.attach(self, Odometry, 'odom', qos10,
+                                      decode=lambda data: cv.odom_in(odom.read(data)))
+        self.raw_joints = latest.attach(
+            self, JointState, 'joint_states', qos10,
+            decode=lambda data: cv.joints_in(*joints.read_with_prototype(data)))
         self.create_subscription(LaserScan, 'sonar', self._on_sonar, qos5)
         self.create_subscription(String, 'detections', self._on_detections, qos5)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos5)
@@ -84,23 +90,21 @@ class PerceptionNode(AgentNodeTools, Node):
         self.last: Optional[object] = None
 
     # ------------------------------------------------------------------ inputs
-    def _on_odom(self, msg: Odometry) -> None:
-        p, t = msg.pose.pose, msg.twist.twist
-        self.store.update('odom', stamp_s(msg.header.stamp), Odom(
-            stamp_s=stamp_s(msg.header.stamp), x=p.position.x, y=p.position.y,
-            yaw=yaw_of(p.orientation), vx=t.linear.x, vy=t.linear.y, wz=t.angular.z))
+    def _on_odom(self, msg: cv.OdomIn) -> None:
+        self.store.update('odom', msg.stamp_s, Odom(
+            stamp_s=msg.stamp_s, x=msg.x, y=msg.y, yaw=msg.yaw, vx=msg.vx, vy=msg.vy,
+            wz=msg.wz))
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, msg: cv.JointsIn) -> None:
         idx = [i for i, name in enumerate(msg.name) if name.startswith('joint_')]
         mismatch = joint_mismatch(self.model.n_dof - 3, [msg.name[i] for i in idx])
         if mismatch:   # held: the joints stay stale, the snapshot says so
             self.get_logger().error(mismatch, throttle_duration_sec=5.0)
             return
         pos = tuple(float(msg.position[i]) for i in idx) if msg.position else ()
-        vel = tuple(float(msg.velocity[i]) for i in idx) if len(msg.velocity) == len(msg.name) \
-            else (0.0,) * len(idx)
-        self.store.update('joint_states', stamp_s(msg.header.stamp),
-                          Joints(stamp_s=stamp_s(msg.header.stamp), position=pos, velocity=vel))
+        vel = tuple(float(msg.velocity[i]) for i in idx) if msg.velocity else (0.0,) * len(idx)
+        self.store.update('joint_states', msg.stamp_s,
+                          Joints(stamp_s=msg.stamp_s, position=pos, velocity=vel))
 
     def _on_sonar(self, msg: LaserScan) -> None:
         self.store.update('sonar', stamp_s(msg.header.stamp), Scan(

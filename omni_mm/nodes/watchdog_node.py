@@ -29,7 +29,9 @@ from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.msgs import PayloadError
+from omni_mm.nodes import conversions as cv
 from omni_mm.nodes import latest
+from omni_mm.nodes.cdr import CdrReader
 from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
@@ -80,7 +82,9 @@ class WatchdogNode(AgentNodeTools, Node):
             self.create_subscription(STREAM_TYPES[stream], stream, self._heard_cb(stream),
                                      watch, raw=True)
         # odom comes every simulator step: heard on arrival, its position decoded per check
-        self.raw_odom = latest.attach(self, Odometry, 'odom', watch, self._heard_odom)
+        reader = CdrReader(Odometry, cv.STAMP_FIELDS + cv.ODOM_FIELDS)
+        self.raw_odom = latest.attach(self, Odometry, 'odom', watch, self._heard_odom,
+                                      decode=lambda data: cv.odom_in(reader.read(data)))
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, watch)
         self.create_subscription(String, 'assignment', self._on_assignment, latched_qos())
         self.create_subscription(String, TEAM_TOPIC, self._on_team, team_qos())
@@ -111,9 +115,8 @@ class WatchdogNode(AgentNodeTools, Node):
             return
         if msg is None:
             return
-        p = msg.pose.pose.position
-        if math.isfinite(p.x) and math.isfinite(p.y):
-            self.core.odom(p.x, p.y, self._odom_heard_s)
+        if math.isfinite(msg.x) and math.isfinite(msg.y):
+            self.core.odom(msg.x, msg.y, self._odom_heard_s)
 
     def _on_behaviour(self, msg: String) -> None:
         now = self._now()
