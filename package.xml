@@ -30,10 +30,14 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 
-  <test_depend>ament_copyright</test_depend>
+  <!-- what test/ imports or runs; the pinned versions, and what rosdep does not know
+       (simpful, mcap, mcap-ros2-support), are in requirements/test.txt and runtime.txt -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-colcon-common-extensions</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -13,7 +13,7 @@ import timeit
 
 import numpy as np
 
-from omni_mm.control import scenarios as sc
+from omni_mm.control import experiments as sc
 from omni_mm.control.params import ControlParams
 from omni_mm.control.pipeline import WholeBodyController
 

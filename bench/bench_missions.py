@@ -68,7 +68,7 @@ GOAL_JITTER_M = 0.5
 #: families whose scenario forces a role switch: a clean run without one is listed apart
 #: (``no_switch``), since it did not measure what the family is for. In leader_blocked a
 #: pen wall waits while a robot or the bar stands where it goes (docs/simulator.md); placed
-#: late, it may not close the leader in (session 20: 2 layouts of 20)
+#: late, it may not close the leader in (about 1 layout in 10)
 SWITCH_FORCED = ('leader_blocked',)
 MAX_DRAWS = 50
 #: the end-to-end tests' simulator settings (coarser control step, as fast as possible)

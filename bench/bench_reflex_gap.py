@@ -27,7 +27,7 @@ import numpy as np
 
 from omni_mm.agent.perception import (echo_damping_force, echo_damping_matrix,
                                       obstacle_force_world, Odom, PerceptionParams, Scan)
-from omni_mm.control import scenarios as sc
+from omni_mm.control import experiments as sc
 from omni_mm.control.closed_loop import Circle, Ring, ring_ranges
 from omni_mm.control.fuzzy import FuzzyParams
 from omni_mm.control.obstacle_force import obstacle_force

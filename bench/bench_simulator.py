@@ -29,7 +29,7 @@ import tempfile
 import time
 
 import numpy as np
-from omni_mm.control import scenarios as control_scenarios
+from omni_mm.control import experiments
 from omni_mm.models import integrator
 from omni_mm.world import contacts, geometry, sensors
 from omni_mm.world import world as world_module
@@ -139,7 +139,7 @@ def dynamics_us(n_links: int, rounds: int, number: int = 200):
     The scalar code and the matrix form alternate in short batches over random states, so a
     burst of load on the machine hits both; the best batch of each is kept.
     """
-    mm, _ = control_scenarios.robot(n_links)
+    mm, _ = experiments.robot(n_links)
     rng = np.random.default_rng(0)
     q, qd, tau = (rng.uniform(-2.0, 2.0, mm.n_dof) for _ in range(3))
 
@@ -204,7 +204,7 @@ def trajectories_agree(n: int, steps: int) -> float:
 
 def batched_dynamics_us(n_links: int, n: int, rounds: int, number: int = 100):
     """Return best us per robot: (forward_dynamics_batch on n robots, scalar per robot)."""
-    mm, _ = control_scenarios.robot(n_links)
+    mm, _ = experiments.robot(n_links)
     rng = np.random.default_rng(0)
     q, qd, tau = (rng.uniform(-2.0, 2.0, (n, mm.n_dof)) for _ in range(3))
 

@@ -3,7 +3,7 @@
 Generate the figures of docs/control.md (docs/figures/control_*.png) from the scenarios.
 
 Run: ``.venv/bin/python scripts/make_control_figures.py [--out docs/figures]``. Every figure is
-a closed-loop run of :mod:`omni_mm.control.scenarios` (the same runs the tests assert on, with
+a closed-loop run of :mod:`omni_mm.control.experiments` (the same runs the tests assert on, with
 a finer step where it shows).
 """
 
@@ -17,7 +17,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from omni_mm.control import scenarios as sc  # noqa: E402
+from omni_mm.control import experiments as sc  # noqa: E402
 from omni_mm.control.closed_loop import tracking_error  # noqa: E402
 from omni_mm.control.feedback_linearization import RegressorDynamics  # noqa: E402
 

@@ -628,9 +628,9 @@ def test_the_echo_damper_in_the_filter_holds_still_between_two_obstacles(dt, gap
     # echo damper integrated by the impedance filter (echo_damping_mode: filter, the default)
     # holds the robot still at the product's step (0.02 s) and the missions' (0.05 s), in even
     # and uneven gaps. Added to F_obs as a force on the measured velocity
-    # (echo_damping_mode: force, the default before session 12) it swings across the gap at
-    # the 1 m/s limit in each of these (three_carrier_object seed 9: a carrier waiting at its
-    # standoff between a pillar and its partner swung for 60 s and touched the bar)
+    # (echo_damping_mode: force) it swings across the gap at the 1 m/s limit in each of
+    # these (a carrier waiting at its standoff between a pillar and its partner swings until
+    # it touches the bar)
     bench = _gap_bench()
     c = load_node_params(PerceptionParams, config_path('perception.yaml'),
                          'perception').echo_damping_ns_per_m
@@ -766,9 +766,8 @@ def _below(**params):
 def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
     # the goal straight behind the partner (the way through it, cosine 1): once the lead has
     # changed hands and the echoes are shared, the leader swings the team about the far end
-    # (across the axis: nobody pushed) to a side whose arc is free, where it used to
-    # hold (both carriers did so in turn after the lead-out: leader_blocked seeds 10 and 11,
-    # session 13)
+    # (across the axis: nobody pushed) to a side whose arc is free, rather than hold
+    # (both carriers would hold in turn after the lead-out)
     m = _below(carry_plan=False)
     out = _leading(m, goal=(9.0, 1.0), took_over=True)[-1]
     assert m.state == 'carry' and out.state['progress_ok'] is True and m.m.swinging
@@ -816,8 +815,8 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     assert out.reference.xd_d[0] < -0.05                 # away from the partner, not into it
     assert all(abs(y - 1.0) > 0.6 or x < 3.0 for x, y in m.m.keeper.path[1:])   # off the team
     # nor in the lead that began with its lead-out: the old leader, still at the pen's
-    # mouth, was pushed back into the pen as the new leader went round it (leader_blocked
-    # seeds 2 and 4, session 19); it holds and the lead goes back to the old leader
+    # mouth, would be pushed back into the pen as the new leader went round it (a stalled
+    # lead-out); it holds and the lead goes back to the old leader
     for m, out in (lead(False), lead(True, team_keep_off_m=0.0),
                    lead(True, partners=('robot2', 'robot3')),    # (a pair only)
                    lead(True, led_out=True)):
@@ -981,9 +980,8 @@ def test_a_new_leader_may_hand_the_lead_back_once_it_has_led_the_team_out(hand_b
     (0.0, (0.6, 1.0))])
 def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expected):
     # the new leader 3 m from the area's left edge, its partner to the east: 3 m straight out
-    # is x = 0, outside the area margin (map_inflate_m 0.55), where the team used to stall
-    # against the wall with the old leader still in what blocked it (leader_blocked seeds 10,
-    # 14, 23). The smallest turn whose way stays free for 3 m: 45 degrees, away from the
+    # is x = 0, outside the area margin (map_inflate_m 0.55): a lead-out straight out would
+    # stall against the wall with the old leader still in what blocked it. The smallest turn whose way stays free for 3 m: 45 degrees, away from the
     # bottom edge (y = 1 is 0.45 m inside the margin: turned toward it the way leaves the
     # area at once); not turned, the way as far as it is free (0.2 m samples: x = 0.6)
     m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
@@ -1210,9 +1208,9 @@ def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_be
         goal, shift_m):
     # the leader 1.4 m from the object centre, its partner as far on the other side. With the
     # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map_inflate_m 0.55) no heading fits
-    # (the corner three_carrier_object seed 3 pressed into, session 12); at (1.6, 1.7) only a
-    # band 14 degrees wide does, which 15-degree turns hit or miss as the reach wanders (seed
-    # 11, session 13: the target jumped 2.3 m by turns). The object centre docks at the
+    # (a corner a three-carrier team presses into); at (1.6, 1.7) only a band 14 degrees
+    # wide does, which 15-degree turns hit or miss as the reach wanders (the target jumps
+    # 2.3 m by turns). The object centre docks at the
     # nearest place within dock_shift_max_m where a DOCK_BAND_DEG band fits, and the leader's
     # place turns to fit there; with no shift allowed the place is the old one, outside
     from omni_mm.agent.behaviours import DOCK_BAND_DEG
@@ -1273,11 +1271,10 @@ def test_close_to_the_goal_the_leader_steers_the_object_like_a_trailer():
 @pytest.mark.parametrize('guard', [True, False])
 def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier_has_room(
         guard):
-    # three_carrier_object seed 17 (session 16, recorded) at the role switch: the new leader
-    # is the back end, the goal 1.6 m from two walls beyond the far end. Its fitted place at
-    # the goal is turned 30 degrees, and the way there pushes the bar back along its axis:
-    # the far carrier was pushed out along the bar to 0.2 m from the wall (in session 14 it
-    # touched). With the guard the push stops where that carrier reaches the area's margin
+    # a three-carrier team at the role switch: the new leader is the back end, the goal
+    # 1.6 m from two walls beyond the far end. Its fitted place at the goal is turned 30
+    # degrees, and the way there pushes the bar back along its axis: without the guard the
+    # far carrier is pushed out along the bar to 0.2 m from the wall. With the guard the push stops where that carrier reaches the area's margin
     # (map_inflate_m), the leader turns the bar about the far end and still delivers
     # (the closed loop is bench/bench_docking.py's: the leader's platform moves toward its
     # target at the carry speed, the far end slides along the bar)
@@ -1358,7 +1355,7 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     # far beyond the end as the standoff. (5.68, 2.87) and (5.75, -0.85): the straight way
     # passes the end 0.56 and 0.57 m off, closer than the standoff (0.6 m): it went straight
     # when it passed 0.9 standoff off, 0.19 m between the platform's edge and the bar's
-    # (two_objects seed 6 touched a bar on the floor approaching its end, session 11)
+    # (close enough to touch a bar on the floor approaching its end)
     from omni_mm.agent.behaviours import _segment_gap
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
@@ -1379,8 +1376,8 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
 def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(offset,
                                                                                 passed):
     # going round the bar on the floor, an obstacle's repulsion holds the platform 0.25 m off
-    # the way point (carry_bar_2robots seed 12: a crate beside the point beside the
-    # standoff; the robot stood there for 270 s): within standoff_reached_m and no nearer
+    # the way point (a crate beside the point beside the standoff; without this rule the
+    # robot stands there to the time limit): within standoff_reached_m and no nearer
     # for half progress_window_s, the next point is taken. Farther off, it keeps heading there
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
@@ -1557,10 +1554,10 @@ def test_turning_to_the_grasp_heading_beside_a_bar_the_platform_keeps_off_it(hea
     # the end and turns about 1.5 rad to its grasp heading on the way. Its reference is the
     # platform's: the platform turns about its centre, the arm swings around it. Tracking the
     # end effector instead, the platform swung around the end effector over the bar, to 0.36 m
-    # from its axis (carry_through_obstacles seed 4 grazed the bar 2 s after the start)
+    # from its axis (close enough to graze the bar 2 s after the start)
     from omni_mm.agent.behaviours import _segment_gap
     from omni_mm.agent.reference import reference_from_payload
-    from omni_mm.control import scenarios as sc
+    from omni_mm.control import experiments as sc
     from omni_mm.control.params import ControlParams
     from omni_mm.control.pipeline import Reference, WholeBodyController
     model, rp = sc.robot(2)

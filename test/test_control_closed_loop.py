@@ -2,7 +2,7 @@
 """Closed-loop reproductions of the thesis' chapters III–V with the robot models (no ROS)."""
 
 import numpy as np
-from omni_mm.control import scenarios as sc
+from omni_mm.control import experiments as sc
 from omni_mm.control.closed_loop import tracking_error
 from omni_mm.control.feedback_linearization import RegressorDynamics
 import pytest

@@ -648,8 +648,8 @@ def test_the_echo_damper_does_not_feed_back_a_velocity_measured_late(model, para
     # a follower pulled along an echo by its partner (the object a stiff spring to a grasp
     # point moving at 0.2 m/s), its velocity measured two ticks late as odometry is: the
     # damper brakes the motion the controller commands, so the follower moves smoothly.
-    # Braking the measured velocity swung it at up to the speed limit (session 11's pipeline:
-    # RMS acceleration 13-27 m/s2, speed 0.7-0.8 m/s)
+    # Braking the measured velocity instead swings it at up to the speed limit (RMS
+    # acceleration 13-27 m/s2, speed 0.7-0.8 m/s)
     ctl = WholeBodyController(model, params)
     q = np.array([0.0, 0.0, 0.0, -0.6, 1.2])
     ctl.reset(q)

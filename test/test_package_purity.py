@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / 'omni_mm'
-CORE = ['models', 'control', 'world', 'agent', 'mission', 'io', 'params.py']
+CORE = ['models', 'control', 'world', 'agent', 'mission', 'msgs', 'params.py']
 ROS_MODULES = ('rclpy', 'rosidl_runtime_py', 'rosgraph_msgs', 'builtin_interfaces', 'std_srvs',
                'rcl_interfaces', 'launch', 'launch_ros')
 
@@ -48,3 +48,73 @@ def test_the_guard_catches_a_ros_import(tmp_path):
     probe.write_text('import numpy\nfrom geometry_msgs.msg import Twist\nimport rclpy.node\n')
     found = [mod for _, mod in _imports(probe) if _is_ros(mod)]
     assert found == ['geometry_msgs.msg', 'rclpy.node']
+
+
+#: the core's packages, imported one by one in a process where ROS cannot be imported
+TRANSITIVE_CORE = ['models', 'control', 'world', 'agent', 'mission', 'msgs']
+
+_BLOCKED_IMPORT = """
+import importlib, importlib.abc, sys
+ROS = {ros!r}
+
+
+class BlockRos(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        top = name.split('.')[0]
+        if top in ROS or top.endswith('_msgs') or top.endswith('_srvs') or \\
+                name.startswith('omni_mm.nodes'):
+            raise ImportError(f'blocked: {{name}}')
+        return None
+
+
+sys.meta_path.insert(0, BlockRos())
+failed = []
+for module in sys.argv[1:]:
+    try:
+        importlib.import_module(module)
+    except ImportError as error:
+        failed.append(f'{{module}}: {{error}}')
+print('\\n'.join(failed))
+sys.exit(1 if failed else 0)
+"""
+
+
+def _core_modules():
+    for entry in TRANSITIVE_CORE + ['params.py']:
+        path = PACKAGE / entry
+        files = [path] if path.is_file() else sorted(path.rglob('*.py'))
+        for file in files:
+            parts = file.relative_to(PACKAGE.parent).with_suffix('').parts
+            yield '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+def _import_blocked(modules, path=None):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ)
+    if path is not None:
+        env['PYTHONPATH'] = os.pathsep.join([str(path), env.get('PYTHONPATH', '')])
+    script = _BLOCKED_IMPORT.format(ros=ROS_MODULES)
+    return subprocess.run([sys.executable, '-c', script, *modules], capture_output=True,
+                          text=True, timeout=120, cwd=PACKAGE.parent, env=env)
+
+
+def test_core_modules_import_with_ros_blocked():
+    """Every core module imports where rclpy and the nodes cannot: it is pure transitively."""
+    modules = list(_core_modules())
+    assert len(modules) > 40 and 'omni_mm.agent.behaviours' in modules
+    result = _import_blocked(modules)
+    assert result.returncode == 0, ('core modules that pull in ROS or omni_mm.nodes:\n'
+                                    + result.stdout + result.stderr[-2000:])
+
+
+def test_the_transitive_guard_catches_an_indirect_ros_import(tmp_path):
+    """A module that reaches rclpy or the nodes only through another module is caught."""
+    (tmp_path / 'probe_outer.py').write_text('import numpy\nimport probe_inner\n')
+    (tmp_path / 'probe_inner.py').write_text('import rclpy.node\n')
+    result = _import_blocked(['probe_outer', 'omni_mm.nodes.conversions', 'omni_mm.models.arm'],
+                             path=tmp_path)
+    assert result.returncode == 1
+    assert result.stdout.splitlines() == ['probe_outer: blocked: rclpy',
+                                          'omni_mm.nodes.conversions: blocked: omni_mm.nodes']

@@ -570,8 +570,8 @@ def test_a_lifted_bar_resolved_against_random_contacts_never_gains_energy_and_en
 def test_a_team_driving_its_bar_into_a_pillar_is_stopped_by_it_and_feels_it():
     # the pair carries its bar (y = 5) up into a pillar centred on it (robots 1.15 m to its
     # sides pass by): the bar stops at the pillar (turning on it, frictionless) and the
-    # holders' grasp springs take the push; with carried_contacts: pass (before session 15)
-    # it went through. Counted either way
+    # holders' grasp springs take the push; with carried_contacts: pass it goes through.
+    # Counted either way
     pillar = {'id': 'pillar', 'circle': {'center': [4.15, 6.0], 'radius': 0.2}}
     up = {'robot1': (0.0, 0.3, 0.0), 'robot2': (0.0, -0.3, 0.0)}    # robot2 faces -x
     bars = []

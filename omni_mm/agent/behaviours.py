@@ -1014,7 +1014,7 @@ class BehaviourMachine:
         elif self._waypoint_taken(w, percept):
             # something stands on the waypoint: most often another robot heading there too.
             # Two robots going for one point swerve across each other's way until they touch
-            # (three_robots_one_object, seed 10: 17 s of it); the robot that sees the other
+            # (for many seconds); the robot that sees the other
             # there gives the point up (both may: each then goes on with its own pattern)
             self._next_waypoint(t, 'taken')
 
@@ -1128,9 +1128,8 @@ class BehaviourMachine:
             # where the team does not fit around the goal, the object docks beside it. An end
             # carrier uses the formation's nominal reach (half the object and the standoff),
             # not the live distance: that wanders by a tenth of a metre, and a fit found for
-            # one reach and not the next made the target jump by turns (three_carrier_object
-            # seed 11, session 13, recorded; a run of the same layout peaked at 110 N at the
-            # goal, not recorded)
+            # one reach and not the next made the target jump by turns (a three-carrier
+            # team docking in a corner, its internal force peaking at the goal)
             reach = float(np.linalg.norm(offset))
             if m.object_length_m > 0.0 and m.ee_offset_base is not None and \
                     not m.grasp_interior:
@@ -1168,8 +1167,8 @@ class BehaviourMachine:
         object about the far end instead. The fitted place at the goal is checked for both
         ends, not the way there: steering onto a goal 1.6 m from a wall, the leader at the
         back after a role switch headed for a place turned 30 degrees, and pushed the far
-        carrier out along the bar to 0.2 m from the wall (three_carrier_object seed 17,
-        session 16, recorded; it touched in session 14).
+        carrier out along the bar to 0.2 m from the wall (a three-carrier team whose goal
+        lies 1.6 m from two walls; without the guard the far carrier touches the wall).
         """
         axis = _unit(centre - far_end)          # from the far end toward this end
         push = -float((target - pos) @ axis)    # how far the way goes toward the far end
@@ -1237,9 +1236,9 @@ class BehaviourMachine:
         land in it, with room to spare), the nearest centre at most ``dock_shift_max_m`` off
         the goal where it does (rings 0.1 m apart, 16 directions) is the rest instead, within
         the goal's tolerance. A goal 1.5 m from two walls and a 3.6 m long team
-        (three_carrier_object seed 3, session 12): no heading fits, the leader pressed toward
+        (a three-carrier team): no heading fits, the leader pressed toward
         a place in the corner until it reported blocked, the object 1 m off the goal. A band
-        only 5 degrees wide (seed 11, session 13, recorded) is missed by the turns as often as
+        only 5 degrees wide is missed by the turns as often as
         hit: the leader's target jumped 2.3 m between a place in it and one outside the area,
         a dozen times in 12 s. Worked out once a second (the echo memory changes slowly).
         """
@@ -1325,10 +1324,9 @@ class BehaviourMachine:
             # metre (the platform 0.3 m off the point beside the end touched the bar). Or
             # within the tolerance and no nearer for half progress_window_s (before the
             # avoidance gives up on the approach): an obstacle's repulsion holds the
-            # platform there (carry_bar_2robots seed 12, session 12: 0.26 m off the point
-            # beside its standoff, a crate's echoes 0.9 m away bending the soft reference
-            # 0.4 m, it stood there for 270 s; it delivered with the force damper, which
-            # let a robot swing, probably onto the point now and then: not recorded)
+            # platform there (0.26 m off the point beside its standoff, a crate's echoes
+            # 0.9 m away bending the soft reference 0.4 m: without this test it stands there
+            # until the time limit)
             held_off = left <= p.standoff_reached_m and \
                 m.via_progress.stalled(t, 0.5 * p.progress_window_s)
             if left > 0.5 * p.standoff_reached_m and not held_off:
@@ -1347,8 +1345,8 @@ class BehaviourMachine:
         # a way ending at the standoff comes as close as the standoff is: only a way passing
         # closer than that (or than the clearance) goes round. 2 % of slack for the estimate
         # of the object's pose moving between ticks; with 10 % a way passed the end 0.54 m
-        # off, 0.19 m between the platform's edge and the bar's (two_objects seed 6 touched
-        # a bar on the floor approaching its end, session 11)
+        # off, 0.19 m between the platform's edge and the bar's: close enough to touch a
+        # bar on the floor while approaching its end
         if _segment_gap(pos, standoff, gp, far) >= min(p.approach_clearance_m, 0.98 * gap):
             return standoff
         out = _unit(gp - centre)
@@ -1636,7 +1634,7 @@ class BehaviourMachine:
                 # to the grasp heading on the way, the platform turns about its centre and the
                 # arm swings around it (tracking the end effector, the platform swung around
                 # it: a robot starting 0.6 m from a bar, its arm over it, grazed the bar
-                # turning 1.5 rad to its heading, carry_through_obstacles seed 4, session 15)
+                # turning 1.5 rad to its heading)
                 goal = self._approach_via(t, pos, standoff)
                 if m.approach_via is not None or not m.approach_final:
                     return self._track_base(t, percept, goal, speed, mode, standoff)
@@ -1808,11 +1806,10 @@ class BehaviourMachine:
         turn (15 degree steps, up to ``lead_out_turn_deg`` either side) whose way stays free
         for ``lead_out_m``; else the longest free way of those, to where it stops being free
         (ties to the smaller turn). The old leader comes out of what blocked it only as far
-        as the team is led: the point straight out lay outside the area margin (in two
-        beyond the world's edge) in the three leader_blocked failures of sessions 18-19
-        (seeds 10, 14, 23), the lead-out stalled against the wall after 1.9-2.5 m, and the old
-        leader, still in the pen's mouth, was swung into the pen's wall as the new one led
-        round it (or, in a corner, pushed into the walls). Falls back to the point straight
+        as the team is led: when the point straight out lies outside the area margin (or
+        beyond the world's edge), a lead-out that goes straight stalls against the wall after
+        about 2 m, and the old leader, still in the pen's mouth, is swung into the pen's wall
+        as the new one leads round it (or, in a corner, pushed into the walls). Falls back to the point straight
         out when no way is free at all.
         """
         p = self.params
@@ -1858,8 +1855,8 @@ class BehaviourMachine:
         mouth plans round the pen 39 degrees back along the object, the other straight
         through the pen; each held in turn). Except with ``swing_straight``, once the lead
         has changed hands and the carriers share their echoes: then both see the pen, and
-        both ways went back through the partner after the lead-out (each held in turn to the
-        time limit, leader_blocked seeds 10 and 11, session 13); the team must turn, and the
+        both ways go back through the partner after the lead-out (each would hold in turn
+        to the time limit); the team must turn, and the
         leader swings to its way's side, or (its way straight back) to the side whose arc is
         free.
         """
@@ -1914,11 +1911,11 @@ class BehaviourMachine:
 
         The echo memory has no cells for the team itself (its partners' echoes are masked),
         so a planned way may run back along the object, beside it, through where the partner
-        stands (leader_blocked, recorded: after the lead-out the carrier at the pen's mouth
-        planned straight back along the object, 0.3 m off it, round the pen's nearer wall
-        end; its swing toward that side found the wall end on its arc, so it held, the
-        other carrier's way went straight back through it, and the two held in turn to the
-        time limit, seeds 11 and 12 of session 15). Once the lead has changed hands in the
+        stands (in leader_blocked, after the lead-out the carrier at the pen's mouth plans
+        straight back along the object, 0.3 m off it, round the pen's nearer wall end; its
+        swing toward that side finds the wall end on its arc, so it holds, the other
+        carrier's way goes straight back through it, and the two hold in turn to the time
+        limit). Once the lead has changed hands in the
         transport, a leader whose way goes back at an angle (cosine below ``swing_cos``) and
         that did not swing plans again with the cells within ``team_keep_off_m`` of the
         object (its end effector to the far carrier) taken as echo cells (inflated by
@@ -1930,7 +1927,7 @@ class BehaviourMachine:
         that began with this robot's lead-out (unless ``around_team_after_lead_out``): out
         of the corner the lead-out ended in, the new leader went round the team and pushed
         the old leader, still at the pen's mouth, back into the pen's side wall
-        (leader_blocked seeds 2 and 4, session 19); holding, it hands the lead back. For a
+        (a stalled lead-out in leader_blocked); holding, it hands the lead back. For a
         pair of carriers only (the caller). True when it starts.
         """
         m, p = self.m, self.params
@@ -1966,8 +1963,8 @@ class BehaviourMachine:
         from where it stands does not, the leader first pulls the team straight away from its
         partners, along the object, where that place is free and the object stays clear; with
         no room for that it leads along its way as before. (Holding there instead, the
-        carriers held in turn: leader_blocked seeds 9 and 10 deadlocked, the robot inside the
-        pen finding no room to pull, the other its way back through it.) Once it has pulled,
+        carriers would hold in turn and deadlock in leader_blocked, the robot inside the pen
+        finding no room to pull, the other its way back through it.) Once it has pulled,
         it leads along its way only when the band is clear ``STRADDLE_HYSTERESIS`` times as
         far ahead.
         The band is checked against this robot's echo memory and, with shared echoes kept
@@ -1979,7 +1976,7 @@ class BehaviourMachine:
         None: the way keeps the object clear, the check is off, or the object already
         straddles an echo (then nothing here mends it). For a pair of carriers only (the
         caller): a middle carrier stands beside the object, outside the band, and a team of
-        three pulled back put it against a pillar (three_carrier_object seed 12).
+        three pulled back could put it against a pillar.
         """
         m, p = self.m, self.params
         was, m.straddling = m.straddling, False

@@ -71,7 +71,7 @@ class PerceptionParams:
     echo_damping_mode: str = param('filter', "filter: the damper's matrix is published on "
                                    'obstacle_damping for the impedance filter to integrate; '
                                    'force: a force on the measured velocity added to F_obs '
-                                   '(the damper before session 12: it swings a robot held '
+                                   '(it swings a robot held '
                                    'between two obstacles, bench/bench_reflex_gap.py)',
                                    choices=('force', 'filter'))
     echo_damping_range_m: float = param(0.8, 'echoes closer than this are damped (the F_obs '

@@ -3,8 +3,9 @@
 The reference impedance_control tracks, and the parameters of that node.
 
 :func:`reference_from_payload` turns a decoded ``reference`` payload into plain numbers;
-:func:`select_reference` decides, from the ages of the inputs and the e-stop, what the
-controller does this tick (hold still or track). Pure Python.
+:func:`select_mode` decides, from the reference's age, its mode and the e-stop, what the
+controller does this tick (hold still or track); :func:`with_wrist_heading` adds the 3-link
+arm's wrist heading to the task reference. Pure Python.
 """
 
 from dataclasses import dataclass

@@ -7,7 +7,7 @@ lanes are one detector footprint apart sees all of it. The seed chooses the star
 the sweep axis (eight patterns), so two robots with different seeds search differently and a run
 is reproducible. Every robot of a mission gets the mission's seed: :func:`robot_seed` combines
 it with the robot id, so robots that start side by side do not draw one pattern and drive to
-one first waypoint (they did: three_robots_one_object, seed 10). Waypoints that turn out to be
+one first waypoint (and swerve across each other's way there). Waypoints that turn out to be
 unreachable, or taken by another robot, are skipped by the behaviour layer.
 
 Pure Python + numpy.

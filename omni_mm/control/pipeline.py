@@ -243,13 +243,12 @@ class WholeBodyController:
             # the deviation); the deviation's own rate is taken implicitly. So no part of the
             # braked motion is fed back late and the step is stable for any D dt / M.
             # Measured instead (odometry, a step or more late), the velocity closed the loop
-            # through the plant's delay: a complying follower of leader_blocked seed 2 swung
-            # in a corner and touched its walls (session 11), and a follower pulled along an
+            # through the plant's delay: a complying follower swung in a corner and touched
+            # its walls (leader_blocked), and a follower pulled along an
             # echo with its velocity measured two ticks late swings (test_control_units).
             # Not the end effector's desired velocity either: a turn of the heading swings
             # the end effector about the platform, and damping that swing moves the platform
-            # sideways (a searcher of carry_bar_2robots seed 2 touched the wall beside it at
-            # 8 s)
+            # sideways (enough for a searcher beside a wall to touch it)
             moving = self._undamped + comply[1]
             e, ed, edd = self.filter.step_damped(
                 f_obs, dt, damper, moving, tangent,

@@ -17,21 +17,20 @@ import time
 from typing import Any, Dict, Optional
 
 from omni_mm import msgs
+from omni_mm.agent import team_messages as tm
 from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.msgs import PayloadError
 from omni_mm.msgs.echoes import SharedEchoes
 from omni_mm.nodes.agent_params import declare_dataclass, on_change
+from omni_mm.nodes.interfaces import ECHOES_TOPIC, latched_qos, reliable_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import AgentNodeTools, ChangeLog, robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
-TEAM_TOPIC = '/team/messages'
-ECHOES_TOPIC = '/team/echoes'   # shared_echoes payloads: carriers' own echoes, for partners
 #: at most one 'carry: <reason>' log line per this wall-clock period, s
 CARRY_LOG_PERIOD_S = 0.5
 
@@ -44,7 +43,6 @@ def team_announcement(sender: str, seq: int, stamp_s: float, found: Dict[str, An
     (:mod:`omni_mm.agent.team_messages`).
     :raises PayloadError: when the message violates the ``team_message`` schema
     """
-    from omni_mm.agent import team_messages as tm
     body = tm.ObjectFound(object_id=found['object_id'], pose=tuple(found['pose']),
                           grasp_points=tuple(tuple(p) for p in found['grasp_points']),
                           carriers=int(found['carriers']))
@@ -63,9 +61,8 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.machine = BehaviourMachine(self.params, self.robot)
         self.carry_log = ChangeLog(CARRY_LOG_PERIOD_S)   # 'carry: <reason>' lines, wall s
         on_change(self, ActionSelectionParams, lambda: self.params, self._apply)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = reliable_qos(10)
+        latched = latched_qos()
         self.create_subscription(String, 'perception', self._on_perception, qos)
         self.create_subscription(String, 'assignment', self._on_assignment, latched)
         self.create_subscription(String, TEAM_TOPIC, self._on_team, qos)
@@ -106,7 +103,6 @@ class ActionSelectionNode(AgentNodeTools, Node):
     def _on_team(self, msg: String) -> None:
         # Objects other robots work on (their heartbeats) or delivered: not approached alone;
         # where the others are: a team at work is kept off (TeamView)
-        from omni_mm.agent import team_messages as tm
         try:
             message = tm.decode(msg.data)
         except PayloadError:
@@ -191,7 +187,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.seq += 1
         try:
             text = team_announcement(self.robot, self.seq, now, found)
-        except (PayloadError, ImportError, KeyError, TypeError) as error:
+        except (PayloadError, KeyError, TypeError) as error:
             self.get_logger().error(f'cannot announce {found.get("object_id")}: {error}')
             return
         self.pub_team.publish(String(data=text))

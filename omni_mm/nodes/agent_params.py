@@ -102,6 +102,20 @@ def _declare_values(node: Node, defaults: Any, prefix: str,
     return values
 
 
+def declare_params(node: Node, cls: Type[T]) -> T:
+    """
+    Declare one ROS parameter per field of ``cls`` (with descriptors) and return it validated.
+
+    :raises ConfigError: naming the parameter, for a value out of range or of the wrong type
+    """
+    try:
+        return declare_dataclass(node, cls)
+    except InvalidParameterValueException as error:
+        raise ConfigError(str(error)) from None
+    except InvalidParameterTypeException as error:
+        raise ConfigError(f'{error} (write 1.0, not 1, for a float)') from None
+
+
 def declare_nested(node: Node, cls: Type[T], prefix: str, exclude: Collection[str] = ()) -> T:
     """
     Declare a dataclass of dataclasses as nested parameters ``<prefix>.<group>.<field>``.

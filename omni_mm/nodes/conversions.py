@@ -121,6 +121,24 @@ def joint_values(msg: JointState, field: str, names: Sequence[str]) -> Optional[
     return np.array([lookup[n] for n in names], dtype=float)
 
 
+def arm_joint_state(msg: JointState, names: Sequence[str]) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return ``(position, velocity)`` of the joints ``names`` in a ``joint_states`` message.
+
+    The velocity is zero when the message carries none (or not one per name): a robot that
+    reports only positions is taken as still, as the simulator's first message is.
+
+    :raises ValueError: when a name is missing or the positions do not match the names
+    """
+    position = joint_values(msg, 'position', names)
+    if position is None:
+        raise ValueError('position: no values')
+    velocity = None
+    if len(msg.velocity) == len(msg.name):
+        velocity = joint_values(msg, 'velocity', names)
+    return position, np.zeros(len(names)) if velocity is None else velocity
+
+
 # -------------------------------------------------------------------------------- sonar
 def laser_scan_msg(stamp: Time, frame_id: str, ranges: Sequence[float], range_min: float,
                    range_max: float, scan_time_s: float = 0.0) -> LaserScan:

@@ -30,11 +30,10 @@ from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import (
     declare_dataclass, declare_nested, declare_robot_model, joint_mismatch, on_change)
+from omni_mm.nodes.interfaces import latched_qos, reliable_qos
 from omni_mm.nodes.node_tools import AgentNodeTools
-from omni_mm.nodes.perception_node import stamp_s, yaw_of
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
 
@@ -58,9 +57,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.base_control = declare_nested(self, ControlParams, 'control', exclude=OWN_CONTROL)
         self.controller = self._make_controller(self.params)
         on_change(self, ImpedanceControlParams, lambda: self.params, self._apply)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = reliable_qos(10)
+        latched = latched_qos()
         self.create_subscription(JointState, 'joint_states', self._on_joints, qos)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos)
         self.create_subscription(String, 'reference', self._on_reference, qos)
@@ -138,8 +136,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         self.odom = msg
-        if self.pending is not None and stamp_s(msg.header.stamp) >= \
-                stamp_s(self.pending.header.stamp):
+        if self.pending is not None and cv.to_seconds(msg.header.stamp) >= \
+                cv.to_seconds(self.pending.header.stamp):
             pending, self.pending = self.pending, None
             self._answer(pending)
 
@@ -151,8 +149,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
             # the matching odom never came: answer the older step with the latest odom
             pending, self.pending = self.pending, None
             self._answer(pending)
-        if self.odom is not None and stamp_s(self.odom.header.stamp) >= \
-                stamp_s(msg.header.stamp):
+        if self.odom is not None and cv.to_seconds(self.odom.header.stamp) >= \
+                cv.to_seconds(msg.header.stamp):
             self._answer(msg)
         else:
             self.pending = msg
@@ -164,11 +162,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
     # ------------------------------------------------------------------ control
     def _state(self, joints: JointState):
         p, t = self.odom.pose.pose, self.odom.twist.twist
-        yaw = yaw_of(p.orientation)
-        index = {name: i for i, name in enumerate(joints.name)}
-        q_arm = [joints.position[index[n]] for n in self.joint_names]
-        qd_arm = [joints.velocity[index[n]] if len(joints.velocity) == len(joints.name)
-                  else 0.0 for n in self.joint_names]
+        yaw = cv.quaternion_to_yaw(p.orientation)
+        q_arm, qd_arm = cv.arm_joint_state(joints, self.joint_names)
         c, s = math.cos(yaw), math.sin(yaw)
         q = np.array([p.position.x, p.position.y, yaw, *q_arm])
         qd = np.array([c * t.linear.x - s * t.linear.y, s * t.linear.x + c * t.linear.y,
@@ -193,7 +188,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         tau = None
         if mode != 'stop' and self.odom is not None:
             try:
-                twist, joint_velocities, tau = self._control(joints, stamp_s(stamp), mode, now)
+                twist, joint_velocities, tau = self._control(
+                    joints, cv.to_seconds(stamp), mode, now)
             except (ValueError, KeyError, IndexError, np.linalg.LinAlgError) as error:
                 self.errors += 1
                 self.get_logger().error(f'control step failed ({self.errors}): {error}',

@@ -30,24 +30,12 @@ import sys
 from typing import List, Optional, Sequence
 
 from builtin_interfaces.msg import Time
+from omni_mm.nodes.interfaces import CLOCK_QOS, CLOCK_TOPIC, LOCKSTEP_QOS, LOCKSTEP_TOPIC
 from omni_mm.world.lockstep import NEVER_NS
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import TimeReference
-
-#: the participants' reports
-LOCKSTEP_TOPIC = '/sim/lockstep'
-#: a participant's last report is kept for a simulator that joins late
-LOCKSTEP_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: the simulator's reader: one history for every participant's reports, so deep enough for
-#: all of them to report in the same round
-LOCKSTEP_READER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: as rclpy's own TimeSource subscribes
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def to_time_msg(ns: int) -> Time:
@@ -104,7 +92,7 @@ class ProcessClock:
             node._time_source.detach_node()     # drops the node's own /clock subscription
             self.source.attach_clock(node.get_clock())
         host = self.nodes[0]
-        host.create_subscription(Clock, '/clock', self._on_clock, CLOCK_QOS)
+        host.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, CLOCK_QOS)
         self._pub = host.create_publisher(TimeReference, LOCKSTEP_TOPIC, LOCKSTEP_QOS)
         self._take_timers()
         self._report(done_ns=0)

@@ -18,6 +18,7 @@ from typing import Dict, List, Optional
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
 from omni_mm.msgs import decode_dict, PayloadError
+from omni_mm.nodes.interfaces import latched_qos, reliable_qos, TEAM_TOPIC, WORLD_STATE_TOPIC
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray, String
@@ -76,13 +77,12 @@ class MissionMonitorNode(Node):
         self.unrecordable: Dict[str, str] = {}
         self._raw_subs: Dict[str, object] = {}
         self.wall_last_world_state: Optional[float] = None
-        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._world_sub = self.create_subscription(String, '/sim/world_state',
+        reliable = reliable_qos(100)
+        latched = latched_qos()
+        self._world_sub = self.create_subscription(String, WORLD_STATE_TOPIC,
                                                    self._on_world_state, reliable)
         self._resume = self.create_client(Trigger, '/sim/resume')
-        self.create_subscription(String, '/team/messages', self._on_team, reliable)
+        self.create_subscription(String, TEAM_TOPIC, self._on_team, reliable)
         for rid in trace.facts.robots:
             self.create_subscription(String, f'/{rid}/assignment',
                                      lambda m, r=rid: self._on_payload(r, 'assignment', m),
@@ -126,7 +126,7 @@ class MissionMonitorNode(Node):
         try:
             data = decode_dict('world_state', msg.data)
         except PayloadError:
-            self.trace.count_bad('/sim/world_state')
+            self.trace.count_bad(WORLD_STATE_TOPIC)
             return
         self.wall_last_world_state = time.monotonic()
         self.trace.world_state(data)
@@ -135,7 +135,7 @@ class MissionMonitorNode(Node):
         try:
             data = decode_dict('team_message', msg.data)
         except PayloadError as error:
-            self.trace.count_bad('/team/messages')
+            self.trace.count_bad(TEAM_TOPIC)
             self.get_logger().warning(f'bad team message: {error}', throttle_duration_sec=5.0)
             return
         self.trace.team_message(data)

@@ -21,43 +21,13 @@ from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.msgs import PayloadError
-from omni_mm.nodes.agent_params import declare_dataclass
+from omni_mm.nodes.agent_params import declare_params
+from omni_mm.nodes.interfaces import latched_qos, reliable_qos, team_qos, TEAM_TOPIC
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
 from omni_mm.nodes.runner import run_nodes
-from omni_mm.params import ConfigError
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-
-TEAM_TOPIC = '/team/messages'
-
-
-def team_qos() -> QoSProfile:
-    """Return the QoS of ``/team/messages``: reliable, volatile, depth 50."""
-    return QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def latched_qos() -> QoSProfile:
-    """Return the QoS of ``assignment`` and ``e_stop``: reliable, transient local, depth 1."""
-    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def declare_params(node: Node, cls):
-    """
-    Declare one ROS parameter per field of ``cls`` (with descriptors) and return it validated.
-
-    :raises ConfigError: naming the parameter, for a value out of range or of the wrong type
-    """
-    from rclpy.exceptions import (InvalidParameterTypeException,
-                                  InvalidParameterValueException)
-    try:
-        return declare_dataclass(node, cls)
-    except InvalidParameterValueException as error:
-        raise ConfigError(str(error)) from None
-    except InvalidParameterTypeException as error:
-        raise ConfigError(f'{error} (write 1.0, not 1, for a float)') from None
 
 
 class NegotiationNode(AgentNodeTools, Node):
@@ -74,7 +44,7 @@ class NegotiationNode(AgentNodeTools, Node):
         self._published: Optional[Assignment] = None
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, team_qos())
         self.pub_assignment = self.create_publisher(String, 'assignment', latched_qos())
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = reliable_qos(10)
         self.create_subscription(String, TEAM_TOPIC, self._on_team, team_qos())
         self.create_subscription(String, 'perception', self._on_perception, qos)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos)

@@ -12,7 +12,6 @@ library's law (:mod:`omni_mm.control.obstacle_force`), the VFH histogram its
 :mod:`omni_mm.control.vfh`.
 """
 
-import math
 import sys
 from typing import Dict, Optional
 
@@ -30,23 +29,13 @@ from omni_mm.nodes import conversions as cv
 from omni_mm.nodes import latest
 from omni_mm.nodes.agent_params import (
     declare_dataclass, declare_nested, declare_robot_model, joint_mismatch)
+from omni_mm.nodes.interfaces import reliable_qos
 from omni_mm.nodes.node_tools import AgentNodeTools, decode_behaviour, robot_id_of
 from omni_mm.nodes.runner import run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Float64MultiArray, String
-
-
-def stamp_s(stamp) -> float:
-    """Return a builtin_interfaces/Time as seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
-def yaw_of(q) -> float:
-    """Return the yaw of a geometry_msgs/Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 class PerceptionNode(AgentNodeTools, Node):
@@ -69,8 +58,8 @@ class PerceptionNode(AgentNodeTools, Node):
         self._histogram = lambda r, b, yaw: polar_histogram(r, b, yaw, vfh)
         self.store = ReactionStore(self.params)
         self.dropped: Dict[str, int] = {}
-        qos10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        qos5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        qos10 = reliable_qos(10)
+        qos5 = reliable_qos(5)
         # odom and joint_states come every simulator step: kept raw, decoded once per tick
         self.raw_odom = latest.attach(self, Odometry, 'odom', qos10)
         self.raw_joints = latest.attach(self, JointState, 'joint_states', qos10)
@@ -86,25 +75,29 @@ class PerceptionNode(AgentNodeTools, Node):
     # ------------------------------------------------------------------ inputs
     def _on_odom(self, msg: Odometry) -> None:
         p, t = msg.pose.pose, msg.twist.twist
-        self.store.update('odom', stamp_s(msg.header.stamp), Odom(
-            stamp_s=stamp_s(msg.header.stamp), x=p.position.x, y=p.position.y,
-            yaw=yaw_of(p.orientation), vx=t.linear.x, vy=t.linear.y, wz=t.angular.z))
+        self.store.update('odom', cv.to_seconds(msg.header.stamp), Odom(
+            stamp_s=cv.to_seconds(msg.header.stamp), x=p.position.x, y=p.position.y,
+            yaw=cv.quaternion_to_yaw(p.orientation), vx=t.linear.x, vy=t.linear.y,
+            wz=t.angular.z))
 
     def _on_joints(self, msg: JointState) -> None:
-        idx = [i for i, name in enumerate(msg.name) if name.startswith('joint_')]
-        mismatch = joint_mismatch(self.model.n_dof - 3, [msg.name[i] for i in idx])
+        n_arm = self.model.n_dof - 3
+        mismatch = joint_mismatch(n_arm, [n for n in msg.name if n.startswith('joint_')])
         if mismatch:   # held: the joints stay stale, the snapshot says so
             self.get_logger().error(mismatch, throttle_duration_sec=5.0)
             return
-        pos = tuple(float(msg.position[i]) for i in idx) if msg.position else ()
-        vel = tuple(float(msg.velocity[i]) for i in idx) if len(msg.velocity) == len(msg.name) \
-            else (0.0,) * len(idx)
-        self.store.update('joint_states', stamp_s(msg.header.stamp),
-                          Joints(stamp_s=stamp_s(msg.header.stamp), position=pos, velocity=vel))
+        try:
+            pos, vel = cv.arm_joint_state(msg, cv.joint_names(n_arm)[3:])
+        except ValueError as error:
+            self.get_logger().error(f'joint_states: {error}', throttle_duration_sec=5.0)
+            return
+        pos, vel = tuple(float(v) for v in pos), tuple(float(v) for v in vel)
+        t = cv.to_seconds(msg.header.stamp)
+        self.store.update('joint_states', t, Joints(stamp_s=t, position=pos, velocity=vel))
 
     def _on_sonar(self, msg: LaserScan) -> None:
-        self.store.update('sonar', stamp_s(msg.header.stamp), Scan(
-            stamp_s=stamp_s(msg.header.stamp), angle_min=msg.angle_min,
+        self.store.update('sonar', cv.to_seconds(msg.header.stamp), Scan(
+            stamp_s=cv.to_seconds(msg.header.stamp), angle_min=msg.angle_min,
             angle_increment=msg.angle_increment, ranges=tuple(float(r) for r in msg.ranges),
             range_min=msg.range_min, range_max=msg.range_max))
 

@@ -21,13 +21,15 @@ from omni_mm import msgs
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import declare_dataclass
 from omni_mm.nodes.cdr import CdrTemplate
-from omni_mm.nodes.lockstep import LOCKSTEP_READER_QOS, LOCKSTEP_TOPIC, time_ns
+from omni_mm.nodes.interfaces import (CLOCK_TOPIC, latched_qos, LOCKSTEP_READER_QOS,
+                                      LOCKSTEP_TOPIC, MARKERS_TOPIC, reliable_qos,
+                                      WORLD_STATE_TOPIC)
+from omni_mm.nodes.lockstep import time_ns
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.world.lockstep import LockstepBarrier
 from omni_mm.world.params import SimulatorParams
 from omni_mm.world.world import load_checked_scenario, World
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan, TimeReference
 from std_msgs.msg import Bool, String
@@ -72,10 +74,9 @@ class SimulatorNode(Node):
         self._arm_names = {rid: n[3:] for rid, n in self._names.items()}
         self._every = {k: _every(getattr(self.p, f'{k}_rate_hz'), self.p.step_s)
                        for k in ('sonar', 'detections', 'world_state', 'markers')}
-        depth10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        depth5 = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        depth10 = reliable_qos(10)
+        depth5 = reliable_qos(5)
+        latched = latched_qos()
         self.pub: Dict[str, Dict[str, object]] = {}
         for rid in self.ids:
             ns = f'/{rid}/'
@@ -97,9 +98,9 @@ class SimulatorNode(Node):
                                 lambda req, res, r=rid: self._on_grasp(r, req, res))
         self._tpl = {r.id: self._templates(r.id) for r in self.world.robots}
         self._clock_template = CdrTemplate(Clock(), ('clock.sec', 'clock.nanosec'))
-        self.clock_pub = self.create_publisher(Clock, '/clock', depth10)
-        self.state_pub = self.create_publisher(String, '/sim/world_state', depth10)
-        self.marker_pub = self.create_publisher(MarkerArray, '/sim/markers', depth5)
+        self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, depth10)
+        self.state_pub = self.create_publisher(String, WORLD_STATE_TOPIC, depth10)
+        self.marker_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, depth5)
         self.barrier = LockstepBarrier()
         self.create_subscription(TimeReference, LOCKSTEP_TOPIC, self._on_lockstep,
                                  LOCKSTEP_READER_QOS)

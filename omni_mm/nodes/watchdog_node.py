@@ -30,13 +30,13 @@ from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes import latest
-from omni_mm.nodes.negotiation_node import declare_params, latched_qos, team_qos, TEAM_TOPIC
+from omni_mm.nodes.agent_params import declare_params
+from omni_mm.nodes.interfaces import latched_qos, team_qos, TEAM_TOPIC, watch_qos
 from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THROTTLE_S,
                                       robot_id_of)
 from omni_mm.nodes.runner import run_nodes
 from omni_mm.params import ConfigError
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -73,7 +73,7 @@ class WatchdogNode(AgentNodeTools, Node):
         self.pub_e_stop = self.create_publisher(Bool, 'e_stop', latched_qos())
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         self.pub_state = self.create_publisher(String, 'watchdog_state', 10)
-        watch = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        watch = watch_qos()
         for stream in self.params.streams:
             if stream in ('odom', 'behaviour_state'):
                 continue  # decoded below: they also feed the progress check

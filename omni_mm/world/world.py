@@ -672,7 +672,7 @@ class World:
         ``event_clearance_m`` to a robot's body or a carried bar, the event waits (it is tried
         again every step, placed anew), as a door does not close on someone standing in it. A
         randomised layout drew the ``leader_blocked`` pen across the follower, which counted as
-        that robot's collision; and (session 14, with an overlap test only) the pen's side
+        that robot's collision; and with an overlap test only the pen's side
         appeared one step after the robot had moved just off it, and the robot, still moving
         that way, touched it in the same step.
         """
