@@ -1809,8 +1809,8 @@ class BehaviourMachine:
         as the team is led: when the point straight out lies outside the area margin (or
         beyond the world's edge), a lead-out that goes straight stalls against the wall after
         about 2 m, and the old leader, still in the pen's mouth, is swung into the pen's wall
-        as the new one leads round it (or, in a corner, pushed into the walls). Falls back to the point straight
-        out when no way is free at all.
+        as the new one leads round it (or, in a corner, pushed into the walls). Falls back to
+        the point straight out when no way is free at all.
         """
         p = self.params
         away = -np.asarray(back, dtype=float)
