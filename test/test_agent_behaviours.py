@@ -981,9 +981,10 @@ def test_a_new_leader_may_hand_the_lead_back_once_it_has_led_the_team_out(hand_b
 def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expected):
     # the new leader 3 m from the area's left edge, its partner to the east: 3 m straight out
     # is x = 0, outside the area margin (map_inflate_m 0.55): a lead-out straight out would
-    # stall against the wall with the old leader still in what blocked it. The smallest turn whose way stays free for 3 m: 45 degrees, away from the
-    # bottom edge (y = 1 is 0.45 m inside the margin: turned toward it the way leaves the
-    # area at once); not turned, the way as far as it is free (0.2 m samples: x = 0.6)
+    # stall against the wall with the old leader still in what blocked it. The smallest turn
+    # whose way stays free for 3 m: 45 degrees, away from the bottom edge (y = 1 is 0.45 m
+    # inside the margin: turned toward it the way leaves the area at once); not turned, the
+    # way as far as it is free (0.2 m samples: x = 0.6)
     m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
     out, _ = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.state == 'carry' and 'away from the partners' in m.m.reason
@@ -1274,8 +1275,9 @@ def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier
     # a three-carrier team at the role switch: the new leader is the back end, the goal
     # 1.6 m from two walls beyond the far end. Its fitted place at the goal is turned 30
     # degrees, and the way there pushes the bar back along its axis: without the guard the
-    # far carrier is pushed out along the bar to 0.2 m from the wall. With the guard the push stops where that carrier reaches the area's margin
-    # (map_inflate_m), the leader turns the bar about the far end and still delivers
+    # far carrier is pushed out along the bar to 0.2 m from the wall. With the guard the push
+    # stops where that carrier reaches the area's margin (map_inflate_m), the leader turns the
+    # bar about the far end and still delivers
     # (the closed loop is bench/bench_docking.py's: the leader's platform moves toward its
     # target at the carry speed, the far end slides along the bar)
     spec = importlib.util.spec_from_file_location(
