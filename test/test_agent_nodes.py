@@ -400,6 +400,26 @@ def test_joint_states_that_do_not_fit_the_model_are_named_and_held(ros_context, 
     node.destroy_node()
 
 
+def test_arm_joint_state_reads_the_arm_by_name_and_takes_no_velocity_as_still():
+    # the one arm-joint parser of perception and impedance_control: by name in any order,
+    # the velocity zero when the message carries none (or not one per name), a missing
+    # joint or positions that do not match the names an error naming what is wrong
+    from omni_mm.nodes import conversions as cv
+    shuffled = JointState(name=['joint_2', 'axle_1', 'joint_1'], position=[2.0, 9.0, 1.0],
+                          velocity=[0.2, 9.0, 0.1])
+    position, velocity = cv.arm_joint_state(shuffled, ['joint_1', 'joint_2'])
+    assert position.tolist() == [1.0, 2.0] and velocity.tolist() == [0.1, 0.2]
+    still = JointState(name=['joint_1', 'joint_2'], position=[1.0, 2.0], velocity=[0.5])
+    assert cv.arm_joint_state(still, ['joint_1', 'joint_2'])[1].tolist() == [0.0, 0.0]
+    with pytest.raises(ValueError, match="missing joint 'joint_3'"):
+        cv.arm_joint_state(shuffled, ['joint_1', 'joint_3'])
+    with pytest.raises(ValueError, match='position: 1 values for 2 names'):
+        cv.arm_joint_state(JointState(name=['joint_1', 'joint_2'], position=[1.0]),
+                           ['joint_1', 'joint_2'])
+    with pytest.raises(ValueError, match='position: no values'):
+        cv.arm_joint_state(JointState(name=['joint_1']), ['joint_1'])
+
+
 def test_the_3_link_wrist_heading_follows_the_platform_and_yields_to_a_load():
     from omni_mm.agent.reference import with_wrist_heading
     x, xd, xdd = with_wrist_heading((1.0, 2.0), (0.1, 0.0), (0.0, 0.0), (0.5, 0.2, 0.1), 0.3,
