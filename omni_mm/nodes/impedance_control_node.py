@@ -31,10 +31,10 @@ from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import (
     declare_dataclass, declare_nested, declare_robot_model, joint_mismatch, on_change)
 from omni_mm.nodes.cdr import CdrReader
+from omni_mm.nodes.interfaces import latched_qos, reliable_qos
 from omni_mm.nodes.node_tools import AgentNodeTools
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
 
@@ -58,9 +58,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.base_control = declare_nested(self, ControlParams, 'control', exclude=OWN_CONTROL)
         self.controller = self._make_controller(self.params)
         on_change(self, ImpedanceControlParams, lambda: self.params, self._apply)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = reliable_qos(10)
+        latched = latched_qos()
         # the per-step inputs are read from their CDR bytes (omni_mm.nodes.cdr.CdrReader)
         self._odom_reader = CdrReader(Odometry, cv.STAMP_FIELDS + cv.ODOM_FIELDS)
         self._joints_reader = CdrReader(JointState, cv.STAMP_FIELDS + cv.JOINT_FIELDS)
@@ -186,10 +185,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
     # ------------------------------------------------------------------ control
     def _state(self, joints: cv.JointsIn):
         o = self.odom
-        index = {name: i for i, name in enumerate(joints.name)}
-        q_arm = [joints.position[index[n]] for n in self.joint_names]
-        qd_arm = [joints.velocity[index[n]] if joints.velocity else 0.0
-                  for n in self.joint_names]
+        q_arm, qd_arm = cv.arm_joint_state(joints, self.joint_names)
         c, s = math.cos(o.yaw), math.sin(o.yaw)
         q = np.array([o.x, o.y, o.yaw, *q_arm])
         qd = np.array([c * o.vx - s * o.vy, s * o.vx + c * o.vy, o.wz, *qd_arm])
@@ -213,8 +209,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         tau = None
         if mode != 'stop' and self.odom is not None:
             try:
-                twist, joint_velocities, tau = self._control(joints, cv.to_seconds(stamp), mode,
-                                                             now)
+                twist, joint_velocities, tau = self._control(
+                    joints, cv.to_seconds(stamp), mode, now)
             except (ValueError, KeyError, IndexError, np.linalg.LinAlgError) as error:
                 self.errors += 1
                 self.get_logger().error(f'control step failed ({self.errors}): {error}',
