@@ -84,6 +84,10 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument('--nodes', metavar='LIST',
                         help='comma-separated agent executables to start per robot (implies '
                         '--processes); "none" runs the simulator alone')
+    parser.add_argument('--remote-robots', action='store_true',
+                        help="start no agent: every robot's agent runs elsewhere (another "
+                        'host or network namespace) and lockstep waits for it; see '
+                        'docs/mission.md')
     parser.add_argument('--realtime', action='store_true',
                         help='run at wall-clock pace (default: as fast as possible)')
     parser.add_argument('--seed', type=_natural(2 ** 31 - 1), metavar='N',
@@ -270,6 +274,10 @@ class Plan:
             # The default list names every agent node; start those that are installed.
             self.skipped = [n for n, exe in self.agent_exes if not _available(exe)]
             self.agent_exes = [(n, exe) for n, exe in self.agent_exes if n not in self.skipped]
+        #: what every remote robot runs itself: counted by lockstep, never started here
+        self.remote_exes: List[tuple] = []
+        if opts.remote_robots:
+            self.remote_exes, self.agent_exes = self.agent_exes, []
         self.time_limit_s = opts.time_limit or self.facts.time_limit_s
         self.seed = opts.seed if opts.seed is not None else self.facts.seed
         self.sim_params = _sim_params(opts.sim_param)
@@ -278,17 +286,21 @@ class Plan:
         """Return the children's environment: isolated domain, this host only."""
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
-        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', self.discovery_range())
         env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
         env['PYTHONUNBUFFERED'] = '1'
         return env
+
+    def discovery_range(self) -> str:
+        """Return the default ``ROS_AUTOMATIC_DISCOVERY_RANGE``: the subnet for remote robots."""
+        return 'SUBNET' if self.opts.remote_robots else 'LOCALHOST'
 
     def children(self, log_dir: Path) -> List[ChildSpec]:
         """Return the simulator's and every agent's command line."""
         env = self.env()
         env['ROS_LOG_DIR'] = str(log_dir / 'ros')
         scenario = self.facts.source
-        lockstep = self.params.lockstep and bool(self.agent_exes)
+        lockstep = self.params.lockstep and bool(self.agent_exes or self.remote_exes)
         rtf = 1.0 if self.opts.realtime else self.params.fast_real_time_factor
         sim = [self.simulator, '--ros-args', *_params_files('simulator'),
                '-p', f'scenario:={scenario}',
@@ -300,7 +312,7 @@ class Plan:
             sim += ['-p', f'poll_period_s:={self.params.fast_poll_period_s}']
         if lockstep:
             # the first step waits until every agent process is heard on /sim/lockstep
-            count = len(self.facts.robots) * len(self.agent_exes)
+            count = len(self.facts.robots) * len(self.agent_exes or self.remote_exes)
             sim += ['-p', f'lockstep_participants:={count}']
         if self.params.hold_start_s > 0.0:
             sim += ['-p', 'start_paused:=true']   # resumed once the runner hears it (_watch)
@@ -365,7 +377,7 @@ class _Ros:
             self.recorder = McapRecorder(opts.record, share_dirs())
             supervisor.watch_file(self.recorder.temporary_path)
         os.environ['ROS_DOMAIN_ID'] = str(plan.domain_id)
-        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', plan.discovery_range())
         self.context = Context()
         rclpy.init(context=self.context, domain_id=plan.domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -533,6 +545,9 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
                     progress.message(f'mission {plan.facts.name}: {len(supervisor.children)} '
                                      f'processes ({plan.mode}), domain {plan.domain_id}, '
                                      f'logs in {log_dir}')
+                    for name, _ in plan.remote_exes:
+                        progress.message(f'waiting for remote {name} processes of '
+                                         f'{", ".join(plan.facts.robots)} (docs/mission.md)')
                     if plan.skipped:
                         progress.message('not installed, not started: '
                                          f'{", ".join(plan.skipped)}')
