@@ -8,7 +8,8 @@
 # --symlink-install); executables are real files in .venv/lib/omni_mm and .venv/bin.
 # Idempotent: a second run only re-installs the package.
 #
-# usage: scripts/setup.sh [--test]     (--test also installs the test and lint tools)
+# usage: scripts/setup.sh [--test]     (--test also installs the test and lint tools, and as
+#                                      root with apt-get, iproute2 and nftables)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="${OMNI_MM_VENV:-$here/.venv}"
@@ -32,6 +33,16 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   if [ "${1:-}" = "--test" ]; then req+=(-r "$here/requirements/test.txt"); fi
   pip install "${req[@]}"
   echo "$want" > "$stamp"
+fi
+if [ "${1:-}" = "--test" ] && { ! command -v nft >/dev/null || ! command -v ip >/dev/null; }; then
+  # the network-namespace tests (pytest -m netns) need ip and nft; they skip without them
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "omni_mm: installing iproute2 and nftables (apt-get) for the netns tests" >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2 nftables \
+      >/dev/null || echo "omni_mm: apt-get failed: the netns tests will skip" >&2
+  else
+    echo "omni_mm: no ip or nft (root + apt-get install iproute2 nftables): netns tests skip" >&2
+  fi
 fi
 echo "omni_mm: installing the omni_mm package" >&2
 pip install --no-deps --no-build-isolation --use-pep517 -e "$here"

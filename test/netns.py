@@ -25,6 +25,7 @@ veths and the bridge) are deleted. :func:`unavailable` says why a lab cannot be 
 
 import json
 import os
+import re
 from pathlib import Path
 import shutil
 import signal
@@ -39,6 +40,7 @@ NFT_RULESET = """
 table inet omni_mm_lab {
     counter rx { }
     counter tx { }
+    counter rx_faulted { }
     counter rx_dropped { }
     counter tx_dropped { }
     chain faults_in { }
@@ -138,13 +140,27 @@ class NetLab:
     def _nft(self, host: str, *args: str) -> str:
         return _run(['ip', 'netns', 'exec', self.namespaces[host], 'nft', *args]).stdout
 
-    def loss(self, host: str, percent: int) -> None:
-        """Drop ``percent`` % of the packets ``host``'s link carries, each way, at random."""
+    def loss(self, host: str, percent: int, peers: Sequence[str] = ()) -> None:
+        """
+        Drop ``percent`` % of ``host``'s packets at random.
+
+        Without ``peers``: of every packet its link carries, each way. With ``peers``: of every
+        packet it receives from one of them (so each packet between two hosts that both name
+        the other is lost once with that chance); counted in ``rx_faulted``.
+        """
         if not 0 < percent <= 100:
             raise ValueError(f'loss percent must be in (0, 100], got {percent}')
-        for chain, counter in (('faults_in', 'rx_dropped'), ('faults_out', 'tx_dropped')):
-            self._nft(host, 'add', 'rule', 'inet', TABLE, chain, 'numgen', 'random', 'mod',
-                      '100', '<', str(percent), 'counter', 'name', counter, 'drop')
+        drop = ['numgen', 'random', 'mod', '100', '<', str(percent), 'counter', 'name']
+        if not peers:
+            for chain, counter in (('faults_in', 'rx_dropped'), ('faults_out', 'tx_dropped')):
+                self._nft(host, 'add', 'rule', 'inet', TABLE, chain, *drop, counter, 'drop')
+            return
+        for peer in peers:
+            match = ['ip', 'saddr', self.addresses[peer]]
+            self._nft(host, 'add', 'rule', 'inet', TABLE, 'faults_in', *match, 'counter',
+                      'name', 'rx_faulted')
+            self._nft(host, 'add', 'rule', 'inet', TABLE, 'faults_in', *match, *drop,
+                      'rx_dropped', 'drop')
 
     def partition(self, host: str, peers: Sequence[str]) -> None:
         """Drop every packet between ``host`` and each of ``peers`` (both ways)."""
@@ -161,7 +177,7 @@ class NetLab:
             self._nft(host, 'flush', 'chain', 'inet', TABLE, chain)
 
     def counters(self, host: str) -> Dict[str, int]:
-        """Return ``host``'s packet counters: rx, tx, rx_dropped, tx_dropped."""
+        """Return ``host``'s packet counters: rx, tx, rx_faulted, rx_dropped, tx_dropped."""
         data = json.loads(self._nft(host, '-j', 'list', 'counters', 'table', 'inet', TABLE))
         out = {}
         for item in data.get('nftables', []):
@@ -202,6 +218,19 @@ class NetLab:
             result = _run(['ip', 'netns', 'pids', ns], check=False)
             pids += [int(p) for p in result.stdout.split()]
         return pids
+
+    def shm_maps(self) -> set:
+        """Return the Fast DDS ``/dev/shm`` files mapped by the processes in the namespaces."""
+        files = set()
+        for pid in self.pids():
+            try:
+                maps = Path(f'/proc/{pid}/maps').read_text()
+            except OSError:
+                continue            # exited meanwhile
+            files.update(line.split(None, 5)[5] for line in maps.splitlines()
+                         if len(line.split(None, 5)) == 6 and '/dev/shm/' in line
+                         and re.search(r'/dev/shm/(sem\.)?fast', line))
+        return files
 
     @staticmethod
     def stop(proc: subprocess.Popen, wait_s: float = 20.0) -> Optional[int]:

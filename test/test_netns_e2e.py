@@ -37,6 +37,12 @@ AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdo
                  'negotiation')
 #: the wall-time bound of one mission, s (the test's own limit is a little above)
 MISSION_WALL_S = 150.0
+#: random loss of the packets between the robots, %
+LOSS_PERCENT = 20
+#: how long the two robots are cut off from each other, wall s
+PARTITION_S = 5.0
+#: a progress line of the runner: ``[mission] t =   12.3 / 300 s sim | transport | ...``
+PROGRESS = re.compile(r'\[mission\] t = +([0-9.]+) ')
 
 
 @pytest.fixture(scope='module')
@@ -79,35 +85,34 @@ def _agent_argv(folder: Path, robot: str) -> List[str]:
     return argv + ['--params-file', str(params), '-p', 'use_sim_time:=true']
 
 
-def _shm_files() -> set:
-    try:
-        return set(os.listdir('/dev/shm'))
-    except OSError:
-        return set()
-
-
 def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
-                 loss_percent: int = 0) -> tuple:
+                 loss_percent: int = 0, lossy_profile: bool = False) -> tuple:
     """
     Run the mission across namespaces; return ``(report, counters, log)``.
 
     :param during: called as ``during(lab, line)`` with every progress line of the runner
-    :param loss_percent: random loss on every robot's link, each way
+    :param loss_percent: random loss of every packet between the robots (the team link)
+    :param lossy_profile: every process with Fast DDS' profile for lossy networks
+        (config/dds/fastdds_lossy_udp.xml)
     """
-    shm_before = _shm_files()
     hosts = ['sim', *ROBOTS]
     report = tmp_path / 'report.json'
     argv = [str(_installed_dir() / 'mission'), '--scenario', SCENARIO, '--remote-robots',
             '--report', str(report), '--log-dir', str(tmp_path / 'logs'),
+            '--record', str(tmp_path / 'run.mcap'),
             '--config', str(_mission_config(tmp_path))]
+    env = dict(ros_env)
     for item in SIM_PARAMS:
         argv += ['--sim-param', item]
+    if lossy_profile:
+        from omni_mm.resources import config_path
+        env['FASTDDS_DEFAULT_PROFILES_FILE'] = str(config_path('dds', 'fastdds_lossy_udp.xml'))
     lines: List[str] = []
+    shm: set = set()
     with netns.NetLab(hosts) as lab:
         if loss_percent:
             for robot in ROBOTS:
-                lab.loss(robot, loss_percent)
-        env = dict(ros_env)
+                lab.loss(robot, loss_percent, peers=[r for r in ROBOTS if r != robot])
         runner = subprocess.Popen(
             ['ip', 'netns', 'exec', lab.namespaces['sim'], *argv], env=lab.env(env),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -120,6 +125,8 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
         def read() -> None:
             for line in runner.stdout:
                 lines.append(line.rstrip('\n'))
+                if line.startswith('[mission] t ='):
+                    shm.update(lab.shm_maps())
                 if during is not None:
                     during(lab, line)
         reader = threading.Thread(target=read, daemon=True)
@@ -132,8 +139,8 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
             netns.NetLab.stop(runner)
             reader.join(timeout=10.0)
             counters = {h: lab.counters(h) for h in hosts}
-    leftover = _shm_files() - shm_before
-    assert not {f for f in leftover if 'fastrtps' in f or 'fast_datasharing' in f}, leftover
+    # UDPv4 only: no process in the namespaces mapped a shared-memory segment
+    assert not shm, f'shared memory used across the namespaces: {sorted(shm)[:5]}'
     assert report.is_file(), f'no report (exit {runner.returncode}): {lines[-20:]}'
     data = json.loads(report.read_text())
     print(f'netns {SCENARIO} loss {loss_percent} %: success {data["success"]}, sim '
@@ -143,7 +150,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     return data, counters, lines
 
 
-def _check_completed(data: dict, counters: dict) -> None:
+def _check_completed(data: dict, counters: dict, collisions: bool = True) -> None:
     assert data['success'], (data.get('reason'), data['events'][-10:])
     assert data['outcome'] == 'success', data['outcome']
     assert data['nodes'] and all(n['name'] == 'simulator' for n in data['nodes']), data['nodes']
@@ -151,7 +158,7 @@ def _check_completed(data: dict, counters: dict) -> None:
         assert obj['delivered'], f'{oid} not delivered'
         assert sorted(obj['carriers']) == sorted(ROBOTS), (oid, obj['carriers'])
     for rid, robot in data['robots'].items():
-        assert robot['collisions'] == 0, (rid, robot)
+        assert not collisions or robot['collisions'] == 0, (rid, robot)
     for robot in ROBOTS:
         # the DDS traffic of the robot's agent did cross its link (no shared memory)
         assert counters[robot]['tx'] > 1000 and counters[robot]['rx'] > 1000, counters
@@ -162,3 +169,98 @@ def test_mission_across_namespaces(lab_ok, ros_env, tmp_path):
     _check_completed(data, counters)
     for robot in ROBOTS:
         assert counters[robot]['rx_dropped'] == 0 and counters[robot]['tx_dropped'] == 0
+
+
+def _assignments(path: Path) -> List[tuple]:
+    """Return every recorded ``(robot, assignment dict)`` of the run, in the order recorded."""
+    from mcap.reader import make_reader
+    from omni_mm.msgs import decode_dict
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+    topics = {f'/{r}/assignment': r for r in ROBOTS}
+    out = []
+    with open(path, 'rb') as stream:
+        for _, channel, message in make_reader(stream).iter_messages(topics=list(topics)):
+            text = deserialize_message(message.data, String).data
+            out.append((topics[channel.topic], decode_dict('assignment', text)))
+    return out
+
+
+def _check_consistent(tmp_path: Path) -> int:
+    """
+    Check the negotiated assignment as the robots received it; return how many were seen.
+
+    Never two robots on one end of the bar (grasp index) at once; never the bar dropped by a
+    robot (its object changing while it has not released it).
+    """
+    latest: dict = {}
+    history = _assignments(tmp_path / 'run.mcap')
+    assert history, 'no assignment recorded'
+    for robot, a in history:
+        before = latest.get(robot)
+        if before is not None and before['object_id'] is not None:
+            assert a['object_id'] == before['object_id'] or \
+                before['phase'] in ('release', 'done'), f'{robot} abandoned: {before} -> {a}'
+        latest[robot] = a
+        held = [(r, x['grasp_index']) for r, x in latest.items()
+                if x['object_id'] is not None and x['phase'] not in ('release', 'done')]
+        ends = [g for _, g in held]
+        assert len(ends) == len(set(ends)), f'two robots on one end: {held}'
+        leaders = [r for r, x in latest.items() if x['object_id'] is not None
+                   and x['phase'] not in ('release', 'done') and x['role'] == 'leader']
+        assert len(leaders) <= 1, f'two leaders: {latest}'
+    return len(history)
+
+
+def test_mission_with_random_loss(lab_ok, ros_env, tmp_path):
+    data, counters, _ = _run_mission(ros_env, tmp_path, loss_percent=LOSS_PERCENT,
+                                     lossy_profile=True)
+    # delivered; the carriers' partner watchdogs trip on late heartbeats (0.2 s simulated is
+    # ~0.07 s of wall time at the ~3x rate of a fast run), their stops may push the bar into
+    # an obstacle: touches are counted, not asserted (docs/network.md)
+    _check_completed(data, counters, collisions=False)
+    seen = _check_consistent(tmp_path)
+    for robot in ROBOTS:
+        c = counters[robot]
+        # about LOSS_PERCENT % of what each robot received from the other was dropped
+        assert c['rx_faulted'] > 1000, c
+        share = 100.0 * c['rx_dropped'] / c['rx_faulted']
+        assert abs(share - LOSS_PERCENT) < 3.0, (robot, c)
+    print(f'assignments seen {seen}')
+
+
+def test_partition_stops_the_carriers_until_it_heals(lab_ok, ros_env, tmp_path):
+    window: dict = {}
+
+    def heal(lab):
+        lab.heal('robot1')
+        window['heal'] = (window['t'], time.monotonic())
+
+    def during(lab, line):
+        match = PROGRESS.match(line)
+        if match is None:
+            return
+        window['t'] = float(match.group(1))
+        if 'partition' not in window and ' transport ' in line:
+            lab.partition('robot1', ['robot2'])
+            window['partition'] = (window['t'], time.monotonic())
+            timer = threading.Timer(PARTITION_S, heal, (lab,))
+            timer.daemon = True
+            timer.start()
+
+    data, counters, lines = _run_mission(ros_env, tmp_path, during=during, lossy_profile=True)
+    assert 'partition' in window and 'heal' in window, (window, lines[-10:])
+    _check_completed(data, counters)
+    start, end = window['partition'][0], window['heal'][0]
+    print(f'partition from sim {start:.1f} s to {end:.1f} s ('
+          f'{window["heal"][1] - window["partition"][1]:.1f} s wall), dropped '
+          f'{counters["robot1"]["rx_dropped"]} in, {counters["robot1"]["tx_dropped"]} out')
+    assert counters['robot1']['rx_dropped'] > 0 and counters['robot1']['tx_dropped'] > 0
+    for robot in ROBOTS:
+        trips = [e['t_s'] for e in data['events']
+                 if e['kind'] == 'watchdog' and e['robot'] == robot]
+        # stopped by its watchdog when its partner's heartbeat was lost (the progress line
+        # lags the partition by up to one line period)
+        assert any(start - 1.5 <= t <= end + 1.0 for t in trips), (robot, trips, start, end)
+        assert data['robots'][robot]['watchdog_trips'] >= 1
+    _check_consistent(tmp_path)
