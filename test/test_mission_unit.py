@@ -167,6 +167,26 @@ def test_a_valid_command_line_plans_the_processes(scenario_file, fake_exe_dir, t
     assert f'poll_period_s:={fast.params.fast_poll_period_s}' in sim_argv
 
 
+def test_remote_robots_start_only_the_simulator_and_lockstep_counts_them(fake_exe_dir, tmp_path,
+                                                                         monkeypatch):
+    monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
+    for extra, per_robot in (([], 1), (['--nodes', 'agent,agent,agent'], 3)):
+        plan = mission.Plan(mission.make_parser().parse_args(
+            ['--scenario', 'carry_bar_2robots', '--exe-dir', str(fake_exe_dir),
+             '--remote-robots', *extra]))
+        specs = plan.children(tmp_path)
+        assert [s.name for s in specs] == ['simulator']
+        argv = specs[0].argv
+        assert 'lockstep:=true' in argv, argv
+        assert f'lockstep_participants:={2 * per_robot}' in argv, argv
+        assert specs[0].env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
+    local = mission.Plan(mission.make_parser().parse_args(
+        ['--scenario', 'carry_bar_2robots', '--exe-dir', str(fake_exe_dir)]))
+    assert local.env()['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert [s.name for s in local.children(tmp_path)] == ['simulator', 'robot1/agent',
+                                                          'robot2/agent']
+
+
 def test_mission_yaml_validates_and_mirrors_the_dataclass():
     params = mission_config.load(config_path('mission.yaml'))
     assert params == mission_config.MissionParams()

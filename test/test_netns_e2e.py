@@ -27,7 +27,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import netns  # noqa: E402  (test/netns.py: the harness)
 
-pytestmark = [pytest.mark.netns, pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
+pytestmark = [pytest.mark.netns, pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow,
+              pytest.mark.timeout(175)]
 
 SCENARIO = 'carry_bar_2robots'
 ROBOTS = ('robot1', 'robot2')
@@ -36,7 +37,8 @@ SIM_PARAMS = ('step_s:=0.05', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
 AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdog',
                  'negotiation')
 #: the wall-time bound of one mission, s (the test's own limit is a little above)
-MISSION_WALL_S = 150.0
+MISSION_WALL_S = 130.0
+#: every test's own bound is 175 s (pytest.mark.timeout): the mission, set-up and tear-down
 #: random loss of the packets between the robots, %
 LOSS_PERCENT = 20
 #: how long the two robots are cut off from each other, wall s
@@ -196,19 +198,23 @@ def _check_consistent(tmp_path: Path) -> int:
     latest: dict = {}
     history = _assignments(tmp_path / 'run.mcap')
     assert history, 'no assignment recorded'
-    for robot, a in history:
+    # in simulated time (the order of reception mixes the robots' messages): the state after
+    # every message of one instant
+    history.sort(key=lambda item: item[1]['stamp_s'])
+    for i, (robot, a) in enumerate(history):
         before = latest.get(robot)
         if before is not None and before['object_id'] is not None:
             assert a['object_id'] == before['object_id'] or \
                 before['phase'] in ('release', 'done'), f'{robot} abandoned: {before} -> {a}'
         latest[robot] = a
-        held = [(r, x['grasp_index']) for r, x in latest.items()
+        if i + 1 < len(history) and history[i + 1][1]['stamp_s'] == a['stamp_s']:
+            continue
+        held = [(r, x['grasp_index'], x['role']) for r, x in latest.items()
                 if x['object_id'] is not None and x['phase'] not in ('release', 'done')]
-        ends = [g for _, g in held]
-        assert len(ends) == len(set(ends)), f'two robots on one end: {held}'
-        leaders = [r for r, x in latest.items() if x['object_id'] is not None
-                   and x['phase'] not in ('release', 'done') and x['role'] == 'leader']
-        assert len(leaders) <= 1, f'two leaders: {latest}'
+        ends = [g for _, g, _ in held]
+        assert len(ends) == len(set(ends)), f't = {a["stamp_s"]}: two robots on one end: {held}'
+        leaders = [r for r, _, role in held if role == 'leader']
+        assert len(leaders) <= 1, f't = {a["stamp_s"]}: two leaders: {held}'
     return len(history)
 
 
@@ -263,4 +269,15 @@ def test_partition_stops_the_carriers_until_it_heals(lab_ok, ros_env, tmp_path):
         # lags the partition by up to one line period)
         assert any(start - 1.5 <= t <= end + 1.0 for t in trips), (robot, trips, start, end)
         assert data['robots'][robot]['watchdog_trips'] >= 1
+    kinds = [(e['t_s'], e['kind']) for e in data['events'] if e['object'] == 'bar1' or
+             e['kind'] in ('lift', 'release')]
+    released = [t for t, k in kinds if k == 'release' and start - 1.5 <= t <= end + 1.0]
+    lifts = [t for t, k in kinds if k == 'lift']
+    # cut off from each other, nobody carries on: no lift until the partition healed
+    assert not [t for t in lifts if start + 1.0 < t <= end], (lifts, start, end)
+    if released:
+        # they put the bar down (the negotiation's partner time-out): lifted again after
+        assert any(t > end for t in lifts), (kinds, start, end)
+    print(f'partition: bar {"put down and lifted again" if released else "held"}; events '
+          f'{kinds}')
     _check_consistent(tmp_path)

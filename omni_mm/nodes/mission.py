@@ -2,7 +2,8 @@
 """
 ``mission``: run a scenario end to end and show what happened.
 
-usage: ``mission --scenario FILE [--processes] [--realtime] [--seed N] [--report FILE.json]
+usage: ``mission --scenario FILE [--processes] [--remote-robots] [--realtime] [--seed N]
+[--report FILE.json]
 [--record FILE.mcap] [--plot FILE.png] [--quiet] [--time-limit S] [--domain-id N]``
 
 It checks every input first (a bad one is one ``error: ...`` line and exit code 2, before any
