@@ -219,6 +219,13 @@ class NetLab:
             pids += [int(p) for p in result.stdout.split()]
         return pids
 
+    def leftovers(self) -> List[str]:
+        """Return the lab's namespaces and processes that still exist (after :meth:`close`)."""
+        listed = _run(['ip', 'netns', 'list'], check=False).stdout.split()
+        names = set(self.namespaces.values()) | {self.hub}
+        left = [f'namespace {n}' for n in listed if n in names]
+        return left + [f'pid {p.pid}' for p in self.procs if p.poll() is None]
+
     def shm_maps(self) -> set:
         """Return the Fast DDS ``/dev/shm`` files mapped by the processes in the namespaces."""
         files = set()

@@ -13,7 +13,6 @@ mission report. Needs root, ``ip`` (iproute2) and ``nft`` (nftables); skipped ot
 """
 
 import json
-import os
 from pathlib import Path
 import re
 import subprocess
@@ -39,6 +38,8 @@ AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdo
 #: the wall-time bound of one mission, s (the test's own limit is a little above)
 MISSION_WALL_S = 130.0
 #: every test's own bound is 175 s (pytest.mark.timeout): the mission, set-up and tear-down
+#: how late the agents of test (a) start after the runner, wall s
+AGENTS_LATE_S = 12.0
 #: random loss of the packets between the robots, %
 LOSS_PERCENT = 20
 #: how long the two robots are cut off from each other, wall s
@@ -88,7 +89,8 @@ def _agent_argv(folder: Path, robot: str) -> List[str]:
 
 
 def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
-                 loss_percent: int = 0, lossy_profile: bool = False) -> tuple:
+                 loss_percent: int = 0, lossy_profile: bool = False,
+                 agents_after_s: float = 0.0) -> tuple:
     """
     Run the mission across namespaces; return ``(report, counters, log)``.
 
@@ -96,6 +98,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     :param loss_percent: random loss of every packet between the robots (the team link)
     :param lossy_profile: every process with Fast DDS' profile for lossy networks
         (config/dds/fastdds_lossy_udp.xml)
+    :param agents_after_s: start the remote agents this long (wall s) after the runner
     """
     hosts = ['sim', *ROBOTS]
     report = tmp_path / 'report.json'
@@ -120,6 +123,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             start_new_session=True)
         lab.procs.append(runner)
+        time.sleep(agents_after_s)
         for robot in ROBOTS:
             lab.popen(robot, _agent_argv(tmp_path, robot), env,
                       tmp_path / 'logs' / f'remote_{robot}.log')
@@ -141,6 +145,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
             netns.NetLab.stop(runner)
             reader.join(timeout=10.0)
             counters = {h: lab.counters(h) for h in hosts}
+    assert not lab.leftovers(), lab.leftovers()
     # UDPv4 only: no process in the namespaces mapped a shared-memory segment
     assert not shm, f'shared memory used across the namespaces: {sorted(shm)[:5]}'
     assert report.is_file(), f'no report (exit {runner.returncode}): {lines[-20:]}'
@@ -167,8 +172,11 @@ def _check_completed(data: dict, counters: dict, collisions: bool = True) -> Non
 
 
 def test_mission_across_namespaces(lab_ok, ros_env, tmp_path):
-    data, counters, _ = _run_mission(ros_env, tmp_path)
+    # the agents start after the runner's hold_start_s (10 s): it waits for them anyway
+    data, counters, _ = _run_mission(ros_env, tmp_path, agents_after_s=AGENTS_LATE_S)
     _check_completed(data, counters)
+    # the simulator did not step before the agents came: the mission's figures are as usual
+    assert data['timing']['startup_s'] >= AGENTS_LATE_S, data['timing']
     for robot in ROBOTS:
         assert counters[robot]['rx_dropped'] == 0 and counters[robot]['tx_dropped'] == 0
 

@@ -3,8 +3,8 @@
 ``mission``: run a scenario end to end and show what happened.
 
 usage: ``mission --scenario FILE [--processes] [--remote-robots] [--realtime] [--seed N]
-[--report FILE.json]
-[--record FILE.mcap] [--plot FILE.png] [--quiet] [--time-limit S] [--domain-id N]``
+[--report FILE.json] [--record FILE.mcap] [--plot FILE.png] [--quiet] [--time-limit S]
+[--domain-id N]``
 
 It checks every input first (a bad one is one ``error: ...`` line and exit code 2, before any
 process starts), then starts the simulator and every robot's agent nodes as child processes the
@@ -449,11 +449,19 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
         now = time.monotonic()
         if held:
             heard = node.simulator_heard()
-            late = now - wall0 > p.hold_start_s
+            hold_s = p.hold_start_s
+            if plan.remote_exes:
+                # held until every remote agent process publishes on /sim/lockstep
+                hold_s = p.startup_timeout_s
+                heard = heard and node.count_publishers('/sim/lockstep') >= \
+                    len(plan.facts.robots) * len(plan.remote_exes)
+            late = now - wall0 > hold_s
             if late and not heard and not warned:
                 warned = True
-                progress.message(f'the simulator was not heard within hold_start_s '
-                                 f'({p.hold_start_s:g} s): resuming it anyway')
+                what = ('the simulator or a remote agent', 'startup_timeout_s') \
+                    if plan.remote_exes else ('the simulator', 'hold_start_s')
+                progress.message(f'{what[0]} was not heard within {what[1]} '
+                                 f'({hold_s:g} s): resuming it anyway')
             if (heard or late) and node.resume_simulator():
                 held, resumed_at = False, now
         elif resumed_at is not None and trace.world_states == 0 and now - resumed_at > 2.0:
