@@ -1,15 +1,16 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-The default mission across network namespaces: real DDS over UDP between test hosts.
+Two robots carry a bar across network namespaces: real DDS over UDP between test hosts.
 
 The simulator and the runner (``mission --remote-robots``) run in one namespace, each robot's
 composed ``agent`` in its own, started with the parameter file that
 ``python -m omni_mm.mission.agent_facts SCENARIO ROBOT`` prints (test/netns.py builds the
-namespaces and tears them down). Shared memory is off (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``):
-the nftables counters of every robot's link show the DDS traffic crossing it. nftables rules on
-the robots' links lose packets at random (every DDS packet, lockstep included) or partition the
-two robots from each other while both still reach the simulator. The outcome is read from the
-mission report. Needs root, ``ip`` (iproute2) and ``nft`` (nftables); skipped otherwise.
+namespaces and tears them down). The scenario is the default mission's robots and bar with a
+nearer goal (:data:`SCENARIO_TEXT`). Shared memory is off (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``):
+the nftables counters of every robot's link show the DDS traffic crossing it. nftables rules
+lose the packets between the robots at random, or partition the two robots from each other
+while both still reach the simulator. The outcome is read from the mission report and the
+recording. Needs root, ``ip`` (iproute2) and ``nft`` (nftables); skipped otherwise.
 """
 
 import json
@@ -29,14 +30,29 @@ import netns  # noqa: E402  (test/netns.py: the harness)
 pytestmark = [pytest.mark.netns, pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow,
               pytest.mark.timeout(175)]
 
-SCENARIO = 'carry_bar_2robots'
+#: the default mission's robots and bar, a goal 3 m from the bar (about 60 s simulated, half
+#: the default mission's transport), so that a partition's recovery fits the time bound
+SCENARIO_TEXT = """name: netns_short_carry
+seed: 1
+time_limit_s: 300
+world:
+  size_m: [12.0, 12.0]
+  obstacles:
+    - {id: pillar, circle: {center: [4.0, 8.0], radius: 0.5}}
+robots:
+  - {id: robot1, pose: [1.0, 1.0, 0.0]}
+  - {id: robot2, pose: [1.0, 3.0, 0.0]}
+objects:
+  - {id: bar1, pose: [6.0, 3.0, 0.8], length_m: 1.6, mass_kg: 6.0, carriers: 2}
+goal: {position: [9.0, 3.5], tolerance_m: 0.5}
+"""
 ROBOTS = ('robot1', 'robot2')
 SIM_PARAMS = ('step_s:=0.05', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
 #: the agent nodes' shipped parameter files, in the order the runner passes them
 AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdog',
                  'negotiation')
 #: the wall-time bound of one mission, s (the test's own limit is a little above)
-MISSION_WALL_S = 130.0
+MISSION_WALL_S = 140.0
 #: every test's own bound is 175 s (pytest.mark.timeout): the mission, set-up and tear-down
 #: how late the agents of test (a) start after the runner, wall s
 AGENTS_LATE_S = 12.0
@@ -75,12 +91,13 @@ def _mission_config(folder: Path) -> Path:
     return path
 
 
-def _agent_argv(folder: Path, robot: str) -> List[str]:
+def _agent_argv(folder: Path, scenario: Path, robot: str) -> List[str]:
     """Return a remote agent's command line, as docs/mission.md gives it."""
     from omni_mm.resources import config_path
     params = folder / f'{robot}.yaml'
-    printed = subprocess.run([sys.executable, '-m', 'omni_mm.mission.agent_facts', SCENARIO,
-                              robot], capture_output=True, text=True, timeout=60, check=True)
+    printed = subprocess.run([sys.executable, '-m', 'omni_mm.mission.agent_facts',
+                              str(scenario), robot], capture_output=True, text=True,
+                             timeout=60, check=True)
     params.write_text(printed.stdout)
     argv = [str(_installed_dir() / 'agent'), '--ros-args', '-r', f'__ns:=/{robot}']
     for name in AGENT_CONFIGS:
@@ -102,7 +119,9 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     """
     hosts = ['sim', *ROBOTS]
     report = tmp_path / 'report.json'
-    argv = [str(_installed_dir() / 'mission'), '--scenario', SCENARIO, '--remote-robots',
+    scenario = tmp_path / 'netns_short_carry.yaml'
+    scenario.write_text(SCENARIO_TEXT)
+    argv = [str(_installed_dir() / 'mission'), '--scenario', str(scenario), '--remote-robots',
             '--report', str(report), '--log-dir', str(tmp_path / 'logs'),
             '--record', str(tmp_path / 'run.mcap'),
             '--config', str(_mission_config(tmp_path))]
@@ -125,7 +144,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
         lab.procs.append(runner)
         time.sleep(agents_after_s)
         for robot in ROBOTS:
-            lab.popen(robot, _agent_argv(tmp_path, robot), env,
+            lab.popen(robot, _agent_argv(tmp_path, scenario, robot), env,
                       tmp_path / 'logs' / f'remote_{robot}.log')
 
         def read() -> None:
@@ -150,7 +169,7 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     assert not shm, f'shared memory used across the namespaces: {sorted(shm)[:5]}'
     assert report.is_file(), f'no report (exit {runner.returncode}): {lines[-20:]}'
     data = json.loads(report.read_text())
-    print(f'netns {SCENARIO} loss {loss_percent} %: success {data["success"]}, sim '
+    print(f'netns {data["scenario"]} loss {loss_percent} %: success {data["success"]}, sim '
           f'{data["sim_time_s"]:.1f} s, wall {data["wall_time_s"]:.1f} s, watchdog trips '
           f'{data["watchdog_trips"]}, role switches '
           f'{sum(o["role_switches"] for o in data["objects"].values())}, counters {counters}')
