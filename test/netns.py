@@ -25,8 +25,8 @@ veths and the bridge) are deleted. :func:`unavailable` says why a lab cannot be 
 
 import json
 import os
-import re
 from pathlib import Path
+import re
 import shutil
 import signal
 import subprocess

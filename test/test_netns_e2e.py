@@ -22,10 +22,8 @@ import threading
 import time
 from typing import Callable, List, Optional
 
+import netns   # test/netns.py: the harness
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import netns  # noqa: E402  (test/netns.py: the harness)
 
 pytestmark = [pytest.mark.netns, pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow,
               pytest.mark.timeout(175)]
@@ -172,7 +170,11 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     print(f'netns {data["scenario"]} loss {loss_percent} %: success {data["success"]}, sim '
           f'{data["sim_time_s"]:.1f} s, wall {data["wall_time_s"]:.1f} s, watchdog trips '
           f'{data["watchdog_trips"]}, role switches '
-          f'{sum(o["role_switches"] for o in data["objects"].values())}, counters {counters}')
+          f'{sum(o["role_switches"] for o in data["objects"].values())}, collisions '
+          f'{ {r: v["collisions"] for r, v in data["robots"].items()} }, bar touches '
+          f'{ {o: v["collisions"] for o, v in data["objects"].items()} }, internal force '
+          f'{ {o: v["max_internal_force_n"] for o, v in data["objects"].items()} } N, '
+          f'counters {counters}')
     return data, counters, lines
 
 
