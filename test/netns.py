@@ -171,6 +171,12 @@ class NetLab:
             self._nft(host, 'add', 'rule', 'inet', TABLE, 'faults_out', 'ip', 'daddr', address,
                       'counter', 'name', 'tx_dropped', 'drop')
 
+    def drop_multicast(self, host: str) -> None:
+        """Drop every multicast packet ``host`` sends or receives (discovery by multicast)."""
+        for chain in ('faults_in', 'faults_out'):
+            self._nft(host, 'add', 'rule', 'inet', TABLE, chain, 'ip', 'daddr', '224.0.0.0/4',
+                      'drop')
+
     def heal(self, host: str) -> None:
         """Remove every loss and partition rule of ``host``."""
         for chain in ('faults_in', 'faults_out'):

@@ -14,6 +14,7 @@ recording. Needs root, ``ip`` (iproute2) and ``nft`` (nftables); skipped otherwi
 """
 
 import json
+import os
 from pathlib import Path
 import re
 import subprocess
@@ -310,3 +311,49 @@ def test_partition_stops_the_carriers_until_it_heals(lab_ok, ros_env, tmp_path):
     print(f'partition: bar {"put down and lifted again" if released else "held"}; events '
           f'{kinds}')
     _check_consistent(tmp_path)
+
+
+TALKER = """
+import sys, time
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('talker')
+pub = node.create_publisher(String, 'chatter', 10)
+for i in range(300):
+    pub.publish(String(data=str(i)))
+    time.sleep(0.1)
+"""
+LISTENER = """
+import sys, time
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('listener')
+got = []
+node.create_subscription(String, 'chatter', got.append, 10)
+deadline = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < deadline and not got:
+    rclpy.spin_once(node, timeout_sec=0.1)
+print(len(got))
+"""
+
+
+@pytest.mark.timeout(120)
+def test_static_peers_discover_where_multicast_is_dropped(lab_ok, ros_env):
+    heard = {}
+    for peers in ('', f'{netns.SUBNET}.1;{netns.SUBNET}.2'):
+        with netns.NetLab(['a', 'b']) as lab:
+            for host in ('a', 'b'):
+                lab.drop_multicast(host)
+            env = lab.env(ros_env)
+            if peers:
+                env['ROS_STATIC_PEERS'] = peers
+            lab.popen('a', [sys.executable, '-c', TALKER], env, Path(os.devnull))
+            result = subprocess.run(['ip', 'netns', 'exec', lab.namespaces['b'],
+                                     sys.executable, '-c', LISTENER, '12'], env=env,
+                                    capture_output=True, text=True, timeout=60)
+            heard[peers] = int(result.stdout.strip() or 0)
+        assert not lab.leftovers()
+    # multicast discovery is cut off; the listed peers find each other by unicast
+    assert heard[''] == 0 and heard[f'{netns.SUBNET}.1;{netns.SUBNET}.2'] > 0, heard
