@@ -208,15 +208,16 @@ def test_action_selection_keeps_the_heartbeat_positions_of_the_others(ros_contex
     node, _, pub = _action_selection_fed(ros_context, executor, 'fake_team', '/team/messages',
                                          team_qos())
     seq = iter(range(1, 100))
+    now = node.get_clock().now().nanoseconds * 1e-9   # stamps within the replay window
 
     def send(sender, position, state='transport', text=None):
         body = tm.Heartbeat('robot2/bar1/1', state, 'bar1', 'leader', False, False, position)
         pub.publish(String(data=text or tm.encode(tm.TeamMessage(
-            sender=sender, receiver='*', seq=next(seq), stamp_s=1.0, body=body))))
+            sender=sender, receiver='*', seq=next(seq), stamp_s=now, body=body))))
     send('robot3', None)                      # no position: nothing to keep off
     send('robot1', (7.0, 7.0))                # its own heartbeat (NS is /robot1)
     send('robot4', None, text='{"kind": "heartbeat"')      # malformed: dropped
-    nan = json.loads(tm.encode(tm.TeamMessage(sender='robot5', receiver='*', seq=1, stamp_s=1.0,
+    nan = json.loads(tm.encode(tm.TeamMessage(sender='robot5', receiver='*', seq=1, stamp_s=now,
                                               body=tm.Heartbeat(None, 'idle', None, 'none',
                                                                 False, False, (1.0, 1.0)))))
     nan['body']['position'] = [float('nan'), 1.0]

@@ -159,13 +159,22 @@ def test_the_decoder_agrees_with_the_published_schema(kind):
     assert counts[True] >= 20 and counts[False] >= 20, counts   # both sides exercised
 
 
+def _given(wire, data):
+    """Return ``wire`` with only the keys ``data`` gives, at every depth (defaults written)."""
+    if isinstance(wire, dict) and isinstance(data, dict):
+        return {k: _given(v, data[k]) for k, v in wire.items() if k in data}
+    if isinstance(wire, list) and isinstance(data, list) and len(wire) == len(data):
+        return [_given(w, d) for w, d in zip(wire, data)]
+    return wire
+
+
 @pytest.mark.parametrize('kind', KINDS)
 def test_round_trip_keeps_the_wire_shape(kind):
     for seed in range(5):
         data = sample(kind, seed)
         text = msgs.encode(kind, data)
         wire, required = json.loads(text), set(msgs.schema(kind).get('required', ()))
-        assert {k: v for k, v in wire.items() if k in data} == json.loads(json.dumps(data))
+        assert _given(wire, data) == json.loads(json.dumps(data))
         assert required <= set(data) and set(wire) - set(data) <= set(wire) - required
         assert msgs.decode(kind, json.dumps(data)) == msgs.decode(kind, text)
         assert msgs.decode_dict(kind, text) == json.loads(text)

@@ -234,8 +234,8 @@ def test_watchdog_trips_on_a_lost_carrying_partner(ros_context, executor):
     def beat():
         if alive[0]:
             seq[0] += 1
-            team.publish(String(data=tm.encode(tm.TeamMessage(
-                'robot2', '*', seq[0], 1.0 + 0.01 * seq[0],
+            team.publish(String(data=tm.encode(tm.TeamMessage(   # stamped now: fresh
+                'robot2', '*', seq[0], fake.get_clock().now().nanoseconds * 1e-9,
                 tm.Heartbeat('c', 'transport', 'bar1', 'leader', False, False)))))
     fake.create_timer(0.05, beat)
     executor.add_node(watchdog)

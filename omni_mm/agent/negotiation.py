@@ -33,6 +33,21 @@ loses a member breaks up and the object is negotiated again); duplicated message
 :class:`omni_mm.agent.team_messages.DuplicateFilter`); late or reordered ones (ignored by content:
 unknown or closed call id, older revision or round, stamp older than ``max_message_age_s``).
 
+Who may say what (:meth:`Negotiation.out_of_role`, checked before a message is acted on; the
+signature, the team membership and the replay window are checked before, by
+:class:`omni_mm.agent.team_auth.TeamGate`): a call id ``manager/object/run/counter`` names its
+manager and its object, and every message about a call names the same object; only the manager
+of a call calls for proposals and awards it, and an award is only taken for a call this robot
+bid on, with the goal that call gave (or from the manager of its own task); only the manager
+withdraws a bid (``not_selected``, ``reassigned``) and only the manager or a carrier cancels;
+only the sender itself is the old leader of a ``role_switch``, and for this robot's call only
+its current leader switches; a ``start_transport`` names its sender as leader; a ``done``
+counts only for the call in force for its object (this robot's task and its carriers, the team
+it managed, or the call the carriers' heartbeats work under) and from one of its carriers.
+Anything else is dropped and counted (``counters['out_of_role']``, by reason in
+:attr:`Negotiation.out_of_role_drops`). A heartbeat refreshes its sender from its stamp, not its
+arrival: a partner's old heartbeats delivered late do not make it look alive.
+
 Pure Python: no ROS import here.
 """
 
@@ -46,12 +61,15 @@ from omni_mm.agent import team_messages as tm
 from omni_mm.agent.team_messages import (Accept, Award, Bid, Blocked, CallForProposals, Carrier,
                                          Done, Heartbeat, ObjectFound, Ready, Reject, RoleSwitch,
                                          StartTransport, TeamMessage)
+from omni_mm.msgs.team import MAX_TEAM
 from omni_mm.params import ConfigError, param, validate
 
 XY = Tuple[float, float]
 PHASES = ('idle', 'approach', 'grasp', 'transport', 'release', 'done')
 ROLES = ('none', 'leader', 'follower')
 MAX_CANDIDATES = 8
+#: a message stamped further ahead of this robot's clock than this (s) is dropped (``future``)
+MAX_AHEAD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -273,6 +291,20 @@ def choose_new_leader(carriers: Sequence[Carrier], old_leader: str,
     return min(options, key=lambda c: (c.cost, c.robot)).robot
 
 
+def cfp_manager(cfp_id: str) -> str:
+    """Return the manager a call id names (``manager/object/...``)."""
+    return cfp_id.partition('/')[0]
+
+
+def cfp_names(cfp_id: str, object_id: str) -> bool:
+    """Return whether call id ``cfp_id`` is about ``object_id`` (``manager/object/...``)."""
+    manager, _, rest = cfp_id.partition('/')
+    head, sep, _ = rest.rpartition('/')
+    if not (manager and sep):
+        return False
+    return head == object_id or head.rpartition('/')[0] == object_id
+
+
 def _cfp_rank(cfp_id: str) -> Tuple[str, int]:
     """Order call ids ``manager/object/counter``: lower manager id first, then newer first."""
     manager, _, rest = cfp_id.partition('/')
@@ -360,19 +392,32 @@ class _Repeat:
     next_s: float
 
 
+#: calls remembered per robot (bids sent, calls heard worked under): a bound on the memory
+MAX_CALLS = 256
+
+
 class Negotiation:
     """One robot's negotiation state machine (see the module documentation)."""
 
-    def __init__(self, params: NegotiationParams, now_s: float = 0.0) -> None:
+    def __init__(self, params: NegotiationParams, now_s: float = 0.0, run_id: str = '') -> None:
         """
         Start idle at time ``now_s`` (s).
 
-        :raises ConfigError: when ``params.robot_id`` is empty
+        :param run_id: put in this robot's call ids (``robot/object/run_id/counter``), so that
+            they differ from run to run (the node gives a random one); empty: ``robot/object/n``
+        :raises ConfigError: when ``params.robot_id`` is empty or ``run_id`` holds a ``/``
         """
         if not params.robot_id:
             raise ConfigError('robot_id: empty (give it, or run the node in a namespace)')
+        if '/' in run_id or len(run_id) > 32:
+            raise ConfigError(f'run_id: {run_id!r} (at most 32 characters, no /)')
         self.params = params
         self.robot = params.robot_id
+        self.run_id = run_id
+        self._bids_sent: Dict[str, Tuple[str, Optional[XY]]] = {}   # cfp -> manager, goal
+        self._worked_under: Dict[str, Tuple[str, Set[str]]] = {}    # object -> cfp, carriers
+        self.out_of_role_drops: Dict[str, int] = {}
+        self._stamp_s = now_s   # the stamp of the message being handled (at most now)
         self._seq = tm.SequenceCounter()
         self._dedup = tm.DuplicateFilter(params.dedup_window)
         self._outbox: List[TeamMessage] = []
@@ -400,8 +445,8 @@ class Negotiation:
         self._next_heartbeat_s = now_s
         self.role_switches = 0
         self.counters: Dict[str, int] = {
-            'received': 0, 'duplicate': 0, 'late': 0, 'not_for_us': 0, 'invalid': 0,
-            'sent': 0}
+            'received': 0, 'duplicate': 0, 'late': 0, 'future': 0, 'not_for_us': 0,
+            'invalid': 0, 'out_of_role': 0, 'sent': 0}
 
     # ------------------------------------------------------------------ outputs
     def take_outbox(self) -> List[TeamMessage]:
@@ -457,7 +502,19 @@ class Negotiation:
         if now_s - message.stamp_s > self.params.max_message_age_s:
             self.counters['late'] += 1
             return False
+        if message.stamp_s - now_s > MAX_AHEAD_S:
+            self.counters['future'] += 1
+            return False
         own = message.sender == self.robot
+        why = '' if own else self.out_of_role(message)
+        if why:
+            self.counters['out_of_role'] += 1
+            if why not in self.out_of_role_drops:
+                self._events.append(f'dropped {message.kind} from {message.sender}: {why}')
+            self.out_of_role_drops[why] = self.out_of_role_drops.get(why, 0) + 1
+            return False
+        heard_s = min(now_s, message.stamp_s)   # a late copy does not make its sender fresh
+        self._stamp_s = heard_s
         object_id = getattr(message.body, 'object_id', None)
         if not own and object_id is not None and message.kind not in ('reject', 'done'):
             self._claims[object_id] = now_s
@@ -465,16 +522,78 @@ class Negotiation:
             return False  # our own messages echoed by the middleware
         if not message.is_for(self.robot):
             if not own:
-                self._heard(message.sender, now_s)
+                self._heard(message.sender, heard_s)
             self.counters['not_for_us'] += 1
             return False
         if not own:
-            self._heard(message.sender, now_s)
+            self._heard(message.sender, heard_s)
         ok = self._dispatch(message, now_s)
         if not ok:
             self.counters['invalid'] += 1
         self._drain(now_s)
         return ok
+
+    def out_of_role(self, message: TeamMessage) -> str:
+        """
+        Return why ``message`` is not the sender's to send now, or ``''`` when it is.
+
+        The checks of the module documentation, against this robot's state: pure, nothing is
+        changed.
+        """
+        body, sender, kind = message.body, message.sender, message.kind
+        cfp = getattr(body, 'cfp_id', None)
+        obj = getattr(body, 'object_id', None)
+        if cfp is not None and obj is not None and not cfp_names(cfp, obj):
+            return f'{kind}: call id {cfp} is not about {obj}'
+        t = self._task
+        mine = t is not None and cfp is not None and t.cfp_id == cfp
+        carriers = {c.robot for c in t.carriers} if t is not None else set()
+        if kind in ('call_for_proposals', 'award') and cfp_manager(cfp) != sender:
+            return f'{kind} not from the manager of the call'
+        if kind == 'award':
+            if mine:
+                return '' if t.manager == sender else 'award not from the manager of the task'
+            if cfp in self._dead_cfps:
+                return ''   # a late copy of a withdrawn award: ignored anyway
+            bid = self._bids_sent.get(cfp)
+            if bid is None:
+                return 'award for a call this robot did not bid on'
+            if bid[1] != (tuple(body.goal) if body.goal is not None else None):
+                return 'award with another goal than its call'
+        elif kind == 'reject' and cfp is not None:
+            if body.reason in ('not_selected', 'reassigned') and cfp_manager(cfp) != sender:
+                return f'reject ({body.reason}) not from the manager of the call'
+            bidding = self._bid is not None and self._bid.cfp_id == cfp
+            if body.reason == 'cancelled' and cfp_manager(cfp) != sender and (
+                    (mine and sender not in carriers) or (bidding and not mine)):
+                return 'reject (cancelled) not from the manager or a carrier'
+        elif kind == 'role_switch':
+            if body.old_leader != sender:
+                return 'role_switch not from the old leader'
+            if mine and sender != t.leader and t.leader != body.new_leader:
+                return 'role_switch not from the current leader'
+        elif kind == 'start_transport':
+            if body.leader != sender or (mine and sender not in carriers):
+                return 'start_transport not from the leader'
+        elif kind == 'done':
+            return self._done_out_of_role(sender, body, mine, carriers)
+        return ''
+
+    def _done_out_of_role(self, sender: str, d: Done, mine: bool, carriers: Set[str]) -> str:
+        if d.object_id in self._delivered:
+            return ''   # known already (a repeated copy): nothing changes
+        if mine:
+            return '' if sender in carriers else 'done not from a carrier'
+        team = self._teams.get(d.cfp_id)
+        if team is not None:
+            return '' if sender in team else 'done not from a carrier'
+        t = self._task
+        if t is not None and t.object_id == d.object_id:
+            return 'done for another call than the one in force'
+        heard = self._worked_under.get(d.object_id)
+        if heard is None or heard[0] != d.cfp_id:
+            return 'done for a call not in force'
+        return '' if sender in heard[1] else 'done not from a carrier'
 
     def observe(self, sightings: Sequence[Sighting], now_s: float,
                 pose: Optional[Sequence[float]] = None) -> None:
@@ -562,6 +681,7 @@ class Negotiation:
     def _drain(self, now_s: float) -> None:
         while self._loopback:
             message = self._loopback.pop(0)
+            self._stamp_s = now_s
             self._dispatch(message, now_s)
 
     def _heard(self, robot: str, now_s: float) -> None:
@@ -634,7 +754,8 @@ class Negotiation:
     def _start_auction(self, object_id: str, now_s: float, round_: int = 1) -> None:
         obj = self._objects[object_id]
         self._cfp_counter += 1
-        cfp_id = f'{self.robot}/{object_id}/{self._cfp_counter}'
+        run = f'{self.run_id}/' if self.run_id else ''
+        cfp_id = f'{self.robot}/{object_id}/{run}{self._cfp_counter}'
         a = _Auction(object_id=object_id, cfp_id=cfp_id, attempt=round_, state='collecting',
                      deadline_s=now_s + self.params.bid_window_s)
         if self._auction is not None and self._auction.object_id == object_id:
@@ -848,6 +969,9 @@ class Negotiation:
         costs = self._costs(c.grasp_points)
         self._bid = _Bid(c.cfp_id, c.object_id, sender, c.attempt,
                          max(c.deadline_s, now_s) + self.params.bid_hold_s)
+        self._bids_sent[c.cfp_id] = (sender, tuple(c.goal) if c.goal is not None else None)
+        while len(self._bids_sent) > MAX_CALLS:
+            del self._bids_sent[next(iter(self._bids_sent))]
         self._send(sender, Bid(c.cfp_id, c.object_id, costs), now_s)
         return True
 
@@ -1007,9 +1131,19 @@ class Negotiation:
         peer.blocked, peer.fault = h.blocked, h.fault
         if h.object_id is not None and h.state != 'idle':
             self._claims[h.object_id] = now_s
+        if h.cfp_id is not None and h.object_id is not None and h.state in (
+                'approach', 'grasp', 'transport', 'release'):
+            heard = self._worked_under.get(h.object_id)
+            if heard is None or heard[0] != h.cfp_id:
+                heard = self._worked_under[h.object_id] = (h.cfp_id, set())
+                while len(self._worked_under) > MAX_CALLS:
+                    del self._worked_under[next(iter(self._worked_under))]
+            if len(heard[1]) < MAX_TEAM:
+                heard[1].add(sender)
         t = self._task
         if t is not None and h.cfp_id == t.cfp_id:
-            t.partner_seen_s[sender] = now_s
+            t.partner_seen_s[sender] = max(t.partner_seen_s.get(sender, -math.inf),
+                                           min(now_s, self._stamp_s))
             if h.state == 'release' and t.phase in ('grasp', 'transport'):
                 # our copies of done / the break-up were lost: release with the team
                 self._events.append(f'{sender} releases {t.object_id}: releasing too')

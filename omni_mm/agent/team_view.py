@@ -6,7 +6,10 @@ The negotiation node runs the protocol; action selection only listens to it, for
 the objects other robots work on or have delivered (*claimed*: not approached alone, see
 :attr:`~omni_mm.agent.behaviours.BehaviourMachine.claimed`), and where the others are (their
 heartbeats' positions: a team at work is kept off, see
-:attr:`~omni_mm.agent.behaviours.BehaviourMachine.peers`). Pure Python, shared by the
+:attr:`~omni_mm.agent.behaviours.BehaviourMachine.peers`). A ``done`` counts only from a robot
+whose last heartbeat worked under that call (the call in force); others are dropped and
+counted (:attr:`TeamView.dropped`). The signature, membership and replay checks come before,
+in the node (:class:`omni_mm.agent.team_auth.TeamGate`). Pure Python, shared by the
 action_selection node and the replay of a recorded run (:mod:`omni_mm.mission.replay`), so
 both read the messages the same way.
 """
@@ -32,6 +35,8 @@ class TeamView:
         self.robot = robot
         self.seen: Dict[str, float] = {}    # object id -> last claiming heartbeat heard (s)
         self.done: Set[str] = set()         # objects reported delivered
+        self.calls: Dict[str, str] = {}     # sender -> the call its last heartbeat worked under
+        self.dropped: Dict[str, int] = {}   # reason -> messages not taken
 
     def on_message(self, now: float, message: TeamMessage, machine: BehaviourMachine) -> None:
         """Take a decoded team message heard at ``now`` (s); update ``machine.peers``."""
@@ -40,7 +45,17 @@ class TeamView:
         body = message.body
         if message.kind == 'heartbeat' and body.object_id and body.state in CLAIMING_STATES:
             self.seen[body.object_id] = now
-        elif message.kind == 'done':
+        if message.kind == 'heartbeat':
+            if body.cfp_id is not None:
+                self.calls[message.sender] = body.cfp_id
+            else:
+                self.calls.pop(message.sender, None)
+            if len(self.calls) > MAX_PEERS:
+                self.calls.pop(next(iter(self.calls)))
+        elif message.kind == 'done' and body.object_id not in self.done:
+            if self.calls.get(message.sender) != body.cfp_id:
+                self.dropped['done_not_in_force'] = self.dropped.get('done_not_in_force', 0) + 1
+                return
             self.done.add(body.object_id)
         if message.kind == 'heartbeat' and body.position is not None:
             peers = machine.peers

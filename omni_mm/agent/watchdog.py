@@ -14,6 +14,12 @@ it is commanded to move. :meth:`Watchdog.check` then gives the verdict:
   ``no_progress_s``": it does not trip (the team switches roles instead) unless
   ``trip_on_blocked``.
 
+A partner's heartbeat counts by its arrival, if it is fresh: one stamped more than
+``partner_timeout_s`` before the receiver's clock (a paused partner's backlog, a replay) is
+dropped (:attr:`Watchdog.stale_heartbeats`) and does not make the partner look alive. Which
+robot a heartbeat is from is established before (the signature, :mod:`omni_mm.agent.team_auth`);
+its ``fault`` is about that robot only, and only a carrying partner's counts.
+
 A trip stays latched until :meth:`Watchdog.reset` is called while no fault is active (or, when
 ``auto_reset_s`` > 0, until no fault has been active for that long). The worst detection latency
 is a stream's time-out plus the check period; the defaults keep it at 0.25 s.
@@ -114,6 +120,7 @@ class Watchdog:
         self._causes: Tuple[Fault, ...] = ()
         self._clear_since: Optional[float] = None
         self.trips = 0
+        self.stale_heartbeats = 0
 
     # ------------------------------------------------------------------ inputs
     def heard(self, stream: str, now_s: float) -> None:
@@ -129,10 +136,23 @@ class Watchdog:
             self._partners = partners
             self._partner_last = {r: t for r, t in self._partner_last.items() if r in partners}
 
-    def partner_heartbeat(self, robot: str, fault: bool, now_s: float) -> None:
-        """Record a team heartbeat from ``robot`` (any robot; only partners matter)."""
+    def partner_heartbeat(self, robot: str, fault: bool, now_s: float,
+                          stamp_s: Optional[float] = None) -> bool:
+        """
+        Record a team heartbeat from ``robot`` (any robot; only partners matter).
+
+        :param stamp_s: the sender's stamp; older than ``partner_timeout_s``: dropped as stale
+        :returns: whether it was taken
+        """
+        if stamp_s is not None and now_s - stamp_s > self.params.partner_timeout_s:
+            self.stale_heartbeats += 1
+            return False
+        if robot not in self._partners and robot not in self._partner_last and \
+                len(self._partner_last) >= 64:
+            return False   # not a partner, and enough robots remembered already
         self._partner_last[robot] = max(now_s, self._partner_last.get(robot, -math.inf))
         self._partner_fault[robot] = bool(fault)
+        return True
 
     def odom(self, x: float, y: float, now_s: float) -> None:
         """Record the robot position (m, map) for the progress check."""

@@ -202,6 +202,9 @@ class MissionTrace:
         #: obstacles that appeared during the run (scripted events), by id, as last seen
         self.scripted_obstacles: Dict[str, Mapping[str, Any]] = {}
         self._static_ids = {ob.get('id') for ob in facts.obstacles}
+        #: what the runner's checks dropped (set by the monitor node, team_auth)
+        self.auth: Dict[str, Any] = {'authenticated': False, 'key_id': None,
+                                     'team_messages_dropped': {}, 'world_states_dropped': {}}
 
     # --- ingestion ---
 
@@ -573,6 +576,12 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
         'watchdog_trips': sum(v['watchdog_trips'] for v in robots.values()),
         'world_states': trace.world_states,
         'bad_payloads': dict(trace.bad_payloads),
+        'auth': {'authenticated': bool(trace.auth['authenticated']),
+                 'key_id': trace.auth['key_id'],
+                 'team_messages_dropped': dict(sorted(
+                     trace.auth['team_messages_dropped'].items())),
+                 'world_states_dropped': dict(sorted(
+                     trace.auth['world_states_dropped'].items()))},
         'events': sorted(trace.events, key=lambda e: e['t_s']),
     }
     if extra:

@@ -48,6 +48,9 @@ Text = Annotated[str, msgspec.Meta(max_length=4096)]
 XY = Tuple[Float, Float]
 Pose = Tuple[Float, Float, Float]
 Version = Literal[1]
+#: a payload's signature: hex HMAC-SHA256 of its text without this field (team_auth)
+Auth = Annotated[str, msgspec.Meta(min_length=64, max_length=64, description=(
+    'hex HMAC-SHA256 of the payload text without this field, put last'))]
 #: a way handed over with the lead (role_switch, assignment, behaviour_state)
 Way = Annotated[Tuple[XY, ...], msgspec.Meta(max_length=32)]
 

@@ -2,8 +2,9 @@
 """
 The team layer's payloads: ``team_message`` (on ``/team/messages``) and ``assignment``.
 
-``team_message`` is an envelope ``{version, kind, sender, receiver, seq, stamp_s, body}`` whose
-body type depends on ``kind``: on the wire one envelope struct per kind, tagged by ``kind``
+``team_message`` is an envelope ``{version, kind, sender, receiver, seq, stamp_s, body, auth}``
+(``auth``: the signature, :mod:`omni_mm.agent.team_auth`; absent in an unauthenticated team)
+whose body type depends on ``kind``: on the wire one envelope struct per kind, tagged by ``kind``
 (:data:`TeamMessageWire`); in the program the frozen body structs below, the ones
 :mod:`omni_mm.agent.team_messages` and :mod:`omni_mm.agent.negotiation` build and read.
 ``assignment`` is what negotiation tells action_selection (:class:`Assignment`, read by
@@ -14,8 +15,8 @@ from typing import Annotated, Literal, Optional, Tuple, Union
 
 import msgspec
 
-from omni_mm.msgs.base import (CfpId, Count, Float, Id, Index, NonNeg, Part, Payload, Pose,
-                               register, Version, Way, XY)
+from omni_mm.msgs.base import (Auth, CfpId, Count, Float, Id, Index, NonNeg, Part, Payload, Pose,
+                               register, UNSET, UnsetType, Version, Way, XY)
 
 MAX_TEAM = 16   # carriers of one object, grasp points, bids
 GraspPoints = Annotated[Tuple[XY, ...], msgspec.Meta(min_length=1, max_length=MAX_TEAM)]
@@ -178,6 +179,8 @@ class Envelope(Payload, tag_field='kind'):
     receiver: Annotated[Id, msgspec.Meta(description="robot id, or '*' for broadcast")]
     seq: Annotated[Seq, msgspec.Meta(description='per-sender sequence number, +1 per message')]
     stamp_s: Annotated[NonNeg, msgspec.Meta(description='sender time (sim time), s')]
+    #: HMAC-SHA256 of the text without this field (:mod:`omni_mm.agent.team_auth`)
+    auth: Union[Auth, UnsetType] = UNSET
 
 
 def _envelope(kind: str, body: type) -> type:

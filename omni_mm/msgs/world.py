@@ -12,7 +12,7 @@ from typing import Annotated, List, Literal, Optional, Union
 
 import msgspec
 
-from omni_mm.msgs.base import (Count, Float, Index, Name, NonNeg, Part, Payload, Pose,
+from omni_mm.msgs.base import (Auth, Count, Float, Index, Name, NonNeg, Part, Payload, Pose,
                                Positive, register, UNSET, UnsetType, Version, XY)
 
 Names = List[Name]
@@ -125,6 +125,8 @@ class WorldState(Payload):
     events_fired: Names
     sonar: Sonar
     detector: Detector
+    #: signature of the simulator (:mod:`omni_mm.agent.team_auth`), absent without a team key
+    auth: Union[Auth, UnsetType] = UNSET
 
 
 class Detected(Part):

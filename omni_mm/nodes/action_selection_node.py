@@ -32,6 +32,8 @@ from std_srvs.srv import SetBool
 
 TEAM_TOPIC = '/team/messages'
 ECHOES_TOPIC = '/team/echoes'   # shared_echoes payloads: carriers' own echoes, for partners
+#: the first sequence number of the announcements (negotiation's own count from 1)
+ANNOUNCE_SEQ_BASE = 1 << 40
 #: at most one 'carry: <reason>' log line per this wall-clock period, s
 CARRY_LOG_PERIOD_S = 0.5
 
@@ -70,6 +72,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.create_subscription(String, 'assignment', self._on_assignment, latched)
         self.create_subscription(String, TEAM_TOPIC, self._on_team, qos)
         self.team = TeamView(self.robot)     # claims and peers heard on TEAM_TOPIC
+        self.gate = self._team_gate()        # signature, team, replay window
         self.pub_reference = self.create_publisher(String, 'reference', qos)
         self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
@@ -81,7 +84,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.percept = None
         self.assignment: Optional[Assignment] = None
         self.dropped: Dict[str, int] = {}
-        self.seq = 0
+        self.seq = ANNOUNCE_SEQ_BASE   # a range of its own: negotiation sends as the robot too
         self.state: Optional[Dict[str, Any]] = None
         self._pending = None
 
@@ -106,10 +109,8 @@ class ActionSelectionNode(AgentNodeTools, Node):
     def _on_team(self, msg: String) -> None:
         # Objects other robots work on (their heartbeats) or delivered: not approached alone;
         # where the others are: a team at work is kept off (TeamView)
-        from omni_mm.agent import team_messages as tm
-        try:
-            message = tm.decode(msg.data)
-        except PayloadError:
+        message, _ = self.gate.admit(msg.data, self._now())
+        if message is None:
             return   # counted and logged by negotiation
         self.team.on_message(self._now(), message, self.machine)
 
@@ -194,7 +195,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         except (PayloadError, ImportError, KeyError, TypeError) as error:
             self.get_logger().error(f'cannot announce {found.get("object_id")}: {error}')
             return
-        self.pub_team.publish(String(data=text))
+        self.pub_team.publish(String(data=self.gate.sign(text)))
         self.get_logger().info(f'announced {found["object_id"]} on {TEAM_TOPIC}')
 
 

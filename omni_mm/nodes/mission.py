@@ -287,6 +287,9 @@ class Plan:
         """Return the simulator's and every agent's command line."""
         env = self.env()
         env['ROS_LOG_DIR'] = str(log_dir / 'ros')
+        from omni_mm.agent import team_auth   # the mission's key (run() writes it) and team
+        env[team_auth.KEY_FILE_ENV] = str(log_dir / team_auth.KEY_FILE_NAME)
+        env[team_auth.ROBOTS_ENV] = ','.join(self.facts.robots)
         scenario = self.facts.source
         lockstep = self.params.lockstep and bool(self.agent_exes)
         rtf = 1.0 if self.opts.realtime else self.params.fast_real_time_factor
@@ -351,8 +354,9 @@ class _Ros:
     def __init__(self) -> None:
         self.context = self.node = self.executor = self.recorder = None
 
-    def start(self, plan: Plan, trace: MissionTrace, supervisor: Supervisor) -> None:
-        """Start rclpy on the plan's domain, the monitor node and the recorder."""
+    def start(self, plan: Plan, trace: MissionTrace, supervisor: Supervisor,
+              key=None) -> None:
+        """Start rclpy on the plan's domain, the monitor node (checking ``key``), recorder."""
         import rclpy
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
@@ -371,7 +375,7 @@ class _Ros:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = MissionMonitorNode(trace, recorder=self.recorder, context=self.context,
                                        discovery_period_s=p.discovery_period_s,
-                                       record_depth=p.record_depth)
+                                       record_depth=p.record_depth, key=key)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -524,7 +528,10 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
                     outcome = 'interrupted'
                     reason = f'interrupted by {signals.name} before any process started'
                 else:
-                    ros.start(plan, trace, supervisor)
+                    from omni_mm.agent import team_auth   # a fresh key per mission
+                    key = team_auth.new_key_file(str(log_dir / team_auth.KEY_FILE_NAME),
+                                                 replace=True)
+                    ros.start(plan, trace, supervisor, key)
                     wall0 = time.monotonic()
                     for spec in plan.children(log_dir):
                         if signals.count:

@@ -4,9 +4,14 @@ The mission runner's ROS node: watch the mission and, on request, record every t
 
 It subscribes to ``/sim/world_state``, ``/team/messages`` and each robot's ``assignment``,
 ``behaviour_state``, ``impedance`` and ``e_stop``, and feeds the decoded payloads to a
-:class:`omni_mm.mission.report.MissionTrace`. With a recorder it also looks for new topics every
-``discovery_period_s`` and subscribes to each one *raw* (serialized CDR, exactly as received),
-with a QoS compatible with its publishers, writing every message to the MCAP file.
+:class:`omni_mm.mission.report.MissionTrace`. With the mission's key it takes only world states
+the simulator signed, in time order (:class:`omni_mm.agent.team_auth.WorldStateGate`), and
+team messages of the team signed with it (:class:`~omni_mm.agent.team_auth.TeamGate`): a
+forged "delivered" cannot end a mission; what it drops is counted in the report (``auth``).
+
+With a recorder it also looks for new topics every ``discovery_period_s`` and subscribes to each
+one *raw* (serialized CDR, exactly as received), with a QoS compatible with its publishers,
+writing every message to the MCAP file.
 """
 
 import importlib
@@ -15,9 +20,11 @@ from pathlib import Path
 import time
 from typing import Dict, List, Optional
 
+from omni_mm.agent import team_auth
+from omni_mm.agent.team_messages import to_wire
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
-from omni_mm.msgs import decode_dict, PayloadError
+from omni_mm.msgs import as_dict, decode_dict, PayloadError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float64MultiArray, String
@@ -63,13 +70,22 @@ class MissionMonitorNode(Node):
     :param recorder: MCAP writer, ``None`` for no recording
     :param discovery_period_s: wall time between two looks for new topics
     :param record_depth: history depth of the recording subscriptions
+    :param key: the mission's team key (``None``: world states and team messages unchecked)
     """
 
     def __init__(self, trace: MissionTrace, *, recorder: Optional[McapRecorder] = None,
                  discovery_period_s: float = 0.5, record_depth: int = 1000,
-                 **kwargs) -> None:
+                 key: Optional[team_auth.TeamKey] = None, **kwargs) -> None:
         super().__init__('mission', **kwargs)
         self.trace = trace
+        self.world_gate = team_auth.WorldStateGate(key)
+        # the runner's clock is the simulated time of the world states: a wide window ahead
+        self.team_gate = team_auth.TeamGate(key, trace.facts.robots, max_age_s=5.0,
+                                            max_ahead_s=5.0)
+        trace.auth = {'authenticated': key is not None,
+                      'key_id': key.key_id if key is not None else None,
+                      'team_messages_dropped': self.team_gate.dropped,
+                      'world_states_dropped': self.world_gate.dropped}
         self.recorder = recorder
         self.record_depth = record_depth
         self.recording = recorder is not None
@@ -122,23 +138,26 @@ class MissionMonitorNode(Node):
         return True
 
     def _on_world_state(self, msg: String) -> None:
-        # Ground truth from the simulator at every step, validated like every payload
-        try:
-            data = decode_dict('world_state', msg.data)
-        except PayloadError:
-            self.trace.count_bad('/sim/world_state')
+        # Ground truth from the simulator at every step: signed, in time order, validated
+        data, reason = self.world_gate.admit(msg.data)
+        if data is None:
+            if reason == 'malformed':
+                self.trace.count_bad('/sim/world_state')
+            self.get_logger().warning(f'world state dropped: {reason}',
+                                      throttle_duration_sec=5.0)
             return
         self.wall_last_world_state = time.monotonic()
         self.trace.world_state(data)
 
     def _on_team(self, msg: String) -> None:
-        try:
-            data = decode_dict('team_message', msg.data)
-        except PayloadError as error:
-            self.trace.count_bad('/team/messages')
-            self.get_logger().warning(f'bad team message: {error}', throttle_duration_sec=5.0)
+        message, reason = self.team_gate.admit(msg.data, self.trace.sim_time_s)
+        if message is None:
+            if reason == 'malformed':
+                self.trace.count_bad('/team/messages')
+            self.get_logger().warning(f'team message dropped: {reason}',
+                                      throttle_duration_sec=5.0)
             return
-        self.trace.team_message(data)
+        self.trace.team_message(as_dict(to_wire(message)))
 
     def _on_payload(self, robot_id: str, kind: str, msg: String) -> None:
         try:

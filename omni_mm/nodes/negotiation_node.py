@@ -9,16 +9,18 @@ Subscribes ``/team/messages`` (std_msgs/String, JSON ``team_message``), ``percep
 last one). The protocol is :class:`omni_mm.agent.negotiation.Negotiation`; this shell converts
 messages, owns the timer, the parameters (one per field of
 :class:`~omni_mm.agent.negotiation.NegotiationParams`) and the logs. Invalid or unknown
-messages are dropped, counted and logged (throttled): never fatal.
+messages are dropped, counted and logged (throttled): never fatal. Team messages are signed and
+checked by :class:`omni_mm.agent.team_auth.TeamGate` (key and team from the environment,
+``OMNI_MM_TEAM_KEY_FILE``, ``OMNI_MM_TEAM_ROBOTS``); its call ids carry a random run id.
 """
 
 import dataclasses
+import secrets
 import sys
 from typing import Dict, Optional
 
 from omni_mm import msgs
 from omni_mm.agent import negotiation as ng
-from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes.agent_params import declare_dataclass
@@ -69,8 +71,10 @@ class NegotiationNode(AgentNodeTools, Node):
         params = declare_params(self, NegotiationParams)
         robot = robot_id_of(self, params.robot_id)
         self.params = dataclasses.replace(params, robot_id=robot)
-        self.core = Negotiation(self.params, now_s=self._now())
         self.dropped: Dict[str, int] = {}
+        self.gate = self._team_gate(max_age_s=self.params.max_message_age_s)
+        # call ids differ from run to run (and from a restart): a recorded done never matches
+        self.core = Negotiation(self.params, now_s=self._now(), run_id=secrets.token_hex(4))
         self._published: Optional[Assignment] = None
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, team_qos())
         self.pub_assignment = self.create_publisher(String, 'assignment', latched_qos())
@@ -89,11 +93,11 @@ class NegotiationNode(AgentNodeTools, Node):
         """Publish the core's outbox and the assignment if it changed; log its events."""
         for message in self.core.take_outbox():
             try:
-                self.pub_team.publish(String(data=tm.encode(message)))
+                self.pub_team.publish(String(data=self.gate.encode(message)))
             except PayloadError as error:  # a bug of ours: say so, keep running
                 self.get_logger().error(f'cannot send {message.kind}: {error}',
                                         throttle_duration_sec=LOG_THROTTLE_S)
-        for event in self.core.take_events():
+        for event in self.core.take_events():   # (out-of-role drops: the first of each kind)
             self.get_logger().info(event)
         assignment = self.core.assignment
         if assignment != self._published:
@@ -112,7 +116,7 @@ class NegotiationNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_team(self, msg: String) -> None:
-        message = self._decode('team message', msg.data, tm.decode)
+        message = self._admit_team(self.gate, msg.data)
         if message is None:
             return
         self.core.receive(message, self._now())

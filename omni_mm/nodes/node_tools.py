@@ -84,6 +84,32 @@ class AgentNodeTools:
             self._drop(what, error)
             return None
 
+    def _team_gate(self, **window) -> Any:
+        """
+        Return the :class:`~omni_mm.agent.team_auth.TeamGate` of this node (from the environment).
+
+        Says once, as a warning, when the team is unauthenticated (no key configured).
+        :raises ConfigError: for an unusable key file or team list
+        """
+        from omni_mm.agent import team_auth
+        gate = team_auth.gate_from_environ(**window)
+        if gate.key is None:
+            self.get_logger().warning(
+                f'team unauthenticated: {team_auth.KEY_FILE_ENV} is not set, team messages '
+                'are neither signed nor checked (docs/team.md, Trust boundary)')
+        else:
+            self.get_logger().info(f'team messages signed, key {gate.key.key_id}'
+                                   + (f', team {",".join(sorted(gate.robots))}'
+                                      if gate.robots else ''))
+        return gate
+
+    def _admit_team(self, gate: Any, text: str) -> Any:
+        """Return the team message of ``text`` if ``gate`` admits it, else None (counted)."""
+        message, reason = gate.admit(text, self._now())
+        if message is None:
+            self._drop('team message', ValueError(f'{reason} (per reason: {gate.dropped})'))
+        return message
+
     def _drop(self, what: str, error: Exception) -> None:
         if not hasattr(self, 'dropped'):
             self.dropped = {}

@@ -99,6 +99,12 @@ class SimulatorNode(Node):
         self._clock_template = CdrTemplate(Clock(), ('clock.sec', 'clock.nanosec'))
         self.clock_pub = self.create_publisher(Clock, '/clock', depth10)
         self.state_pub = self.create_publisher(String, '/sim/world_state', depth10)
+        from omni_mm.agent import team_auth
+        self.key = team_auth.key_from_environ()   # world states signed with the team's key
+        if self.key is None:
+            self.get_logger().warning(f'{team_auth.KEY_FILE_ENV} not set: /sim/world_state '
+                                      'unsigned (docs/team.md, Trust boundary)')
+        self._sign = lambda text: team_auth.signed_world_state(self.key, text)
         self.marker_pub = self.create_publisher(MarkerArray, '/sim/markers', depth5)
         self.barrier = LockstepBarrier()
         self.create_subscription(TimeReference, LOCKSTEP_TOPIC, self._on_lockstep,
@@ -338,8 +344,8 @@ class SimulatorNode(Node):
                     self.pub[rid]['detections'].publish(String(
                         data=msgs.encode('detections', w.detections(rid))))
         if due['world_state']:
-            self.state_pub.publish(String(data=msgs.encode(
-                'world_state', w.world_state(paused=self.paused))))
+            self.state_pub.publish(String(data=self._sign(msgs.encode(
+                'world_state', w.world_state(paused=self.paused)))))
         if due['markers'] and self.p.markers_rate_hz > 0.0 and \
                 self.marker_pub.get_subscription_count():
             self.marker_pub.publish(self._markers(stamp))

@@ -14,7 +14,8 @@ and ``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``r
 Arrival times rather than QoS deadline/liveliness events: a subscription's requested deadline
 is only compatible with a publisher that offers one, and the publishers of this graph use the
 default (infinite) deadline and automatic liveliness, so such a subscription would not even
-connect. Arrival times work with any publisher, and with simulated time.
+connect. Arrival times work with any publisher, and with simulated time. Team messages pass
+:class:`omni_mm.agent.team_auth.TeamGate` first (signature, team, replay window).
 """
 
 import dataclasses
@@ -26,7 +27,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from omni_mm import msgs
-from omni_mm.agent import team_messages as tm
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams, WatchdogStatus
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes import latest
@@ -68,6 +68,7 @@ class WatchdogNode(AgentNodeTools, Node):
         self.params = dataclasses.replace(params, robot_id=self.robot)
         self.core = Watchdog(self.params, now_s=self._now())
         self.dropped: Dict[str, int] = {}
+        self.gate = self._team_gate()
         self._last_status: Optional[WatchdogStatus] = None
         self._next_status_s = -math.inf
         self.pub_e_stop = self.create_publisher(Bool, 'e_stop', latched_qos())
@@ -134,7 +135,7 @@ class WatchdogNode(AgentNodeTools, Node):
         self.core.set_partners(data['partners'] if carrying else (), self._now())
 
     def _on_team(self, msg: String) -> None:
-        message = self._decode('team message', msg.data, tm.decode)
+        message = self._admit_team(self.gate, msg.data)
         if message is None:
             return
         if message.sender == self.robot:
@@ -146,7 +147,11 @@ class WatchdogNode(AgentNodeTools, Node):
             fault = message.body.reason == 'fault' and message.body.blocked
         else:
             return
-        self.core.partner_heartbeat(message.sender, fault, self._now())
+        if not self.core.partner_heartbeat(message.sender, fault, self._now(),
+                                           stamp_s=message.stamp_s):
+            self._drop('team message (stale heartbeat)',
+                       ValueError(f'{message.kind} of {message.sender} stamped '
+                                  f'{message.stamp_s:.3f} s'))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
