@@ -83,8 +83,8 @@ def test_the_gate_drops_and_counts_each_kind_of_bad_message(key, tmp_path):
     assert gate.admit(good, 20.0)[1] == ''
     other = ta.new_key_file(str(tmp_path / 'other.key'))
     cases = {
-        'unsigned': tm.encode(tm.TeamMessage('robot2', '*', 2, 20.0, tm.Done('robot2/bar1/1',
-                                                                           'bar1'))),
+        'unsigned': tm.encode(tm.TeamMessage('robot2', '*', 2, 20.0,
+                                             tm.Done('robot2/bar1/1', 'bar1'))),
         'forged': _text(key, seq=3, stamp=20.0).replace('"idle"', '"grasp"'),  # altered
         'malformed': ta.sign(key, tm.SCHEMA_KIND, '{"kind":"heartbeat"}'),
         'unknown_sender': _text(key, sender='intruder', seq=4, stamp=20.0),
