@@ -31,6 +31,8 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
+#: the first sequence number of the announcements (negotiation's own count from 1)
+ANNOUNCE_SEQ_BASE = 1 << 40
 #: at most one 'carry: <reason>' log line per this wall-clock period, s
 CARRY_LOG_PERIOD_S = 0.5
 
@@ -67,6 +69,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.create_subscription(String, 'assignment', self._on_assignment, latched)
         self.create_subscription(String, TEAM_TOPIC, self._on_team, qos)
         self.team = TeamView(self.robot)     # claims and peers heard on TEAM_TOPIC
+        self.gate = self._team_gate()        # signature, team, replay window
         self.pub_reference = self.create_publisher(String, 'reference', qos)
         self.pub_state = self.create_publisher(String, 'behaviour_state', qos)
         self.pub_team = self.create_publisher(String, TEAM_TOPIC, qos)
@@ -78,7 +81,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.percept = None
         self.assignment: Optional[Assignment] = None
         self.dropped: Dict[str, int] = {}
-        self.seq = 0
+        self.seq = ANNOUNCE_SEQ_BASE   # a range of its own: negotiation sends as the robot too
         self.state: Optional[Dict[str, Any]] = None
         self._pending = None
 
@@ -103,9 +106,8 @@ class ActionSelectionNode(AgentNodeTools, Node):
     def _on_team(self, msg: String) -> None:
         # Objects other robots work on (their heartbeats) or delivered: not approached alone;
         # where the others are: a team at work is kept off (TeamView)
-        try:
-            message = tm.decode(msg.data)
-        except PayloadError:
+        message, _ = self.gate.admit(msg.data, self._now())
+        if message is None:
             return   # counted and logged by negotiation
         self.team.on_message(self._now(), message, self.machine)
 
@@ -190,7 +192,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         except (PayloadError, KeyError, TypeError) as error:
             self.get_logger().error(f'cannot announce {found.get("object_id")}: {error}')
             return
-        self.pub_team.publish(String(data=text))
+        self.pub_team.publish(String(data=self.gate.sign(text)))
         self.get_logger().info(f'announced {found["object_id"]} on {TEAM_TOPIC}')
 
 
