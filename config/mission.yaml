@@ -27,3 +27,6 @@ mission:
     discovery_period_s: 0.5
     record_depth: 1000
     log_tail_lines: 20
+    on_node_exit: respawn       # respawn (at most max_respawns per node), continue or fail
+    max_respawns: 3
+    respawn_backoff_s: 0.5      # wall time before a respawn, doubled at each next one

@@ -72,6 +72,14 @@ class MissionParams:
         1000, "history depth of the recorder's subscriptions", low=1)
     log_tail_lines: int = param(
         20, "lines of a crashed node's output quoted in the report", low=0)
+    on_node_exit: str = param(
+        'respawn', 'what a node exiting during the mission leads to: respawn = start it again '
+        '(bounded), continue = record it only, fail = end the mission',
+        choices=('respawn', 'continue', 'fail'))
+    max_respawns: int = param(3, 'respawns per node at most (on_node_exit respawn)', low=0)
+    respawn_backoff_s: float = param(
+        0.5, 'wall time before the first respawn of a node, doubled at each next one',
+        unit='s', low=0.0)
 
     def __post_init__(self) -> None:
         """Validate every field."""

@@ -245,10 +245,11 @@ class Supervisor:
         """Stop every child, whatever brought us here."""
         self.stop_all()
 
-    def start(self, spec: ChildSpec) -> Child:
+    def start(self, spec: ChildSpec, *, append: bool = False) -> Child:
         """
         Start one child in its own session and process group.
 
+        :param append: add to the child's log file instead of starting a new one (a respawn)
         :raises OSError: when the executable cannot be started
         """
         log_path = None
@@ -256,7 +257,7 @@ class Supervisor:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             log_path = self.log_dir / (spec.name.strip('/').replace('/', '.') + '.log')
-            out = open(log_path, 'wb')
+            out = open(log_path, 'ab' if append else 'wb')
             self._logs.append(out)
         # A runner started in the background of a non-interactive shell has SIGINT ignored,
         # and an ignored signal is inherited across exec: its children would then stop only at
@@ -274,6 +275,22 @@ class Supervisor:
         self.children.append(child)
         self._tell(f'child {child.pid}')
         return child
+
+    def restart(self, child: Child) -> Child:
+        """
+        Start an exited child again with the same command line and environment (a respawn).
+
+        The shared-memory files the dead process left are removed first; its log goes on in the
+        same file. The old :class:`Child` stays in :attr:`children` (the report lists both).
+        """
+        self.clean_dead()
+        return self.start(child.spec, append=True)
+
+    def send(self, child: Child, signum: int) -> None:
+        """Send ``signum`` to a child's process group (fault injection), noting it."""
+        if signum in (signal.SIGKILL, signal.SIGSTOP):
+            child.shm_files = owned_shm_files(child.pid, self.shm_dir) or child.shm_files
+        self._signal([child], signum)
 
     def _start_watcher(self) -> None:
         """Start the watcher in its own session, its stdin a pipe from this process."""
@@ -376,6 +393,11 @@ class Supervisor:
             if not pending:
                 break
             self._signal(pending, signum)
+            for child in pending:       # a stopped (SIGSTOP) child acts on it only when resumed
+                try:
+                    os.killpg(child.pid, signal.SIGCONT)
+                except (ProcessLookupError, PermissionError):
+                    pass
             pending = self._wait(pending, wait_s)
         if pending:
             for child in pending:

@@ -107,6 +107,12 @@ def make_parser() -> argparse.ArgumentParser:
                         help='mission parameters (default: the installed config/mission.yaml)')
     parser.add_argument('--log-dir', type=Path, metavar='DIR',
                         help="folder for the nodes' output (default: a new temporary folder)")
+    parser.add_argument('--on-node-exit', choices=('respawn', 'continue', 'fail'),
+                        help='when a node exits: start it again (bounded), go on without it, '
+                        "or end the mission (default: on_node_exit in config/mission.yaml)")
+    parser.add_argument('--inject', action='append', default=[], metavar='ACTION:NODE@T',
+                        help='fault injection (repeatable): kill, term, stop or cont of a node '
+                        'at simulated time T, e.g. kill:robot2/negotiation@60 (docs/mission.md)')
     parser.add_argument('--exe-dir', type=Path, metavar='DIR', help=argparse.SUPPRESS)
     return parser
 
@@ -273,6 +279,14 @@ class Plan:
         self.time_limit_s = opts.time_limit or self.facts.time_limit_s
         self.seed = opts.seed if opts.seed is not None else self.facts.seed
         self.sim_params = _sim_params(opts.sim_param)
+        from omni_mm.mission.faults import FaultError, parse_injections
+        self.on_node_exit = opts.on_node_exit or self.params.on_node_exit
+        targets = ['simulator'] + [f'{r}/{n}' for r in self.facts.robots
+                                   for n, _ in self.agent_exes]
+        try:
+            self.injections = parse_injections(opts.inject, targets)
+        except FaultError as error:
+            raise UsageError(str(error)) from None
 
     def env(self) -> Dict[str, str]:
         """Return the children's environment: isolated domain, this host only."""
@@ -351,7 +365,8 @@ class _Ros:
     def __init__(self) -> None:
         self.context = self.node = self.executor = self.recorder = None
 
-    def start(self, plan: Plan, trace: MissionTrace, supervisor: Supervisor) -> None:
+    def start(self, plan: Plan, trace: MissionTrace, supervisor: Supervisor,
+              faults=None) -> None:
         """Start rclpy on the plan's domain, the monitor node and the recorder."""
         import rclpy
         from rclpy.context import Context
@@ -371,7 +386,7 @@ class _Ros:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = MissionMonitorNode(trace, recorder=self.recorder, context=self.context,
                                        discovery_period_s=p.discovery_period_s,
-                                       record_depth=p.record_depth)
+                                       record_depth=p.record_depth, faults=faults)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -420,7 +435,7 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervisor,
-           signals: _Signals, progress: Progress, wall0: float, first_step: list):
+           signals: _Signals, progress: Progress, wall0: float, first_step: list, faults):
     """
     Spin until the mission is decided; return ``(outcome, reason, failure or None)``.
 
@@ -448,13 +463,14 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             resumed_at = now
         if signals.count:
             return 'interrupted', f'interrupted by {signals.name}', None
-        exited = supervisor.poll()
-        if exited:
-            child = exited[0]
-            reason = f'node {child.name} (pid {child.pid}) exited with code {child.returncode}'
-            return 'node_exited', reason, {
-                'node': child.name, 'pid': child.pid, 'exit_code': child.returncode,
-                'log_tail': supervisor.log_tail(child, p.log_tail_lines)}
+        faults.inject(now, trace.sim_time_s)
+        for child in supervisor.poll():
+            reason = faults.exited(child, now, trace.sim_time_s)
+            if reason is not None:
+                return 'node_exited', reason, {
+                    'node': child.name, 'pid': child.pid, 'exit_code': child.returncode,
+                    'log_tail': supervisor.log_tail(child, p.log_tail_lines)}
+        faults.respawn_due(now, trace.sim_time_s)
         verdict = trace.verdict(plan.time_limit_s, p.collision_policy)
         if verdict is not None:
             return verdict[0], verdict[1], None
@@ -517,6 +533,8 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
     wall_end = None
     first_step: List[float] = []
     ros = _Ros()
+    from omni_mm.mission.faults import FaultDriver, FaultTimeline, RespawnPolicy
+    timeline = FaultTimeline(plan.facts.robots)
     try:
         with supervisor:
             try:
@@ -524,8 +542,12 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
                     outcome = 'interrupted'
                     reason = f'interrupted by {signals.name} before any process started'
                 else:
-                    ros.start(plan, trace, supervisor)
+                    ros.start(plan, trace, supervisor, timeline)
                     wall0 = time.monotonic()
+                    faults = FaultDriver(
+                        supervisor, plan.injections, plan.on_node_exit,
+                        RespawnPolicy(p.max_respawns, p.respawn_backoff_s), timeline, wall0,
+                        progress.message)
                     for spec in plan.children(log_dir):
                         if signals.count:
                             break
@@ -538,7 +560,7 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
                                          f'{", ".join(plan.skipped)}')
                     outcome, reason, failure = _watch(plan, ros.executor, ros.node, trace,
                                                       supervisor, signals, progress, wall0,
-                                                      first_step)
+                                                      first_step, faults)
                     if outcome == 'interrupted' and not supervisor.children:
                         reason += ' before any process started'
                     wall_end = time.monotonic()
@@ -562,6 +584,8 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
              'domain_id': plan.domain_id,
              'nodes': [c.summary() for c in supervisor.children], 'logs_dir': str(log_dir),
              'removed_shm_files': list(supervisor.removed_shm)}
+    extra['on_node_exit'] = plan.on_node_exit
+    extra['faults'] = timeline.report()
     extra['timing'] = _timing(wall0, wall_end or time.monotonic(), first_step, trace.sim_time_s)
     if failure is not None:
         extra['failure'] = failure

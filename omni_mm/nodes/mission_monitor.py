@@ -15,6 +15,7 @@ from pathlib import Path
 import time
 from typing import Dict, List, Optional
 
+from omni_mm.mission.faults import FaultTimeline
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
 from omni_mm.msgs import decode_dict, PayloadError
@@ -67,9 +68,10 @@ class MissionMonitorNode(Node):
 
     def __init__(self, trace: MissionTrace, *, recorder: Optional[McapRecorder] = None,
                  discovery_period_s: float = 0.5, record_depth: int = 1000,
-                 **kwargs) -> None:
+                 faults: Optional[FaultTimeline] = None, **kwargs) -> None:
         super().__init__('mission', **kwargs)
         self.trace = trace
+        self.faults = faults
         self.recorder = recorder
         self.record_depth = record_depth
         self.recording = recorder is not None
@@ -94,6 +96,9 @@ class MissionMonitorNode(Node):
                                      lambda m, r=rid: trace.impedance(r, list(m.data)), reliable)
             self.create_subscription(Bool, f'/{rid}/e_stop',
                                      lambda m, r=rid: trace.e_stop(r, bool(m.data)), latched)
+            if faults is not None:
+                self.create_subscription(String, f'/{rid}/watchdog_state',
+                                         lambda m, r=rid: self._on_watchdog(r, m), reliable)
         if recorder is not None:
             self.create_timer(discovery_period_s, self.discover)
 
@@ -130,6 +135,18 @@ class MissionMonitorNode(Node):
             return
         self.wall_last_world_state = time.monotonic()
         self.trace.world_state(data)
+        if self.faults is not None:
+            for r in data.get('robots') or ():
+                if isinstance(r, dict) and isinstance(r.get('estop'), bool):
+                    self.faults.world_estop(str(r.get('id')), r['estop'], self.trace.sim_time_s)
+
+    def _on_watchdog(self, robot_id: str, msg: String) -> None:
+        try:
+            data = decode_dict('watchdog_state', msg.data)
+        except PayloadError:
+            self.trace.count_bad(f'/{robot_id}/watchdog_state')
+            return
+        self.faults.watchdog_state(robot_id, data)
 
     def _on_team(self, msg: String) -> None:
         try:
@@ -149,6 +166,8 @@ class MissionMonitorNode(Node):
                                       throttle_duration_sec=5.0)
             return
         getattr(self.trace, kind)(robot_id, data)
+        if kind == 'assignment' and self.faults is not None:
+            self.faults.partners(robot_id, data.get('partners') or ())
 
     def _record_qos(self, topic: str) -> QoSProfile:
         infos = self.get_publishers_info_by_topic(topic)

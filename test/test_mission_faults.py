@@ -1,0 +1,213 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""Fault injection and the node-exit policy of the mission runner, without ROS."""
+
+import signal
+import sys
+import textwrap
+
+from omni_mm.mission.faults import (
+    FaultDriver, FaultError, FaultTimeline, Injection, kind_of, parse_injection,
+    parse_injections, RespawnPolicy)
+from omni_mm.mission.supervisor import ChildSpec, Supervisor
+from omni_mm.nodes.mission import EXIT_USAGE, main
+import pytest
+
+TARGETS = ['simulator', 'robot1/perception', 'robot2/negotiation']
+
+
+def test_inject_parses_action_target_time():
+    inj = parse_injection('kill:robot2/negotiation@60')
+    assert (inj.action, inj.target, inj.at_s, inj.wall_delay_s) == (
+        'kill', 'robot2/negotiation', 60.0, 0.0)
+    assert inj.signum == signal.SIGKILL
+    later = parse_injection('cont:simulator@60.5+3w')
+    assert (later.signum, later.at_s, later.wall_delay_s) == (signal.SIGCONT, 60.5, 3.0)
+    assert parse_injection('stop:robot1/perception@0').signum == signal.SIGSTOP
+    assert parse_injection('term:simulator@1').signum == signal.SIGTERM
+
+
+@pytest.mark.parametrize('spec, named', [
+    ('kil:robot2/negotiation@60', "unknown action 'kil'"),
+    ('kill:robot2/negotiation', 'expected ACTION:TARGET@TIME'),
+    ('kill:robot2/negotiation@sixty', 'expected ACTION:TARGET@TIME'),
+    ('kill:robot2/negotiation@1.2.3', "'1.2.3' is not a number"),
+    ('kill:robot2/negotiaton@60', "no node 'robot2/negotiaton'"),
+    ('kill:robot3/perception@60', "no node 'robot3/perception'"),
+])
+def test_inject_errors_name_the_problem(spec, named):
+    with pytest.raises(FaultError) as error:
+        parse_injections([spec], TARGETS)
+    assert named in str(error.value) and spec in str(error.value)
+
+
+def test_inject_typo_suggests_the_nodes_of_that_kind():
+    with pytest.raises(FaultError, match='nodes: robot1/perception, robot2/negotiation'):
+        parse_injections(['kill:robot1/negotiation@5'], TARGETS)
+
+
+def test_injections_sorted_by_time():
+    out = parse_injections(['cont:simulator@5+2w', 'stop:simulator@5', 'kill:simulator@1'],
+                           TARGETS)
+    assert [(i.action, i.at_s) for i in out] == [('kill', 1.0), ('stop', 5.0), ('cont', 5.0)]
+
+
+def test_mission_rejects_a_bad_inject_before_starting(capsys):
+    code = main(['--scenario', 'carry_bar_2robots', '--processes', '--inject',
+                 'kill:robot2/negotiaton@60'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == EXIT_USAGE
+    assert len(err) == 1 and err[0].startswith('error: --inject kill:robot2/negotiaton@60')
+
+
+def test_mission_rejects_a_bad_policy(capsys):
+    assert main(['--scenario', 'carry_bar_2robots', '--on-node-exit', 'retry']) == EXIT_USAGE
+    assert "'retry'" in capsys.readouterr().err
+
+
+def test_respawn_policy_is_bounded_with_backoff():
+    policy = RespawnPolicy(max_respawns=3, backoff_s=0.5)
+    assert [policy.delay_s(n) for n in range(4)] == [0.5, 1.0, 2.0, None]
+    assert RespawnPolicy(max_respawns=0).delay_s(0) is None
+    with pytest.raises(FaultError):
+        RespawnPolicy(max_respawns=-1)
+    with pytest.raises(FaultError):
+        RespawnPolicy(backoff_s=float('nan'))
+
+
+def test_kind_of_return_codes():
+    assert kind_of(-9) == 'signal SIGKILL'
+    assert kind_of(3) == 'exit code 3'
+    assert kind_of(None) is None
+
+
+def _timeline_with_trip():
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.partners('robot1', ['robot2'])
+    timeline.watchdog_state('robot1', {'stamp_s': 10.0, 'tripped': False, 'faults': []})
+    timeline.watchdog_state('robot2', {'stamp_s': 10.0, 'tripped': False, 'faults': []})
+    fault = timeline.injected(Injection('kill', 'robot1/perception', 20.0), 123, 5.0, 20.0,
+                              'respawn')
+    timeline.exited('robot1/perception', 123, -9, 5.1, 20.02, 'respawn')
+    timeline.watchdog_state('robot1', {'stamp_s': 20.21, 'tripped': True,
+                                       'faults': [{'name': 'stream/perception', 'reason': 'x'}]})
+    timeline.world_estop('robot1', True, 20.24)
+    timeline.watchdog_state('robot2', {'stamp_s': 20.3, 'tripped': True,
+                                       'faults': [{'name': 'partner/robot1', 'reason': 'x'}]})
+    return timeline, fault
+
+
+def test_timeline_times_detection_partner_and_recovery():
+    timeline, fault = _timeline_with_trip()
+    [entry] = timeline.report()
+    assert entry['exit'] == 'signal SIGKILL' and entry['result'] == 'stopped, node stays down'
+    assert entry['detection_latency_s'] == pytest.approx(0.21)
+    own, partner = entry['watchdogs']
+    assert (own['robot'], own['causes'], own['stopped_sim_s']) == (
+        'robot1', ['stream/perception'], 20.24)
+    assert (partner['robot'], partner['causes'], partner['detection_latency_s']) == (
+        'robot2', ['partner/robot1'], pytest.approx(0.3))
+    timeline.respawned(fault, 456, 5.6, 20.1, 1)
+    timeline.watchdog_state('robot1', {'stamp_s': 21.0, 'tripped': False, 'faults': []})
+    assert timeline.report()[0]['result'] == 'stopped'
+    timeline.watchdog_state('robot2', {'stamp_s': 21.1, 'tripped': False, 'faults': []})
+    [entry] = timeline.report()
+    assert (entry['result'], entry['recovered_sim_s'], entry['respawn_pid']) == (
+        'recovered', 21.1, 456)
+
+
+def test_timeline_without_a_trip_says_not_detected():
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.injected(Injection('stop', 'robot1/watchdog', 5.0), 1, 1.0, 5.0, 'respawn')
+    [entry] = timeline.report()
+    assert entry['result'] == 'not detected' and entry['detection_latency_s'] is None
+
+
+SLEEPER = textwrap.dedent("""
+    import sys, time
+    if sys.argv[1] == 'crash':
+        sys.exit(3)
+    time.sleep(60)
+""")
+
+
+def _driver(tmp_path, policy, respawn=RespawnPolicy(2, 0.0)):
+    supervisor = Supervisor(log_dir=tmp_path, sigint_wait_s=1.0, sigterm_wait_s=1.0)
+    timeline = FaultTimeline(['robot1'])
+    return supervisor, timeline, FaultDriver(supervisor, [], policy, respawn, timeline, 0.0)
+
+
+def _wait_exit(supervisor, timeout_s=5.0):
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        exited = supervisor.poll()
+        if exited:
+            return exited
+        time.sleep(0.02)
+    raise AssertionError('no child exited')
+
+
+def test_respawn_restarts_the_same_command_and_gives_up(tmp_path):
+    supervisor, timeline, driver = _driver(tmp_path, 'respawn')
+    with supervisor:
+        supervisor.start(ChildSpec('robot1/crasher', [sys.executable, '-c', SLEEPER, 'crash']))
+        for _ in range(2):
+            [child] = _wait_exit(supervisor)
+            assert driver.exited(child, 1.0, 2.0) is None
+            driver.respawn_due(1.0, 2.0)
+        [child] = _wait_exit(supervisor)
+        assert driver.exited(child, 1.0, 2.0) is None
+        driver.respawn_due(1.0, 2.0)
+    assert len(supervisor.children) == 3
+    assert {tuple(c.spec.argv) for c in supervisor.children} == {
+        (sys.executable, '-c', SLEEPER, 'crash')}
+    entries = timeline.report()
+    assert [e['respawns'] for e in entries] == [1, 2, 0]
+    assert [e['gave_up'] for e in entries] == [False, False, True]
+    assert all(e['exit'] == 'exit code 3' for e in entries)
+
+
+def test_continue_records_and_fail_ends(tmp_path):
+    for policy, ends in (('continue', False), ('fail', True)):
+        supervisor, timeline, driver = _driver(tmp_path / policy, policy)
+        with supervisor:
+            supervisor.start(ChildSpec('robot1/x', [sys.executable, '-c', SLEEPER, 'crash']))
+            [child] = _wait_exit(supervisor)
+            reason = driver.exited(child, 1.0, 2.0)
+            driver.respawn_due(10.0, 2.0)
+        assert (reason is not None) == ends
+        assert len(supervisor.children) == 1
+        assert timeline.report()[0]['policy'] == policy
+
+
+def test_simulator_exit_always_ends(tmp_path):
+    supervisor, _, driver = _driver(tmp_path, 'respawn')
+    with supervisor:
+        supervisor.start(ChildSpec('simulator', [sys.executable, '-c', SLEEPER, 'crash']))
+        [child] = _wait_exit(supervisor)
+        assert 'simulator' in driver.exited(child, 1.0, 2.0)
+
+
+def test_injection_signals_the_running_child(tmp_path):
+    supervisor = Supervisor(log_dir=tmp_path, sigint_wait_s=1.0, sigterm_wait_s=1.0)
+    timeline = FaultTimeline(['robot1'])
+    injections = parse_injections(['stop:robot1/x@1', 'cont:robot1/x@1+0.2w',
+                                   'kill:robot1/x@3'], ['robot1/x'])
+    driver = FaultDriver(supervisor, injections, 'continue', RespawnPolicy(), timeline, 0.0)
+    with supervisor:
+        child = supervisor.start(ChildSpec('robot1/x', [sys.executable, '-c', SLEEPER, 'run']))
+        driver.inject(0.0, 0.5)
+        assert child.signals == []
+        driver.inject(0.0, 1.0)
+        assert child.signals == ['SIGSTOP']
+        driver.inject(0.1, 1.0)
+        assert child.signals == ['SIGSTOP']
+        driver.inject(0.25, 1.0)
+        assert child.signals == ['SIGSTOP', 'SIGCONT']
+        driver.inject(0.3, 3.0)
+        [gone] = _wait_exit(supervisor)
+        assert gone.returncode == -signal.SIGKILL
+        driver.exited(gone, 0.4, 3.0)
+    entries = timeline.report()
+    assert [e['action'] for e in entries] == ['stop', 'cont', 'kill']
+    assert entries[2]['exit'] == 'signal SIGKILL' and entries[0]['exit'] is None
