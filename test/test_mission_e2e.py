@@ -227,9 +227,10 @@ def test_a_mission_succeeds_and_leaves_report_recording_and_picture(setup, monke
 
 
 def test_a_crashing_node_fails_the_mission_and_is_named(setup, monkeypatch):
+    # --on-node-exit fail: a node's exit ends the mission (the default respawns it)
     monkeypatch.setenv('FAKE_CRASH_AFTER_S', '1.0')
     monkeypatch.setenv('FAKE_NO_DONE', '1')
-    rc = mission.main(_argv(setup, '--quiet'))
+    rc = mission.main(_argv(setup, '--quiet', '--on-node-exit', 'fail'))
     report = json.loads((setup / 'report.json').read_text())
     jsonschema.validate(report, _schema())
     assert rc == 1
@@ -241,6 +242,9 @@ def test_a_crashing_node_fails_the_mission_and_is_named(setup, monkeypatch):
     crashed = {n['name']: n['crashed'] for n in report['nodes']}
     assert crashed == {'simulator': False, 'robot1/agent': True}
     assert all(not _alive(n['pid']) for n in report['nodes'])
+    [fault] = report['faults']
+    assert (fault['node'], fault['action'], fault['exit'], fault['policy']) == (
+        'robot1/agent', 'exit', 'exit code 3', 'fail')
 
 
 def test_ctrl_c_mid_run_leaves_no_process_behind(setup, monkeypatch, ros_env):
