@@ -5,8 +5,9 @@
     robot_id: ""                # empty: the node namespace (/robot1 -> robot1)
     check_period_s: 0.05
     status_period_s: 0.5
-    streams: [odom, joint_states, sonar, perception, behaviour_state, joint_commands]
-    stream_timeouts_s: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
+    # negotiation: this robot's own heartbeats on /team/messages (heartbeat_period_s 0.08)
+    streams: [odom, joint_states, sonar, perception, behaviour_state, joint_commands, negotiation]
+    stream_timeouts_s: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
     partner_timeout_s: 0.2
     trip_on_partner_fault: true
     no_progress_s: 2.0

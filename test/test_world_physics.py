@@ -276,8 +276,8 @@ def test_grasp_refused_out_of_reach_and_taken():
     ok, msg = w.grasp('robot1', True)
     assert not ok and 'tolerance' in msg
     assert w.grasp('robot2', True)[0]
-    ok, msg = w.grasp('robot2', True)
-    assert not ok and 'already grasps' in msg
+    ok, msg = w.grasp('robot2', True)       # idempotent: a respawned agent asks again
+    assert ok and 'already grasps' in msg and w.robot('robot2').grasp is not None
     assert w.grasp('robot1', False) == (False, 'robot1 is not grasping anything')
 
 

@@ -38,10 +38,12 @@ class WatchdogParams:
     status_period_s: float = param(0.5, 'period of diagnostics and watchdog_state (and on '
                                    'every change)', unit='s', low=0.01, high=60.0)
     streams: Tuple[str, ...] = param(
-        ('odom', 'joint_states', 'sonar', 'perception', 'behaviour_state', 'joint_commands'),
-        'watched topics (relative names, in the robot namespace)', min_length=0)
+        ('odom', 'joint_states', 'sonar', 'perception', 'behaviour_state', 'joint_commands',
+         'negotiation'),
+        'watched topics (relative names, in the robot namespace; negotiation = own team '
+        'heartbeats)', min_length=0)
     stream_timeouts_s: Tuple[float, ...] = param(
-        (0.2, 0.2, 0.2, 0.2, 0.2, 0.2), 'silence after which each stream is a fault',
+        (0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2), 'silence after which each stream is a fault',
         unit='s', low=0.001, high=600.0, min_length=0)
     partner_timeout_s: float = param(0.2, 'a carrying partner silent this long is lost',
                                      unit='s', low=0.001, high=600.0)

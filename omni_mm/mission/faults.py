@@ -357,6 +357,11 @@ class FaultDriver:
                 return child
         return None
 
+    def due(self, now: float, sim_s: float) -> bool:
+        """Return whether an injection is to be sent now (the runner catches up first)."""
+        return any(sim_s + 1e-9 >= inj.at_s and now - self._reached.get(id(inj), now)
+                   >= inj.wall_delay_s for inj in self.pending)
+
     def inject(self, now: float, sim_s: float) -> None:
         """Send every injection whose time has come."""
         for inj in list(self.pending):

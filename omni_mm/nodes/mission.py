@@ -434,6 +434,18 @@ def _write_json(path: Path, data: dict) -> None:
     write_bytes(path, (json.dumps(data, indent=2, allow_nan=False) + '\n').encode('utf-8'))
 
 
+def _catch_up(executor, trace: MissionTrace, limit_s: float = 0.2) -> None:
+    """Take the world states already received (at most ``limit_s`` of wall time)."""
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end:
+        seen = trace.world_states
+        executor.spin_once(timeout_sec=0.0)
+        if trace.world_states == seen:
+            executor.spin_once(timeout_sec=0.0)
+            if trace.world_states == seen:
+                return
+
+
 def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervisor,
            signals: _Signals, progress: Progress, wall0: float, first_step: list, faults):
     """
@@ -463,6 +475,9 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             resumed_at = now
         if signals.count:
             return 'interrupted', f'interrupted by {signals.name}', None
+        if faults.due(now, trace.sim_time_s):
+            _catch_up(executor, trace)   # time the fault by the newest world state
+            now = time.monotonic()
         faults.inject(now, trace.sim_time_s)
         for child in supervisor.poll():
             reason = faults.exited(child, now, trace.sim_time_s)

@@ -3,7 +3,7 @@
 The watchdog node: detects malfunctions, alerts, and blocks the robot.
 
 Watches the streams named by ``streams`` (sensors from the simulator, outputs of the sibling
-nodes) by the arrival time of their messages, the team heartbeats of the carrying partners named
+nodes; ``negotiation``: this robot's own team heartbeats) by the arrival time of their messages, the team heartbeats of the carrying partners named
 in ``assignment``, and the progress of the robot (``odom``) while ``behaviour_state`` says it is
 commanded to move. Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a
 late subscriber still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray)
@@ -47,7 +47,11 @@ STREAM_TYPES = {
     'sonar': LaserScan, 'detections': String, 'wrist_wrench': WrenchStamped,
     'perception': String, 'behaviour_state': String, 'reference': String,
     'obstacle_force': Vector3Stamped, 'cmd_vel': Twist, 'impedance': Float64MultiArray,
+    'negotiation': String,
 }
+#: streams heard from another subscription: odom and behaviour_state (decoded too), and
+#: negotiation = this robot's own heartbeats on the team topic
+OWN_SUBSCRIPTION = ('odom', 'behaviour_state', 'negotiation')
 #: behaviour states in which the robot is expected to make progress
 MOVING_STATES = ('fix_target', 'search', 'approach', 'carry')
 LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
@@ -75,8 +79,8 @@ class WatchdogNode(AgentNodeTools, Node):
         self.pub_state = self.create_publisher(String, 'watchdog_state', 10)
         watch = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         for stream in self.params.streams:
-            if stream in ('odom', 'behaviour_state'):
-                continue  # decoded below: they also feed the progress check
+            if stream in OWN_SUBSCRIPTION:
+                continue  # below: decoded (progress check) or from the team topic
             self.create_subscription(STREAM_TYPES[stream], stream, self._heard_cb(stream),
                                      watch, raw=True)
         # odom comes every simulator step: heard on arrival, its position decoded per check
@@ -138,6 +142,8 @@ class WatchdogNode(AgentNodeTools, Node):
         if message is None:
             return
         if message.sender == self.robot:
+            if message.kind == 'heartbeat':   # this robot's negotiation is alive
+                self.core.heard('negotiation', self._now())
             return
         fault = False
         if message.kind == 'heartbeat':

@@ -387,7 +387,9 @@ class World:
             self._release(robot)
             return True, f'{rid} released {bar_id} point {k}'
         if robot.grasp is not None:
-            return False, f'{rid} already grasps {robot.grasp[0]} point {robot.grasp[1]}'
+            # idempotent: an agent that lost its state (a respawned node) asks again and
+            # learns that it holds the object
+            return True, f'{rid} already grasps {robot.grasp[0]} point {robot.grasp[1]}'
         if robot.estop:
             return False, f'{rid} is e-stopped'
         ee = robot.ee()
