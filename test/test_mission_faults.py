@@ -89,7 +89,8 @@ def _timeline_with_trip():
                               'respawn')
     timeline.exited('robot1/perception', 123, -9, 5.1, 20.02, 'respawn')
     timeline.watchdog_state('robot1', {'stamp_s': 20.21, 'tripped': True,
-                                       'faults': [{'name': 'stream/perception', 'reason': 'x'}]})
+                                       'faults': [{'name': 'stream/perception',
+                                                   'reason': 'silent for 0.213 s (limit 0.2 s)'}]})
     timeline.world_estop('robot1', True, 20.24)
     timeline.watchdog_state('robot2', {'stamp_s': 20.3, 'tripped': True,
                                        'faults': [{'name': 'partner/robot1', 'reason': 'x'}]})
@@ -102,8 +103,8 @@ def test_timeline_times_detection_partner_and_recovery():
     assert entry['exit'] == 'signal SIGKILL' and entry['result'] == 'stopped, node stays down'
     assert entry['detection_latency_s'] == pytest.approx(0.21)
     own, partner = entry['watchdogs']
-    assert (own['robot'], own['causes'], own['stopped_sim_s']) == (
-        'robot1', ['stream/perception'], 20.24)
+    assert (own['robot'], own['causes'], own['stopped_sim_s'], own['silent_s']) == (
+        'robot1', ['stream/perception'], 20.24, 0.213)
     assert (partner['robot'], partner['causes'], partner['detection_latency_s']) == (
         'robot2', ['partner/robot1'], pytest.approx(0.3))
     timeline.respawned(fault, 456, 5.6, 20.1, 1)

@@ -30,6 +30,8 @@ ACTIONS = {'kill': signal.SIGKILL, 'term': signal.SIGTERM, 'stop': signal.SIGSTO
 #: the ``--on-node-exit`` policies
 ON_NODE_EXIT = ('respawn', 'continue', 'fail')
 
+#: the silence a watchdog fault reports: 'silent for 0.213 s', 'no heartbeat for 0.240 s'
+_SILENCE = re.compile(r'for ([0-9.]+) s')
 _INJECT = re.compile(r'^(?P<action>[a-z]+):(?P<target>[A-Za-z0-9_/]+)@(?P<sim>[0-9.]+)'
                      r'(?:\+(?P<wall>[0-9.]+)w)?$')
 
@@ -157,7 +159,7 @@ class Fault:
     injected_wall_s: Optional[float]
     injected_sim_s: float
     pid: Optional[int] = None
-    exit: Optional[str] = None
+    exit_kind: Optional[str] = None
     exited_wall_s: Optional[float] = None
     exited_sim_s: Optional[float] = None
     respawned_wall_s: Optional[float] = None
@@ -178,8 +180,9 @@ class FaultTimeline:
     def __init__(self, robots: Sequence[str]) -> None:
         self.robots = list(robots)
         self.faults: List[Fault] = []
-        #: per robot: (simulated s, tripped, causes) at each change of its watchdog
-        self.watchdog: Dict[str, List[Tuple[float, bool, Tuple[str, ...]]]] = {
+        #: per robot: (simulated s, tripped, causes, silence) at each change of its watchdog;
+        #: silence = the longest silence a cause reports (s), what the watchdog's budget bounds
+        self.watchdog: Dict[str, List[Tuple[float, bool, Tuple[str, ...], Optional[float]]]] = {
             r: [] for r in robots}
         #: per robot: (simulated s, stopped) at each change of the simulator's e-stop
         self.stopped: Dict[str, List[Tuple[float, bool]]] = {r: [] for r in robots}
@@ -193,9 +196,12 @@ class FaultTimeline:
         tripped = bool(data.get('tripped'))
         if series and series[-1][1] == tripped:
             return
-        causes = tuple(str(f.get('name')) for f in data.get('faults') or ()
-                       if isinstance(f, Mapping))
-        series.append((float(data.get('stamp_s', 0.0)), tripped, causes))
+        faults = [f for f in data.get('faults') or () if isinstance(f, Mapping)]
+        causes = tuple(str(f.get('name')) for f in faults)
+        ages = [float(m.group(1)) for m in (_SILENCE.search(str(f.get('reason', '')))
+                                            for f in faults) if m]
+        series.append((float(data.get('stamp_s', 0.0)), tripped, causes,
+                       max(ages) if ages else None))
 
     def world_estop(self, robot: str, stopped: bool, sim_s: float) -> None:
         """Take a robot's e-stop as the simulator applies it (``world_state``)."""
@@ -222,13 +228,13 @@ class FaultTimeline:
                policy: str) -> Fault:
         """Record that ``node`` exited: the fault injected into it, or a new one."""
         for fault in reversed(self.faults):
-            if fault.node == node and fault.pid == pid and fault.exit is None and \
+            if fault.node == node and fault.pid == pid and fault.exit_kind is None and \
                     fault.action != 'cont':
                 break
         else:
             fault = Fault(node, 'exit', None, None, sim_s, pid=pid, policy=policy)
             self.faults.append(fault)
-        fault.exit = kind_of(returncode)
+        fault.exit_kind = kind_of(returncode)
         fault.exited_wall_s, fault.exited_sim_s = wall_s, sim_s
         return fault
 
@@ -241,10 +247,10 @@ class FaultTimeline:
     # --- the report ---
 
     def _first(self, robot: str, tripped: bool, after_s: float
-               ) -> Optional[Tuple[float, Tuple[str, ...]]]:
-        for t, value, causes in self.watchdog.get(robot, ()):
+               ) -> Optional[Tuple[float, Tuple[str, ...], Optional[float]]]:
+        for t, value, causes, silence in self.watchdog.get(robot, ()):
             if value == tripped and t >= after_s - 1e-9:
-                return t, causes
+                return t, causes, silence
         return None
 
     def _first_stop(self, robot: str, after_s: float) -> Optional[float]:
@@ -264,6 +270,7 @@ class FaultTimeline:
                 'tripped_sim_s': _r(trip[0]) if trip else None,
                 'detection_latency_s': _r(trip[0] - since_s) if trip else None,
                 'causes': list(trip[1]) if trip else [],
+                'silent_s': _r(trip[2]) if trip else None,
                 'stopped_sim_s': _r(stop),
                 'cleared_sim_s': _r(clear[0]) if clear else None}
 
@@ -272,8 +279,10 @@ class FaultTimeline:
         out = []
         ordered = sorted(self.faults, key=lambda f: f.injected_sim_s)
         for i, fault in enumerate(ordered):
+            # a later fault's trips are its own
             nxt = next((f.injected_sim_s for f in ordered[i + 1:]
-                        if f.node == fault.node and f.action != 'cont'), None)
+                        if f.action != 'cont' and f.injected_sim_s > fault.injected_sim_s),
+                       None)
             robot = robot_of(fault.node)
             affected = [robot] if robot else list(self.robots)
             since = fault.injected_sim_s
@@ -281,7 +290,7 @@ class FaultTimeline:
                 'node': fault.node, 'robot': robot, 'action': fault.action,
                 'signal': fault.signal, 'pid': fault.pid, 'policy': fault.policy,
                 'injected_wall_s': _r(fault.injected_wall_s), 'injected_sim_s': _r(since),
-                'exit': fault.exit, 'exited_wall_s': _r(fault.exited_wall_s),
+                'exit': fault.exit_kind, 'exited_wall_s': _r(fault.exited_wall_s),
                 'exited_sim_s': _r(fault.exited_sim_s),
                 'respawned_wall_s': _r(fault.respawned_wall_s),
                 'respawned_sim_s': _r(fault.respawned_sim_s), 'respawn_pid': fault.respawn_pid,
@@ -312,7 +321,7 @@ class FaultTimeline:
                 result = 'not detected'
             elif recovered is not None:
                 result = 'recovered'
-            elif fault.exit is not None and fault.respawned_sim_s is None:
+            elif fault.exit_kind is not None and fault.respawned_sim_s is None:
                 result = 'stopped, node stays down'
             else:
                 result = 'stopped'

@@ -109,7 +109,7 @@ def make_parser() -> argparse.ArgumentParser:
                         help="folder for the nodes' output (default: a new temporary folder)")
     parser.add_argument('--on-node-exit', choices=('respawn', 'continue', 'fail'),
                         help='when a node exits: start it again (bounded), go on without it, '
-                        "or end the mission (default: on_node_exit in config/mission.yaml)")
+                        'or end the mission (default: on_node_exit in config/mission.yaml)')
     parser.add_argument('--inject', action='append', default=[], metavar='ACTION:NODE@T',
                         help='fault injection (repeatable): kill, term, stop or cont of a node '
                         'at simulated time T, e.g. kill:robot2/negotiation@60 (docs/mission.md)')

@@ -13,7 +13,7 @@ Run alone: ``ros2 run omni_mm simulator --ros-args -p scenario:=carry_bar_2robot
 import math
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Set
 
 from geometry_msgs.msg import Point, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -108,6 +108,9 @@ class SimulatorNode(Node):
         self.create_service(Trigger, '/sim/resume', self._on_resume)
         self.paused = self.p.start_paused
         self._rejected_logged: Dict[str, int] = dict.fromkeys(self.ids, 0)
+        #: robots whose commands did not come within a round's time-out (a dead or frozen
+        #: impedance_control): the rounds go on without waiting for them until they command
+        self._silent: Set[str] = set()
         self._open_round()
         # In lockstep the first state waits for the agents' subscriptions (see _tick).
         self._published = not self.p.lockstep
@@ -131,6 +134,8 @@ class SimulatorNode(Node):
             self._next_due = self._round_start
 
     def _answered(self, rid: str) -> bool:
+        if rid in self._silent:     # timed out once: not waited for until it commands again
+            return True
         if not self._joint_answered[rid]:
             return False
         return self.world.robot(rid).mode == 'effort' or self._twist_answered[rid]
@@ -181,6 +186,7 @@ class SimulatorNode(Node):
                         return
                     for rid in missing:
                         self.world.count_lockstep_timeout(rid)
+                        self._silent.add(rid)
                     self.get_logger().warning(
                         f'lockstep: no answer from {", ".join(missing)} within '
                         f'{self.p.lockstep_timeout_s} s', throttle_duration_sec=5.0)
@@ -247,6 +253,7 @@ class SimulatorNode(Node):
             self._log_rejection(rid, reason)
         if cv.stamp_key(msg.header.stamp) == self._stamp_key:
             self._joint_answered[rid] = True
+        self._silent.discard(rid)
         self._maybe_step()
 
     def _maybe_step(self) -> None:

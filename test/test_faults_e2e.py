@@ -1,0 +1,132 @@
+# Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
+"""
+Faults injected into a real carry (``mission --processes --inject``), end to end.
+
+One mission kills each agent node type in turn during the transport of carry_bar_2robots
+(respawned); one freezes a node and the simulator (SIGSTOP, then SIGCONT); one keeps today's
+fail-fast policy (``--on-node-exit fail``). Each fault's detection is checked against the
+watchdog's stated budget (config/watchdog.yaml), the partner's trip, the recovery and the force
+on the object.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+
+from omni_mm.agent.watchdog import WatchdogParams
+from omni_mm.params import load_node_params
+from omni_mm.resources import config_path, schema_dir
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
+
+#: the bound on the internal force of a carried object the team e2e tests use, N
+MAX_INTERNAL_FORCE_N = 100.0
+#: the simulator step of these runs (as test_team_e2e): the time a message takes to arrive
+STEP_S = 0.05
+SIM_PARAMS = (f'step_s:={STEP_S}', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
+#: each agent node type, the robot it is killed on and when (simulated s, during transport)
+KILLS = (('perception', 'robot1', 36.0), ('action_selection', 'robot2', 46.0),
+         ('impedance_control', 'robot1', 56.0), ('negotiation', 'robot2', 66.0),
+         ('watchdog', 'robot1', 76.0))
+
+
+def _budget_s() -> float:
+    params = load_node_params(WatchdogParams, config_path('watchdog.yaml'), 'watchdog')
+    return params.worst_latency_s
+
+
+def _mission(ros_env, tmp_path: Path, *extra: str, timeout_s: float = 400.0):
+    """Run carry_bar_2robots with ``extra`` options; return (exit code, report)."""
+    from omni_mm.nodes.mission import _executable_dir
+    report = tmp_path / 'report.json'
+    argv = [str(_executable_dir(None) / 'mission'), '--scenario', 'carry_bar_2robots',
+            '--processes', '--report', str(report), '--quiet', '--log-dir',
+            str(tmp_path / 'logs'), *extra]
+    for item in SIM_PARAMS:
+        argv += ['--sim-param', item]
+    proc = subprocess.Popen(argv, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30.0)
+    assert report.is_file(), f'no report (exit {proc.returncode}): {err[-2000:]}'
+    data = json.loads(report.read_text())
+    import jsonschema
+    jsonschema.validate(data, json.loads(
+        (schema_dir() / 'mission_report.schema.json').read_text()))
+    for fault in data['faults']:
+        print(fault['node'], fault['action'], fault['injected_sim_s'], fault['result'],
+              'latency', fault['detection_latency_s'],
+              [(w['robot'], w['detection_latency_s'], w['silent_s'], w['causes'])
+               for w in fault['watchdogs']], file=sys.stderr)
+    return proc.returncode, data
+
+
+def _force_ok(data):
+    for oid, obj in data['objects'].items():
+        assert obj['max_internal_force_n'] < MAX_INTERNAL_FORCE_N, (oid, obj)
+
+
+def _detected(fault, budget_s):
+    """Check that the robot's watchdog tripped within its budget, and its partners'."""
+    own, *partners = fault['watchdogs']
+    assert own['tripped_sim_s'] is not None, fault
+    # the watchdog's own latency (from the last message it heard): the stated budget
+    assert own['silent_s'] is not None and own['silent_s'] <= budget_s + 1e-6, fault
+    # from the signal: the last message may arrive one step after it
+    assert fault['detection_latency_s'] <= budget_s + STEP_S + 1e-6, fault
+    assert own['stopped_sim_s'] is not None, fault
+    assert partners and all(p['tripped_sim_s'] is not None for p in partners), fault
+    assert all(p['stopped_sim_s'] is not None for p in partners), fault
+
+
+def test_each_node_type_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path):
+    extra = []
+    for node, robot, at_s in KILLS:
+        extra += ['--inject', f'kill:{robot}/{node}@{at_s:g}']
+    code, data = _mission(ros_env, tmp_path, *extra)
+    budget = _budget_s()
+    assert data['on_node_exit'] == 'respawn'
+    faults = {f['node'].split('/')[1]: f for f in data['faults']}
+    assert set(faults) == {node for node, _, _ in KILLS}, data['faults']
+    for node, robot, at_s in KILLS:
+        fault = faults[node]
+        assert fault['exit'] == 'signal SIGKILL' and fault['respawns'] == 1, fault
+        assert fault['injected_sim_s'] >= at_s
+        if node == 'watchdog':
+            continue    # a dead watchdog trips nothing: its respawn is the recovery
+        _detected(fault, budget)
+        assert fault['result'] == 'recovered', fault
+    assert code == 0 and data['success'], data['reason']
+    _force_ok(data)
+
+
+def test_a_frozen_node_and_a_frozen_simulator(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--inject', 'stop:robot2/perception@40',
+                          '--inject', 'cont:robot2/perception@43',
+                          '--inject', 'stop:simulator@60', '--inject', 'cont:simulator@60+3w')
+    stop, cont, sim_stop, sim_cont = data['faults']
+    assert (stop['action'], cont['action'], cont['result']) == ('stop', 'cont', 'resumed')
+    _detected(stop, _budget_s())
+    assert stop['result'] == 'recovered' and stop['exit'] is None
+    # simulated time stops with the simulator: nothing moves, nothing goes stale
+    assert sim_stop['node'] == 'simulator' and sim_stop['result'] == 'not detected'
+    assert sim_cont['injected_wall_s'] >= sim_stop['injected_wall_s'] + 3.0
+    assert code == 0 and data['success'], data['reason']
+    _force_ok(data)
+
+
+def test_on_node_exit_fail_ends_the_mission(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--on-node-exit', 'fail',
+                          '--inject', 'kill:robot1/perception@5', timeout_s=200.0)
+    assert code == 1 and data['outcome'] == 'node_exited'
+    assert data['failure']['node'] == 'robot1/perception'
+    assert data['failure']['exit_code'] == -signal.SIGKILL
+    [fault] = data['faults']
+    assert fault['exit'] == 'signal SIGKILL' and fault['respawn_pid'] is None
