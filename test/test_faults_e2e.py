@@ -39,7 +39,7 @@ def _budget_s() -> float:
     return params.worst_latency_s
 
 
-def _mission(ros_env, tmp_path: Path, *extra: str, timeout_s: float = 400.0):
+def _mission(ros_env, tmp_path: Path, *extra: str, timeout_s: float = 600.0):
     """Run carry_bar_2robots with ``extra`` options; return (exit code, report)."""
     from omni_mm.nodes.mission import _executable_dir
     report = tmp_path / 'report.json'

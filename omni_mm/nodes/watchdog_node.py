@@ -91,6 +91,7 @@ class WatchdogNode(AgentNodeTools, Node):
         self.create_service(Trigger, 'reset', self._on_reset)
         self.create_timer(self.params.check_period_s, self._on_check)
         self._e_stop = False
+        self._partners: Optional[tuple] = None
         self._odom_heard_s = -math.inf
         self.pub_e_stop.publish(Bool(data=False))
         self.get_logger().info(
@@ -98,12 +99,24 @@ class WatchdogNode(AgentNodeTools, Node):
             f'worst detection latency {self.params.worst_latency_s:.3f} s')
 
     # ------------------------------------------------------------------ inputs
+    def _started(self) -> bool:
+        """
+        Return whether the node clock runs (simulated time heard).
+
+        A watchdog started (or respawned) mid-mission hears messages before its first /clock:
+        stamped 0, they would look silent for the whole mission at the first check.
+        """
+        return self.get_clock().now().nanoseconds > 0
+
     def _heard_cb(self, stream: str):
         def callback(_msg) -> None:
-            self.core.heard(stream, self._now())
+            if self._started():
+                self.core.heard(stream, self._now())
         return callback
 
     def _heard_odom(self) -> None:
+        if not self._started():
+            return
         self._odom_heard_s = self._now()
         self.core.heard('odom', self._odom_heard_s)
 
@@ -120,6 +133,8 @@ class WatchdogNode(AgentNodeTools, Node):
             self.core.odom(p.x, p.y, self._odom_heard_s)
 
     def _on_behaviour(self, msg: String) -> None:
+        if not self._started():
+            return
         now = self._now()
         self.core.heard('behaviour_state', now)
         data = self._decode('behaviour_state', msg.data, decode_behaviour)
@@ -135,11 +150,17 @@ class WatchdogNode(AgentNodeTools, Node):
         if data is None:
             return
         carrying = data['phase'] in ('grasp', 'transport')
-        self.core.set_partners(data['partners'] if carrying else (), self._now())
+        partners = tuple(data['partners']) if carrying else ()
+        if self._started():
+            self.core.set_partners(partners, self._now())
+        else:
+            self._partners = partners
 
     def _on_team(self, msg: String) -> None:
         message = self._decode('team message', msg.data, tm.decode)
         if message is None:
+            return
+        if not self._started():
             return
         if message.sender == self.robot:
             if message.kind == 'heartbeat':   # this robot's negotiation is alive
@@ -164,6 +185,11 @@ class WatchdogNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ verdict
     def _on_check(self) -> None:
+        if not self._started():
+            return
+        if self._partners is not None:   # the latched assignment came before the clock
+            self.core.set_partners(self._partners, self._now())
+            self._partners = None
         self._take_odom()
         now = self._now()
         status = self.core.check(now)
