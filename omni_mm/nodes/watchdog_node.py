@@ -4,10 +4,11 @@ The watchdog node: detects malfunctions, alerts, and blocks the robot.
 
 Watches the streams named by ``streams`` (sensors from the simulator, outputs of the sibling
 nodes; ``negotiation``: this robot's own team heartbeats) by the arrival time of their
-messages, the team heartbeats of the carrying partners named in ``assignment``, and the progress of the robot (``odom``) while ``behaviour_state`` says it is
-commanded to move. Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a
-late subscriber still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray)
-and ``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
+messages, the team heartbeats of the carrying partners named in ``assignment``, and the
+progress of the robot (``odom``) while ``behaviour_state`` says it is commanded to move.
+Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a late subscriber
+still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray) and
+``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
 (std_srvs/Trigger), which clears the trip once no fault is active. The logic is
 :class:`omni_mm.agent.watchdog.Watchdog`, timed by the node clock (``use_sim_time`` honoured).
 
