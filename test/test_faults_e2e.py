@@ -2,7 +2,7 @@
 """
 Faults injected into a real carry (``mission --processes --inject``), end to end.
 
-One mission kills each agent node type in turn during the transport of carry_bar_2robots
+One mission per agent node type kills it during the transport of carry_bar_2robots
 (respawned); one freezes a node and the simulator (SIGSTOP, then SIGCONT); one keeps today's
 fail-fast policy (``--on-node-exit fail``). Each fault's detection is checked against the
 watchdog's stated budget (config/watchdog.yaml), the partner's trip, the recovery and the force
@@ -28,10 +28,11 @@ MAX_INTERNAL_FORCE_N = 100.0
 #: the simulator step of these runs (as test_team_e2e): the time a message takes to arrive
 STEP_S = 0.05
 SIM_PARAMS = (f'step_s:={STEP_S}', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
-#: each agent node type, the robot it is killed on and when (simulated s, during transport)
-KILLS = (('perception', 'robot1', 36.0), ('action_selection', 'robot2', 46.0),
-         ('impedance_control', 'robot1', 56.0), ('negotiation', 'robot2', 66.0),
-         ('watchdog', 'robot1', 76.0))
+#: each agent node type and the robot it is killed on, at KILL_AT_S (during the transport:
+#: lift at ~31 s, delivery at ~96 s without faults)
+KILLS = (('perception', 'robot1'), ('action_selection', 'robot2'),
+         ('impedance_control', 'robot1'), ('negotiation', 'robot2'), ('watchdog', 'robot1'))
+KILL_AT_S = 60.0
 
 
 def _budget_s() -> float:
@@ -86,22 +87,22 @@ def _detected(fault, budget_s):
     assert all(p['stopped_sim_s'] is not None for p in partners), fault
 
 
-def test_each_node_type_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path):
-    extra = []
-    for node, robot, at_s in KILLS:
-        extra += ['--inject', f'kill:{robot}/{node}@{at_s:g}']
-    code, data = _mission(ros_env, tmp_path, *extra)
-    budget = _budget_s()
+@pytest.mark.parametrize('node, robot', KILLS, ids=[node for node, _ in KILLS])
+def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, node, robot):
+    code, data = _mission(ros_env, tmp_path, '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
+                          '--time-limit', '200')
     assert data['on_node_exit'] == 'respawn'
-    faults = {f['node'].split('/')[1]: f for f in data['faults']}
-    assert set(faults) == {node for node, _, _ in KILLS}, data['faults']
-    for node, robot, at_s in KILLS:
-        fault = faults[node]
-        assert fault['exit'] == 'signal SIGKILL' and fault['respawns'] == 1, fault
-        assert fault['injected_sim_s'] >= at_s
-        if node == 'watchdog':
-            continue    # a dead watchdog trips nothing: its respawn is the recovery
-        _detected(fault, budget)
+    [fault] = data['faults']
+    assert fault['node'] == f'{robot}/{node}'
+    assert fault['exit'] == 'signal SIGKILL' and fault['respawns'] == 1, fault
+    assert fault['respawn_pid'] not in (None, fault['pid'])
+    assert fault['injected_sim_s'] >= KILL_AT_S
+    if node == 'watchdog':
+        # a dead watchdog is watched by no one: its respawn is the recovery (a trip that a
+        # stall of the other processes causes must clear)
+        assert fault['result'] in ('not detected', 'recovered'), fault
+    else:
+        _detected(fault, _budget_s())
         assert fault['result'] == 'recovered', fault
     assert code == 0 and data['success'], data['reason']
     _force_ok(data)
