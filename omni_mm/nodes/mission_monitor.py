@@ -22,6 +22,7 @@ from typing import Dict, List, Optional
 
 from omni_mm.agent import team_auth
 from omni_mm.agent.team_messages import to_wire
+from omni_mm.mission.faults import FaultTimeline
 from omni_mm.mission.recorder import McapRecorder, RecorderError
 from omni_mm.mission.report import MissionTrace
 from omni_mm.msgs import as_dict, decode_dict, PayloadError
@@ -76,9 +77,11 @@ class MissionMonitorNode(Node):
 
     def __init__(self, trace: MissionTrace, *, recorder: Optional[McapRecorder] = None,
                  discovery_period_s: float = 0.5, record_depth: int = 1000,
-                 key: Optional[team_auth.TeamKey] = None, **kwargs) -> None:
+                 key: Optional[team_auth.TeamKey] = None,
+                 faults: Optional[FaultTimeline] = None, **kwargs) -> None:
         super().__init__('mission', **kwargs)
         self.trace = trace
+        self.faults = faults
         self.world_gate = team_auth.WorldStateGate(key)
         # the runner's clock is the simulated time of the world states: a wide window ahead
         self.team_gate = team_auth.TeamGate(key, trace.facts.robots, max_age_s=5.0,
@@ -110,6 +113,9 @@ class MissionMonitorNode(Node):
                                      lambda m, r=rid: trace.impedance(r, list(m.data)), reliable)
             self.create_subscription(Bool, f'/{rid}/e_stop',
                                      lambda m, r=rid: trace.e_stop(r, bool(m.data)), latched)
+            if faults is not None:
+                self.create_subscription(String, f'/{rid}/watchdog_state',
+                                         lambda m, r=rid: self._on_watchdog(r, m), reliable)
         if recorder is not None:
             self.create_timer(discovery_period_s, self.discover)
 
@@ -148,6 +154,18 @@ class MissionMonitorNode(Node):
             return
         self.wall_last_world_state = time.monotonic()
         self.trace.world_state(data)
+        if self.faults is not None:
+            for r in data.get('robots') or ():
+                if isinstance(r, dict) and isinstance(r.get('estop'), bool):
+                    self.faults.world_estop(str(r.get('id')), r['estop'], self.trace.sim_time_s)
+
+    def _on_watchdog(self, robot_id: str, msg: String) -> None:
+        try:
+            data = decode_dict('watchdog_state', msg.data)
+        except PayloadError:
+            self.trace.count_bad(f'/{robot_id}/watchdog_state')
+            return
+        self.faults.watchdog_state(robot_id, data)
 
     def _on_team(self, msg: String) -> None:
         message, reason = self.team_gate.admit(msg.data, self.trace.sim_time_s)
@@ -168,6 +186,8 @@ class MissionMonitorNode(Node):
                                       throttle_duration_sec=5.0)
             return
         getattr(self.trace, kind)(robot_id, data)
+        if kind == 'assignment' and self.faults is not None:
+            self.faults.partners(robot_id, data.get('partners') or ())
 
     def _record_qos(self, topic: str) -> QoSProfile:
         infos = self.get_publishers_info_by_topic(topic)

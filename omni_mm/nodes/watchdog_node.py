@@ -3,11 +3,12 @@
 The watchdog node: detects malfunctions, alerts, and blocks the robot.
 
 Watches the streams named by ``streams`` (sensors from the simulator, outputs of the sibling
-nodes) by the arrival time of their messages, the team heartbeats of the carrying partners named
-in ``assignment``, and the progress of the robot (``odom``) while ``behaviour_state`` says it is
-commanded to move. Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a
-late subscriber still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray)
-and ``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
+nodes; ``negotiation``: this robot's own team heartbeats) by the arrival time of their
+messages, the team heartbeats of the carrying partners named in ``assignment``, and the
+progress of the robot (``odom``) while ``behaviour_state`` says it is commanded to move.
+Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a late subscriber
+still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray) and
+``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
 (std_srvs/Trigger), which clears the trip once no fault is active. The logic is
 :class:`omni_mm.agent.watchdog.Watchdog`, timed by the node clock (``use_sim_time`` honoured).
 
@@ -49,7 +50,11 @@ STREAM_TYPES = {
     'sonar': LaserScan, 'detections': String, 'wrist_wrench': WrenchStamped,
     'perception': String, 'behaviour_state': String, 'reference': String,
     'obstacle_force': Vector3Stamped, 'cmd_vel': Twist, 'impedance': Float64MultiArray,
+    'negotiation': String,
 }
+#: streams heard from another subscription: odom and behaviour_state (decoded too), and
+#: negotiation = this robot's own heartbeats on the team topic
+OWN_SUBSCRIPTION = ('odom', 'behaviour_state', 'negotiation')
 #: behaviour states in which the robot is expected to make progress
 MOVING_STATES = ('fix_target', 'search', 'approach', 'carry')
 LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
@@ -78,8 +83,8 @@ class WatchdogNode(AgentNodeTools, Node):
         self.pub_state = self.create_publisher(String, 'watchdog_state', 10)
         watch = watch_qos()
         for stream in self.params.streams:
-            if stream in ('odom', 'behaviour_state'):
-                continue  # decoded below: they also feed the progress check
+            if stream in OWN_SUBSCRIPTION:
+                continue  # below: decoded (progress check) or from the team topic
             self.create_subscription(STREAM_TYPES[stream], stream, self._heard_cb(stream),
                                      watch, raw=True)
         # odom comes every simulator step: heard on arrival, its position decoded per check
@@ -92,6 +97,7 @@ class WatchdogNode(AgentNodeTools, Node):
         self.create_service(Trigger, 'reset', self._on_reset)
         self.create_timer(self.params.check_period_s, self._on_check)
         self._e_stop = False
+        self._partners: Optional[tuple] = None
         self._odom_heard_s = -math.inf
         self.pub_e_stop.publish(Bool(data=False))
         self.get_logger().info(
@@ -99,12 +105,24 @@ class WatchdogNode(AgentNodeTools, Node):
             f'worst detection latency {self.params.worst_latency_s:.3f} s')
 
     # ------------------------------------------------------------------ inputs
+    def _started(self) -> bool:
+        """
+        Return whether the node clock runs (simulated time heard).
+
+        A watchdog started (or respawned) mid-mission hears messages before its first /clock:
+        stamped 0, they would look silent for the whole mission at the first check.
+        """
+        return self.get_clock().now().nanoseconds > 0
+
     def _heard_cb(self, stream: str):
         def callback(_msg) -> None:
-            self.core.heard(stream, self._now())
+            if self._started():
+                self.core.heard(stream, self._now())
         return callback
 
     def _heard_odom(self) -> None:
+        if not self._started():
+            return
         self._odom_heard_s = self._now()
         self.core.heard('odom', self._odom_heard_s)
 
@@ -120,6 +138,8 @@ class WatchdogNode(AgentNodeTools, Node):
             self.core.odom(msg.x, msg.y, self._odom_heard_s)
 
     def _on_behaviour(self, msg: String) -> None:
+        if not self._started():
+            return
         now = self._now()
         self.core.heard('behaviour_state', now)
         data = self._decode('behaviour_state', msg.data, decode_behaviour)
@@ -135,13 +155,21 @@ class WatchdogNode(AgentNodeTools, Node):
         if data is None:
             return
         carrying = data['phase'] in ('grasp', 'transport')
-        self.core.set_partners(data['partners'] if carrying else (), self._now())
+        partners = tuple(data['partners']) if carrying else ()
+        if self._started():
+            self.core.set_partners(partners, self._now())
+        else:
+            self._partners = partners
 
     def _on_team(self, msg: String) -> None:
         message = self._admit_team(self.gate, msg.data)
         if message is None:
             return
+        if not self._started():
+            return
         if message.sender == self.robot:
+            if message.kind == 'heartbeat':   # this robot's negotiation is alive
+                self.core.heard('negotiation', self._now())
             return
         fault = False
         if message.kind == 'heartbeat':
@@ -166,6 +194,11 @@ class WatchdogNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ verdict
     def _on_check(self) -> None:
+        if not self._started():
+            return
+        if self._partners is not None:   # the latched assignment came before the clock
+            self.core.set_partners(self._partners, self._now())
+            self._partners = None
         self._take_odom()
         now = self._now()
         status = self.core.check(now)
