@@ -50,10 +50,18 @@ FAKE_SIM = textwrap.dedent("""
     from rclpy.executors import ExternalShutdownException
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
+    from omni_mm import msgs
+    from omni_mm.agent import team_auth
+    from omni_mm.world.params import SimulatorParams
+    from omni_mm.world.world import load_checked_scenario, World
 
     rclpy.init(args=sys.argv)
     node = rclpy.create_node('simulator')
     node.declare_parameter('scenario', '')
+    # a world state of the real shape (validated by the runner), signed with the team's key
+    key = team_auth.key_from_environ()
+    scenario = node.get_parameter('scenario').value
+    shape = World(load_checked_scenario(scenario), SimulatorParams()).world_state()
     pid_dir = os.environ.get('FAKE_PID_DIR')
     if pid_dir:
         open(os.path.join(pid_dir, f'simulator.{os.getpid()}'), 'w').close()
@@ -62,22 +70,25 @@ FAKE_SIM = textwrap.dedent("""
     state = {'t': 0.0, 'done': False}
 
     def on_team(msg):
-        if json.loads(msg.data).get('kind') == 'done':
+        text, _ = team_auth.verify(key, 'team_message', msg.data)
+        if text is not None and json.loads(text).get('kind') == 'done':
             state['done'] = True
 
     def tick():
         state['t'] += 0.1
         t = state['t']
         done = state['done']
-        robot = {'id': 'robot1', 'pose': [1.0 + 0.1 * t, 1.0, 0.0], 'ee': [1.5, 1.0],
-                 'collisions': 0, 'min_clearance_m': 0.8, 'distance_m': 0.1 * t,
-                 'grasping': {'object': 'bar1', 'point': 0} if t > 1.0 else None,
-                 'estop': False}
-        bar = {'id': 'bar1', 'pose': [3.0, 3.0, 0.0], 'lifted': t > 1.5, 'delivered': done,
-               'delivery_time_s': t if done else None, 'internal_force_n': 2.0,
-               'carried_by': ['robot1'] if t > 1.0 else []}
-        world.publish(String(data=json.dumps({'stamp_s': t, 'robots': [robot],
-                                              'objects': [bar]})))
+        robot = dict(shape['robots'][0], pose=[1.0 + 0.1 * t, 1.0, 0.0], ee=[1.5, 1.0],
+                     collisions=0, min_clearance_m=0.8, distance_m=0.1 * t,
+                     grasping={'object': 'bar1', 'point': 0} if t > 1.0 else None,
+                     estop=False)
+        bar = dict(shape['objects'][0], pose=[3.0, 3.0, 0.0], lifted=t > 1.5, delivered=done,
+                   delivery_time_s=t if done else None, internal_force_n=2.0,
+                   carried_by=['robot1'] if t > 1.0 else [])
+        data = dict(shape, stamp_s=t, step=int(round(t * 10)), robots=[robot], objects=[bar],
+                    all_delivered=done)
+        world.publish(String(data=team_auth.signed_world_state(
+            key, msgs.encode('world_state', data))))
         stamp = Clock()
         stamp.clock.sec = int(t)
         clock.publish(stamp)
@@ -95,7 +106,9 @@ FAKE_AGENT = textwrap.dedent("""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Bool, Float64MultiArray, Int32, String
+    from omni_mm.agent import team_auth
 
     rclpy.init(args=sys.argv)
     if os.environ.get('FAKE_IGNORE_SIGNALS'):  # after rclpy.init, which installs its own
@@ -115,12 +128,17 @@ FAKE_AGENT = textwrap.dedent("""
     assignment = node.create_publisher(String, 'assignment', 10)
     started = time.monotonic()
     crash_after = float(os.environ.get('FAKE_CRASH_AFTER_S', 'inf'))
-    state = {'sent': False}
+    state = {'sent': False, 't': 0.0}
+    key = team_auth.key_from_environ()
+    node.create_subscription(Clock, '/clock', lambda m: state.__setitem__(
+        't', m.clock.sec + 1e-9 * m.clock.nanosec), 10)
 
     def envelope(kind, seq, body):
-        return String(data=json.dumps({'version': 1, 'kind': kind, 'sender': rid,
-                                       'receiver': '*', 'seq': seq, 'stamp_s': 1.0,
-                                       'body': body}))
+        # stamped with the simulated time, signed with the team's key (the runner checks both)
+        text = json.dumps({'version': 1, 'kind': kind, 'sender': rid, 'receiver': '*',
+                           'seq': seq, 'stamp_s': state['t'], 'body': body},
+                          separators=(',', ':'))
+        return String(data=team_auth.sign(key, 'team_message', text))
 
     def tick():
         if time.monotonic() - started > crash_after:
