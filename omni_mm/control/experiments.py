@@ -5,6 +5,10 @@ The thesis' simulation experiments (chapters III–V) as functions shared by tes
 Each function builds the robot from ``config/robot*.yaml`` and the controller from
 ``config/control.yaml`` / ``config/fuzzy.yaml`` and returns recorded runs; the tests assert the
 numeric criteria on them and ``scripts/make_control_figures.py`` plots them.
+
+Why one file past 600 lines: it is the index of the thesis' experiments, chapter by chapter
+(III whole-body avoidance, IV identification and computed torque, V fixed against fuzzy
+impedance), each a short function over the control modules; a reader looks one up by chapter.
 """
 
 import dataclasses

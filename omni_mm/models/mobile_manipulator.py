@@ -26,6 +26,11 @@ base of mass :math:`m + 3 I_w/(2r^2) + \sum m_i`; see :mod:`omni_mm.models.plana
 
 The model is linear in grouped parameters (THESIS §2.5): :math:`B\tau = Y(q,\dot q,\ddot q)\,P_e`
 (see :meth:`MobileManipulator.regressor`).
+
+Why one long file: the class holds each closed form twice, for one robot (plain floats, the
+fast path of a control tick) and for a batch of robots (``*_batch``, (N, n) arrays, the
+simulator's step), and keeps every batched form next to the scalar one it must equal
+(``test/test_models_mobile_manipulator.py`` compares them).
 """
 
 from itertools import accumulate
