@@ -12,7 +12,8 @@ Per run it prints the stepping real-time factor (simulated over wall time from t
 state past t = 0, from the report's ``timing``; start-up apart), the CPU seconds per simulated
 second of the simulator, of all agents (and per robot) and of the runner, sampled from
 ``/proc`` while the run goes on (user + system, every 0.2 s; the last sample before a process
-ends is within that of its total).
+ends is within that of its total), and the peak resident memory of the agents per robot and of
+the simulator.
 
 The baseline, measured in the same run, is raw rclpy on this machine: one process publishing
 ``std_msgs/String`` (200 bytes) to one subscription of its own, the events executor, CPU per
@@ -91,6 +92,16 @@ def _cpu_of(pid: int) -> Optional[float]:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def _rss_mb(pid: int) -> Optional[float]:
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
 def _children(pid: int) -> List[int]:
     try:
         text = Path(f'/proc/{pid}/task/{pid}/children').read_text()
@@ -121,6 +132,7 @@ def run_mission(mission: str, scenario: str, n_robots: int, time_limit: float, l
     argv += ['--nodes', 'none'] if layout == 'sim' else [f'--{layout}']
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     cpu: Dict[int, float] = {}
+    rss: Dict[int, float] = {}
     roles: Dict[int, str] = {}
     probe = None
     t0 = time.monotonic()
@@ -131,6 +143,9 @@ def run_mission(mission: str, scenario: str, n_robots: int, time_limit: float, l
             if value is not None:
                 cpu[pid] = value
                 roles.setdefault(pid, 'runner' if pid == proc.pid else _role(pid))
+                mem = _rss_mb(pid)
+                if mem is not None:
+                    rss[pid] = max(rss.get(pid, 0.0), mem)
         if deliveries and probe is None and time.monotonic() - t0 > 2.0:
             probe = count_deliveries(domain, n_robots)
         time.sleep(0.2)
@@ -146,7 +161,9 @@ def run_mission(mission: str, scenario: str, n_robots: int, time_limit: float, l
     for role in ('simulator', 'agents', 'runner'):
         total = sum(v for pid, v in cpu.items() if roles.get(pid) == role)
         out[f'{role}_cpu'] = total / sim if sim > 0 else float('nan')
+        out[f'{role}_rss_mb'] = sum(v for pid, v in rss.items() if roles.get(pid) == role)
     out['agent_cpu_per_robot'] = out['agents_cpu'] / n_robots if layout != 'sim' else 0.0
+    out['agent_rss_per_robot'] = out['agents_rss_mb'] / n_robots if layout != 'sim' else 0.0
     if probe is not None:
         out['deliveries_per_robot'] = probe
     return out
@@ -270,6 +287,7 @@ def main() -> int:
     print(f'{"run":5} {"layout":9} {"robots":>6} {"sim s":>6} {"start s":>7} {"rtf":>6} '
           f'{"rtf all":>7} '
           f'{"sim CPU/s":>9} {"agents CPU/s":>12} {"per robot":>9} {"runner":>7} '
+          f'{"MB/robot":>8} {"sim MB":>6} '
           f'{"deliv/s/robot":>13} {"CPU/deliv µs":>12} {"/pair":>6} {"load":>5}')
     for r in rows:
         deliv = r.get('deliveries_per_robot', float('nan'))
@@ -279,7 +297,8 @@ def main() -> int:
               f'{r["startup_s"]:7.2f} {r["rtf"]:6.2f} {r["rtf_all"]:7.2f} '
               f'{r["simulator_cpu"]:9.3f} '
               f'{r["agents_cpu"]:12.3f} {r["agent_cpu_per_robot"]:9.3f} '
-              f'{r["runner_cpu"]:7.3f} {deliv:13.0f} {per:12.1f} {per / pair_us:6.2f} '
+              f'{r["runner_cpu"]:7.3f} {r["agent_rss_per_robot"]:8.0f} '
+              f'{r["simulator_rss_mb"]:6.0f} {deliv:13.0f} {per:12.1f} {per / pair_us:6.2f} '
               f'{r["load"]:5.1f}')
     if opts.baseline:
         for layout, n in runs:
