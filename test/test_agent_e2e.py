@@ -1,9 +1,11 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Single-robot scenarios end to end: the simulator and the agent as real processes over DDS.
+Single-robot scenarios end to end: the simulator and the agent's nodes as real processes over DDS.
 
 The executables are started the way ``ros2 run omni_mm <exe>`` resolves them (the package
-prefix's ``lib/omni_mm/``); the outcome is read from ``/sim/world_state``. Lockstep with
+prefix's ``lib/omni_mm/``), one process per node and without the mission runner; the outcome is
+read from ``/sim/world_state``. The composed ``agent`` runs the same scenarios through
+``mission`` in ``test_scenarios_e2e.py``. Lockstep with
 ``real_time_factor 0`` makes the runs as fast as the graph allows.
 """
 
@@ -55,8 +57,7 @@ def _stop(procs) -> None:
             proc.wait(timeout=5.0)
 
 
-def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, timeout_s,
-         folder: Path):
+def _run(executor, ros_context, ros_env, scenario: str, done, timeout_s, folder: Path):
     """Run one scenario; return (world_state, team messages, wall time)."""
     from omni_mm.mission.agent_facts import agent_parameter_file
     from rclpy.node import Node
@@ -73,11 +74,8 @@ def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, ti
     procs = []
     start = time.monotonic()
     try:
-        if composed:
-            procs.append(_start(ros_env, 'agent', *agent_args))
-        else:
-            for exe in ('perception', 'action_selection', 'impedance_control'):
-                procs.append(_start(ros_env, exe, *agent_args))
+        for exe in ('perception', 'action_selection', 'impedance_control'):
+            procs.append(_start(ros_env, exe, *agent_args))
         procs.append(_start(ros_env, 'simulator', '-p', f'scenario:={scenario}', *SIM_ARGS))
         ok = spin_until(executor, lambda: bool(world) and done(world, team), timeout_s)
         wall = time.monotonic() - start
@@ -87,7 +85,7 @@ def _run(executor, ros_context, ros_env, scenario: str, composed: bool, done, ti
                    f'{world.get("stamp_s")} s: {world.get("robots")}'
     finally:
         _stop(procs)
-    print(f'{scenario} ({"composed" if composed else "processes"}): sim '
+    print(f'{scenario} (processes): sim '
           f'{world["stamp_s"]:.1f} s, wall {wall:.1f} s')
     return world, team, wall
 
@@ -105,21 +103,20 @@ def _at_end(world, team) -> bool:
     return near and any(m.kind == 'object_found' for m in team)
 
 
-@pytest.mark.parametrize('composed', [False, True], ids=['processes', 'composed'])
 @pytest.mark.parametrize('scenario, done, timeout_s', [
     ('single_avoid_one_obstacle', _at_goal, 60.0),
     ('single_find_object', _at_end, 60.0),
     ('single_u_trap', _at_goal, 90.0),
     ('single_avoid_obstacles', _at_goal, 120.0),
 ])
-def test_single_robot_scenario(executor, ros_context, ros_env, tmp_path, scenario, composed,
-                               done, timeout_s):
+def test_single_robot_scenario(executor, ros_context, ros_env, tmp_path, scenario, done,
+                               timeout_s):
     # One retry, reported (as the team e2e tests): single_avoid_obstacles with one process per
     # node touched an obstacle once in a full-suite run on a fresh clone (0 of 6 alone, 0 in
     # the suite runs before); two failures in a row fail.
     failures = []
     for attempt in range(2):
-        world, team, _ = _run(executor, ros_context, ros_env, scenario, composed, done,
+        world, team, _ = _run(executor, ros_context, ros_env, scenario, done,
                               timeout_s, tmp_path)
         try:
             _check_single(world, team, done)
