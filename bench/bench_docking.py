@@ -27,7 +27,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 
 HALF_M = 1.2        #: half the bar (three_carrier_object's 2.4 m bar)

@@ -1,4 +1,4 @@
-# Parameters of the action_selection node (omni_mm.agent.behaviours.ActionSelectionParams).
+# Parameters of the action_selection node (omni_mm.agent.behaviour.ActionSelectionParams).
 # Fields marked dynamic in the dataclass can be changed at run time (ros2 param set).
 /**/action_selection:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:

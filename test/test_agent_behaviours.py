@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from omni_mm import msgs
-from omni_mm.agent.behaviours import (
+from omni_mm.agent.behaviour import (
     ActionSelectionParams, Assignment, BehaviourMachine, PeerSighting, STATES)
 from omni_mm.agent.perception import ObjectView, PerceptionParams, PerceptionSnapshot
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
@@ -179,7 +179,7 @@ def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
     m = _stuck(machine(**p), 3.0, wall_ahead)
     assert m.state == 'avoid' and m.m.avoid.level == 'around'
     # the follow direction is tangent to the wall (perpendicular to the echo bearing)
-    direction = m._follow_direction(snap(**wall_ahead))
+    direction = m.states['avoid']._follow_direction(snap(**wall_ahead))
     assert abs(direction[0]) < 1e-9 and abs(abs(direction[1]) - 1.0) < 1e-9
     # beside the wall, closer to the goal, the way free: resume
     m.step(4.0, snap(t=4.0, pose=(2.0, 3.0, 0.0)))
@@ -738,7 +738,7 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
     assert 'swinging' in out.state['reason'] and m.m.swinging
     assert out.reference.xd_d[1] > 0.05
     pos, back, way = np.array([3.0, 1.0]), np.array([1.0, 0.0]), np.array([4.6, 2.6])
-    heading = m._swing(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0)), way, back) - pos
+    heading = m.states['carry']._swing(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0)), way, back) - pos
     assert heading[0] == pytest.approx(0.0, abs=1e-12) and heading[1] > 0.0   # across only
     # the goal on the other side: down (the area reaching below, else the arc leaves it)
     for area, swings in (((0.0, -5.0, 10.0, 10.0), True), ((0.0, 0.0, 10.0, 10.0), False)):
@@ -917,9 +917,9 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     here = snap(t=2.0, pose=(2.1, 1.0, 0.0), objects=[HELD_BAR])
     way, back = np.array([2.1, 9.0]), np.array([1.0, 0.0])
     assert m.m.straddling
-    assert m._straddle(2.0, here, way, back) == pytest.approx((1.1, 1.0))
+    assert m.states['carry']._straddle(2.0, here, way, back) == pytest.approx((1.1, 1.0))
     m.m.straddling = False
-    assert m._straddle(2.0, here, way, back) is None and not m.m.straddling
+    assert m.states['carry']._straddle(2.0, here, way, back) is None and not m.m.straddling
     with pytest.raises(ConfigError):
         ActionSelectionParams(straddle_check_m=-1.0)
 
@@ -1036,10 +1036,10 @@ def test_the_way_told_is_the_kept_path_to_that_target_only():
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.keeper.path = [(3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 1.0)]
     m.m.keeper.target = (9.0, 1.0)
-    way = m._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 1.0]))
+    way = m.states['carry']._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 1.0]))
     assert way == ((3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 3.0))   # its first 10 m
     # a kept path to another target (left over from the lead-out, say) is not told
-    way = m._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 2.0]))
+    way = m.states['carry']._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 2.0]))
     assert way == ((3.0, 1.0), pytest.approx((9.0, 2.0)))
 
 
@@ -1214,7 +1214,7 @@ def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_be
     # 2.3 m by turns). The object centre docks at the
     # nearest place within dock_shift_max_m where a DOCK_BAND_DEG band fits, and the leader's
     # place turns to fit there; with no shift allowed the place is the old one, outside
-    from omni_mm.agent.behaviours import DOCK_BAND_DEG
+    from omni_mm.agent.behaviour import DOCK_BAND_DEG
     goal = np.array(goal)
     m = machine(carry_plan=False, dock_shift_max_m=shift_m)
     at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
@@ -1358,7 +1358,7 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     # passes the end 0.56 and 0.57 m off, closer than the standoff (0.6 m): it went straight
     # when it passed 0.9 standoff off, 0.19 m between the platform's edge and the bar's
     # (close enough to touch a bar on the floor approaching its end)
-    from omni_mm.agent.behaviours import _segment_gap
+    from omni_mm.agent.behaviour.geometry import segment_gap as _segment_gap
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
     pose = (start[0], start[1], 0.0)
@@ -1412,10 +1412,10 @@ def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points
     m.step(0.0, snap(t=0.0, pose=start, objects=[bar()]), task)
     m.step(0.1, snap(t=0.1, pose=start, objects=[bar()]), task)
     first = np.array(m.m.approach_via[0])
-    left = m._target_distance(snap(t=0.1, pose=start, objects=[bar()]))
+    left = m.states['avoid']._target_distance(snap(t=0.1, pose=start, objects=[bar()]))
     step = np.array(start[:2]) + 0.5 * (first - np.array(start[:2]))
     moved = (float(step[0]), float(step[1]), 0.0)
-    later = m._target_distance(snap(t=0.2, pose=moved, objects=[bar()]))
+    later = m.states['avoid']._target_distance(snap(t=0.2, pose=moved, objects=[bar()]))
     assert left - later == pytest.approx(0.5 * float(np.linalg.norm(first - start[:2])), rel=1e-6)
 
 
@@ -1557,7 +1557,7 @@ def test_turning_to_the_grasp_heading_beside_a_bar_the_platform_keeps_off_it(hea
     # platform's: the platform turns about its centre, the arm swings around it. Tracking the
     # end effector instead, the platform swung around the end effector over the bar, to 0.36 m
     # from its axis (close enough to graze the bar 2 s after the start)
-    from omni_mm.agent.behaviours import _segment_gap
+    from omni_mm.agent.behaviour.geometry import segment_gap as _segment_gap
     from omni_mm.agent.reference import reference_from_payload
     from omni_mm.control import experiments as sc
     from omni_mm.control.params import ControlParams

@@ -239,7 +239,7 @@ def test_three_nodes_with_the_simulator_reach_the_goal(ros_context, executor):
         Parameter('real_time_factor', value=0.0), Parameter('step_s', value=0.05),
         Parameter('physics_dt_s', value=0.005), Parameter('markers_rate_hz', value=0.0)])
     from omni_mm.mission.agent_facts import scenario_params
-    from omni_mm.agent.behaviours import ActionSelectionParams
+    from omni_mm.agent.behaviour import ActionSelectionParams
     told = scenario_params(ActionSelectionParams(), scenario)   # what the mission tells it
     nodes = make_nodes(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter('use_sim_time', value=True),
@@ -306,7 +306,7 @@ def test_every_agent_node_names_its_robot_alike():
 def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift():
     # the object centre may dock at most 0.8 of the scenario's goal tolerance (0.6 m) off the
     # goal, so a docked object still counts as delivered; a smaller setting is kept
-    from omni_mm.agent.behaviours import ActionSelectionParams
+    from omni_mm.agent.behaviour import ActionSelectionParams
     from omni_mm.mission.agent_facts import scenario_params
     out = scenario_params(ActionSelectionParams(), 'three_carrier_object')
     assert out.delivery_goal_xy == (10.0, 10.0) and not out.goal_xy

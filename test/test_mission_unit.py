@@ -418,7 +418,7 @@ def _recorded_run(path, params, poses, objects=(), team=None, claimed=frozenset(
     ``team``: a team message text recorded before each tick (its robot knows ``claimed``), or
     None: no ``/team/messages`` in the recording.
     """
-    from omni_mm.agent.behaviours import BehaviourMachine
+    from omni_mm.agent.behaviour import BehaviourMachine
     from omni_mm.agent.perception import PerceptionSnapshot
     from omni_mm.nodes.mission_monitor import share_dirs
     from rclpy.serialization import serialize_message

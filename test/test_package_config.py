@@ -11,7 +11,7 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config'
 # config file -> (node section or None for a plain mapping, 'module:Class')
 MIRRORS = {
     'action_selection.yaml': ('action_selection',
-                              'omni_mm.agent.behaviours:ActionSelectionParams'),
+                              'omni_mm.agent.behaviour:ActionSelectionParams'),
     'impedance_control.yaml': ('impedance_control',
                                'omni_mm.agent.reference:ImpedanceControlParams'),
     'perception.yaml': ('perception', 'omni_mm.agent.perception:PerceptionParams'),

@@ -103,7 +103,7 @@ def _import_blocked(modules, path=None):
 def test_core_modules_import_with_ros_blocked():
     """Every core module imports where rclpy and the nodes cannot: it is pure transitively."""
     modules = list(_core_modules())
-    assert len(modules) > 40 and 'omni_mm.agent.behaviours' in modules
+    assert len(modules) > 40 and 'omni_mm.agent.behaviour' in modules
     result = _import_blocked(modules)
     assert result.returncode == 0, ('core modules that pull in ROS or omni_mm.nodes:\n'
                                     + result.stdout + result.stderr[-2000:])

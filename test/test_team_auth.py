@@ -263,7 +263,7 @@ def test_old_copies_do_not_make_a_silent_peer_look_alive():
 
 
 def test_team_view_takes_done_only_under_the_call_its_sender_works_on():
-    from omni_mm.agent.behaviours import ActionSelectionParams, BehaviourMachine
+    from omni_mm.agent.behaviour import ActionSelectionParams, BehaviourMachine
     machine = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 9.0, 9.0)),
                                'robot1')
     view = TeamView('robot1')

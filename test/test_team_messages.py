@@ -141,7 +141,7 @@ def test_duplicate_filter_sees_copies_but_not_restarts():
 def test_what_action_selection_hears_of_the_other_teams():
     # claims: an object in a heartbeat of a claiming phase, for CLAIM_MEMORY_S after the last
     # one; delivered objects for good; positions into the machine's peers; its own ignored
-    from omni_mm.agent.behaviours import ActionSelectionParams, BehaviourMachine
+    from omni_mm.agent.behaviour import ActionSelectionParams, BehaviourMachine
     from omni_mm.agent.team_view import CLAIM_MEMORY_S, MAX_PEERS, TeamView
     machine = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 9.0, 9.0)),
                                'robot1')

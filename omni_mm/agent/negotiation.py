@@ -178,7 +178,7 @@ class Assignment:
     way: Tuple[XY, ...] = ()    # new leader: the way the old leader handed over with the lead
 
     def to_payload(self, stamp_s: float) -> msgs.team.Assignment:
-        """Return the ``assignment`` payload (read by :class:`behaviours.Assignment`)."""
+        """Return the ``assignment`` payload (:class:`omni_mm.agent.behaviour.Assignment`)."""
         return msgs.team.Assignment(
             version=1, stamp_s=float(max(stamp_s, 0.0)), robot=self.robot,
             object_id=self.object_id, grasp_index=self.grasp_index,

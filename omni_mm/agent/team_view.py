@@ -4,9 +4,9 @@ What a robot's action selection knows of the other robots' teams, from ``/team/m
 
 The negotiation node runs the protocol; action selection only listens to it, for two things:
 the objects other robots work on or have delivered (*claimed*: not approached alone, see
-:attr:`~omni_mm.agent.behaviours.BehaviourMachine.claimed`), and where the others are (their
+:attr:`~omni_mm.agent.behaviour.BehaviourMachine.claimed`), and where the others are (their
 heartbeats' positions: a team at work is kept off, see
-:attr:`~omni_mm.agent.behaviours.BehaviourMachine.peers`). A ``done`` counts only from a robot
+:attr:`~omni_mm.agent.behaviour.BehaviourMachine.peers`). A ``done`` counts only from a robot
 whose last heartbeat worked under that call (the call in force); others are dropped and
 counted (:attr:`TeamView.dropped`). The signature, membership and replay checks come before,
 in the node (:class:`omni_mm.agent.team_auth.TeamGate`). Pure Python, shared by the
@@ -16,7 +16,7 @@ both read the messages the same way.
 
 from typing import Dict, Set
 
-from omni_mm.agent.behaviours import BehaviourMachine, PeerSighting
+from omni_mm.agent.behaviour import BehaviourMachine, PeerSighting
 from omni_mm.agent.team_messages import TeamMessage
 
 #: team phases in which a robot's heartbeat claims its object

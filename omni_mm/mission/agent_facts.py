@@ -23,7 +23,7 @@ from pathlib import Path
 import sys
 from typing import Any, Dict, Optional, Sequence
 
-from omni_mm.agent.behaviours import ActionSelectionParams
+from omni_mm.agent.behaviour import ActionSelectionParams
 from omni_mm.agent.negotiation import NegotiationParams
 from omni_mm.params import ConfigError, load_node_params, to_mapping
 from omni_mm.resources import config_path

@@ -3,7 +3,7 @@
 Replay one robot's behaviour layer on the inputs a mission recording kept of it.
 
 ``python -m omni_mm.mission.replay RECORDING.mcap --robot robot2 --scenario S.yaml`` feeds a
-fresh :class:`~omni_mm.agent.behaviours.BehaviourMachine` what that robot's action_selection
+fresh :class:`~omni_mm.agent.behaviour.BehaviourMachine` what that robot's action_selection
 received (``/<robot>/perception``, ``/<robot>/assignment``, its partners' ``/team/echoes``,
 the other robots' ``/team/messages``: claims and positions, read as the node reads them,
 :class:`~omni_mm.agent.team_view.TeamView`), steps it at the stamp of every
@@ -27,7 +27,7 @@ from typing import List, Optional, Sequence, Tuple
 
 from omni_mm import msgs
 from omni_mm.agent import team_messages
-from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.mission.agent_facts import scenario_params

@@ -3,7 +3,7 @@
 The behaviour layer's payloads: ``reference`` and ``behaviour_state``.
 
 ``reference`` is what action_selection sends impedance_control (written by
-:meth:`omni_mm.agent.behaviours.ReferenceOut.to_payload`, read by
+:meth:`omni_mm.agent.behaviour.ReferenceOut.to_payload`, read by
 :func:`omni_mm.agent.reference.reference_from_payload`); ``behaviour_state`` is the behaviour
 layer's state for the team layer, the watchdog and the operator.
 """

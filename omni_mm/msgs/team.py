@@ -8,7 +8,7 @@ whose body type depends on ``kind``: on the wire one envelope struct per kind, t
 (:data:`TeamMessageWire`); in the program the frozen body structs below, the ones
 :mod:`omni_mm.agent.team_messages` and :mod:`omni_mm.agent.negotiation` build and read.
 ``assignment`` is what negotiation tells action_selection (:class:`Assignment`, read by
-:class:`omni_mm.agent.behaviours.Assignment`).
+:class:`omni_mm.agent.behaviour.Assignment`).
 """
 
 from typing import Annotated, Literal, Optional, Tuple, Union

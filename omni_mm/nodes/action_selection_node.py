@@ -6,9 +6,9 @@ Subscribes ``perception`` (JSON), ``assignment`` (JSON, transient local, from ne
 publishes ``reference`` (JSON, to impedance_control) and ``behaviour_state`` (JSON) every
 ``period_s``; calls the ``grasp`` service (std_srvs/SetBool) when the machine asks; announces
 objects on ``/team/messages`` (``object_found``). The logic is
-:class:`omni_mm.agent.behaviours.BehaviourMachine`; every parameter marked dynamic can be
+:class:`omni_mm.agent.behaviour.BehaviourMachine`; every parameter marked dynamic can be
 changed at run time (``ros2 param set``), validated against
-:class:`~omni_mm.agent.behaviours.ActionSelectionParams`.
+:class:`~omni_mm.agent.behaviour.ActionSelectionParams`.
 """
 
 import math
@@ -18,7 +18,7 @@ from typing import Any, Dict, Optional
 
 from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
-from omni_mm.agent.behaviours import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
 from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.msgs import PayloadError
