@@ -1,6 +1,6 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Docking a towed bar beside walls: the far carrier's room, with and without the push guard.
+Docking a towed bar beside walls: whether it is delivered, and the far carrier's room.
 
 A closed loop of the action selection's behaviour machine (``BehaviourMachine``, the carry
 state of an end leader) with a kinematic towed bar, no ROS and no simulator: the leader's
@@ -11,8 +11,8 @@ the bar); the far carrier stands its standoff beyond that end. Layouts are rando
 ``dock_radius_m``), its heading anywhere (the leader ahead of the bar or behind it, as after a
 role switch), both carriers' places at least 0.6 m inside the area. A layout is delivered when
 the centre comes within the goal tolerance (0.6 m) in 90 s; the far carrier's least distance
-to a wall (platform centre, m) is what the guard (``dock_push_guard``) is for. The baseline is
-the same layouts with the guard off, in the same run.
+to a wall (platform centre, m) is what the leader's push guard (``Docking._guard_push``) is
+for.
 
 Run: ``.venv/bin/python bench/bench_docking.py [--layouts 300] [--seed 2]``. No timing: the
 loop is deterministic, so one run is the measurement.
@@ -64,7 +64,7 @@ def _snapshot(t: float, platform: np.ndarray, near: np.ndarray, far: np.ndarray
         sector_ranges=(math.inf,) * 36, free_range_m=1.2, objects=(view,))
 
 
-def towed_docking(guard: bool, goal: Sequence[float], centre: Sequence[float], yaw: float,
+def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
                   size_m: float = 12.0, duration_s: float = 90.0, dt: float = 0.1) -> Docking:
     """
     Close the loop of an end leader steering a towed bar onto ``goal``; return what happened.
@@ -73,7 +73,7 @@ def towed_docking(guard: bool, goal: Sequence[float], centre: Sequence[float], y
     ``HALF_M`` along it.
     """
     params = ActionSelectionParams(search_area_m=(0.0, 0.0, size_m, size_m), carry_plan=False,
-                                   standoff_m=STANDOFF_M, dock_push_guard=guard)
+                                   standoff_m=STANDOFF_M)
     m = BehaviourMachine(params, 'robot1')
     u = np.array((math.cos(yaw), math.sin(yaw)))
     near, far = np.array(centre) - HALF_M * u, np.array(centre) + HALF_M * u
@@ -144,7 +144,7 @@ def summary(runs: Sequence[Docking]) -> str:
 
 
 def main(argv=None) -> int:
-    """Print the comparison; return 0."""
+    """Print the summary; return 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
     ap.add_argument('--layouts', type=int, default=300, help='layouts drawn (some rejected)')
     ap.add_argument('--seed', type=int, default=2, help='random seed of the layouts')
@@ -152,9 +152,8 @@ def main(argv=None) -> int:
     cases = layouts(args.layouts, args.seed)
     print(f'{len(cases)} layouts (seed {args.seed}), a towed {2 * HALF_M} m bar, '
           f'goal tolerance {TOLERANCE_M} m')
-    for guard in (False, True):
-        runs = [towed_docking(guard, *case) for case in cases]
-        print(f'  dock_push_guard {"on " if guard else "off"}: {summary(runs)}', flush=True)
+    runs = [towed_docking(*case) for case in cases]
+    print(f'  {summary(runs)}', flush=True)
     return 0
 
 

@@ -47,8 +47,7 @@
     map_memory_s: 300.0
     map_forget_keep_m: 0.3      # echoes on a sonar axis seen free since are forgotten (not the end)
     share_echoes_s: 1.0         # while carrying, own echoes to the partners (/team/echoes) this often, theirs kept for the straddle check, s (0: off)
-    share_echoes_plan: false    # ... and into the echo memory paths are planned over (one picture; off: measured no better)
-    partner_echo_memory_s: 10.0 # ... kept apart (not share_echoes_plan) this long, s
+    partner_echo_memory_s: 10.0 # ... kept apart from the echo memory this long, s
     map_clearance_m: 0.6        # beyond the inflation, paths pay more the closer to echoes
     map_clearance_cost: 4.0     # extra cost factor at the inflation edge
     path_switch_ratio: 0.75     # a new plan replaces the kept path only if this much cheaper
@@ -69,17 +68,13 @@
     carry_plan: true            # the carrying leader follows a planned path (echo memory)
     carry_back_cos: 0.7         # a leader whose way points back through its partners holds
     swing_cos: 0.95             # ... at an angle (cosine below this) it swings the team instead
-    swing_straight: true        # ... after a change of leader with shared echoes planned over (share_echoes_s > 0, share_echoes_plan), a way straight back swings too (to the free side)
     team_keep_off_m: 0.3        # ... found no room to swing: plans around its own team (this close to the object taken as echoes), m (0: holds)
-    hand_back_after_lead_out: true      # the new leader hands the lead back once its lead-out ends (false: it leads on)
-    around_team_after_lead_out: false   # the new leader plans around its team in the lead it led out in too (with the hand-back on, it hands back first)
     swing_check_m: 1.5          # ... where this much of its arc is free, m
     straddle_check_m: 1.0       # a leader whose next this much of way drags the object across an echo pulls straight out first, m (0: off)
     straddle_half_width_m: 0.3  # ... checked over a band this wide each side (the partner platform), m
     formation_tau_s: 1.0        # carriers turn with the object's yaw low-passed this much, s
     dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     dock_shift_max_m: 0.5       # the team does not fit around the goal: the object docks at most this far off it, m (0: never; a scenario caps it at 0.8 x its tolerance)
-    dock_push_guard: true       # ... and pushes it back along its axis only as far as the far end's carrier has room
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m
     lead_out_turn_deg: 45.0     # turned by up to this (15 deg steps) to stay in free space, deg
     share_way_m: 0.0            # a holding leader hands this much of its way to the new leader, m (0: off)

@@ -756,44 +756,22 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
 
 def _below(**params):
     # the area reaching below the bar too: both sides of its axis have room to swing; the
-    # echoes shared and planned over (off by default)
+    # echoes shared
     params.setdefault('share_echoes_s', 1.0)
-    params.setdefault('share_echoes_plan', True)
     return BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, -5.0, 10.0, 10.0),
                                                   **params), 'robot1')
 
 
-def test_after_a_switch_a_leader_whose_way_goes_straight_back_swings_the_team():
-    # the goal straight behind the partner (the way through it, cosine 1): once the lead has
-    # changed hands and the echoes are shared, the leader swings the team about the far end
-    # (across the axis: nobody pushed) to a side whose arc is free, rather than hold
-    # (both carriers would hold in turn after the lead-out)
-    m = _below(carry_plan=False)
-    out = _leading(m, goal=(9.0, 1.0), took_over=True)[-1]
-    assert m.state == 'carry' and out.state['progress_ok'] is True and m.m.swinging
-    assert abs(out.reference.xd_d[1]) > 0.05 and abs(out.reference.xd_d[1]) > 3.0 * abs(
-        out.reference.xd_d[0])
-    first = math.copysign(1.0, out.reference.xd_d[1])
-    # a wall on that side: the other side
-    m = _below(carry_plan=False)
-    m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
-    m.m.echo_map.add(0.9, [(x, 1.0 + first * 0.8) for x in np.arange(2.0, 4.01, 0.1)])
-    out = _leading(m, goal=(9.0, 1.0), took_over=True)[-1]
-    assert m.m.swinging and math.copysign(1.0, out.reference.xd_d[1]) == -first
-    # it keeps the side it chose while the way stays straight back
-    outs = _leading(_below(carry_plan=False), goal=(9.0, 1.0), steps=12, took_over=True)
-    assert len({math.copysign(1.0, o.reference.xd_d[1]) for o in outs[1:]}) == 1
-    # before any switch, without shared echoes or with the rule off: it holds as before
+def test_a_leader_whose_way_goes_straight_back_holds_before_and_after_a_switch():
+    # the goal straight behind the partner (the way through it, cosine 1): the leader holds
+    # and reports blocked (the lead changes hands), with room to swing on both sides, before
+    # and after a change of leader, with or without shared echoes
     for m, took_over in ((_below(carry_plan=False), False),
-                         (_below(carry_plan=False, share_echoes_s=0.0),
-                          True),
-                         (_below(carry_plan=False, share_echoes_plan=False),
-                          True),
-                         (_below(carry_plan=False, swing_straight=False),
-                          True)):
+                         (_below(carry_plan=False), True),
+                         (_below(carry_plan=False, share_echoes_s=0.0), True)):
         out = _leading(m, goal=(9.0, 1.0), took_over=took_over)[-1]
         assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
-        assert 'back through the partners' in out.state['reason']
+        assert 'back through the partners' in out.state['reason'] and not m.m.swinging
 
 
 def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_before_holding():
@@ -803,7 +781,7 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     # again with its team (the object to the far carrier) as echoes, and leads away from
     # the partner (-x) round the wall; before any switch it holds as before (the role switch)
     def lead(took_over, partners=('robot2',), led_out=False, **params):
-        m = _below(share_echoes_plan=False, **params)
+        m = _below(**params)
         m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
         m.m.echo_map.add(0.9, [(x, 2.4) for x in np.arange(2.7, 3.41, 0.1)])
         return m, _leading(m, goal=(9.0, 5.0), took_over=took_over, steps=6,
@@ -822,8 +800,6 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
                    lead(True, led_out=True)):
         assert not m.m.around_team and out.state['progress_ok'] is False
         assert 'back through the partners' in out.state['reason']
-    m, out = lead(True, led_out=True, around_team_after_lead_out=True)
-    assert m.m.around_team and out.state['progress_ok'] is True
     # a new state (the role handed over, a release) forgets it
     m, _ = lead(True)
     m._go(2.0, 'comply', 'role switched to follower')
@@ -956,23 +932,19 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     assert m.state == 'carry' and m.m.lead_out is None
 
 
-@pytest.mark.parametrize('hand_back', [False, True])
-def test_a_new_leader_may_hand_the_lead_back_once_it_has_led_the_team_out(hand_back):
-    # the lead-out toward (1, 1) reached: by default the new leader leads on to the goal;
-    # with hand_back_after_lead_out it holds and reports blocked (the lead goes back)
-    m = machine(carry_plan=False, lead_out_m=2.0, hand_back_after_lead_out=hand_back)
+def test_a_new_leader_hands_the_lead_back_once_it_has_led_the_team_out():
+    # the lead-out toward (1, 1) reached: the new leader holds and reports blocked (the lead
+    # goes back to the old leader)
+    m = machine(carry_plan=False, lead_out_m=2.0)
     _, leader = _taking_the_lead(m, goal=(9.0, 9.0))
     assert m.m.lead_out == pytest.approx((1.0, 1.0))
     out = m.step(1.2, snap(t=1.2, pose=(1.1, 1.0, 0.0), ee=(1.1 + REACH, 1.0),
                            objects=[HELD_BAR]), leader)
     assert m.state == 'carry' and m.m.lead_out is None
-    if hand_back:
-        assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
-        assert 'the lead goes back' in out.state['reason']
-        m._go(1.3, 'comply', 'role switched to follower')
-        assert not m.m.handing_back
-    else:
-        assert 'the lead goes back' not in out.state['reason']
+    assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
+    assert 'the lead goes back' in out.state['reason']
+    m._go(1.3, 'comply', 'role switched to follower')
+    assert not m.m.handing_back
 
 
 @pytest.mark.parametrize('turn_deg, expected', [
@@ -1135,14 +1107,12 @@ def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_take
     assert m.m.shared_way is None and 'does not start away from this robot' in m.m.reason
 
 
-@pytest.mark.parametrize('moving, hand_back', [(False, False), (False, True), (True, True)])
-def test_a_lead_out_that_makes_no_progress_ends(moving, hand_back):
+@pytest.mark.parametrize('moving', [False, True])
+def test_a_lead_out_that_makes_no_progress_ends(moving):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
-    # ends the lead-out after progress_window_s and hands the lead back (the default) or
-    # leads to the goal; moving out it keeps it (no swing: the goal lies 34 degrees off the
-    # way back)
-    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7,
-                hand_back_after_lead_out=hand_back)
+    # ends the lead-out after progress_window_s and hands the lead back; moving out it keeps
+    # it (no swing: the goal lies 34 degrees off the way back)
+    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
     _, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.m.lead_out == pytest.approx((1.0, 1.0))
     window = m.params.progress_window_s
@@ -1156,12 +1126,10 @@ def test_a_lead_out_that_makes_no_progress_ends(moving, hand_back):
     if moving:
         assert m.m.lead_out is not None and out.reference.xd_d[0] < 0.0
         return
-    # then it hands the lead back, or goes for the goal, which lies behind it through its
-    # partner: it holds either way (and the partner will lead), where it used to press
-    # toward the point out for the rest of the run
+    # then it hands the lead back: it holds (and the partner will lead)
     assert m.m.lead_out is None and 'away from the partners' in reasons[0]
     assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
-    assert ('the lead goes back' if hand_back else 'back through the partners') in reasons[-1]
+    assert 'the lead goes back' in reasons[-1]
 
 
 @pytest.mark.parametrize('goal, fits', [((6.0, 8.0), True), ((1.0, 8.0), False)])
@@ -1269,28 +1237,22 @@ def test_close_to_the_goal_the_leader_steers_the_object_like_a_trailer():
     assert out.reference.base_target == pytest.approx((5.8, 1.0))
 
 
-@pytest.mark.parametrize('guard', [True, False])
-def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier_has_room(
-        guard):
+def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier_has_room():
     # a three-carrier team at the role switch: the new leader is the back end, the goal
     # 1.6 m from two walls beyond the far end. Its fitted place at the goal is turned 30
-    # degrees, and the way there pushes the bar back along its axis: without the guard the
-    # far carrier is pushed out along the bar to 0.2 m from the wall. With the guard the push
-    # stops where that carrier reaches the area's margin (map_inflate_m), the leader turns the
-    # bar about the far end and still delivers
+    # degrees, and the way there pushes the bar back along its axis: pushed all the way, the
+    # far carrier would go out along the bar to 0.2 m from the wall. The push stops where that
+    # carrier reaches the area's margin (map_inflate_m), the leader turns the bar about the
+    # far end and still delivers
     # (the closed loop is bench/bench_docking.py's: the leader's platform moves toward its
     # target at the carry speed, the far end slides along the bar)
     spec = importlib.util.spec_from_file_location(
         'bench_docking', Path(__file__).resolve().parents[1] / 'bench' / 'bench_docking.py')
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    run = bench.towed_docking(guard, goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72)
+    run = bench.towed_docking(goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72)
     assert run.delivered
-    margin = machine().params.map_inflate_m
-    if guard:
-        assert run.nearest_m >= margin, run.nearest_m
-    else:
-        assert run.nearest_m < margin - 0.1, run.nearest_m    # the old way, toward the wall
+    assert run.nearest_m >= machine().params.map_inflate_m, run.nearest_m
 
 
 def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():
@@ -1474,7 +1436,6 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
 
 def _carrier(name, state, grasp_index, pose, **params):
     params.setdefault('share_echoes_s', 1.0)
-    params.setdefault('share_echoes_plan', True)  # (off by default)
     m = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0),
                                                carry_plan=False, **params), name)
     gp = HELD_BAR.grasp_points[grasp_index]
@@ -1495,8 +1456,8 @@ def _carry_step(m, t, pose, role, echoes=()):
 def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
     # the leader (left end) sees a wall at x = 7.1 ahead of its partner and, 0.4 m from the
     # partner's grasp point, the partner itself (not remembered, not shared). Its partner
-    # (right end, complying) sees nothing: after the message the wall is in its echo memory
-    # too, and it sends nothing on (only what it saw itself travels)
+    # (right end, complying) sees nothing: after the message the wall is in its memory of the
+    # partners' echoes, and it sends nothing on (only what it saw itself travels)
     wall = [(7.1, round(0.1 + 0.2 * k, 3)) for k in range(10)]   # one per cell
     a, pa = _carrier('robot1', 'carry', 0, (3.0, 1.0, 0.0))
     b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi))
@@ -1507,22 +1468,22 @@ def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
     assert shared is not None and shared[0] == 'bar1'
     assert sorted(shared[1]) == sorted(wall)
     assert a.take_shared_echoes() is None            # taken: nothing new since
-    em = b.m.echo_map
-    assert not em.blocked(1.0)[em.cell((7.1, 1.1))]
-    # a NaN point and one on the team (within carry_mask_m of a grasp point) are dropped
-    added = b.add_shared_echoes(1.1, 'bar1', list(shared[1]) + [(math.nan, 1.0), (3.3, 1.2)])
+    assert b.m.partner_map is None
+    # a NaN point and one on this robot (within carry_mask_m of its grasp point) are dropped
+    added = b.add_shared_echoes(1.1, 'bar1', list(shared[1]) + [(math.nan, 1.0), (5.0, 1.2)])
     assert added == len(wall)
-    assert em.blocked(1.1)[em.cell((7.1, 1.1))] and not em.seen[em.cell((3.3, 1.2))] > 0.0
+    pm = b.m.partner_map
+    assert pm.occupied(1.1)[pm.cell((7.1, 1.1))] and not pm.seen[pm.cell((5.0, 1.2))] > 0.0
     _carry_step(b, 1.2, pb, 'follower')
     assert b.take_shared_echoes() is None
 
 
-def test_shared_echoes_not_planned_over_are_kept_apart_and_forgotten_sooner():
-    # the default: the partner's echoes do not enter the echo memory paths are planned over;
+def test_shared_echoes_are_kept_apart_and_forgotten_sooner():
+    # the partner's echoes do not enter the echo memory paths are planned over;
     # they are kept apart for partner_echo_memory_s. Only those near this robot's own grasp
     # point are dropped: a wall beside the sender is kept (it is what the straddle check is
     # for), and the sender left its partners out itself
-    b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi), share_echoes_plan=False)
+    b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi))
     _carry_step(b, 1.0, pb, 'follower')
     wall = [(7.1, 1.5), (3.3, 1.8), (5.0, 1.3)]   # beyond; 0.86 m from the sender's grasp
     assert b.add_shared_echoes(1.1, 'bar1', wall + [(math.nan, 1.0)]) == 2

@@ -130,14 +130,14 @@ class CarryState(SharedWay, State):
             m.lead_out_progress.update(t, left, p.min_progress_m)
             if left <= p.standoff_reached_m:
                 m.lead_out = None
-                m.handing_back = p.hand_back_after_lead_out
+                m.handing_back = True
             elif m.lead_out_progress.stalled(t, p.progress_window_s):
                 # the way out is blocked (a wall, the world's edge: the point 3 m out
                 # may lie beyond it): the lead-out ends and the leader plans to the
                 # goal. Before, nothing ended it and no blocked was reported: the team
                 # stood for the rest of the run (leader_blocked, 5 seeds of 18)
                 m.lead_out = None
-                m.handing_back = p.hand_back_after_lead_out
+                m.handing_back = True
                 m.reason = 'the way out is blocked: leading to the goal'
         if m.lead_out is not None:
             goal = self.bm._via(t, pos, np.array(m.lead_out)) if p.carry_plan \
@@ -267,32 +267,17 @@ class CarryState(SharedWay, State):
         ``swing_cos``) it holds: that is the way through the partner, which a carrier that
         does not see what blocks its partner plans (leader_blocked: the carrier at the pen's
         mouth plans round the pen 39 degrees back along the object, the other straight
-        through the pen; each held in turn). Except with ``swing_straight``, once the lead
-        has changed hands and the carriers share their echoes: then both see the pen, and
-        both ways go back through the partner after the lead-out (each would hold in turn
-        to the time limit); the team must turn, and the
-        leader swings to its way's side, or (its way straight back) to the side whose arc is
-        free.
+        through the pen; each held in turn).
         """
         m, p = self.m, self.params
         c = float(geo.unit(way) @ back)
-        straight = p.swing_straight and p.share_echoes_s > 0.0 and p.share_echoes_plan and \
-            m.took_over
-        if (c >= p.swing_cos and not straight) or p.swing_cos <= p.carry_back_cos or \
+        if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
                 t - m.swing_refused_s < p.progress_window_s:
             return None
         across = way - (way @ back) * back
-        normal = np.array([-back[1], back[0]])
-        first = geo.unit(across) if float(np.linalg.norm(across)) > 1e-9 else None
-        if c < p.swing_cos:
-            if first is None:
-                return None
-            sides = [first]
-        elif m.swinging and m.swing_side is not None:
-            sides = [m.swing_side * normal]      # straight back: the side chosen first
-        else:
-            first = normal if first is None else first
-            sides = [first, -first]              # straight back: its way's side, or the other
+        if float(np.linalg.norm(across)) <= 1e-9:
+            return None
+        across = geo.unit(across)    # the way's side of the axis
         if not m.swinging:
             m.swing_progress.reset(t)
         m.swing_progress.update(t, c, SWING_MIN_PROGRESS)
@@ -304,19 +289,17 @@ class CarryState(SharedWay, State):
         if reach < 1e-6:
             return None
         blocked = self.bm._blocked()
-        for across in sides:
-            # the arc about the far end, from here, on that side
-            r = pos - far
-            turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
-            arc = [pos]
-            for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
-                ca, sa = math.cos(turn * a), math.sin(turn * a)
-                arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
-            if all(self.bm._place_free(q, blocked) for q in arc[1:]) and (
-                    m.echo_map is None or all(m.echo_map.line_free(t, a, b, blocked)
-                                              for a, b in zip(arc[:-1], arc[1:]))):
-                m.swing_side = 1.0 if float(across @ normal) >= 0.0 else -1.0
-                return pos + across * (p.slow_down_m + p.lead_max_m)
+        # the arc about the far end, from here, on that side
+        r = pos - far
+        turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
+        arc = [pos]
+        for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
+            ca, sa = math.cos(turn * a), math.sin(turn * a)
+            arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
+        if all(self.bm._place_free(q, blocked) for q in arc[1:]) and (
+                m.echo_map is None or all(m.echo_map.line_free(t, a, b, blocked)
+                                          for a, b in zip(arc[:-1], arc[1:]))):
+            return pos + across * (p.slow_down_m + p.lead_max_m)
         return None
 
     def _around_team(self, way: np.ndarray, back: Optional[np.ndarray]) -> bool:
@@ -338,14 +321,14 @@ class CarryState(SharedWay, State):
         as before: that is the way out through the partner, which a blocked leader hands over
         (the role switch; the leader closed in by the pen planned out of its mouth at an
         angle, and planning around the team sent it into the pen's walls). Nor in the lead
-        that began with this robot's lead-out (unless ``around_team_after_lead_out``): out
+        that began with this robot's lead-out: out
         of the corner the lead-out ended in, the new leader went round the team and pushed
         the old leader, still at the pen's mouth, back into the pen's side wall
         (a stalled lead-out in leader_blocked); holding, it hands the lead back. For a
         pair of carriers only (the caller). True when it starts.
         """
         m, p = self.m, self.params
-        if m.led_out and not p.around_team_after_lead_out:
+        if m.led_out:
             return False
         if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
                 not m.took_over or m.keeper is None or not p.plan_paths or \
@@ -382,7 +365,7 @@ class CarryState(SharedWay, State):
         it leads along its way only when the band is clear ``STRADDLE_HYSTERESIS`` times as
         far ahead.
         The band is checked against this robot's echo memory and, with shared echoes kept
-        apart (``share_echoes_s`` above 0, not ``share_echoes_plan``), the echoes the partner
+        apart (``share_echoes_s`` above 0), the echoes the partner
         saw in the last ``partner_echo_memory_s``: the wall the trailing carrier stands beside
         may be out of the leader's sonar range (leader_blocked: after the lead-out the new
         leader turned round the end of the pen's side wall, almost 3 m away, while the old
@@ -403,7 +386,7 @@ class CarryState(SharedWay, State):
             return None
         far, _ = self._far_carrier(percept, back)
         occ = m.echo_map.occupied(t)
-        if m.partner_map is not None and not p.share_echoes_plan and p.share_echoes_s > 0.0:
+        if m.partner_map is not None and p.share_echoes_s > 0.0:
             occ = occ | self.bm._partner_map().occupied(t)    # what the far carrier sees too
         if not self._band_free(t, pos, far, occ):
             return None

@@ -63,10 +63,7 @@ class Docking:
             if float(np.linalg.norm(line)) > 1e-6:
                 place = float(np.linalg.norm(offset)) * geo.unit(line)
                 target = goal + self._fitting_offset(goal, place, pos)
-                if p.dock_push_guard:
-                    target = self._guard_push(target, pos, centre, far_end,
-                                              self._standoff_m())
-                return target
+                return self._guard_push(target, pos, centre, far_end, self._standoff_m())
         return goal + self._fitting_offset(goal, m.carry_offset, pos)
 
     def _guard_push(self, target: np.ndarray, pos: np.ndarray, centre: np.ndarray,

@@ -81,7 +81,6 @@ class Memory:
     carry_backward: bool = False    # the leader's way goes back through its partners: holds
     swing_progress: Progress = field(default_factory=Progress)   # way·back, swinging
     swinging: bool = False          # ... or swings the team about its far end toward the way
-    swing_side: Optional[float] = None   # ... to this side of the axis (+1: left of back)
     straddling: bool = False        # ... or its way would drag the object across an echo
     around_team: bool = False       # ... plans around its own team (team_keep_off_m)
     swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later

@@ -110,16 +110,11 @@ class ActionSelectionParams:
                                      unit='m')
     share_echoes_s: float = param(1.0, 'while carrying, the echoes this robot saw itself go to '
                                   'its partners (/team/echoes) this often, and theirs are kept '
-                                  'for the straddle check (with share_echoes_plan, in the '
-                                  'echo memory the team plans over too); 0: neither',
+                                  'apart from the echo memory, for the straddle check; 0: '
+                                  'neither',
                                   unit='s', low=0.0, dynamic=True)
-    share_echoes_plan: bool = param(False, "the partners' echoes go into the echo memory that "
-                                    'paths are planned over (one picture for the team; off by '
-                                    'default, see docs/team.md: leader_blocked delivered no '
-                                    'more often with it); false: they are kept apart, for the '
-                                    'straddle check only', dynamic=True)
-    partner_echo_memory_s: float = param(10.0, "the partners' echoes kept apart (not "
-                                         'share_echoes_plan) are remembered this long',
+    partner_echo_memory_s: float = param(10.0, "the partners' echoes (kept apart) are "
+                                         'remembered this long',
                                          unit='s', low=0.0, low_open=True, dynamic=True)
     map_clearance_m: float = param(0.6, 'beyond the inflation, planned paths pay more the '
                                    'closer they pass to echoes, up to this far', unit='m',
@@ -179,12 +174,6 @@ class ActionSelectionParams:
                              'way instead of holding, where its echo memory finds the arc '
                              'free (at most carry_back_cos: never)', low=-1.0, high=1.0,
                              dynamic=True)
-    swing_straight: bool = param(True, 'once the lead has changed hands in a transport, and '
-                                 'the carriers plan over shared echoes (share_echoes_s above '
-                                 '0 and share_echoes_plan), a '
-                                 'leader whose way goes straight back through its partners '
-                                 '(cosine above swing_cos) swings the team too, to the side '
-                                 'whose arc is free, instead of holding', dynamic=True)
     team_keep_off_m: float = param(0.3, 'once the lead has changed hands, a carrying leader '
                                    'whose way goes back along the object at an angle and that '
                                    'finds no room to swing plans again around its own team '
@@ -193,16 +182,6 @@ class ActionSelectionParams:
                                    '(inflated like any) in its plans for the rest of its lead '
                                    '(a pair of carriers; 0: never, it holds)', unit='m',
                                    low=0.0, dynamic=True)
-    hand_back_after_lead_out: bool = param(True, 'the new leader hands the lead back once '
-                                           'its lead-out ends (holds, reports blocked): the '
-                                           'old leader, now out of what blocked it, leads on '
-                                           '(off: the new leader leads on to the goal; '
-                                           'docs/team.md)', dynamic=True)
-    around_team_after_lead_out: bool = param(False, 'the new leader that led the team out '
-                                             'plans around its team too in that lead (off: it '
-                                             'holds, and the lead goes back to the old leader; '
-                                             'with hand_back_after_lead_out the lead goes back '
-                                             'before any plan)', dynamic=True)
     swing_check_m: float = param(1.5, 'length of the arc ahead of a swinging leader that must '
                                  'be free in its echo memory (and inside the area)', unit='m',
                                  low=0.0, low_open=True, dynamic=True)
@@ -232,11 +211,6 @@ class ActionSelectionParams:
                                     "under the negotiation's goal_tolerance_m; a scenario "
                                     'caps it at 0.8 times its goal tolerance; 0: never)',
                                     unit='m', low=0.0, dynamic=True)
-    dock_push_guard: bool = param(True, 'a leader steering its object onto the goal '
-                                  '(within dock_radius_m) pushes it back along its axis '
-                                  "only as far as the far end's carrier has room (the area "
-                                  'margin map_inflate_m, remembered echoes); beyond, it '
-                                  'turns the object about the far end', dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal; not when '

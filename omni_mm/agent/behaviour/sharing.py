@@ -43,11 +43,10 @@ class EchoSharing:
         Add a partner's echoes of the object carried together to this robot's picture.
 
         Ignored unless this robot carries ``object_id`` (the node checks that the sender is a
-        partner, :meth:`Assignment.from_partner`). Non-finite points are dropped. With
-        ``share_echoes_plan`` they go into the echo memory paths are planned over, less the
-        points within ``carry_mask_m`` of the object's grasp points (the team itself). Without
-        it they are kept apart, for ``partner_echo_memory_s``, and read by the straddle check
-        only; there only the points near this robot's own grasp point are dropped: the sender
+        partner, :meth:`Assignment.from_partner`). Non-finite points are dropped. They are
+        kept apart from the echo memory paths are planned over, for ``partner_echo_memory_s``,
+        and read by the straddle check only; the points near this robot's own grasp point
+        (within ``carry_mask_m``) are dropped: the sender
         left out the echoes of its partners itself, and the wall beside the sender is what the
         check is for (a wall end 1 m from the old leader, inside the pen, is within the mask of
         its grasp point).
@@ -59,11 +58,8 @@ class EchoSharing:
             return 0
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
-        if p.share_echoes_plan:
-            mask, into = m.team_grasps, m.echo_map
-        else:
-            own = m.grasp_index is not None and 0 <= m.grasp_index < len(m.team_grasps)
-            mask, into = (m.team_grasps[m.grasp_index],) if own else (), self._partner_map()
+        own = m.grasp_index is not None and 0 <= m.grasp_index < len(m.team_grasps)
+        mask, into = (m.team_grasps[m.grasp_index],) if own else (), self._partner_map()
         if mask and p.carry_mask_m > 0.0 and len(pts):
             pts = pts[geo.beyond(pts, mask, p.carry_mask_m)]
         into.add(t, pts)
