@@ -79,11 +79,8 @@ def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
     near, far = np.array(centre) - HALF_M * u, np.array(centre) + HALF_M * u
     platform = near - STANDOFF_M * u
     m.step(0.0, _snapshot(0.0, platform, near, far))
-    for key, value in {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': tuple(near),
-                       'object_centre': tuple(centre), 'grasped': True,
-                       'object_length_m': 2.0 * HALF_M}.items():
-        setattr(m.m, key, value)
-    m.m.state = 'carry'
+    m.set_up('carry', object_id='bar1', grasp_index=0, grasp_point=tuple(near),
+             object_centre=tuple(centre), grasped=True, object_length_m=2.0 * HALF_M)
     leader = Assignment(object_id='bar1', grasp_index=0,
                         grasp_point=tuple(near), role='leader', partners=('robot2',),
                         goal=tuple(goal), phase='transport')

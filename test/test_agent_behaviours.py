@@ -47,6 +47,16 @@ def bar(taken=(False, False), carriers=2, centre=(5.0, 1.0)):
 END0 = (4.2, 1.0)
 
 
+def lead_of(m):
+    """Return the carrying leader's memory of ``m``."""
+    return m.states['carry'].lead
+
+
+def approach_memory(m):
+    """Return the approach's memory of ``m``."""
+    return m.states['approach'].mem
+
+
 def machine(**overrides):
     params = ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0), **overrides)
     return BehaviourMachine(params, 'robot1')
@@ -55,9 +65,7 @@ def machine(**overrides):
 def at(m, state, **fields):
     """Force the machine into ``state`` (test set-up), then return it."""
     m.step(0.0, snap())
-    for key, value in fields.items():
-        setattr(m.m, key, value)
-    m.m.state = state
+    m.set_up(state, **fields)
     return m
 
 
@@ -735,7 +743,7 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
     m = machine(carry_plan=False)
     out = _leading(m, goal=(9.0, 5.0))[-1]
     assert m.state == 'carry' and out.state['progress_ok'] is True
-    assert 'swinging' in out.state['reason'] and m.m.swinging
+    assert 'swinging' in out.state['reason'] and lead_of(m).swinging
     assert out.reference.xd_d[1] > 0.05
     pos, back, way = np.array([3.0, 1.0]), np.array([1.0, 0.0]), np.array([4.6, 2.6])
     heading = m.states['carry']._swing(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0)), way, back) - pos
@@ -745,7 +753,7 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
         m = BehaviourMachine(ActionSelectionParams(search_area_m=area, carry_plan=False),
                              'robot1')
         below = _leading(m, goal=(9.0, -3.0))[-1]
-        assert m.m.swinging is swings and (below.reference.xd_d[1] < -0.05) is swings
+        assert lead_of(m).swinging is swings and (below.reference.xd_d[1] < -0.05) is swings
     # swing_cos at carry_back_cos: never; straight back: holds (the way through the partner)
     for m, goal in ((machine(carry_plan=False, swing_cos=0.7), (9.0, 5.0)),
                     (machine(carry_plan=False), (9.0, 1.5))):
@@ -771,7 +779,7 @@ def test_a_leader_whose_way_goes_straight_back_holds_before_and_after_a_switch()
                          (_below(carry_plan=False, share_echoes_s=0.0), True)):
         out = _leading(m, goal=(9.0, 1.0), took_over=took_over)[-1]
         assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
-        assert 'back through the partners' in out.state['reason'] and not m.m.swinging
+        assert 'back through the partners' in out.state['reason'] and not lead_of(m).swinging
 
 
 def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_before_holding():
@@ -788,7 +796,7 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
                            partners=partners, led_out=led_out)[-1]
 
     m, out = lead(True)
-    assert m.m.around_team and out.state['progress_ok'] is True
+    assert lead_of(m).around_team and out.state['progress_ok'] is True
     assert out.state['reason'] == 'leading to the goal (planned around the team)'
     assert out.reference.xd_d[0] < -0.05                 # away from the partner, not into it
     assert all(abs(y - 1.0) > 0.6 or x < 3.0 for x, y in m.m.keeper.path[1:])   # off the team
@@ -798,12 +806,13 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     for m, out in (lead(False), lead(True, team_keep_off_m=0.0),
                    lead(True, partners=('robot2', 'robot3')),    # (a pair only)
                    lead(True, led_out=True)):
-        assert not m.m.around_team and out.state['progress_ok'] is False
+        assert not lead_of(m).around_team and out.state['progress_ok'] is False
         assert 'back through the partners' in out.state['reason']
-    # a new state (the role handed over, a release) forgets it
+    # a new lead (after the role handed over and back) begins without it
     m, _ = lead(True)
     m._go(2.0, 'comply', 'role switched to follower')
-    assert not m.m.around_team
+    m._go(2.1, 'carry', 'role switched to leader')
+    assert not lead_of(m).around_team
 
 
 def test_a_path_keeper_plans_around_extra_cells_taken_as_echoes():
@@ -832,14 +841,14 @@ def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.echo_map.add(0.9, [(x, 1.8) for x in np.arange(2.0, 4.01, 0.1)])
     out = _leading(m, goal=(9.0, 5.0))[-1]
-    assert out.state['progress_ok'] is False and not m.m.swinging
+    assert out.state['progress_ok'] is False and not lead_of(m).swinging
     # free, but the robot does not move (something the sonar missed): the way does not turn,
     # and after progress_window_s the swing stops and the leader holds (the lead changes hands)
     m = machine(carry_plan=False)
     window = m.params.progress_window_s
     outs = _leading(m, goal=(9.0, 5.0), steps=int((window + 1.0) / 0.1))
     assert 'swinging' in outs[0].state['reason']
-    assert outs[-1].state['progress_ok'] is False and not m.m.swinging
+    assert outs[-1].state['progress_ok'] is False and not lead_of(m).swinging
     assert 'back through the partners' in outs[-1].state['reason']
 
 
@@ -892,10 +901,10 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     m, _ = lead(beside)
     here = snap(t=2.0, pose=(2.1, 1.0, 0.0), objects=[HELD_BAR])
     way, back = np.array([2.1, 9.0]), np.array([1.0, 0.0])
-    assert m.m.straddling
+    assert lead_of(m).straddling
     assert m.states['carry']._straddle(2.0, here, way, back) == pytest.approx((1.1, 1.0))
-    m.m.straddling = False
-    assert m.states['carry']._straddle(2.0, here, way, back) is None and not m.m.straddling
+    lead_of(m).straddling = False
+    assert m.states['carry']._straddle(2.0, here, way, back) is None and not lead_of(m).straddling
     with pytest.raises(ConfigError):
         ActionSelectionParams(straddle_check_m=-1.0)
 
@@ -920,16 +929,17 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
     m = machine(carry_plan=False, lead_out_m=2.0)
     out, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     view = HELD_BAR
-    assert m.state == 'carry' and m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert m.state == 'carry' and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     assert out.reference.xd_d[0] < -0.05 and 'away from the partners' in m.m.reason
-    assert m.m.led_out
+    assert lead_of(m).led_out
     # the lead coming back to it later in the same transport: no second lead-out
     m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[view]),
            dataclasses.replace(leader, role='follower'))
-    assert m.state == 'comply' and not m.m.led_out
+    assert m.state == 'comply'
     m.step(1.3, snap(t=1.3, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
+    assert m.state == 'carry' and not lead_of(m).led_out
     m.step(1.4, snap(t=1.4, pose=(3.0, 1.0, 0.0), objects=[view]), leader)
-    assert m.state == 'carry' and m.m.lead_out is None
+    assert m.state == 'carry' and lead_of(m).lead_out is None
 
 
 def test_a_new_leader_hands_the_lead_back_once_it_has_led_the_team_out():
@@ -937,14 +947,15 @@ def test_a_new_leader_hands_the_lead_back_once_it_has_led_the_team_out():
     # goes back to the old leader)
     m = machine(carry_plan=False, lead_out_m=2.0)
     _, leader = _taking_the_lead(m, goal=(9.0, 9.0))
-    assert m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     out = m.step(1.2, snap(t=1.2, pose=(1.1, 1.0, 0.0), ee=(1.1 + REACH, 1.0),
                            objects=[HELD_BAR]), leader)
-    assert m.state == 'carry' and m.m.lead_out is None
+    assert m.state == 'carry' and lead_of(m).lead_out is None
     assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
     assert 'the lead goes back' in out.state['reason']
     m._go(1.3, 'comply', 'role switched to follower')
-    assert not m.m.handing_back
+    m._go(1.4, 'carry', 'role switched to leader')
+    assert not lead_of(m).handing_back
 
 
 @pytest.mark.parametrize('turn_deg, expected', [
@@ -960,9 +971,9 @@ def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expec
     m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
     out, _ = _taking_the_lead(m, goal=(9.0, 5.0))
     assert m.state == 'carry' and 'away from the partners' in m.m.reason
-    assert m.m.lead_out == pytest.approx(expected)
+    assert lead_of(m).lead_out == pytest.approx(expected)
     assert out.reference.xd_d[0] < -0.05
-    assert m._place_free(np.array(m.m.lead_out), m._blocked())
+    assert m._place_free(np.array(lead_of(m).lead_out), m._blocked())
     with pytest.raises(ConfigError, match='lead_out_turn_deg'):
         ActionSelectionParams(lead_out_turn_deg=120.0)
 
@@ -974,7 +985,7 @@ def test_the_state_tells_the_point_the_platform_heads_for():
     out, leader = _taking_the_lead(m, goal=(9.0, 5.0))
     assert out.state['aim'] == pytest.approx([1.0, 1.0])
     msgs.encode('behaviour_state', out.state)   # valid against its schema
-    m.m.lead_out = None
+    lead_of(m).lead_out = None
     out = m.step(1.2, snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]), leader)
     # (the way to the goal goes back at an angle: the swing across the axis, the goal's side)
     assert 'swinging' in out.state['reason'] and out.state['aim'][1] > 1.5
@@ -1035,8 +1046,8 @@ def test_a_new_leader_pulls_the_old_leader_along_the_way_it_handed_over():
     # this robot (3, 1) holds the left end; the old leader stands off the right end at
     # (5.8, 1): the team is 2.8 m long
     m, out, leader = _taking_over(HANDED_WAY)
-    assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending
-    assert m.m.shared_way == list(HANDED_WAY)
+    assert m.state == 'carry' and lead_of(m).lead_out is None and not lead_of(m).lead_out_pending
+    assert lead_of(m).shared_way == list(HANDED_WAY)
     assert 'pulling the old leader along its way' in m.m.reason
     assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 1e-6
     assert out.state['progress_ok'] is True
@@ -1047,12 +1058,12 @@ def test_a_new_leader_pulls_the_old_leader_along_the_way_it_handed_over():
                               objects=[HELD_BAR]), leader)
     assert turned.reference.xd_d[1] > 0.05 and turned.reference.xd_d[1] > 4 * abs(
         turned.reference.xd_d[0])
-    assert m.m.shared_way is not None
+    assert lead_of(m).shared_way is not None
     # the old leader at the turn to +x: its way turns away from the team's axis (+y) and
     # the handed-over way ends; its own way to the goal (9, 5) is free: it leads
     m.step(1.3, snap(t=1.3, pose=(3.8, 5.8, -math.pi / 2), ee=(3.8, 5.8 - REACH),
                      objects=[HELD_BAR]), leader)
-    assert m.m.shared_way is None
+    assert lead_of(m).shared_way is None
 
 
 def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
@@ -1064,7 +1075,7 @@ def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
         t = 1.2 + 0.1 * k
         m.step(t, snap(t=t, pose=(3.8, float(y), -math.pi / 2), ee=(3.8, float(y) - REACH),
                        objects=[HELD_BAR]), leader)
-        if m.m.shared_way is None:
+        if lead_of(m).shared_way is None:
             ended = float(y)
             break
     assert ended is not None and 2.6 <= ended - 2.8 <= 3.1, ended   # the old leader: y
@@ -1086,25 +1097,25 @@ def test_the_assignment_payload_carries_the_way_handed_over():
 
 def test_a_handed_over_way_ends_where_the_new_leaders_memory_finds_it_blocked_ahead():
     m, _, leader = _taking_over(HANDED_WAY)
-    assert m.m.shared_way is not None
+    assert lead_of(m).shared_way is not None
     wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # seen now, 1 m ahead
     m.step(1.2, dataclasses.replace(snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
                                     echoes=wall), leader)
-    assert m.m.shared_way is None
+    assert lead_of(m).shared_way is None
 
 
 def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_taken():
     wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # across y 0.4 .. 1.6 at x = 2
     m, out, _ = _taking_over(HANDED_WAY, echoes=wall)
-    assert m.m.shared_way is None and m.m.lead_out is not None   # the lead-out, as before
+    assert lead_of(m).shared_way is None and lead_of(m).lead_out is not None   # the lead-out, as before
     assert 'the way handed over is blocked here' in m.m.reason
     m, out, _ = _taking_over(())                                 # nothing handed over
-    assert m.m.shared_way is None and m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert lead_of(m).shared_way is None and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     m, out, _ = _taking_over(HANDED_WAY, share_way_m=0.0)        # off (the default)
-    assert m.m.shared_way is None and m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert lead_of(m).shared_way is None and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     # a way that does not start away from this robot is not taken either
     m, out, _ = _taking_over(((5.8, 1.0), (7.8, 1.0)))
-    assert m.m.shared_way is None and 'does not start away from this robot' in m.m.reason
+    assert lead_of(m).shared_way is None and 'does not start away from this robot' in m.m.reason
 
 
 @pytest.mark.parametrize('moving', [False, True])
@@ -1114,7 +1125,7 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
     # it (no swing: the goal lies 34 degrees off the way back)
     m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
     _, leader = _taking_the_lead(m, goal=(9.0, 5.0))
-    assert m.m.lead_out == pytest.approx((1.0, 1.0))
+    assert lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     window = m.params.progress_window_s
     reasons = []
     for t in np.arange(1.2, 1.2 + window + 0.5, 0.1):
@@ -1124,10 +1135,10 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
         reasons.append(m.m.reason)
     assert m.state == 'carry'
     if moving:
-        assert m.m.lead_out is not None and out.reference.xd_d[0] < 0.0
+        assert lead_of(m).lead_out is not None and out.reference.xd_d[0] < 0.0
         return
     # then it hands the lead back: it holds (and the partner will lead)
-    assert m.m.lead_out is None and 'away from the partners' in reasons[0]
+    assert lead_of(m).lead_out is None and 'away from the partners' in reasons[0]
     assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
     assert 'the lead goes back' in reasons[-1]
 
@@ -1307,7 +1318,7 @@ def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
     # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
     m = machine(carry_plan=False, lead_out_m=3.0)
     _taking_the_lead(m, goal=(4.4, 3.0))
-    assert m.state == 'carry' and m.m.lead_out is None and not m.m.lead_out_pending
+    assert m.state == 'carry' and lead_of(m).lead_out is None and not lead_of(m).lead_out_pending
 
 
 @pytest.mark.parametrize('start', [(2.0, 1.2), (2.0, 0.7), (5.0, 3.0), (5.0, -1.0), (8.0, 1.5),
@@ -1328,7 +1339,7 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     m.step(0.1, snap(t=0.1, pose=pose, objects=[bar()]), task)
     assert m.state == 'approach'
     standoff = np.array((5.8 + REACH, 1.0))
-    way = [np.array(start)] + [np.array(v) for v in (m.m.approach_via or ())] + [standoff]
+    way = [np.array(start)] + [np.array(v) for v in (approach_memory(m).approach_via or ())] + [standoff]
     ends = (np.array((4.2, 1.0)), np.array((5.8, 1.0)))
     clearance = m.params.approach_clearance_m
     for a, b in zip(way[:-2], way[1:-1]):
@@ -1348,7 +1359,7 @@ def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(
     start = (2.0, 1.2, 0.0)
     m.step(0.0, snap(t=0.0, pose=start, objects=[bar()]), task)
     m.step(0.1, snap(t=0.1, pose=start, objects=[bar()]), task)
-    route = m.m.approach_via
+    route = approach_memory(m).approach_via
     assert route is not None and len(route) == 2
     first = np.array(route[0])
     window = m.params.progress_window_s
@@ -1360,9 +1371,9 @@ def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(
         t = 0.2 + 0.1 * k
         m.step(t, snap(t=t, pose=pose, objects=[bar()]), task)
         if passed and t < 0.2 + 0.45 * window:
-            assert m.m.approach_via == route, t
+            assert approach_memory(m).approach_via == route, t
     assert m.state == 'approach' and m.m.since_s == since
-    assert m.m.approach_via == (route[1:] if passed else route)
+    assert approach_memory(m).approach_via == (route[1:] if passed else route)
 
 
 def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points():
@@ -1373,7 +1384,7 @@ def test_progress_round_the_object_on_the_floor_is_measured_along_the_way_points
     start = (2.0, 1.2, 0.0)
     m.step(0.0, snap(t=0.0, pose=start, objects=[bar()]), task)
     m.step(0.1, snap(t=0.1, pose=start, objects=[bar()]), task)
-    first = np.array(m.m.approach_via[0])
+    first = np.array(approach_memory(m).approach_via[0])
     left = m.states['avoid']._target_distance(snap(t=0.1, pose=start, objects=[bar()]))
     step = np.array(start[:2]) + 0.5 * (first - np.array(start[:2]))
     moved = (float(step[0]), float(step[1]), 0.0)
@@ -1429,7 +1440,7 @@ def test_the_obstacle_force_is_off_while_the_end_effector_goes_onto_its_point():
     near = None
     for k in range(1, 4):
         near = m.step(0.1 * k, snap(t=0.1 * k, pose=(3.45, 1.0, 0.0), objects=[bar()]), task)
-    assert m.m.approach_final and near.reference.obstacle_gain == 0.0
+    assert approach_memory(m).approach_final and near.reference.obstacle_gain == 0.0
     text = msgs.encode('reference', near.reference.to_payload(0.3, m.state))
     assert reference_from_payload(msgs.decode('reference', text)).obstacle_gain == 0.0
 

@@ -98,7 +98,7 @@ def replay(path: Path, robot: str, params: ActionSelectionParams, start_s: float
         now = float(state['stamp_s'])
         if percept is None:
             continue
-        machine.m.grasped = bool(state['grasped'])
+        machine.on_grasp_result(now, bool(state['grasped']), True)   # as recorded
         machine.claimed = team.claimed(now)
         decided = machine.step(now, percept, assignment).state
         out.ticks += 1

@@ -13,6 +13,7 @@ from typing import Optional
 import numpy as np
 from omni_mm.agent.behaviour import geometry as geo
 from omni_mm.agent.behaviour.interface import Assignment, ReferenceOut
+from omni_mm.agent.behaviour.memory import ApproachMemory
 from omni_mm.agent.behaviour.state import State, Tick
 from omni_mm.agent.perception import PerceptionSnapshot
 
@@ -21,6 +22,16 @@ class ApproachState(State):
     """Go to the grasp point of the object taken."""
 
     name = 'approach'
+
+    def __init__(self, machine) -> None:
+        """Belong to ``machine``, with an empty way."""
+        super().__init__(machine)
+        #: the way to the end, new on every entry
+        self.mem = ApproachMemory()
+
+    def enter(self, t: float, prev: str) -> None:
+        """Begin a new way to the end."""
+        self.mem = ApproachMemory()
 
     def step(self, t: float, tick: Tick) -> None:
         """Check the progress toward the end."""
@@ -50,7 +61,7 @@ class ApproachState(State):
             ref = ReferenceOut(mode=mode, x_d=(float(ee[0]), float(ee[1])), theta_d=m.theta_d)
         else:
             ref = self._toward_end(t, percept, ee, pos, mode)
-        if m.approach_final and not m.approach_via:
+        if self.mem.approach_final and not self.mem.approach_via:
             ref = replace(ref, obstacle_gain=0.0)
         return ref
 
@@ -62,11 +73,11 @@ class ApproachState(State):
         dist = float(np.linalg.norm(ee_target - ee))
         speed = p.approach_speed_mps if dist < p.approach_radius_m else p.cruise_speed_mps
         heading = math.atan2(ee_target[1] - standoff[1], ee_target[0] - standoff[0])
-        if not m.approach_final and \
+        if not self.mem.approach_final and \
                 float(np.linalg.norm(standoff - pos)) <= p.standoff_reached_m:
-            m.approach_final = True
+            self.mem.approach_final = True
         m.theta_d = heading
-        if m.approach_via is not None or not m.approach_final:
+        if self.mem.approach_via is not None or not self.mem.approach_final:
             # the platform first to its standoff (around the object lying on the floor),
             # only then the end effector to the end. The platform's own reference: turning
             # to the grasp heading on the way, the platform turns about its centre and the
@@ -74,7 +85,7 @@ class ApproachState(State):
             # it: a robot starting 0.6 m from a bar, its arm over it, grazed the bar
             # turning 1.5 rad to its heading)
             goal = self._approach_via(t, pos, standoff)
-            if m.approach_via is not None or not m.approach_final:
+            if self.mem.approach_via is not None or not self.mem.approach_final:
                 return self.bm._track_base(t, percept, goal, speed, mode, standoff)
         return self.bm._track(t, percept, ee_target, speed, mode, standoff)
 
@@ -92,9 +103,9 @@ class ApproachState(State):
         out = geo.unit(gp - centre) if centre is not None else np.zeros(2)
         if (m.grasp_interior or not out.any()) and m.object_axis is not None:
             normal = np.array([-m.object_axis[1], m.object_axis[0]])
-            if m.approach_side is None and pos is not None:
-                m.approach_side = 1.0 if float(normal @ (pos - gp)) >= 0.0 else -1.0
-            out = normal * (m.approach_side or 1.0)
+            if self.mem.approach_side is None and pos is not None:
+                self.mem.approach_side = 1.0 if float(normal @ (pos - gp)) >= 0.0 else -1.0
+            out = normal * (self.mem.approach_side or 1.0)
         if not out.any():
             out = np.array([-1.0, 0.0])
         return gp + self.bm._standoff_m() * out
@@ -109,10 +120,10 @@ class ApproachState(State):
         robot starts beyond the other end), beside the other end before that.
         """
         m, p = self.m, self.params
-        if m.approach_via:
-            head = np.array(m.approach_via[0])
+        if self.mem.approach_via:
+            head = np.array(self.mem.approach_via[0])
             left = float(np.linalg.norm(head - pos))
-            m.via_progress.update(t, left, p.min_progress_m)
+            self.mem.via_progress.update(t, left, p.min_progress_m)
             # reached within half the standoff tolerance: the margins here are tenths of a
             # metre (the platform 0.3 m off the point beside the end touched the bar). Or
             # within the tolerance and no nearer for half progress_window_s (before the
@@ -121,14 +132,15 @@ class ApproachState(State):
             # 0.9 m away bending the soft reference 0.4 m: without this test it stands there
             # until the time limit)
             held_off = left <= p.standoff_reached_m and \
-                m.via_progress.stalled(t, 0.5 * p.progress_window_s)
+                self.mem.via_progress.stalled(t, 0.5 * p.progress_window_s)
             if left > 0.5 * p.standoff_reached_m and not held_off:
                 return head
-            m.approach_via = m.approach_via[1:]
-            m.via_progress.reset(t)
-            if m.approach_via:
-                return np.array(m.approach_via[0])
-            m.approach_via, m.approach_final = None, True   # beside the end: then straight
+            self.mem.approach_via = self.mem.approach_via[1:]
+            self.mem.via_progress.reset(t)
+            if self.mem.approach_via:
+                return np.array(self.mem.approach_via[0])
+            # beside the end: then straight
+            self.mem.approach_via, self.mem.approach_final = None, True
             return standoff
         if m.object_centre is None or m.grasp_point is None or m.grasp_interior:
             return standoff     # an interior point's standoff is on the robot's side
@@ -154,8 +166,8 @@ class ApproachState(State):
         route = [via]
         if geo.segment_gap(pos, via, gp, far) < p.approach_clearance_m:
             route.insert(0, far - gap * out + lateral)
-        m.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
-        m.via_progress.reset(t)
+        self.mem.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
+        self.mem.via_progress.reset(t)
         return route[0]
 
 

@@ -91,11 +91,12 @@ class AvoidState(State):
         state = self.m.avoid.resume if self.m.state == 'avoid' else self.m.state
         if state == 'approach' and self.m.grasp_point is not None:
             ee_left = float(np.linalg.norm(np.array(percept.ee) - np.array(self.m.grasp_point)))
-            if not self.m.approach_via:
+            via = self.bm.states['approach'].mem.approach_via
+            if not via:
                 return ee_left
             # round the object on the floor: progress is along the way points (the end
             # effector may not get nearer the end meanwhile)
-            way = [pos] + [np.array(v) for v in self.m.approach_via] + [target]
+            way = [pos] + [np.array(v) for v in via] + [target]
             return float(sum(np.linalg.norm(b - a) for a, b in zip(way[:-1], way[1:]))) + \
                 float(np.linalg.norm(target - np.array(self.m.grasp_point)))
         planned = (state in PLANNED and self.params.plan_paths) or (

@@ -29,6 +29,7 @@ import numpy as np
 from omni_mm.agent.behaviour import geometry as geo
 from omni_mm.agent.behaviour.carry_way import SharedWay
 from omni_mm.agent.behaviour.interface import Assignment, ReferenceOut
+from omni_mm.agent.behaviour.memory import LeadMemory
 from omni_mm.agent.behaviour.state import State, Tick
 from omni_mm.agent.perception import PerceptionSnapshot
 
@@ -44,6 +45,17 @@ class CarryState(SharedWay, State):
     """The carrying leader (or a lone carrier)."""
 
     name = 'carry'
+
+    def __init__(self, machine) -> None:
+        """Belong to ``machine``, with an empty lead."""
+        super().__init__(machine)
+        #: the lead's sub-state and what it keeps, new on every entry
+        self.lead = LeadMemory()
+
+    def enter(self, t: float, prev: str) -> None:
+        """Begin a new lead."""
+        self.lead = LeadMemory()
+        self.lead.dock_progress.reset(t)
 
     def step(self, t: float, tick: Tick) -> None:
         """Check the progress (a carrying leader does not start an avoidance)."""
@@ -68,6 +80,7 @@ class CarryState(SharedWay, State):
     def _lead(self, t: float, percept: PerceptionSnapshot, assignment: Optional[Assignment],
               base_target: np.ndarray, mode: str) -> ReferenceOut:
         m, p = self.m, self.params
+        lead = self.lead
         pos = np.array(percept.pose[:2])
         speed = p.carry_speed_mps
         # the leader: a planned way to the goal for its platform, the arm placement
@@ -80,12 +93,12 @@ class CarryState(SharedWay, State):
         # the goal)
         window = 2.0 * p.progress_window_s
         if float(np.linalg.norm(base_target - pos)) > 2.0 * p.goal_tolerance_m:
-            m.parked_since_s = None
-        elif m.parked_since_s is None:
-            m.parked_since_s = t
-        m.carry_stalled = m.parked_since_s is not None and \
-            t - m.parked_since_s > window
-        if m.carry_stalled:
+            lead.parked_since_s = None
+        elif lead.parked_since_s is None:
+            lead.parked_since_s = t
+        lead.carry_stalled = lead.parked_since_s is not None and \
+            t - lead.parked_since_s > window
+        if lead.carry_stalled:
             m.reason = 'at its place but the object is not at the goal: blocked'
         goal = self.bm._delivery_goal(assignment)
         to_goal_m = math.inf if m.object_centre is None or goal is None else float(
@@ -97,55 +110,55 @@ class CarryState(SharedWay, State):
         # instead (the "parked" test above misses this: the turned place jumps by
         # 15-degree steps, and a pressed leader never reaches it)
         if to_goal_m <= p.dock_radius_m:
-            m.dock_progress.update(t, to_goal_m, p.min_progress_m)
-            if m.dock_progress.stalled(t, window):
-                m.carry_stalled = True
+            lead.dock_progress.update(t, to_goal_m, p.min_progress_m)
+            if lead.dock_progress.stalled(t, window):
+                lead.carry_stalled = True
                 m.reason = (f'steering: the object came no closer to the goal for '
                             f'{window:g} s: blocked')
         else:
-            m.dock_progress.reset(t)
-        if m.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out_m):
+            lead.dock_progress.reset(t)
+        if lead.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out_m):
             # close to the goal, leading away would undo the transport: the new
             # leader goes for the goal at once
-            m.lead_out_pending = False
+            lead.lead_out_pending = False
         refused = None
-        if m.shared_pending and back is not None:
+        if lead.shared_pending and back is not None:
             refused = self._take_shared_way(t, percept, back)
-        if m.shared_way is not None:
+        if lead.shared_way is not None:
             via = self._shared_via(t, percept, back)
             if via is not None:
                 return self.bm._track_base(t, percept, via,
                                            speed * self.bm._speed_ratio(percept), mode,
                                            base_target)
-        if m.lead_out_pending and back is not None:
+        if lead.lead_out_pending and back is not None:
             out = self._lead_out_point(pos, back)
-            m.lead_out, m.lead_out_pending = (float(out[0]), float(out[1])), False
-            m.led_out = True
-            m.lead_out_progress.reset(t)
+            lead.lead_out, lead.lead_out_pending = (float(out[0]), float(out[1])), False
+            lead.led_out = True
+            lead.lead_out_progress.reset(t)
             note = f' ({refused})' if refused else ''
             m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
                 f'first{note}'
-        if m.lead_out is not None:
-            left = float(np.linalg.norm(np.array(m.lead_out) - pos))
-            m.lead_out_progress.update(t, left, p.min_progress_m)
+        if lead.lead_out is not None:
+            left = float(np.linalg.norm(np.array(lead.lead_out) - pos))
+            lead.lead_out_progress.update(t, left, p.min_progress_m)
             if left <= p.standoff_reached_m:
-                m.lead_out = None
-                m.handing_back = True
-            elif m.lead_out_progress.stalled(t, p.progress_window_s):
+                lead.lead_out = None
+                lead.handing_back = True
+            elif lead.lead_out_progress.stalled(t, p.progress_window_s):
                 # the way out is blocked (a wall, the world's edge: the point 3 m out
                 # may lie beyond it): the lead-out ends and the leader plans to the
                 # goal. Before, nothing ended it and no blocked was reported: the team
                 # stood for the rest of the run (leader_blocked, 5 seeds of 18)
-                m.lead_out = None
-                m.handing_back = True
+                lead.lead_out = None
+                lead.handing_back = True
                 m.reason = 'the way out is blocked: leading to the goal'
-        if m.lead_out is not None:
-            goal = self.bm._via(t, pos, np.array(m.lead_out)) if p.carry_plan \
-                else np.array(m.lead_out)
+        if lead.lead_out is not None:
+            goal = self.bm._via(t, pos, np.array(lead.lead_out)) if p.carry_plan \
+                else np.array(lead.lead_out)
             return self.bm._track_base(t, percept, goal, speed * self.bm._speed_ratio(percept),
                                        mode, base_target)
-        if m.handing_back:
-            m.carry_stalled = True
+        if lead.handing_back:
+            lead.carry_stalled = True
             m.reason = 'led the team out: the lead goes back to the partner'
             m.base_ref = pos.copy()
             return self.bm._track_base(t, percept, pos, 0.0, mode, base_target)
@@ -154,44 +167,44 @@ class CarryState(SharedWay, State):
         docking = to_goal_m <= p.dock_radius_m
         # (built when the keeper replans, once a second: it is a grid mask)
         band = (lambda: self._team_band(percept, back)) \
-            if m.around_team and back is not None else None
+            if lead.around_team and back is not None else None
         goal = self.bm._via(t, pos, base_target, band) if p.carry_plan and not docking \
             else base_target
         way = goal - pos
         far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
         # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
         # the leader stop and go tick by tick
-        limit = p.carry_back_cos - (0.3 if m.carry_backward else 0.0)
-        m.carry_backward = bool(
+        limit = p.carry_back_cos - (0.3 if lead.carry_backward else 0.0)
+        lead.carry_backward = bool(
             far and back is not None
             and float(np.linalg.norm(way)) > 1e-6 and float(geo.unit(way) @ back) > limit)
-        m.way_out = self._way_to_share(pos, base_target) if m.carry_backward else ()
+        lead.way_out = self._way_to_share(pos, base_target) if lead.carry_backward else ()
         # (not while docking: the steer line there is the trailer's own way in)
-        swing = self._swing(t, percept, way, back) if m.carry_backward and \
+        swing = self._swing(t, percept, way, back) if lead.carry_backward and \
             not docking else None
-        m.swinging = swing is not None
+        lead.swinging = swing is not None
         if swing is not None:
-            m.way_out = ()
+            lead.way_out = ()
             m.reason = 'the way goes back along the object at an angle: swinging ' \
                 'the team about its far end toward it'
             return self.bm._track_base(t, percept, swing,
                                        speed * self.bm._speed_ratio(percept), mode,
                                        base_target)
         # (a pair only, as the straddle check: not measured with a middle carrier)
-        if m.carry_backward and not docking and not m.around_team and \
+        if lead.carry_backward and not docking and not lead.around_team and \
                 assignment is not None and len(assignment.partners) == 1 and \
                 self._around_team(way, back):
             goal = self.bm._via(t, pos, base_target, self._team_band(percept, back))
             way = goal - pos
-            m.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
+            lead.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
                 geo.unit(way) @ back) > p.carry_back_cos)
-            m.way_out = self._way_to_share(pos, base_target) if m.carry_backward \
+            lead.way_out = self._way_to_share(pos, base_target) if lead.carry_backward \
                 else ()
-        if m.carry_backward:
+        if lead.carry_backward:
             # the way goes back through the partners: hold (do not push them), report
             # blocked; the partner on that side, whose way it is, takes the lead (and
             # is told this way: way_out)
-            m.carry_stalled = True
+            lead.carry_stalled = True
             m.reason = 'the way to the goal goes back through the partners: holding'
             m.base_ref = pos.copy()
             return self.bm._track_base(t, percept, pos, 0.0, mode, base_target)
@@ -203,10 +216,10 @@ class CarryState(SharedWay, State):
                 return self.bm._track_base(t, percept, out,
                                            speed * self.bm._speed_ratio(percept), mode,
                                            base_target)
-        if not m.carry_stalled:
+        if not lead.carry_stalled:
             m.reason = 'steering the object onto the goal' if docking else \
                 'leading to the goal' + (' (planned around the team)'
-                                         if m.around_team else '')
+                                         if lead.around_team else '')
         speed *= self.bm._speed_ratio(percept)
         return self.bm._track_base(t, percept, goal, speed, mode, base_target)
 
@@ -252,7 +265,7 @@ class CarryState(SharedWay, State):
         """
         Return where a leader whose way goes back at an angle heads to swing the team, or None.
 
-        ``m.swinging`` says whether it swung on the previous tick (the caller sets it).
+        ``lead.swinging`` says whether it swung on the previous tick (the caller sets it).
 
         The carriers are pins on the object and a complying partner moves only with the force
         along it (the team is a towed trailer): a leader moving across the object's axis turns
@@ -270,6 +283,7 @@ class CarryState(SharedWay, State):
         through the pen; each held in turn).
         """
         m, p = self.m, self.params
+        lead = self.lead
         c = float(geo.unit(way) @ back)
         if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
                 t - m.swing_refused_s < p.progress_window_s:
@@ -278,10 +292,10 @@ class CarryState(SharedWay, State):
         if float(np.linalg.norm(across)) <= 1e-9:
             return None
         across = geo.unit(across)    # the way's side of the axis
-        if not m.swinging:
-            m.swing_progress.reset(t)
-        m.swing_progress.update(t, c, SWING_MIN_PROGRESS)
-        if m.swinging and m.swing_progress.stalled(t, p.progress_window_s):
+        if not lead.swinging:
+            lead.swing_progress.reset(t)
+        lead.swing_progress.update(t, c, SWING_MIN_PROGRESS)
+        if lead.swinging and lead.swing_progress.stalled(t, p.progress_window_s):
             m.swing_refused_s = t
             return None
         pos = np.array(percept.pose[:2], dtype=float)
@@ -328,13 +342,14 @@ class CarryState(SharedWay, State):
         pair of carriers only (the caller). True when it starts.
         """
         m, p = self.m, self.params
-        if m.led_out:
+        lead = self.lead
+        if lead.led_out:
             return False
         if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
                 not m.took_over or m.keeper is None or not p.plan_paths or \
                 float(np.linalg.norm(way)) < 1e-6 or float(geo.unit(way) @ back) >= p.swing_cos:
             return False
-        m.around_team = True
+        lead.around_team = True
         m.keeper.clear()
         return True
 
@@ -376,7 +391,8 @@ class CarryState(SharedWay, State):
         three pulled back could put it against a pillar.
         """
         m, p = self.m, self.params
-        was, m.straddling = m.straddling, False
+        lead = self.lead
+        was, lead.straddling = lead.straddling, False
         if p.straddle_check_m <= 0.0 or m.echo_map is None:
             return None
         pos = np.array(percept.pose[:2], dtype=float)
@@ -396,7 +412,7 @@ class CarryState(SharedWay, State):
         ahead = pos + step / length * min(length, reach)
         if self._band_free(t, ahead, far, occ):
             return None
-        m.straddling = True
+        lead.straddling = True
         out = pos - back * p.straddle_check_m
         blocked = m.echo_map.blocked(t)
         if self.bm._place_free(out, blocked) and m.echo_map.line_free(t, pos, out, blocked) and \
@@ -459,11 +475,12 @@ def transport(bm, t: float, tick: Tick) -> None:
         want = 'carry' if assignment.role == 'leader' else 'comply'
         if want != m.state:
             bm._go(t, want, f'role switched to {assignment.role}')
-            m.lead_out_pending = want == 'carry' and bm.params.lead_out_m > 0.0 \
-                and not m.took_over
+            if want == 'carry':
+                lead = bm.states['carry'].lead
+                lead.lead_out_pending = bm.params.lead_out_m > 0.0 and not m.took_over
+                if bm.params.share_way_m > 0.0:
+                    lead.shared_pending = assignment.way
             m.took_over = True
-            if want == 'carry' and bm.params.share_way_m > 0.0:
-                m.shared_pending = assignment.way
     release = (team and assignment.phase == 'release') or (
         not team and bm._delivered(tick.percept))
     if team and assignment.phase == 'release':

@@ -71,7 +71,8 @@ class SharedWay:
         400 s). Returns why the way was not taken (None: taken, or nothing to take).
         """
         m = self.m
-        way, m.shared_pending = [tuple(map(float, w)) for w in m.shared_pending], ()
+        lead = self.lead
+        way, lead.shared_pending = [tuple(map(float, w)) for w in lead.shared_pending], ()
         arc = geo.arc_lengths(way)
         if len(way) < 2 or arc[-1] < 1e-6:
             return None
@@ -89,9 +90,9 @@ class SharedWay:
                        for a, b in zip(places[:-1], places[1:])):
                 m.reason = 'the way handed over is blocked here: not taken'
                 return m.reason
-        m.shared_way = way
-        m.shared_progress.reset(t)
-        m.lead_out_pending = False
+        lead.shared_way = way
+        lead.shared_progress.reset(t)
+        lead.lead_out_pending = False
         m.reason = f'new leader: pulling the old leader along its way ({arc[-1]:.1f} m)'
         return None
 
@@ -107,23 +108,24 @@ class SharedWay:
         goes back to it (this robot's own way there holds, or leads if it is free).
         """
         m, p = self.m, self.params
-        way = m.shared_way
+        lead = self.lead
+        way = lead.shared_way
         pos = np.array(percept.pose[:2], dtype=float)
         if back is None:
             return None
         far, reach = self._far_carrier(percept, back)
         arc = geo.arc_lengths(way)
         s = geo.project(way, arc, far)
-        m.shared_progress.update(t, arc[-1] - s, p.min_progress_m)
+        lead.shared_progress.update(t, arc[-1] - s, p.min_progress_m)
         why = None
         if arc[-1] - s <= p.standoff_reached_m:
             why = 'the old leader is at the end of its way'
-        elif m.shared_progress.stalled(t, p.progress_window_s):
+        elif lead.shared_progress.stalled(t, p.progress_window_s):
             why = 'no progress along the way handed over'
         elif float(geo.direction(way, arc, s) @ -back) < SHARED_WAY_COS:
             why = 'the way handed over turns away from the team'
         if why is not None:
-            m.shared_way = None
+            lead.shared_way = None
             m.reason = why + ': own way'
             return None
         ahead = min(s + p.path_lookahead_m, arc[-1])
@@ -131,7 +133,7 @@ class SharedWay:
         step = target - pos
         via = pos + geo.unit(step) * min(float(np.linalg.norm(step)), p.slow_down_m + p.lead_max_m)
         if m.echo_map is not None and not m.echo_map.line_free(t, pos, via):
-            m.shared_way = None
+            lead.shared_way = None
             m.reason = 'the way handed over is blocked ahead: own way'
             return None
         return via

@@ -29,6 +29,7 @@ class Docking:
                       assignment: Optional[Assignment]) -> Optional[np.ndarray]:
         """Return where a carrying leader's platform goes: its place at the (docking) goal."""
         m, p = self.m, self.params
+        lead = self.states['carry'].lead
         goal = self._delivery_goal(assignment)
         if goal is None or m.object_centre is None:
             return None
@@ -38,9 +39,9 @@ class Docking:
         # offset follows the formation's turns in steps, each a new target to plan for)
         offset = pos - centre
         to_goal_m = float(np.linalg.norm(centre - goal))
-        if m.carry_offset is None or to_goal_m < p.slow_down_m or \
-                float(np.linalg.norm(offset - m.carry_offset)) > p.carry_offset_step_m:
-            m.carry_offset = offset
+        if lead.carry_offset is None or to_goal_m < p.slow_down_m or \
+                float(np.linalg.norm(offset - lead.carry_offset)) > p.carry_offset_step_m:
+            lead.carry_offset = offset
         # where the team does not fit around the goal, the object docks beside it. An end
         # carrier uses the formation's nominal reach (half the object and the standoff),
         # not the live distance: that wanders by a tenth of a metre, and a fit found for
@@ -64,7 +65,7 @@ class Docking:
                 place = float(np.linalg.norm(offset)) * geo.unit(line)
                 target = goal + self._fitting_offset(goal, place, pos)
                 return self._guard_push(target, pos, centre, far_end, self._standoff_m())
-        return goal + self._fitting_offset(goal, m.carry_offset, pos)
+        return goal + self._fitting_offset(goal, lead.carry_offset, pos)
 
     def _guard_push(self, target: np.ndarray, pos: np.ndarray, centre: np.ndarray,
                     far_end: np.ndarray, standoff_m: float) -> np.ndarray:

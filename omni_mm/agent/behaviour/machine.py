@@ -151,6 +151,29 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
             self.m.waypoints = []
             self._go(self.m.since_s, 'wait_data', 'parameters changed')
 
+    def set_up(self, state: str, **memory: Any) -> None:
+        """
+        Put the machine into ``state`` with the given memory, without entering it.
+
+        For the set-ups of tests and benchmarks. A name of the lead's memory
+        (:class:`~omni_mm.agent.behaviour.memory.LeadMemory`) goes to the carry state's, one of
+        the approach's (:class:`~omni_mm.agent.behaviour.memory.ApproachMemory`) to the
+        approach state's, the others to the machine's
+        (:class:`~omni_mm.agent.behaviour.memory.Memory`).
+
+        :raises ValueError: for an unknown state
+        :raises AttributeError: for a name of no memory
+        """
+        if state not in STATES:
+            raise ValueError(state)
+        owners = (self.states['carry'].lead, self.states['approach'].mem, self.m)
+        for key, value in memory.items():
+            owner = next((o for o in owners if hasattr(o, key)), None)
+            if owner is None:
+                raise AttributeError(f'no memory field {key!r}')
+            setattr(owner, key, value)
+        self.m.state = state
+
     def on_grasp_result(self, t: float, attach: bool, success: bool) -> None:
         """Record the answer of the ``grasp`` service (attach or release)."""
         if success:
@@ -232,19 +255,6 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
             # (leaving comply: its reference was the anchor where complying started, far
             # behind; a follower releasing held there and drove its arm back toward it)
             m.ref_xy = None
-        if state == 'carry':
-            m.carry_offset = None
-            m.parked_since_s = None
-            m.dock_progress.reset(t)
-        m.carry_stalled = m.carry_backward = m.swinging = m.straddling = False
-        m.around_team = False
-        m.lead_out, m.lead_out_pending = None, False
-        if state != 'carry':
-            m.led_out = False
-        m.handing_back = False
-        m.way_out, m.shared_pending, m.shared_way = (), (), None
-        if state == 'approach':
-            m.approach_final, m.approach_via, m.approach_side = False, None, None
         if state == 'grasp':
             m.took_over = False     # a new transport
         m.release_back = None
@@ -388,6 +398,7 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
     def _decide(self, t: float, percept: PerceptionSnapshot, ref: ReferenceOut,
                 grasp_request: Optional[bool], announce: Optional[Dict[str, Any]]) -> Decision:
         m = self.m
+        lead = self.states['carry'].lead if m.state == 'carry' else None
         target = ref.base_target
         if m.state in ('at_end', 'grasp', 'approach') and m.grasp_point is not None:
             target = m.grasp_point
@@ -397,11 +408,12 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
             'target': None if target is None else [float(target[0]), float(target[1])],
             'object_id': m.object_id, 'grasp_index': m.grasp_index, 'grasped': m.grasped,
             'at_target': m.state in ('at_end', 'grasp', 'done') or m.at_target,
-            'progress_ok': m.state != 'avoid' and not m.carry_stalled, 'reason': m.reason,
+            'progress_ok': m.state != 'avoid' and not (lead and lead.carry_stalled),
+            'reason': m.reason,
             'avoid_level': AVOID_LEVELS[m.avoid.level] if m.state == 'avoid' else 0,
             'waypoint': m.waypoint if m.state == 'search' else None,
             'objects_found': list(m.found),
-            'way': [[x, y] for x, y in m.way_out],
+            'way': [[x, y] for x, y in lead.way_out] if lead else [],
             'aim': None if m.aim is None else [m.aim[0], m.aim[1]],
         }
         return Decision(reference=ref, state=state, grasp_request=grasp_request,

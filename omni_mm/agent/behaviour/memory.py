@@ -46,6 +46,63 @@ class AvoidMemory:
 
 
 @dataclass
+class LeadMemory:
+    """
+    What a carrying leader keeps of its lead: new each time the machine goes into ``carry``.
+
+    Its sub-state is :attr:`sub_state`: the flags below (at most one of ``lead_out``,
+    ``handing_back``, ``shared_way``, ``swinging``, ``straddling``, ``carry_backward`` acts on
+    a tick's reference).
+    """
+
+    carry_offset: Optional[np.ndarray] = None
+    carry_stalled: bool = False
+    carry_backward: bool = False    # the leader's way goes back through its partners: holds
+    swing_progress: Progress = field(default_factory=Progress)   # way·back, swinging
+    swinging: bool = False          # ... or swings the team about its far end toward the way
+    straddling: bool = False        # ... or its way would drag the object across an echo
+    around_team: bool = False       # ... plans around its own team (team_keep_off_m)
+    lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
+    lead_out_pending: bool = False
+    lead_out_progress: Progress = field(default_factory=Progress)   # distance to lead_out
+    led_out: bool = False           # this lead began with a lead-out (this robot led out)
+    handing_back: bool = False      # ... which ended: it holds for the lead to go back
+    way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
+    shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
+    shared_way: Optional[List[Tuple[float, float]]] = None   # ... the old leader pulled along it
+    shared_progress: Progress = field(default_factory=Progress)   # length left on it
+    parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
+    dock_progress: Progress = field(default_factory=Progress)   # object to goal, docking
+
+    @property
+    def sub_state(self) -> str:
+        """Return what the leader did on its last tick, by name."""
+        if self.shared_way is not None:
+            return 'shared_way'
+        if self.lead_out is not None:
+            return 'lead_out'
+        if self.handing_back:
+            return 'handing_back'
+        if self.swinging:
+            return 'swinging'
+        if self.carry_backward:
+            return 'holding'
+        if self.straddling:
+            return 'straddling'
+        return 'leading'
+
+
+@dataclass
+class ApproachMemory:
+    """What an approach keeps of its way to the end: new each time it goes into ``approach``."""
+
+    approach_final: bool = False
+    approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
+    via_progress: Progress = field(default_factory=Progress)   # distance to the next one
+    approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
+
+
+@dataclass
 class Memory:
     """Mutable state of the machine (kept apart from its parameters)."""
 
@@ -73,41 +130,19 @@ class Memory:
     progress: Progress = field(default_factory=Progress)
     avoid: AvoidMemory = field(default_factory=AvoidMemory)
     track: Deque[Tuple[float, float, float, float]] = field(default_factory=deque)
-    carry_offset: Optional[np.ndarray] = None
-    carry_stalled: bool = False
     carry_yaw: Optional[Tuple[float, float]] = None
     formation_yaw: float = 0.0      # the object's yaw, low-passed, rad
     formation_t: float = 0.0
-    carry_backward: bool = False    # the leader's way goes back through its partners: holds
-    swing_progress: Progress = field(default_factory=Progress)   # way·back, swinging
-    swinging: bool = False          # ... or swings the team about its far end toward the way
-    straddling: bool = False        # ... or its way would drag the object across an echo
-    around_team: bool = False       # ... plans around its own team (team_keep_off_m)
     swing_refused_s: float = -math.inf   # a swing that stalled: hold until a window later
-    lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
-    lead_out_pending: bool = False
-    lead_out_progress: Progress = field(default_factory=Progress)   # distance to lead_out
     took_over: bool = False         # this transport changed leaders once: no more lead-out
-    led_out: bool = False           # this lead began with a lead-out (this robot led out)
-    handing_back: bool = False      # ... which ended: it holds for the lead to go back
-    way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
     aim: Optional[Tuple[float, float]] = None   # this tick's platform goal (None: none)
-    shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
-    shared_way: Optional[List[Tuple[float, float]]] = None   # ... the old leader pulled along it
     object_length_m: float = 0.0    # first to last grasp point of the object held
-    shared_progress: Progress = field(default_factory=Progress)   # length left on it
-    parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
-    dock_progress: Progress = field(default_factory=Progress)   # object to goal, docking
-    approach_final: bool = False
-    approach_via: Optional[Tuple[Tuple[float, float], ...]] = None   # way points, in order
-    via_progress: Progress = field(default_factory=Progress)   # distance to the next one
     echoes_out: Dict[Tuple[int, int], Tuple[float, float]] = field(default_factory=dict)
     team_grasps: Tuple[Tuple[float, float], ...] = ()   # the held object's grasp points
     # where the object centre docks: (when found, (goal x, goal y, leader's distance), centre)
     dock_fit: Optional[Tuple[float, Tuple[float, float, float], Tuple[float, float]]] = None
     object_axis: Optional[Tuple[float, float]] = None   # unit, first -> last grasp point
     grasp_interior: bool = False    # the grasp point is not an end (objects of N >= 3)
-    approach_side: Optional[float] = None   # +1/-1: side of the axis an interior point is
     release_back: Optional[Tuple[float, Tuple[float, float]]] = None
     last_bearing: float = 0.0
     echo_map: Optional[EchoMap] = None
