@@ -5,10 +5,11 @@ import dataclasses
 import math
 
 from behaviour_helpers import (
-    at, bar, DONE, FOLLOWER, GRASP, LEADER, machine, REACH, RELEASE, snap, TAKEN_END)
+    approach_memory, at, bar, DONE, FOLLOWER, GRASP, lead_of, LEADER, machine, REACH, RELEASE,
+    snap, TAKEN_END)
 import numpy as np
 from omni_mm import msgs
-from omni_mm.agent.behaviour import ActionSelectionParams, STATES
+from omni_mm.agent.behaviour import ActionSelectionParams, STATES, TRANSITIONS
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -153,3 +154,23 @@ def test_an_assignment_hears_its_partners_on_its_own_object_only():
     a = dataclasses.replace(LEADER, partners=('robot2',))
     assert a.from_partner('robot2', 'bar1')
     assert not a.from_partner('robot3', 'bar1') and not a.from_partner('robot2', 'bar2')
+
+
+def test_a_set_up_puts_the_memory_where_its_state_keeps_it():
+    m = machine()
+    m.set_up('carry', object_id='bar1', lead_out=(1.0, 1.0), approach_side=-1.0)
+    assert m.state == 'carry' and m.m.object_id == 'bar1'
+    assert lead_of(m).lead_out == (1.0, 1.0) and lead_of(m).sub_state == 'lead_out'
+    assert approach_memory(m).approach_side == -1.0 and not hasattr(m.m, 'lead_out')
+    with pytest.raises(AttributeError, match='no_such_field'):
+        m.set_up('carry', no_such_field=1)
+    with pytest.raises(ValueError):
+        m.set_up('flying')
+
+
+def test_every_state_but_the_unused_ones_has_a_rule_out_of_it():
+    # the transition table names only known states, and every state the machine enters is
+    # left by some rule (done: a team's assignment), but avoid (its step resumes)
+    named = {s for states, _ in TRANSITIONS if states != STATES for s in states}
+    entered = set(STATES) - {'idle', 'stopped', 'avoid'}
+    assert named <= set(STATES) and entered <= named
