@@ -8,6 +8,7 @@
     period_s: 0.02              # control period with trigger: timer, s
     trigger: joint_states       # joint_states (lockstep) | timer
     reference_timeout_s: 1.0    # an older reference stops the robot, s
+    watchdog_timeout_s: 0.25    # no e_stop from the watchdog this long: hold still, s (0 = off)
     force_timeout_s: 0.5        # an older F_obs counts as zero, s
     wrench_timeout_s: 0.5       # an older wrist wrench counts as zero, s
     impedance_period_s: 0.1     # period of the impedance publication, s

@@ -7,6 +7,7 @@
     tick_period_s: 0.05
     heartbeat_period_s: 0.08
     peer_timeout_s: 1.0
+    watchdog_timeout_s: 0.25    # no e_stop from the own watchdog this long: a fault, s (0 = off)
     bid_window_s: 0.5
     cfp_retry_s: 1.0
     cfp_max_rounds: 5

@@ -56,6 +56,51 @@ class Collect:
         node.create_subscription(cls, topic, self.msgs.append, qos)
 
 
+def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context, executor):
+    # the dead man's switch: e_stop is renewed at every watchdog check; once heard, no renewal
+    # for watchdog_timeout_s holds the robot still until the renewals come back
+    from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+    node = ImpedanceControlNode(context=ros_context, namespace=NS, parameter_overrides=[
+        Parameter('watchdog_timeout_s', value=0.25)])
+    peer = Node('fake_watchdog', context=ros_context)
+    executor.add_node(node)
+    executor.add_node(peer)
+    twists = Collect(peer, Twist, f'{NS}/cmd_vel')
+    pub_odom = peer.create_publisher(Odometry, f'{NS}/odom', 10)
+    pub_js = peer.create_publisher(JointState, f'{NS}/joint_states', 10)
+    pub_ref = peer.create_publisher(String, f'{NS}/reference', 10)
+    pub_stop = peer.create_publisher(Bool, f'{NS}/e_stop', LATCHED)
+    assert spin_until(executor, lambda: pub_js.get_subscription_count() > 0
+                      and peer.count_publishers(f'{NS}/cmd_vel') > 0, 10.0)
+    ee = node.model.end_effector([1.0, 1.0, 0.0, -0.5, 1.2])
+    steps = iter(10.0 + 0.02 * k for k in range(100))
+
+    def step(renew: bool):
+        if renew:
+            pub_stop.publish(Bool(data=False))
+            assert spin_until(executor, lambda: node.dead_man.armed, 5.0)
+            spin_until(executor, lambda: False, 0.05)
+        now = node.get_clock().now().nanoseconds * 1e-9
+        pub_ref.publish(String(data=msgs.encode('reference', {
+            'version': 1, 'stamp_s': now, 'mode': 'kinematic',
+            'x_d': [float(ee[0]) + 0.2, float(ee[1])], 'xd_d': [0.2, 0.0],
+            'xdd_d': [0.0, 0.0]})))
+        assert spin_until(executor, lambda: node.reference is not None
+                          and node.reference.stamp_s == now, 5.0)
+        t, n = next(steps), len(twists.msgs)
+        pub_odom.publish(_odom(t))
+        pub_js.publish(_joints(t))
+        assert spin_until(executor, lambda: len(twists.msgs) == n + 1, 5.0)
+        return twists.msgs[-1].linear.x, node.mode
+
+    assert step(renew=False)[0] > 0.0        # no watchdog heard yet: not held
+    assert step(renew=True)[0] > 0.0         # renewed: moving
+    spin_until(executor, lambda: False, 0.5)  # longer than the budget: no renewal
+    assert step(renew=False) == (0.0, 'stop')
+    assert node.dead_man.lapses == 1
+    assert step(renew=True)[0] > 0.0         # the watchdog is back: moving again
+
+
 def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, executor):
     from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
     node = ImpedanceControlNode(context=ros_context, namespace=NS)

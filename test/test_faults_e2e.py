@@ -12,10 +12,13 @@ on the object.
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
 
+from omni_mm.agent.negotiation import NegotiationParams
+from omni_mm.agent.reference import ImpedanceControlParams
 from omni_mm.agent.watchdog import WatchdogParams
 from omni_mm.params import load_node_params
 from omni_mm.resources import config_path, schema_dir
@@ -87,6 +90,34 @@ def _detected(fault, budget_s):
     assert all(p['stopped_sim_s'] is not None for p in partners), fault
 
 
+def _lost_watchdog_detected(fault, impedance_log: Path):
+    """
+    Check the dead man's switches of a robot whose watchdog is killed, and its partner's trip.
+
+    Its impedance controller holds the robot still once no e_stop came for watchdog_timeout_s
+    (its log gives the silence it measured); its negotiation tells the team (the report's
+    ``told_sim_s``), and the partner's watchdog trips on "partner reports a fault".
+    """
+    ic = load_node_params(ImpedanceControlParams, config_path('impedance_control.yaml'),
+                          'impedance_control')
+    ng = load_node_params(NegotiationParams, config_path('negotiation.yaml'), 'negotiation')
+    silences = [float(v) for v in re.findall(r'watchdog lost: no e_stop for ([0-9.]+) s',
+                                             impedance_log.read_text())]
+    print('impedance_control held still after a watchdog silence of', silences,
+          file=sys.stderr)
+    # the switch is asked at every step (joint_states): its budget plus one step at most
+    assert silences and max(silences) <= ic.watchdog_timeout_s + STEP_S + 1e-6, silences
+    own, *partners = fault['watchdogs']
+    assert own['told_sim_s'] is not None, fault
+    # from the signal: the last renewal may arrive a step later, negotiation checks it at its
+    # tick, and tells the team at once (blocked) or with its next heartbeat
+    told_budget = ng.watchdog_timeout_s + STEP_S + ng.tick_period_s + ng.heartbeat_period_s
+    assert fault['detection_latency_s'] <= told_budget + 1e-6, fault
+    assert own['told_cleared_sim_s'] is not None, fault
+    assert partners and all(p['tripped_sim_s'] is not None for p in partners), fault
+    assert all(p['stopped_sim_s'] is not None for p in partners), fault
+
+
 @pytest.mark.parametrize('node, robot', KILLS, ids=[node for node, _ in KILLS])
 def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, node, robot):
     code, data = _mission(ros_env, tmp_path, '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
@@ -98,9 +129,8 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     assert fault['respawn_pid'] not in (None, fault['pid'])
     assert fault['injected_sim_s'] >= KILL_AT_S
     if node == 'watchdog':
-        # a dead watchdog is watched by no one: its respawn is the recovery (a trip that a
-        # stall of the other processes causes must clear)
-        assert fault['result'] in ('not detected', 'recovered'), fault
+        _lost_watchdog_detected(fault, tmp_path / 'logs' / f'{robot}.impedance_control.log')
+        assert fault['result'] == 'recovered', fault
     else:
         _detected(fault, _budget_s())
         assert fault['result'] == 'recovered', fault

@@ -123,6 +123,37 @@ def test_timeline_without_a_trip_says_not_detected():
     assert entry['result'] == 'not detected' and entry['detection_latency_s'] is None
 
 
+def test_timeline_a_lost_watchdog_is_detected_by_what_its_robot_tells_the_team():
+    from types import SimpleNamespace as Body
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.partners('robot1', ['robot2'])
+    for robot in ('robot1', 'robot2'):
+        timeline.watchdog_state(robot, {'stamp_s': 50.0, 'tripped': False, 'faults': []})
+        timeline.team_message(robot, 'heartbeat', Body(fault=False), 59.9)
+    timeline.injected(Injection('kill', 'robot1/watchdog', 60.0), 77, 30.0, 60.0, 'respawn')
+    timeline.exited('robot1/watchdog', 77, -9, 30.05, 60.0, 'respawn')
+    # its robot's negotiation: no e_stop for 0.25 s, a fault (a blocked first, then heartbeats)
+    timeline.team_message('robot1', 'blocked', Body(reason='no_progress', blocked=True), 60.1)
+    timeline.team_message('robot1', 'heartbeat', Body(fault=False), 60.2)
+    timeline.team_message('robot1', 'blocked', Body(reason='fault', blocked=True), 60.31)
+    timeline.team_message('robot1', 'heartbeat', Body(fault=True), 60.35)
+    timeline.watchdog_state('robot2', {'stamp_s': 60.4, 'tripped': True, 'faults': [
+        {'name': 'partner/robot1', 'reason': 'partner reports a fault'}]})
+    [entry] = timeline.report()
+    assert (entry['detected_sim_s'], entry['detection_latency_s']) == (60.31, pytest.approx(0.31))
+    own, partner = entry['watchdogs']
+    assert own['tripped_sim_s'] is None and own['told_sim_s'] == 60.31
+    assert partner['tripped_sim_s'] == 60.4 and partner['told_sim_s'] is None
+    assert entry['result'] == 'stopped, node stays down'
+    # the partner clears, but robot1 still tells a fault: not recovered yet
+    timeline.watchdog_state('robot2', {'stamp_s': 63.0, 'tripped': False, 'faults': []})
+    assert timeline.report()[0]['recovered_sim_s'] is None
+    timeline.team_message('robot1', 'heartbeat', Body(fault=False), 63.5)
+    [entry] = timeline.report()
+    assert entry['watchdogs'][0]['told_cleared_sim_s'] == 63.5
+    assert (entry['result'], entry['recovered_sim_s']) == ('recovered', 63.5)
+
+
 SLEEPER = textwrap.dedent("""
     import sys, time
     if sys.argv[1] == 'crash':

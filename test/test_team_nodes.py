@@ -162,6 +162,13 @@ def test_invalid_parameters_fail_at_start_naming_the_parameter(ros_context):
             Parameter('stream_timeouts_s', value=[0.2])])
 
 
+def _changes(e_stop, renewals, msg):
+    """Keep the changes of the e-stop in ``e_stop``, every message in ``renewals``."""
+    renewals.append(msg.data)
+    if not e_stop or e_stop[-1] != msg.data:
+        e_stop.append(msg.data)
+
+
 def test_watchdog_trips_on_a_silent_sibling_and_resets_by_service(ros_context, executor):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.node import Node
@@ -177,7 +184,8 @@ def test_watchdog_trips_on_a_silent_sibling_and_resets_by_service(ros_context, e
     pub = fake.create_publisher(String, '/robot1/perception', 10)
     e_stop = []
     errors = []
-    fake.create_subscription(Bool, '/robot1/e_stop', lambda m: e_stop.append(m.data),
+    renewals = []
+    fake.create_subscription(Bool, '/robot1/e_stop', lambda m: _changes(e_stop, renewals, m),
                              latched_qos())
     fake.create_subscription(DiagnosticArray, '/robot1/diagnostics', lambda m: errors.extend(
         s.name for s in m.status if s.level == DiagnosticStatus.ERROR), 10)
@@ -189,6 +197,8 @@ def test_watchdog_trips_on_a_silent_sibling_and_resets_by_service(ros_context, e
     assert spin_until(executor, lambda: e_stop == [False] and client.service_is_ready(), 10.0)
     spin_until(executor, lambda: False, 1.0)
     assert e_stop == [False]
+    # renewed at every check (0.05 s): what the dead man's switches of its robot watch
+    assert len(renewals) >= 10
     alive[0] = False
     silent_at = time.monotonic()
     assert spin_until(executor, lambda: e_stop[-1] is True, 5.0)
@@ -226,7 +236,8 @@ def test_watchdog_trips_on_a_lost_carrying_partner(ros_context, executor):
     team = fake.create_publisher(String, '/team/messages', 50)
     assignment = fake.create_publisher(String, '/robot1/assignment', latched_qos())
     e_stop = []
-    fake.create_subscription(Bool, '/robot1/e_stop', lambda m: e_stop.append(m.data),
+    renewals = []
+    fake.create_subscription(Bool, '/robot1/e_stop', lambda m: _changes(e_stop, renewals, m),
                              latched_qos())
     seq = [0]
     alive = [True]

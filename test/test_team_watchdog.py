@@ -1,7 +1,8 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """Watchdog timing with an injected clock: stale streams, lost partners, no progress, reset."""
 
-from omni_mm.agent.watchdog import Watchdog, WatchdogParams
+from omni_mm.agent.reference import ImpedanceControlParams, select_mode, TrackedReference
+from omni_mm.agent.watchdog import DeadMansSwitch, Watchdog, WatchdogParams
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -154,3 +155,85 @@ def test_status_payload_matches_the_schema():
     wd.heard('odom', 0.0)
     status = wd.check(1.0)
     msgs.encode('watchdog_state', status.to_dict('robot1'))
+
+
+# --- the dead man's switch on the watchdog's e_stop renewals ---
+
+def _renewed_until(switch, t_end, period=0.05, t0=10.0):
+    """Renew every ``period`` from ``t0`` to ``t_end``; return the silences asked each DT."""
+    out = []
+    t = t0
+    next_renewal = t0
+    while t <= t_end + 1e-9:
+        if t >= next_renewal - 1e-9:
+            switch.heard(t)
+            next_renewal += period
+        out.append((round(t, 3), switch.silent_s(t)))
+        t = round(t + DT, 9)
+    return out
+
+
+def test_dead_mans_switch_is_disarmed_until_the_first_renewal():
+    switch = DeadMansSwitch(0.25)
+    assert not switch.armed and switch.silent_s(100.0) is None   # no watchdog: not held
+    switch.heard(100.0)
+    assert switch.armed and switch.silent_s(100.2) is None
+    assert switch.silent_s(100.3) == pytest.approx(0.3)
+    assert DeadMansSwitch(0.0).silent_s(5.0) is None
+    off = DeadMansSwitch(0.0)
+    off.heard(1.0)
+    assert not off.armed and off.silent_s(1e6) is None
+    with pytest.raises(ConfigError):
+        DeadMansSwitch(float('nan'))
+    with pytest.raises(ConfigError):
+        DeadMansSwitch(-0.1)
+
+
+def test_dead_mans_switch_trips_within_its_budget_and_clears_on_renewals():
+    switch = DeadMansSwitch(0.25)
+    # renewed every 0.05 s: never lost
+    assert all(silent is None for _, silent in _renewed_until(switch, 20.0))
+    last = 20.0
+    lost = [(t, silent) for t, silent in ((round(last + k * DT, 3), switch.silent_s(
+        round(last + k * DT, 3))) for k in range(1, 60)) if silent is not None]
+    # lost at the first time past the budget, counted from the last renewal
+    first_t, first_silent = lost[0]
+    assert first_t == pytest.approx(last + 0.26)
+    assert first_silent == pytest.approx(0.26) and first_silent > switch.timeout_s
+    assert switch.lapses == 1
+    switch.heard(21.0)          # the watchdog is back (a respawn)
+    assert switch.silent_s(21.0) is None and switch.silent_s(21.2) is None
+    switch.silent_s(21.5)
+    assert switch.lapses == 2
+
+
+def test_dead_mans_switch_heard_before_the_clock_counts_from_the_first_question():
+    switch = DeadMansSwitch(0.25)
+    switch.heard(None)          # the latched e_stop of a node started mid-mission
+    assert switch.armed
+    assert switch.silent_s(60.0) is None       # from now, not from time 0
+    assert switch.silent_s(60.2) is None
+    assert switch.silent_s(60.3) == pytest.approx(0.3)
+
+
+def test_a_lost_watchdog_stops_the_controller_before_anything_else():
+    params = ImpedanceControlParams()
+    ref = TrackedReference(10.0, 'carry', (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), None, None)
+    assert select_mode(10.1, ref, False, params) == ('carry', 'tracking')
+    mode, why = select_mode(10.1, ref, False, params, watchdog_silent_s=0.3)
+    assert mode == 'stop' and why == 'watchdog lost: no e_stop for 0.300 s'
+    assert select_mode(10.1, ref, True, params, watchdog_silent_s=0.3)[0] == 'stop'
+    assert params.watchdog_timeout_s == load_node_params(
+        ImpedanceControlParams, config_path('impedance_control.yaml'),
+        'impedance_control').watchdog_timeout_s
+
+
+def test_the_dead_mans_budget_is_a_few_watchdog_checks():
+    # the renewals come one per check: the switch's budget must leave room for a late one
+    wd = load_node_params(WatchdogParams, config_path('watchdog.yaml'), 'watchdog')
+    ic = load_node_params(ImpedanceControlParams, config_path('impedance_control.yaml'),
+                          'impedance_control')
+    from omni_mm.agent.negotiation import NegotiationParams
+    ng = load_node_params(NegotiationParams, config_path('negotiation.yaml'), 'negotiation')
+    assert ic.watchdog_timeout_s >= 3 * wd.check_period_s
+    assert ng.watchdog_timeout_s == ic.watchdog_timeout_s

@@ -88,6 +88,10 @@ class NegotiationParams:
                                       unit='s', low=0.01, high=10.0)
     peer_timeout_s: float = param(1.0, 'a robot silent this long is considered gone', unit='s',
                                   low=0.05, high=60.0)
+    watchdog_timeout_s: float = param(
+        0.25, "dead man's switch: no e_stop from this robot's watchdog (renewed at every check) "
+        'for this long, once heard, is a fault of this robot, told to the team (0 = off)',
+        unit='s', low=0.0, high=60.0)
     bid_window_s: float = param(0.5, 'time bidders have to answer a call for proposals',
                                 unit='s', low=0.01, high=60.0)
     cfp_retry_s: float = param(1.0, 'wait before a new round when too few robots bid', unit='s',

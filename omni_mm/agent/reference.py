@@ -26,6 +26,10 @@ class ImpedanceControlParams:
                          'timer', choices=('joint_states', 'timer'))
     reference_timeout_s: float = param(1.0, 'an older reference stops the robot', unit='s',
                                        low=0.0, low_open=True, dynamic=True)
+    watchdog_timeout_s: float = param(
+        0.25, "dead man's switch: no e_stop from the watchdog (renewed at every check) for this "
+        'long, once heard, holds the robot still until it comes again (0 = off)', unit='s',
+        low=0.0, high=60.0)
     force_timeout_s: float = param(0.5, 'an older F_obs counts as zero', unit='s', low=0.0,
                                    low_open=True, dynamic=True)
     wrench_timeout_s: float = param(0.5, 'an older wrist wrench counts as zero', unit='s',
@@ -76,13 +80,17 @@ def reference_from_payload(data: msgs.behaviour.Reference) -> TrackedReference:
 
 
 def select_mode(now_s: float, reference: Optional[TrackedReference], e_stop: bool,
-                params: ImpedanceControlParams) -> Tuple[str, str]:
+                params: ImpedanceControlParams,
+                watchdog_silent_s: Optional[float] = None) -> Tuple[str, str]:
     """
     Return (mode, why): ``'stop'`` or the reference's mode.
 
-    Stop when the e-stop is set, no reference arrived yet, it is older than
-    ``reference_timeout_s`` or its mode is ``idle``.
+    Stop when the watchdog is lost (``watchdog_silent_s``: its silence, from
+    :meth:`omni_mm.agent.watchdog.DeadMansSwitch.silent_s`), the e-stop is set, no reference
+    arrived yet, it is older than ``reference_timeout_s`` or its mode is ``idle``.
     """
+    if watchdog_silent_s is not None:
+        return 'stop', f'watchdog lost: no e_stop for {watchdog_silent_s:.3f} s'
     if e_stop:
         return 'stop', 'e-stop'
     if reference is None:

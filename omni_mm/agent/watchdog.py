@@ -24,6 +24,11 @@ A trip stays latched until :meth:`Watchdog.reset` is called while no fault is ac
 ``auto_reset_s`` > 0, until no fault has been active for that long). The worst detection latency
 is a stream's time-out plus the check period; the defaults keep it at 0.25 s.
 
+Nobody watches the watchdog itself with this class: its node renews ``e_stop`` at every check,
+and the nodes that act on it keep a :class:`DeadMansSwitch` on those renewals (the impedance
+controller holds the robot still, negotiation tells the team of a fault), so that a dead or
+frozen watchdog stops its robot within their own budget in simulated time.
+
 Pure Python: no ROS import here.
 """
 
@@ -270,3 +275,53 @@ class Watchdog:
     def forget(self, stream: str) -> None:
         """Stop watching ``stream`` until it is heard again (a node stopped on purpose)."""
         self._last.pop(stream, None)
+
+
+class DeadMansSwitch:
+    """
+    The permission to move, renewed by every ``e_stop`` the watchdog publishes (one per check).
+
+    Armed by the first renewal heard (a robot run without a watchdog is not held); from then
+    on, no renewal for longer than ``timeout_s`` means that the watchdog is lost (killed,
+    frozen): :meth:`silent_s` returns the silence, and the node holds its robot still until the
+    renewals come back (a respawned watchdog). A renewal heard before the node's clock runs
+    (``now_s`` ``None``: the latched value of a node started mid-mission) counts from the
+    first time the switch is asked. Times are the node's (simulated) time, in s.
+
+    :param timeout_s: the stated budget; ``0`` turns the switch off
+    """
+
+    def __init__(self, timeout_s: float) -> None:
+        """Start disarmed: nothing heard."""
+        if not (math.isfinite(timeout_s) and timeout_s >= 0.0):
+            raise ConfigError(f'watchdog_timeout_s must be finite and >= 0, got {timeout_s}')
+        self.timeout_s = float(timeout_s)
+        self._last: Optional[float] = None
+        self._pending = False
+        self.lapses = 0
+        self._lapsed = False
+
+    @property
+    def armed(self) -> bool:
+        """Return whether a renewal was heard (and the switch is on)."""
+        return self.timeout_s > 0.0 and (self._last is not None or self._pending)
+
+    def heard(self, now_s: Optional[float]) -> None:
+        """Record a renewal arriving at ``now_s`` (``None``: the clock does not run yet)."""
+        if now_s is None:
+            self._pending = self._last is None
+            return
+        self._last = max(now_s, self._last if self._last is not None else -math.inf)
+
+    def silent_s(self, now_s: float) -> Optional[float]:
+        """Return the silence of the watchdog at ``now_s`` if over budget, else ``None``."""
+        if not self.armed:
+            return None
+        if self._last is None:      # heard before the clock ran: from now
+            self._last, self._pending = now_s, False
+        age = now_s - self._last
+        lapsed = age > self.timeout_s
+        if lapsed and not self._lapsed:
+            self.lapses += 1
+        self._lapsed = lapsed
+        return age if lapsed else None

@@ -186,6 +186,9 @@ class FaultTimeline:
             r: [] for r in robots}
         #: per robot: (simulated s, stopped) at each change of the simulator's e-stop
         self.stopped: Dict[str, List[Tuple[float, bool]]] = {r: [] for r in robots}
+        #: per robot: (simulated s, fault) at each change of what its team messages tell of a
+        #: fault of its own (heartbeats; a robot whose watchdog is lost tells it so too)
+        self.told: Dict[str, List[Tuple[float, bool]]] = {r: [] for r in robots}
         self._partners: Dict[str, Tuple[str, ...]] = {}
 
     # --- observations ---
@@ -208,6 +211,23 @@ class FaultTimeline:
         series = self.stopped.setdefault(robot, [])
         if (not series and stopped) or (series and series[-1][1] != stopped):
             series.append((sim_s, bool(stopped)))
+
+    def team_message(self, robot: str, kind: str, body: Any, stamp_s: float) -> None:
+        """
+        Take one admitted team message of ``robot``: keep the changes of its own fault.
+
+        A heartbeat says it (``fault``); a ``blocked`` for a fault says it at once.
+        """
+        if kind == 'heartbeat':
+            fault = bool(getattr(body, 'fault', False))
+        elif kind == 'blocked' and getattr(body, 'reason', None) == 'fault' and \
+                getattr(body, 'blocked', False):
+            fault = True
+        else:
+            return
+        series = self.told.setdefault(robot, [])
+        if (not series and fault) or (series and series[-1][1] != fault):
+            series.append((float(stamp_s), fault))
 
     def partners(self, robot: str, partners: Sequence[str]) -> None:
         """Set the carrying partners of ``robot`` (from its assignment)."""
@@ -253,6 +273,12 @@ class FaultTimeline:
                 return t, causes, silence
         return None
 
+    def _first_told(self, robot: str, fault: bool, after_s: float) -> Optional[float]:
+        for t, value in self.told.get(robot, ()):
+            if value == fault and t >= after_s - 1e-9:
+                return t
+        return None
+
     def _first_stop(self, robot: str, after_s: float) -> Optional[float]:
         for t, value in self.stopped.get(robot, ()):
             if value and t >= after_s - 1e-9:
@@ -266,13 +292,18 @@ class FaultTimeline:
             trip = None
         clear = self._first(robot, False, trip[0]) if trip is not None else None
         stop = self._first_stop(robot, since_s)
+        told = self._first_told(robot, True, since_s)
+        if told is not None and until_s is not None and told > until_s:
+            told = None
+        told_clear = self._first_told(robot, False, told) if told is not None else None
         return {'robot': robot,
                 'tripped_sim_s': _r(trip[0]) if trip else None,
                 'detection_latency_s': _r(trip[0] - since_s) if trip else None,
                 'causes': list(trip[1]) if trip else [],
                 'silent_s': _r(trip[2]) if trip else None,
                 'stopped_sim_s': _r(stop),
-                'cleared_sim_s': _r(clear[0]) if clear else None}
+                'cleared_sim_s': _r(clear[0]) if clear else None,
+                'told_sim_s': _r(told), 'told_cleared_sim_s': _r(told_clear)}
 
     def report(self) -> List[Dict[str, Any]]:
         """Return the report's ``faults`` list (msg_schemas/mission_report.schema.json)."""
@@ -305,14 +336,18 @@ class FaultTimeline:
             partners = sorted({p for r in affected for p in self._partners.get(
                 r, [x for x in self.robots if x != r]) if p not in affected})
             views += [self._robot_view(p, since, nxt) for p in partners]
+            # the faulty robot's watchdog trip; a lost watchdog: what its robot told the team
             trips = [v['tripped_sim_s'] for v in views[:len(affected)]
                      if v['tripped_sim_s'] is not None]
+            trips = trips or [v['told_sim_s'] for v in views[:len(affected)]
+                              if v['told_sim_s'] is not None]
             detected = min(trips) if trips else None
-            cleared = [v['cleared_sim_s'] for v in views]
-            tripped_any = [v for v in views if v['tripped_sim_s'] is not None]
+            ends = [(v['tripped_sim_s'], v['cleared_sim_s']) for v in views] + [
+                (v['told_sim_s'], v['told_cleared_sim_s']) for v in views]
+            ends = [end for start, end in ends if start is not None]
             recovered = None
-            if tripped_any and all(v['cleared_sim_s'] is not None for v in tripped_any):
-                recovered = max(c for c in cleared if c is not None)
+            if ends and all(end is not None for end in ends):
+                recovered = max(ends)
             entry.update({
                 'watchdogs': views, 'detected_sim_s': detected,
                 'detection_latency_s': _r(detected - since) if detected is not None else None,

@@ -9,7 +9,11 @@ filter), ``wrist_wrench`` and ``e_stop`` (latched); publishes ``cmd_vel``, ``joi
 every joint_states message with exactly one cmd_vel and one joint_commands stamped like it
 (lockstep); with ``trigger: timer`` it ticks every ``period_s``. The control law is
 :class:`omni_mm.control.pipeline.WholeBodyController`. While the e-stop is true, the reference
-is stale or idle, it sends zero velocities.
+is stale or idle, it sends zero velocities (the robot holds still, and holds what it grasps).
+
+Dead man's switch: the watchdog renews ``e_stop`` at every check; once one was heard, none for
+``watchdog_timeout_s`` of simulated time (a killed or frozen watchdog) stops the robot the same
+way until the renewals come back (:class:`omni_mm.agent.watchdog.DeadMansSwitch`).
 """
 
 import dataclasses
@@ -24,6 +28,7 @@ from omni_mm import msgs
 from omni_mm.agent.reference import (
     ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference,
     with_wrist_heading)
+from omni_mm.agent.watchdog import DeadMansSwitch
 from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.models.mobile_manipulator import MobileManipulator
@@ -76,6 +81,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.pub_joints = self.create_publisher(JointState, 'joint_commands', qos)
         self.pub_impedance = self.create_publisher(Float64MultiArray, 'impedance', qos)
         self.e_stop = False
+        self.dead_man = DeadMansSwitch(self.params.watchdog_timeout_s)
         self.reference: Optional[TrackedReference] = None
         self.odom: Optional[cv.OdomIn] = None
         self.joints: Optional[cv.JointsIn] = None
@@ -153,6 +159,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self._on_joints(cv.joints_in(values, prototype))
 
     def _on_e_stop(self, msg: Bool) -> None:
+        # every e_stop renews the permission (the watchdog publishes one per check)
+        self.dead_man.heard(self._now() if self.get_clock().now().nanoseconds > 0 else None)
         if bool(msg.data) != self.e_stop:
             self.get_logger().warning(f'e-stop {"set" if msg.data else "cleared"}')
         self.e_stop = bool(msg.data)
@@ -203,7 +211,8 @@ class ImpedanceControlNode(AgentNodeTools, Node):
                 n for n in joints.name if n.startswith('joint_')])
             self.answered += 1
             return
-        mode, why = select_mode(now, self.reference, self.e_stop, self.params)
+        mode, why = select_mode(now, self.reference, self.e_stop, self.params,
+                                watchdog_silent_s=self.dead_man.silent_s(now))
         twist = np.zeros(3)
         joint_velocities = np.zeros(self.n_arm)
         tau = None
@@ -220,7 +229,10 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         elif mode == 'stop':
             self.need_reset = True
         if mode != self.mode:
-            self.get_logger().info(f'mode {self.mode} -> {mode} ({why})')
+            if why.startswith('watchdog lost'):
+                self.get_logger().error(f'mode {self.mode} -> {mode} ({why})')
+            else:
+                self.get_logger().info(f'mode {self.mode} -> {mode} ({why})')
             self.mode = mode
         self._publish(stamp, twist, joint_velocities, tau)
         self.answered += 1

@@ -176,6 +176,9 @@ class MissionMonitorNode(Node):
                                       throttle_duration_sec=5.0)
             return
         self.trace.team_message(as_dict(to_wire(message)))
+        if self.faults is not None:
+            self.faults.team_message(message.sender, message.kind, message.body,
+                                     message.stamp_s)
 
     def _on_payload(self, robot_id: str, kind: str, msg: String) -> None:
         try:

@@ -4,7 +4,10 @@ The negotiation node: the thesis' *communication* module and the team's high lev
 
 Subscribes ``/team/messages`` (std_msgs/String, JSON ``team_message``), ``perception`` and
 ``behaviour_state`` (JSON, from this robot's perception and action_selection) and
-``watchdog_state`` (JSON, from this robot's watchdog); publishes ``/team/messages`` and the
+``watchdog_state`` (JSON, from this robot's watchdog) and ``e_stop`` (its renewals, one per
+watchdog check: a dead man's switch, :class:`omni_mm.agent.watchdog.DeadMansSwitch`; no renewal
+for ``watchdog_timeout_s`` is a fault of this robot, told to the team in its heartbeats, until
+the watchdog is back); publishes ``/team/messages`` and the
 ``assignment`` (JSON, reliable, transient local, depth 1: a restarted action_selection gets the
 last one). The protocol is :class:`omni_mm.agent.negotiation.Negotiation`; this shell converts
 messages, owns the timer, the parameters (one per field of
@@ -22,6 +25,7 @@ from typing import Dict, Optional
 from omni_mm import msgs
 from omni_mm.agent import negotiation as ng
 from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
+from omni_mm.agent.watchdog import DeadMansSwitch
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes.agent_params import declare_params
 from omni_mm.nodes.interfaces import latched_qos, reliable_qos, team_qos, TEAM_TOPIC
@@ -29,7 +33,7 @@ from omni_mm.nodes.node_tools import (AgentNodeTools, decode_behaviour, LOG_THRO
                                       robot_id_of)
 from omni_mm.nodes.runner import run_nodes
 from rclpy.node import Node
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 
 
 class NegotiationNode(AgentNodeTools, Node):
@@ -53,6 +57,10 @@ class NegotiationNode(AgentNodeTools, Node):
         self.create_subscription(String, 'perception', self._on_perception, qos)
         self.create_subscription(String, 'behaviour_state', self._on_behaviour, qos)
         self.create_subscription(String, 'watchdog_state', self._on_watchdog, qos)
+        self.dead_man = DeadMansSwitch(self.params.watchdog_timeout_s)
+        self.watchdog_lost = False
+        self._verdict = (False, False, False)   # the last watchdog_state: tripped, blocked, own
+        self.create_subscription(Bool, 'e_stop', self._on_e_stop, latched_qos())
         self.create_timer(self.params.tick_period_s, self._on_tick)
         self._flush()
         self.get_logger().info(f'negotiation of {robot} on {TEAM_TOPIC}'
@@ -112,12 +120,33 @@ class NegotiationNode(AgentNodeTools, Node):
         if data is None:
             return
         own_fault = any(not f['name'].startswith('partner/') for f in data['faults'])
-        self.core.watchdog(bool(data['tripped']), bool(data['blocked']), self._now(),
-                           fault=own_fault)
+        self._verdict = (bool(data['tripped']), bool(data['blocked']), own_fault)
+        if self.watchdog_lost:
+            return   # the switch decides until the renewals are back
+        self.core.watchdog(*self._verdict[:2], self._now(), fault=own_fault)
         self._flush()
 
+    def _on_e_stop(self, _msg: Bool) -> None:
+        self.dead_man.heard(self._now() if self.get_clock().now().nanoseconds > 0 else None)
+
+    def _check_watchdog(self, now: float) -> None:
+        """Apply the dead man's switch: a lost watchdog is a fault of this robot."""
+        silent = self.dead_man.silent_s(now)
+        if (silent is not None) == self.watchdog_lost:
+            return
+        self.watchdog_lost = silent is not None
+        if self.watchdog_lost:
+            self.get_logger().error(f'watchdog lost: no e_stop for {silent:.3f} s: a fault of '
+                                    'this robot, told to the team')
+            self.core.watchdog(True, False, now, fault=True)
+        else:
+            self.get_logger().info('watchdog back: its verdict again')
+            self.core.watchdog(*self._verdict[:2], now, fault=self._verdict[2])
+
     def _on_tick(self) -> None:
-        self.core.tick(self._now())
+        now = self._now()
+        self._check_watchdog(now)
+        self.core.tick(now)
         self._flush()
 
 

@@ -7,7 +7,9 @@ nodes; ``negotiation``: this robot's own team heartbeats) by the arrival time of
 messages, the team heartbeats of the carrying partners named in ``assignment``, and the
 progress of the robot (``odom``) while ``behaviour_state`` says it is commanded to move.
 Publishes ``e_stop`` (std_msgs/Bool, reliable, transient local, depth 1: a late subscriber
-still gets the latched value), ``diagnostics`` (diagnostic_msgs/DiagnosticArray) and
+still gets the latched value; published at every check, so that its absence tells
+impedance_control and negotiation that the watchdog is lost, their dead man's switch),
+``diagnostics`` (diagnostic_msgs/DiagnosticArray) and
 ``watchdog_state`` (JSON, for negotiation, which tells the team); serves ``reset``
 (std_srvs/Trigger), which clears the trip once no fault is active. The logic is
 :class:`omni_mm.agent.watchdog.Watchdog`, timed by the node clock (``use_sim_time`` honoured).
@@ -99,7 +101,6 @@ class WatchdogNode(AgentNodeTools, Node):
         self._e_stop = False
         self._partners: Optional[tuple] = None
         self._odom_heard_s = -math.inf
-        self.pub_e_stop.publish(Bool(data=False))
         self.get_logger().info(
             f'watching {", ".join(self.params.streams) or "no stream"} of {self.robot}; '
             f'worst detection latency {self.params.worst_latency_s:.3f} s')
@@ -205,9 +206,10 @@ class WatchdogNode(AgentNodeTools, Node):
         last = self._last_status
         changed = last is None or (status.tripped, status.blocked, status.faults) != (
             last.tripped, last.blocked, last.faults)
+        # renewed at every check: the heartbeat of the dead man's switches that watch this node
+        self.pub_e_stop.publish(Bool(data=status.tripped))
         if status.tripped != self._e_stop:
             self._e_stop = status.tripped
-            self.pub_e_stop.publish(Bool(data=status.tripped))
             if status.tripped:
                 self.get_logger().error('e-stop tripped: ' + '; '.join(
                     f'{f.name}: {f.reason}' for f in status.trip_causes))
