@@ -13,6 +13,7 @@ mission:
     hold_start_s: 10.0
     startup_timeout_s: 60.0
     stall_timeout_s: 30.0
+    world_state_timeout_s: 3.0  # no world state this long (wall): the simulator is stalled (a fault)
     collision_policy: record
     reach_tolerance_m: 0.15
     trace_period_s: 0.1

@@ -67,8 +67,12 @@ def _mission(ros_env, tmp_path: Path, *extra: str, timeout_s: float = 600.0):
     for fault in data['faults']:
         print(fault['node'], fault['action'], fault['injected_sim_s'], fault['result'],
               'latency', fault['detection_latency_s'],
-              [(w['robot'], w['detection_latency_s'], w['silent_s'], w['causes'])
-               for w in fault['watchdogs']], file=sys.stderr)
+              [(w['robot'], w['detection_latency_s'], w['silent_s'], w['causes'],
+                'told', w['told_sim_s'], w['cleared_sim_s'], w['told_cleared_sim_s'])
+               for w in fault['watchdogs']], 'runner', fault.get('runner'), file=sys.stderr)
+    print(data['outcome'], data['sim_time_s'], [
+        (oid, o['delivered'], o['delivery_time_s'], o['max_internal_force_n'],
+         o['max_internal_force_s']) for oid, o in data['objects'].items()], file=sys.stderr)
     return proc.returncode, data
 
 
@@ -138,19 +142,60 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     _force_ok(data)
 
 
+def _world_state_budget_s() -> float:
+    from omni_mm.mission.config import load
+    return load().world_state_timeout_s
+
+
+def _runner_detected(fault, budget_s):
+    """Check the runner's wall-clock detection of a frozen simulator."""
+    runner = fault['runner']
+    assert runner is not None and runner['kind'] == 'no world state', fault
+    assert runner['silent_wall_s'] > budget_s, fault
+    # from the signal: the budget, plus the runner's poll and the last world state's flight
+    assert runner['detection_latency_wall_s'] <= budget_s + 0.5, fault
+    # simulated time stops with the simulator (lockstep): no agent's watchdog sees it
+    assert all(w['tripped_sim_s'] is None for w in fault['watchdogs']), fault
+
+
 def test_a_frozen_node_and_a_frozen_simulator(ros_env, tmp_path):
+    budget_s = _world_state_budget_s()
+    frozen_s = budget_s + 2.0
     code, data = _mission(ros_env, tmp_path, '--inject', 'stop:robot2/perception@40',
                           '--inject', 'cont:robot2/perception@43',
-                          '--inject', 'stop:simulator@60', '--inject', 'cont:simulator@60+3w')
+                          '--inject', 'stop:simulator@60',
+                          '--inject', f'cont:simulator@60+{frozen_s:g}w')
     stop, cont, sim_stop, sim_cont = data['faults']
     assert (stop['action'], cont['action'], cont['result']) == ('stop', 'cont', 'resumed')
     _detected(stop, _budget_s())
     assert stop['result'] == 'recovered' and stop['exit'] is None
-    # simulated time stops with the simulator: nothing moves, nothing goes stale
-    assert sim_stop['node'] == 'simulator' and sim_stop['result'] == 'not detected'
-    assert sim_cont['injected_wall_s'] >= sim_stop['injected_wall_s'] + 3.0
+    assert sim_stop['node'] == 'simulator' and sim_stop['result'] == 'resumed', sim_stop
+    _runner_detected(sim_stop, budget_s)
+    assert sim_cont['injected_wall_s'] >= sim_stop['injected_wall_s'] + frozen_s
+    assert sim_stop['runner']['resumed_wall_s'] >= sim_cont['injected_wall_s'], sim_stop
     assert code == 0 and data['success'], data['reason']
     _force_ok(data)
+
+
+def test_a_simulator_frozen_for_good_ends_the_mission_cleanly(ros_env, tmp_path):
+    config = tmp_path / 'mission.yaml'
+    config.write_text('mission:\n  ros__parameters:\n    world_state_timeout_s: 2.0\n'
+                      '    stall_timeout_s: 6.0\n')
+    code, data = _mission(ros_env, tmp_path, '--config', str(config),
+                          '--inject', 'stop:simulator@5', timeout_s=300.0)
+    assert code == 1 and data['outcome'] == 'stalled', data['reason']
+    [fault] = data['faults']
+    _runner_detected(fault, 2.0)
+    assert fault['result'] == 'mission ended' and fault['runner']['resumed_wall_s'] is None
+    assert all(n['exit_code'] is not None for n in data['nodes']), data['nodes']
+
+
+def test_a_dead_simulator_ends_the_mission(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--inject', 'kill:simulator@5', timeout_s=300.0)
+    assert code == 1 and data['outcome'] == 'node_exited', data['reason']
+    [fault] = data['faults']
+    assert fault['runner']['kind'] == 'exited' and fault['result'] == 'mission ended', fault
+    assert fault['runner']['detection_latency_wall_s'] < 1.0, fault
 
 
 def test_on_node_exit_fail_ends_the_mission(ros_env, tmp_path):

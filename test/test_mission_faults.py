@@ -154,6 +154,55 @@ def test_timeline_a_lost_watchdog_is_detected_by_what_its_robot_tells_the_team()
     assert (entry['result'], entry['recovered_sim_s']) == ('recovered', 63.5)
 
 
+def test_timeline_a_frozen_simulator_is_detected_by_the_runner_and_resumes():
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.injected(Injection('stop', 'simulator', 60.0), 11, 30.0, 60.0, 'respawn')
+    timeline.simulator_stalled(33.02, 60.05, 3.02)
+    [entry] = timeline.report()
+    runner = entry['runner']
+    assert (runner['kind'], runner['detected_wall_s'], runner['silent_wall_s']) == (
+        'no world state', 33.02, 3.02)
+    assert runner['detection_latency_wall_s'] == pytest.approx(3.02)
+    assert entry['detected_sim_s'] == 60.05 and entry['result'] == 'mission ended'
+    timeline.injected(Injection('cont', 'simulator', 60.05), 11, 35.0, 60.05, 'respawn')
+    timeline.simulator_resumed(35.1, 60.1)
+    stop, cont = timeline.report()
+    assert (stop['result'], stop['runner']['resumed_wall_s']) == ('resumed', 35.1)
+    assert cont['runner'] is None and cont['result'] == 'resumed'
+
+
+def test_timeline_a_stall_nobody_injected_and_a_dead_simulator():
+    timeline = FaultTimeline(['robot1'])
+    timeline.simulator_stalled(12.0, 7.5, 3.1)
+    [entry] = timeline.report()
+    assert (entry['node'], entry['action'], entry['result']) == ('simulator', 'stall',
+                                                                 'mission ended')
+    assert entry['runner']['detection_latency_wall_s'] is None
+    timeline.simulator_resumed(13.0, 7.6)
+    timeline.injected(Injection('kill', 'simulator', 9.0), 12, 14.0, 9.0, 'respawn')
+    timeline.exited('simulator', 12, -9, 14.05, 9.0, 'respawn')
+    stall, kill = timeline.report()
+    assert stall['result'] == 'resumed'
+    assert (kill['runner']['kind'], kill['runner']['detection_latency_wall_s']) == (
+        'exited', pytest.approx(0.05))
+    assert kill['result'] == 'mission ended'
+    # an agent node's fault has no runner view
+    timeline.injected(Injection('kill', 'robot1/perception', 10.0), 5, 15.0, 10.0, 'respawn')
+    assert timeline.report()[-1]['runner'] is None
+
+
+def test_the_world_state_budget_is_validated():
+    from omni_mm.mission.config import load, MissionParams
+    from omni_mm.params import ConfigError
+    params = load()
+    assert 0.0 < params.world_state_timeout_s < params.stall_timeout_s
+    with pytest.raises(ConfigError, match='world_state_timeout_s'):
+        MissionParams(world_state_timeout_s=30.0, stall_timeout_s=30.0)
+    for bad in (0.0, -1.0, float('nan')):
+        with pytest.raises(ConfigError, match='world_state_timeout_s'):
+            MissionParams(world_state_timeout_s=bad)
+
+
 SLEEPER = textwrap.dedent("""
     import sys, time
     if sys.argv[1] == 'crash':

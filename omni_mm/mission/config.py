@@ -5,7 +5,7 @@ import dataclasses
 from pathlib import Path
 from typing import Optional, Tuple
 
-from omni_mm.params import load_node_params, param, validate
+from omni_mm.params import ConfigError, load_node_params, param, validate
 
 AGENT_NODES = ('perception', 'action_selection', 'impedance_control', 'watchdog', 'negotiation')
 
@@ -40,6 +40,12 @@ class MissionParams:
     stall_timeout_s: float = param(
         30.0, 'wall time without simulated time advancing before the mission is declared '
         'stalled', unit='s', low=0.0, low_open=True)
+    world_state_timeout_s: float = param(
+        3.0, 'once world states come, none for this long of wall time is a simulator fault '
+        '(frozen, dead, starved: in lockstep the simulated time stops with it, so no agent '
+        'can see it), recorded in the report; resumed if they come again, the mission ends '
+        'after stall_timeout_s; more than lockstep_timeout_s (a round waiting for a dead '
+        'agent) and less than stall_timeout_s', unit='s', low=0.0, low_open=True)
     collision_policy: str = param(
         'record', 'record = count collisions in the report; fail = the first collision ends '
         'the mission as a failure', choices=('record', 'fail'))
@@ -82,8 +88,11 @@ class MissionParams:
         unit='s', low=0.0)
 
     def __post_init__(self) -> None:
-        """Validate every field."""
+        """Validate every field, and the simulator's budget against the stall's."""
         validate(self)
+        if self.world_state_timeout_s >= self.stall_timeout_s:
+            raise ConfigError(f'world_state_timeout_s: {self.world_state_timeout_s:g} s must be '
+                              f'less than stall_timeout_s ({self.stall_timeout_s:g} s)')
 
 
 def load(path: Optional[Path] = None) -> MissionParams:

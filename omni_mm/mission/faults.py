@@ -14,8 +14,12 @@ with the same command line, at most :attr:`RespawnPolicy.max_respawns` times per
 back-off doubling each time), ``continue`` (only record it) or ``fail`` (end the mission).
 
 :class:`FaultTimeline` gathers, for every fault, what the runner observes: the signal and the
-exit, each robot's watchdog trips and clears (``watchdog_state`` stamps, simulated time), the
-simulator's e-stop of each robot (``world_state``), the respawn. Pure Python: no ROS import.
+exit, each robot's watchdog trips and clears (``watchdog_state`` stamps, simulated time), what
+each robot tells the team of a fault of its own (team messages: how a robot whose watchdog is
+lost says so), the simulator's e-stop of each robot (``world_state``), the respawn, and the
+runner's own wall-clock detection of a simulator that publishes no world state
+(:meth:`FaultTimeline.simulator_stalled`: in lockstep the simulated time stops with the
+simulator, so no agent can see it). Pure Python: no ROS import.
 """
 
 import dataclasses
@@ -168,6 +172,12 @@ class Fault:
     respawns: int = 0
     gave_up: bool = False
     policy: str = ''
+    #: the runner's own detection of a simulator fault (wall clock: no new world state)
+    stall_wall_s: Optional[float] = None
+    stall_sim_s: Optional[float] = None
+    stall_silent_s: Optional[float] = None
+    resumed_wall_s: Optional[float] = None
+    resumed_sim_s: Optional[float] = None
 
 
 class FaultTimeline:
@@ -258,6 +268,30 @@ class FaultTimeline:
         fault.exited_wall_s, fault.exited_sim_s = wall_s, sim_s
         return fault
 
+    def simulator_stalled(self, wall_s: float, sim_s: float, silent_s: float) -> Fault:
+        """
+        Record that no world state came for ``silent_s`` of wall time (the runner's budget).
+
+        It is the outcome of a ``stop``/``kill``/``term`` sent to the simulator and not yet
+        answered by a stall; otherwise a new fault (``action`` ``stall``) that nobody injected.
+        """
+        for fault in reversed(self.faults):
+            if fault.node == 'simulator' and fault.action in ('stop', 'kill', 'term') and \
+                    fault.stall_wall_s is None and fault.exit_kind is None:
+                break
+        else:
+            fault = Fault('simulator', 'stall', None, None, sim_s)
+            self.faults.append(fault)
+        fault.stall_wall_s, fault.stall_sim_s, fault.stall_silent_s = wall_s, sim_s, silent_s
+        return fault
+
+    def simulator_resumed(self, wall_s: float, sim_s: float) -> None:
+        """Record that world states come again after a stall."""
+        for fault in reversed(self.faults):
+            if fault.stall_wall_s is not None and fault.resumed_wall_s is None:
+                fault.resumed_wall_s, fault.resumed_sim_s = wall_s, sim_s
+                return
+
     def respawned(self, fault: Fault, pid: int, wall_s: float, sim_s: float,
                   respawns: int) -> None:
         """Record that the node of ``fault`` was started again as ``pid``."""
@@ -329,7 +363,7 @@ class FaultTimeline:
             if fault.action == 'cont':
                 entry.update({'watchdogs': [], 'detected_sim_s': None,
                               'detection_latency_s': None, 'recovered_sim_s': None,
-                              'result': 'resumed'})
+                              'runner': None, 'result': 'resumed'})
                 out.append(entry)
                 continue
             views = [self._robot_view(r, since, nxt) for r in affected]
@@ -360,9 +394,33 @@ class FaultTimeline:
                 result = 'stopped, node stays down'
             else:
                 result = 'stopped'
+            entry['runner'] = self._runner_view(fault)
+            if fault.node == 'simulator' and entry['runner'] is not None and \
+                    fault.action != 'cont':
+                if detected is None:
+                    entry['detected_sim_s'] = entry['runner']['detected_sim_s']
+                result = 'resumed' if fault.resumed_wall_s is not None else 'mission ended'
             entry['result'] = result
             out.append(entry)
         return out
+
+    @staticmethod
+    def _runner_view(fault: Fault) -> Optional[Dict[str, Any]]:
+        """Return what the runner saw of a simulator fault (wall clock), else ``None``."""
+        if fault.node != 'simulator':
+            return None
+        if fault.stall_wall_s is not None:
+            kind, wall, sim = 'no world state', fault.stall_wall_s, fault.stall_sim_s
+        elif fault.exit_kind is not None:
+            kind, wall, sim = 'exited', fault.exited_wall_s, fault.exited_sim_s
+        else:
+            return None
+        since = fault.injected_wall_s
+        return {'kind': kind, 'detected_wall_s': _r(wall), 'detected_sim_s': _r(sim),
+                'detection_latency_wall_s': _r(wall - since) if since is not None else None,
+                'silent_wall_s': _r(fault.stall_silent_s),
+                'resumed_wall_s': _r(fault.resumed_wall_s),
+                'resumed_sim_s': _r(fault.resumed_sim_s)}
 
 
 class FaultDriver:

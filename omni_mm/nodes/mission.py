@@ -472,6 +472,8 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
     from omni_mm.nodes.runner import spin_for
     p = plan.params
     last_sim, last_advance = -1.0, time.monotonic()
+    # the simulator's liveness by the wall clock: in lockstep no agent can see it stop
+    seen_states, last_state, stalled = 0, time.monotonic(), False
     next_shm = time.monotonic()
     held, warned, resumed_at = p.hold_start_s > 0.0, False, None
     while True:
@@ -517,6 +519,20 @@ def _watch(plan: Plan, executor, node, trace: MissionTrace, supervisor: Supervis
             last_sim, last_advance = trace.sim_time_s, now
             if not first_step and trace.sim_time_s > 0.0:
                 first_step.extend((now, trace.sim_time_s))
+        if trace.world_states != seen_states:
+            seen_states, last_state = trace.world_states, now
+            if stalled:
+                stalled = False
+                faults.timeline.simulator_resumed(now - wall0, trace.sim_time_s)
+                progress.message(f'world states again at t = {trace.sim_time_s:.2f} s: the '
+                                 'simulator resumed')
+        elif seen_states and not stalled and now - last_state > p.world_state_timeout_s:
+            stalled = True
+            faults.timeline.simulator_stalled(now - wall0, trace.sim_time_s, now - last_state)
+            progress.message(f'no world state for {now - last_state:.1f} s of wall time (budget '
+                             f'world_state_timeout_s {p.world_state_timeout_s:g} s): the '
+                             f'simulator is stalled at t = {trace.sim_time_s:.2f} s; the '
+                             f'mission ends after stall_timeout_s ({p.stall_timeout_s:g} s)')
         if trace.world_states == 0 and now - wall0 > p.startup_timeout_s:
             return 'startup_timeout', (f'no /sim/world_state within {p.startup_timeout_s:g} s '
                                        'of wall time'), None
