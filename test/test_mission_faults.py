@@ -164,11 +164,18 @@ def test_timeline_a_frozen_simulator_is_detected_by_the_runner_and_resumes():
         'no world state', 33.02, 3.02)
     assert runner['detection_latency_wall_s'] == pytest.approx(3.02)
     assert entry['detected_sim_s'] == 60.05 and entry['result'] == 'mission ended'
+    assert entry['detection_latency_s'] is None    # simulated time stopped: wall only
     timeline.injected(Injection('cont', 'simulator', 60.05), 11, 35.0, 60.05, 'respawn')
     timeline.simulator_resumed(35.1, 60.1)
+    timeline.watchdog_state('robot1', {'stamp_s': 60.3, 'tripped': True, 'faults': []})
+    timeline.watchdog_state('robot1', {'stamp_s': 61.0, 'tripped': False, 'faults': []})
+    timeline.watchdog_state('robot2', {'stamp_s': 85.0, 'tripped': True, 'faults': []})
     stop, cont = timeline.report()
     assert (stop['result'], stop['runner']['resumed_wall_s']) == ('resumed', 35.1)
     assert cont['runner'] is None and cont['result'] == 'resumed'
+    # a trip just after the simulated time moves again is the stall's; a much later one not
+    views = {v['robot']: v['tripped_sim_s'] for v in stop['watchdogs']}
+    assert views == {'robot1': 60.3, 'robot2': None}
 
 
 def test_timeline_a_stall_nobody_injected_and_a_dead_simulator():

@@ -33,6 +33,8 @@ ACTIONS = {'kill': signal.SIGKILL, 'term': signal.SIGTERM, 'stop': signal.SIGSTO
            'cont': signal.SIGCONT}
 #: the ``--on-node-exit`` policies
 ON_NODE_EXIT = ('respawn', 'continue', 'fail')
+#: simulated time after a stalled simulator resumed within which the robots' trips are its own
+STALL_AFTERMATH_S = 1.0
 
 #: the silence a watchdog fault reports: 'silent for 0.213 s', 'no heartbeat for 0.240 s'
 _SILENCE = re.compile(r'for ([0-9.]+) s')
@@ -366,6 +368,11 @@ class FaultTimeline:
                               'runner': None, 'result': 'resumed'})
                 out.append(entry)
                 continue
+            if fault.resumed_sim_s is not None:
+                # a stalled simulator: the robots' reaction shows within a watchdog budget of
+                # the simulated time moving again; a later trip is not this fault's
+                end = fault.resumed_sim_s + STALL_AFTERMATH_S
+                nxt = end if nxt is None else min(nxt, end)
             views = [self._robot_view(r, since, nxt) for r in affected]
             partners = sorted({p for r in affected for p in self._partners.get(
                 r, [x for x in self.robots if x != r]) if p not in affected})
@@ -395,10 +402,10 @@ class FaultTimeline:
             else:
                 result = 'stopped'
             entry['runner'] = self._runner_view(fault)
-            if fault.node == 'simulator' and entry['runner'] is not None and \
-                    fault.action != 'cont':
-                if detected is None:
-                    entry['detected_sim_s'] = entry['runner']['detected_sim_s']
+            if entry['runner'] is not None:
+                # the runner's wall clock detects it (agents: the simulated time stopped too)
+                entry['detected_sim_s'] = entry['runner']['detected_sim_s']
+                entry['detection_latency_s'] = None
                 result = 'resumed' if fault.resumed_wall_s is not None else 'mission ended'
             entry['result'] = result
             out.append(entry)
