@@ -11,7 +11,7 @@ each packet ``delay`` seconds after the kernel queued it. Only the packet's meta
 queue is fail-open (a full queue accepts rather than drops). Constant delay keeps the order.
 
 It prints ``ready`` once bound, and on SIGINT/SIGTERM accepts what it still holds, prints the
-count of packets delayed and exits. Pure standard library (struct, socket).
+count of packets delayed (and of receive overruns) and exits. Pure standard library (struct, socket).
 """
 
 import argparse
@@ -72,6 +72,7 @@ class DelayQueue:
         self.sock.bind((0, 0))
         self.held = collections.deque()
         self.delayed = 0
+        self.overruns = 0
         self._seq = 0
         self._config(_attr(NFQA_CFG_CMD, struct.pack('>BBH', NFQNL_CFG_CMD_BIND, 0,
                                                      socket.AF_INET)))
@@ -128,8 +129,8 @@ class DelayQueue:
             if ready:
                 try:
                     self._receive(time.monotonic())
-                except OSError as error:     # ENOBUFS: the kernel dropped messages (fail-open)
-                    print(f'netdelay: {error}', file=sys.stderr, flush=True)
+                except OSError:     # ENOBUFS: messages lost (their packets stay queued)
+                    self.overruns += 1
         while self.held:
             self._verdict(self.held.popleft()[1])
             self.delayed += 1
@@ -152,7 +153,7 @@ def main(argv=None) -> int:
     queue = DelayQueue(opts.queue, opts.delay_ms / 1000.0)
     print('ready', flush=True)
     queue.run(stop)
-    print(f'delayed {queue.delayed}', flush=True)
+    print(f'delayed {queue.delayed}, overruns {queue.overruns}', flush=True)
     return 0
 
 

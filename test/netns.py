@@ -21,6 +21,12 @@ has a multicast route on its ``eth0``).
 killed (SIGINT, SIGTERM, then SIGKILL, bounded waits), then the namespaces (which removes their
 veths and the bridge) are deleted. :func:`unavailable` says why a lab cannot be built here
 (not root, no ``ip`` or ``nft``, namespaces refused), for a clear skip.
+
+Delay without netem (this kernel has none): :meth:`NetLab.delay` queues the packets a host
+sends to chosen peers (an ``iptables-legacy`` ``NFQUEUE`` rule: nftables' own ``queue``
+expression is not built into this kernel, the legacy target is) and runs test/netdelay.py in
+that namespace, which accepts each one ``delay_ms`` after it was queued;
+:func:`delay_unavailable` says why it cannot be done here.
 """
 
 import json
@@ -29,7 +35,9 @@ from pathlib import Path
 import re
 import shutil
 import signal
+import select
 import subprocess
+import sys
 import time
 from typing import Dict, List, Optional, Sequence
 
@@ -90,6 +98,22 @@ def unavailable() -> Optional[str]:
     return None
 
 
+#: the delay program run inside a namespace by :meth:`NetLab.delay`
+NETDELAY = Path(__file__).with_name('netdelay.py')
+
+
+def delay_unavailable() -> Optional[str]:
+    """Return why :meth:`NetLab.delay` cannot work here, or ``None`` when it can."""
+    reason = unavailable()
+    if reason is not None:
+        return reason
+    if shutil.which('iptables-legacy') is None:
+        return ('iptables-legacy not found (install the Debian package iptables): the delay '
+                "queues packets with its NFQUEUE target, nftables' queue expression is often "
+                'not built into the kernel')
+    return None
+
+
 class NetLab:
     """A hub namespace with a bridge and one namespace per host; see the module doc."""
 
@@ -103,6 +127,7 @@ class NetLab:
         self.addresses: Dict[str, str] = {h: f'{SUBNET}.{i + 1}' for i, h in enumerate(hosts)}
         self.procs: List[subprocess.Popen] = []
         self._built: List[str] = []
+        self.delayers: Dict[str, subprocess.Popen] = {}
 
     def __enter__(self) -> 'NetLab':
         try:
@@ -176,6 +201,43 @@ class NetLab:
         for chain in ('faults_in', 'faults_out'):
             self._nft(host, 'add', 'rule', 'inet', TABLE, chain, 'ip', 'daddr', '224.0.0.0/4',
                       'drop')
+
+    def delay(self, host: str, delay_ms: float, peers: Sequence[str],
+              ready_s: float = 10.0) -> None:
+        """
+        Delay every packet ``host`` sends to one of ``peers`` by ``delay_ms`` (each way: call it
+        for both hosts). Once per host; :meth:`undelay` ends it.
+
+        :raises RuntimeError: the rule or the delay program refused (the reason)
+        """
+        if host in self.delayers:
+            raise RuntimeError(f'{host} is delayed already')
+        ns = self.namespaces[host]
+        for peer in peers:
+            _run(['ip', 'netns', 'exec', ns, 'iptables-legacy', '-A', 'OUTPUT', '-d',
+                  self.addresses[peer], '-j', 'NFQUEUE', '--queue-num', '0',
+                  '--queue-bypass'])
+        proc = subprocess.Popen(['ip', 'netns', 'exec', ns, sys.executable, str(NETDELAY),
+                                 '--queue', '0', '--delay-ms', f'{delay_ms:g}'],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
+        self.procs.append(proc)
+        self.delayers[host] = proc
+        ready, _, _ = select.select([proc.stdout], [], [], ready_s)
+        line = proc.stdout.readline().strip() if ready else ''
+        if line != 'ready':
+            raise RuntimeError(f'delay in {host}: {line or "no answer"} '
+                               f'(exit {proc.poll()})')
+
+    def undelay(self, host: str) -> int:
+        """End the delay of ``host`` (held packets go out); return how many were delayed."""
+        proc = self.delayers.pop(host)
+        _run(['ip', 'netns', 'exec', self.namespaces[host], 'iptables-legacy', '-F', 'OUTPUT'],
+             check=False)
+        self.stop(proc, wait_s=5.0)
+        out = proc.stdout.read() if proc.stdout else ''
+        match = re.search(r'delayed ([0-9]+)', out)
+        return int(match.group(1)) if match else 0
 
     def heal(self, host: str) -> None:
         """Remove every loss and partition rule of ``host``."""
@@ -264,6 +326,8 @@ class NetLab:
 
     def close(self) -> None:
         """Stop every process, kill what is left in the namespaces, delete the namespaces."""
+        for host in list(self.delayers):
+            self.undelay(host)
         for proc in reversed(self.procs):
             self.stop(proc)
         deadline = time.monotonic() + 10.0

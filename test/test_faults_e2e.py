@@ -3,10 +3,13 @@
 Faults injected into a real carry (``mission --processes --inject``), end to end.
 
 One mission per agent node type kills it during the transport of carry_bar_2robots
-(respawned); one freezes a node and the simulator (SIGSTOP, then SIGCONT); one keeps today's
-fail-fast policy (``--on-node-exit fail``). Each fault's detection is checked against the
-watchdog's stated budget (config/watchdog.yaml), the partner's trip, the recovery and the force
-on the object.
+(respawned); one freezes the watchdog; one freezes a node and the simulator (SIGSTOP, then
+SIGCONT); one freezes the simulator for good, one kills it; one keeps the fail-fast policy
+(``--on-node-exit fail``). Each fault's detection is checked against its stated budget: the
+watchdog's (config/watchdog.yaml), the dead man's switch on a lost watchdog
+(``watchdog_timeout_s`` of impedance_control and negotiation), the runner's on a silent
+simulator (``world_state_timeout_s``, wall time); and the partner's trip, the recovery and the
+force on the object.
 """
 
 import json
@@ -142,6 +145,18 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     _force_ok(data)
 
 
+def test_a_frozen_watchdog_stops_its_robot_until_it_resumes(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--inject', f'stop:robot1/watchdog@{KILL_AT_S:g}',
+                          '--inject', f'cont:robot1/watchdog@{KILL_AT_S + 3:g}',
+                          '--time-limit', '200')
+    stop, cont = data['faults']
+    assert (stop['action'], stop['exit'], cont['result']) == ('stop', None, 'resumed'), stop
+    _lost_watchdog_detected(stop, tmp_path / 'logs' / 'robot1.impedance_control.log')
+    assert stop['result'] == 'recovered', stop
+    assert code == 0 and data['success'], data['reason']
+    _force_ok(data)
+
+
 def _world_state_budget_s() -> float:
     from omni_mm.mission.config import load
     return load().world_state_timeout_s
@@ -179,13 +194,14 @@ def test_a_frozen_node_and_a_frozen_simulator(ros_env, tmp_path):
 
 def test_a_simulator_frozen_for_good_ends_the_mission_cleanly(ros_env, tmp_path):
     config = tmp_path / 'mission.yaml'
-    config.write_text('mission:\n  ros__parameters:\n    world_state_timeout_s: 2.0\n'
-                      '    stall_timeout_s: 6.0\n')
+    # the stall ends the mission sooner than the default 30 s (not too soon: a start-up on a
+    # busy host holds the simulated time a few seconds too)
+    config.write_text('mission:\n  ros__parameters:\n    stall_timeout_s: 15.0\n')
     code, data = _mission(ros_env, tmp_path, '--config', str(config),
-                          '--inject', 'stop:simulator@5', timeout_s=300.0)
+                          '--inject', 'stop:simulator@10', timeout_s=300.0)
     assert code == 1 and data['outcome'] == 'stalled', data['reason']
     [fault] = data['faults']
-    _runner_detected(fault, 2.0)
+    _runner_detected(fault, _world_state_budget_s())
     assert fault['result'] == 'mission ended' and fault['runner']['resumed_wall_s'] is None
     assert all(n['exit_code'] is not None for n in data['nodes']), data['nodes']
 
@@ -195,7 +211,8 @@ def test_a_dead_simulator_ends_the_mission(ros_env, tmp_path):
     assert code == 1 and data['outcome'] == 'node_exited', data['reason']
     [fault] = data['faults']
     assert fault['runner']['kind'] == 'exited' and fault['result'] == 'mission ended', fault
-    assert fault['runner']['detection_latency_wall_s'] < 1.0, fault
+    # seen at the runner's next poll of its children, before any stall would be
+    assert fault['runner']['detection_latency_wall_s'] < _world_state_budget_s(), fault
 
 
 def test_on_node_exit_fail_ends_the_mission(ros_env, tmp_path):

@@ -59,6 +59,8 @@ AGENTS_LATE_S = 12.0
 LOSS_PERCENT = 20
 #: how long the two robots are cut off from each other, wall s
 PARTITION_S = 5.0
+#: delay of every packet between the two robots, each way (the team link), ms
+TEAM_DELAY_MS = 100.0
 #: a progress line of the runner: ``[mission] t =   12.3 / 300 s sim | transport | ...``
 PROGRESS = re.compile(r'\[mission\] t = +([0-9.]+) ')
 
@@ -106,7 +108,8 @@ def _agent_argv(folder: Path, scenario: Path, robot: str) -> List[str]:
 
 def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
                  loss_percent: int = 0, lossy_profile: bool = False,
-                 agents_after_s: float = 0.0) -> tuple:
+                 agents_after_s: float = 0.0, delay_ms: float = 0.0,
+                 realtime: bool = False) -> tuple:
     """
     Run the mission across namespaces; return ``(report, counters, log)``.
 
@@ -115,6 +118,9 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     :param lossy_profile: every process with Fast DDS' profile for lossy networks
         (config/dds/fastdds_lossy_udp.xml)
     :param agents_after_s: start the remote agents this long (wall s) after the runner
+    :param delay_ms: delay of every packet between the robots, each way (``counters`` get
+        ``delayed``: the packets each robot's delay held)
+    :param realtime: ``--realtime`` (simulated time at the wall clock's pace)
     """
     hosts = ['sim', *ROBOTS]
     report = tmp_path / 'report.json'
@@ -124,6 +130,8 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
             '--report', str(report), '--log-dir', str(tmp_path / 'logs'),
             '--record', str(tmp_path / 'run.mcap'),
             '--config', str(_mission_config(tmp_path))]
+    if realtime:
+        argv.append('--realtime')
     env = dict(ros_env)
     for item in SIM_PARAMS:
         argv += ['--sim-param', item]
@@ -136,6 +144,9 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
         if loss_percent:
             for robot in ROBOTS:
                 lab.loss(robot, loss_percent, peers=[r for r in ROBOTS if r != robot])
+        if delay_ms:
+            for robot in ROBOTS:
+                lab.delay(robot, delay_ms, peers=[r for r in ROBOTS if r != robot])
         runner = subprocess.Popen(
             ['ip', 'netns', 'exec', lab.namespaces['sim'], *argv], env=lab.env(env),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -163,12 +174,15 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
             netns.NetLab.stop(runner)
             reader.join(timeout=10.0)
             counters = {h: lab.counters(h) for h in hosts}
+            for robot in list(lab.delayers):
+                counters[robot]['delayed'] = lab.undelay(robot)
     assert not lab.leftovers(), lab.leftovers()
     # UDPv4 only: no process in the namespaces mapped a shared-memory segment
     assert not shm, f'shared memory used across the namespaces: {sorted(shm)[:5]}'
     assert report.is_file(), f'no report (exit {runner.returncode}): {lines[-20:]}'
     data = json.loads(report.read_text())
-    print(f'netns {data["scenario"]} loss {loss_percent} %: success {data["success"]}, sim '
+    print(f'netns {data["scenario"]} loss {loss_percent} %, delay {delay_ms:g} ms, realtime '
+          f'{realtime}: rtf {data["real_time_factor"]}, faults {len(data["faults"])}, success {data["success"]}, sim '
           f'{data["sim_time_s"]:.1f} s, wall {data["wall_time_s"]:.1f} s, watchdog trips '
           f'{data["watchdog_trips"]}, role switches '
           f'{sum(o["role_switches"] for o in data["objects"].values())}, collisions '
@@ -311,6 +325,79 @@ def test_partition_stops_the_carriers_until_it_heals(lab_ok, ros_env, tmp_path):
     print(f'partition: bar {"put down and lifted again" if released else "held"}; events '
           f'{kinds}')
     _check_consistent(tmp_path)
+
+
+ECHO = """
+import socket
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(('0.0.0.0', 9999))
+while True:
+    data, peer = s.recvfrom(100)
+    s.sendto(data, peer)
+"""
+PROBE = """
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.settimeout(5.0)
+for _ in range(10):
+    t = time.monotonic()
+    s.sendto(b'x', (sys.argv[1], 9999))
+    s.recvfrom(100)
+    print(time.monotonic() - t)
+    time.sleep(0.05)
+"""
+
+
+@pytest.fixture(scope='module')
+def delay_ok() -> None:
+    """Skip, saying why, where the lab cannot delay packets."""
+    reason = netns.delay_unavailable()
+    if reason is not None:
+        pytest.skip(f'netns delay: {reason}')
+
+
+def _round_trips(lab) -> List[float]:
+    result = subprocess.run(['ip', 'netns', 'exec', lab.namespaces['a'], sys.executable, '-c',
+                             PROBE, lab.addresses['b']], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    return [float(v) for v in result.stdout.split()]
+
+
+@pytest.mark.timeout(120)
+def test_delay_holds_each_packet_to_a_peer(lab_ok, delay_ok, ros_env):
+    with netns.NetLab(['a', 'b']) as lab:
+        lab.popen('b', [sys.executable, '-c', ECHO], ros_env, Path(os.devnull))
+        time.sleep(1.0)
+        plain = _round_trips(lab)
+        lab.delay('a', TEAM_DELAY_MS, peers=['b'])
+        one_way = _round_trips(lab)
+        lab.delay('b', TEAM_DELAY_MS, peers=['a'])
+        both = _round_trips(lab)
+        held = {h: lab.undelay(h) for h in ('a', 'b')}
+        after = _round_trips(lab)
+    assert not lab.leftovers()
+    print(f'round trips (ms): plain {1e3 * min(plain):.1f}, one way delayed '
+          f'{1e3 * min(one_way):.1f}-{1e3 * max(one_way):.1f}, both '
+          f'{1e3 * min(both):.1f}-{1e3 * max(both):.1f}, after {1e3 * min(after):.1f}; '
+          f'held {held}')
+    delay_s = TEAM_DELAY_MS / 1000.0
+    # a packet is never early; the echo's own packets are not delayed on the one-way leg
+    assert min(one_way) >= delay_s and min(both) >= 2 * delay_s
+    assert min(after) < delay_s and min(plain) < delay_s
+    assert held['a'] >= 20 and held['b'] >= 10
+
+
+def test_mission_with_delayed_team_links(lab_ok, delay_ok, ros_env, tmp_path):
+    data, counters, _ = _run_mission(ros_env, tmp_path, delay_ms=TEAM_DELAY_MS,
+                                     lossy_profile=True, realtime=True)
+    for robot in ROBOTS:
+        # the team's traffic between the robots went through the delay
+        assert counters[robot]['delayed'] > 1000, counters
+    trips = {r: v['watchdog_trips'] for r, v in data['robots'].items()}
+    print(f'delayed team links {TEAM_DELAY_MS:g} ms: trips {trips}, delayed '
+          f'{ {r: counters[r]["delayed"] for r in ROBOTS} }')
+    _check_completed(data, counters, collisions=False)
 
 
 TALKER = """
