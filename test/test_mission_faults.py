@@ -145,13 +145,18 @@ def test_timeline_a_lost_watchdog_is_detected_by_what_its_robot_tells_the_team()
     assert own['tripped_sim_s'] is None and own['told_sim_s'] == 60.31
     assert partner['tripped_sim_s'] == 60.4 and partner['told_sim_s'] is None
     assert entry['result'] == 'stopped, node stays down'
+    # a frozen watchdog that resumes trips on its first check: the detection stays the first
+    timeline.watchdog_state('robot1', {'stamp_s': 63.05, 'tripped': True, 'faults': [
+        {'name': 'stream/odom', 'reason': 'silent for 3.100 s (limit 0.200 s)'}]})
+    timeline.watchdog_state('robot1', {'stamp_s': 63.6, 'tripped': False, 'faults': []})
+    assert timeline.report()[0]['detected_sim_s'] == 60.31
     # the partner clears, but robot1 still tells a fault: not recovered yet
     timeline.watchdog_state('robot2', {'stamp_s': 63.0, 'tripped': False, 'faults': []})
     assert timeline.report()[0]['recovered_sim_s'] is None
     timeline.team_message('robot1', 'heartbeat', Body(fault=False), 63.5)
     [entry] = timeline.report()
     assert entry['watchdogs'][0]['told_cleared_sim_s'] == 63.5
-    assert (entry['result'], entry['recovered_sim_s']) == ('recovered', 63.5)
+    assert (entry['result'], entry['recovered_sim_s']) == ('recovered', 63.6)
 
 
 def test_timeline_a_frozen_simulator_is_detected_by_the_runner_and_resumes():

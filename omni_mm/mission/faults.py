@@ -377,11 +377,11 @@ class FaultTimeline:
             partners = sorted({p for r in affected for p in self._partners.get(
                 r, [x for x in self.robots if x != r]) if p not in affected})
             views += [self._robot_view(p, since, nxt) for p in partners]
-            # the faulty robot's watchdog trip; a lost watchdog: what its robot told the team
-            trips = [v['tripped_sim_s'] for v in views[:len(affected)]
-                     if v['tripped_sim_s'] is not None]
-            trips = trips or [v['told_sim_s'] for v in views[:len(affected)]
-                              if v['told_sim_s'] is not None]
+            # the faulty robot's watchdog trip, or what it told the team first (a lost
+            # watchdog: its negotiation's dead man's switch; a frozen one trips on resuming)
+            trips = [t for v in views[:len(affected)] for t in (v['tripped_sim_s'],
+                                                                v['told_sim_s'])
+                     if t is not None]
             detected = min(trips) if trips else None
             ends = [(v['tripped_sim_s'], v['cleared_sim_s']) for v in views] + [
                 (v['told_sim_s'], v['told_cleared_sim_s']) for v in views]
