@@ -11,7 +11,7 @@ each packet ``delay`` seconds after the kernel queued it. Only the packet's meta
 queue is fail-open (a full queue accepts rather than drops). Constant delay keeps the order.
 
 It prints ``ready`` once bound, and on SIGINT/SIGTERM accepts what it still holds, prints the
-count of packets delayed (and of receive overruns) and exits. Pure standard library (struct, socket).
+count of packets delayed (and of receive overruns) and exits. Pure standard library.
 """
 
 import argparse

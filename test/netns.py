@@ -33,9 +33,9 @@ import json
 import os
 from pathlib import Path
 import re
+import select
 import shutil
 import signal
-import select
 import subprocess
 import sys
 import time
@@ -205,8 +205,9 @@ class NetLab:
     def delay(self, host: str, delay_ms: float, peers: Sequence[str],
               ready_s: float = 10.0) -> None:
         """
-        Delay every packet ``host`` sends to one of ``peers`` by ``delay_ms`` (each way: call it
-        for both hosts). Once per host; :meth:`undelay` ends it.
+        Delay every packet ``host`` sends to one of ``peers`` by ``delay_ms``.
+
+        Each way: call it for both hosts. Once per host; :meth:`undelay` ends it.
 
         :raises RuntimeError: the rule or the delay program refused (the reason)
         """

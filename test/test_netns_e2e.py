@@ -182,7 +182,8 @@ def _run_mission(ros_env, tmp_path: Path, during: Optional[Callable] = None,
     assert report.is_file(), f'no report (exit {runner.returncode}): {lines[-20:]}'
     data = json.loads(report.read_text())
     print(f'netns {data["scenario"]} loss {loss_percent} %, delay {delay_ms:g} ms, realtime '
-          f'{realtime}: rtf {data["real_time_factor"]}, faults {len(data["faults"])}, success {data["success"]}, sim '
+          f'{realtime}: rtf {data["real_time_factor"]}, faults {len(data["faults"])}, success '
+          f'{data["success"]}, sim '
           f'{data["sim_time_s"]:.1f} s, wall {data["wall_time_s"]:.1f} s, watchdog trips '
           f'{data["watchdog_trips"]}, role switches '
           f'{sum(o["role_switches"] for o in data["objects"].values())}, collisions '
