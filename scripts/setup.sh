@@ -9,7 +9,7 @@
 # Idempotent: a second run only re-installs the package.
 #
 # usage: scripts/setup.sh [--test]     (--test also installs the test and lint tools, and as
-#                                      root with apt-get, iproute2 and nftables)
+#                                      root with apt-get, iproute2, nftables and iptables)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="${OMNI_MM_VENV:-$here/.venv}"
@@ -34,14 +34,17 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   pip install "${req[@]}"
   echo "$want" > "$stamp"
 fi
-if [ "${1:-}" = "--test" ] && { ! command -v nft >/dev/null || ! command -v ip >/dev/null; }; then
-  # the network-namespace tests (pytest -m netns) need ip and nft; they skip without them
+if [ "${1:-}" = "--test" ] && { ! command -v nft >/dev/null || ! command -v ip >/dev/null \
+    || ! command -v iptables-legacy >/dev/null; }; then
+  # the network-namespace tests (pytest -m netns) need ip and nft, their delay iptables-legacy
+  # (its NFQUEUE target); they skip without them
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "omni_mm: installing iproute2 and nftables (apt-get) for the netns tests" >&2
+    echo "omni_mm: installing iproute2, nftables and iptables (apt-get) for the netns tests" >&2
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2 nftables \
-      >/dev/null || echo "omni_mm: apt-get failed: the netns tests will skip" >&2
+      iptables >/dev/null || echo "omni_mm: apt-get failed: the netns tests will skip" >&2
   else
-    echo "omni_mm: no ip or nft (root + apt-get install iproute2 nftables): netns tests skip" >&2
+    echo "omni_mm: no ip, nft or iptables-legacy (root + apt-get install iproute2 nftables" \
+      "iptables): netns tests skip" >&2
   fi
 fi
 echo "omni_mm: installing the omni_mm package" >&2
