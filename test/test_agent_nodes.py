@@ -60,8 +60,10 @@ def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context
     # the dead man's switch: e_stop is renewed at every watchdog check; once heard, no renewal
     # for watchdog_timeout_s holds the robot still until the renewals come back
     from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
+    # (wall time here: a budget generous against a busy host, waited out in full below)
+    budget_s = 1.0
     node = ImpedanceControlNode(context=ros_context, namespace=NS, parameter_overrides=[
-        Parameter('watchdog_timeout_s', value=0.25)])
+        Parameter('watchdog_timeout_s', value=budget_s)])
     peer = Node('fake_watchdog', context=ros_context)
     executor.add_node(node)
     executor.add_node(peer)
@@ -95,7 +97,7 @@ def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context
 
     assert step(renew=False)[0] > 0.0        # no watchdog heard yet: not held
     assert step(renew=True)[0] > 0.0         # renewed: moving
-    spin_until(executor, lambda: False, 0.5)  # longer than the budget: no renewal
+    spin_until(executor, lambda: False, 1.5 * budget_s)  # over the budget: no renewal
     assert step(renew=False) == (0.0, 'stop')
     assert node.dead_man.lapses == 1
     assert step(renew=True)[0] > 0.0         # the watchdog is back: moving again
