@@ -10,8 +10,9 @@ nearer goal (:data:`SCENARIO_TEXT`). Shared memory is off (``FASTDDS_BUILTIN_TRA
 the nftables counters of every robot's link show the DDS traffic crossing it. nftables rules
 lose the packets between the robots at random, or partition the two robots from each other
 while both still reach the simulator; or every packet between them is delayed 100 ms
-(``NetLab.delay``: an NFQUEUE rule and test/netdelay.py). The outcome is read from the mission report and the
-recording. Needs root, ``ip`` (iproute2) and ``nft`` (nftables); skipped otherwise.
+(``NetLab.delay``: an NFQUEUE rule and test/netdelay.py). The outcome is read from the mission
+report and the recording. Needs root, ``ip`` (iproute2) and ``nft`` (nftables), the delay also
+``iptables-legacy``; skipped otherwise.
 """
 
 import json
