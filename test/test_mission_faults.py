@@ -215,6 +215,14 @@ def test_the_world_state_budget_is_validated():
             MissionParams(world_state_timeout_s=bad)
 
 
+def test_mission_rejects_a_world_state_budget_over_the_stall(tmp_path, capsys):
+    config = tmp_path / 'mission.yaml'
+    config.write_text('mission:\n  ros__parameters:\n    world_state_timeout_s: 40.0\n')
+    assert main(['--scenario', 'carry_bar_2robots', '--config', str(config)]) == EXIT_USAGE
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert 'world_state_timeout_s' in line and 'stall_timeout_s' in line
+
+
 SLEEPER = textwrap.dedent("""
     import sys, time
     if sys.argv[1] == 'crash':
