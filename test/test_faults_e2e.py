@@ -3,19 +3,25 @@
 Faults injected into a real carry (``mission --processes --inject``), end to end.
 
 One mission per agent node type kills it during the transport of carry_bar_2robots
-(respawned); one freezes a node and the simulator (SIGSTOP, then SIGCONT); one keeps today's
-fail-fast policy (``--on-node-exit fail``). Each fault's detection is checked against the
-watchdog's stated budget (config/watchdog.yaml), the partner's trip, the recovery and the force
-on the object.
+(respawned); one freezes the watchdog; one freezes a node and the simulator (SIGSTOP, then
+SIGCONT); one freezes the simulator for good, one kills it; one keeps the fail-fast policy
+(``--on-node-exit fail``). Each fault's detection is checked against its stated budget: the
+watchdog's (config/watchdog.yaml), the dead man's switch on a lost watchdog
+(``watchdog_timeout_s`` of impedance_control and negotiation), the runner's on a silent
+simulator (``world_state_timeout_s``, wall time); and the partner's trip, the recovery and the
+force on the object.
 """
 
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
 
+from omni_mm.agent.negotiation import NegotiationParams
+from omni_mm.agent.reference import ImpedanceControlParams
 from omni_mm.agent.watchdog import WatchdogParams
 from omni_mm.params import load_node_params
 from omni_mm.resources import config_path, schema_dir
@@ -64,8 +70,12 @@ def _mission(ros_env, tmp_path: Path, *extra: str, timeout_s: float = 600.0):
     for fault in data['faults']:
         print(fault['node'], fault['action'], fault['injected_sim_s'], fault['result'],
               'latency', fault['detection_latency_s'],
-              [(w['robot'], w['detection_latency_s'], w['silent_s'], w['causes'])
-               for w in fault['watchdogs']], file=sys.stderr)
+              [(w['robot'], w['detection_latency_s'], w['silent_s'], w['causes'],
+                'told', w['told_sim_s'], w['cleared_sim_s'], w['told_cleared_sim_s'])
+               for w in fault['watchdogs']], 'runner', fault.get('runner'), file=sys.stderr)
+    print(data['outcome'], data['sim_time_s'], [
+        (oid, o['delivered'], o['delivery_time_s'], o['max_internal_force_n'],
+         o['max_internal_force_s']) for oid, o in data['objects'].items()], file=sys.stderr)
     return proc.returncode, data
 
 
@@ -87,6 +97,34 @@ def _detected(fault, budget_s):
     assert all(p['stopped_sim_s'] is not None for p in partners), fault
 
 
+def _lost_watchdog_detected(fault, impedance_log: Path):
+    """
+    Check the dead man's switches of a robot whose watchdog is killed, and its partner's trip.
+
+    Its impedance controller holds the robot still once no e_stop came for watchdog_timeout_s
+    (its log gives the silence it measured); its negotiation tells the team (the report's
+    ``told_sim_s``), and the partner's watchdog trips on "partner reports a fault".
+    """
+    ic = load_node_params(ImpedanceControlParams, config_path('impedance_control.yaml'),
+                          'impedance_control')
+    ng = load_node_params(NegotiationParams, config_path('negotiation.yaml'), 'negotiation')
+    silences = [float(v) for v in re.findall(r'watchdog lost: no e_stop for ([0-9.]+) s',
+                                             impedance_log.read_text())]
+    print('impedance_control held still after a watchdog silence of', silences,
+          file=sys.stderr)
+    # the switch is asked at every step (joint_states): its budget plus one step at most
+    assert silences and max(silences) <= ic.watchdog_timeout_s + STEP_S + 1e-6, silences
+    own, *partners = fault['watchdogs']
+    assert own['told_sim_s'] is not None, fault
+    # from the signal: the last renewal may arrive a step later, negotiation checks it at its
+    # tick, and tells the team at once (blocked) or with its next heartbeat
+    told_budget = ng.watchdog_timeout_s + STEP_S + ng.tick_period_s + ng.heartbeat_period_s
+    assert fault['detection_latency_s'] <= told_budget + 1e-6, fault
+    assert own['told_cleared_sim_s'] is not None, fault
+    assert partners and all(p['tripped_sim_s'] is not None for p in partners), fault
+    assert all(p['stopped_sim_s'] is not None for p in partners), fault
+
+
 @pytest.mark.parametrize('node, robot', KILLS, ids=[node for node, _ in KILLS])
 def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, node, robot):
     code, data = _mission(ros_env, tmp_path, '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
@@ -98,9 +136,8 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     assert fault['respawn_pid'] not in (None, fault['pid'])
     assert fault['injected_sim_s'] >= KILL_AT_S
     if node == 'watchdog':
-        # a dead watchdog is watched by no one: its respawn is the recovery (a trip that a
-        # stall of the other processes causes must clear)
-        assert fault['result'] in ('not detected', 'recovered'), fault
+        _lost_watchdog_detected(fault, tmp_path / 'logs' / f'{robot}.impedance_control.log')
+        assert fault['result'] == 'recovered', fault
     else:
         _detected(fault, _budget_s())
         assert fault['result'] == 'recovered', fault
@@ -108,19 +145,74 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     _force_ok(data)
 
 
+def test_a_frozen_watchdog_stops_its_robot_until_it_resumes(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--inject', f'stop:robot1/watchdog@{KILL_AT_S:g}',
+                          '--inject', f'cont:robot1/watchdog@{KILL_AT_S + 3:g}',
+                          '--time-limit', '200')
+    stop, cont = data['faults']
+    assert (stop['action'], stop['exit'], cont['result']) == ('stop', None, 'resumed'), stop
+    _lost_watchdog_detected(stop, tmp_path / 'logs' / 'robot1.impedance_control.log')
+    assert stop['result'] == 'recovered', stop
+    assert code == 0 and data['success'], data['reason']
+    _force_ok(data)
+
+
+def _world_state_budget_s() -> float:
+    from omni_mm.mission.config import load
+    return load().world_state_timeout_s
+
+
+def _runner_detected(fault, budget_s):
+    """Check the runner's wall-clock detection of a frozen simulator."""
+    runner = fault['runner']
+    assert runner is not None and runner['kind'] == 'no world state', fault
+    assert runner['silent_wall_s'] > budget_s, fault
+    # from the signal: the budget, plus the runner's poll and the last world state's flight
+    assert runner['detection_latency_wall_s'] <= budget_s + 0.5, fault
+    # simulated time stops with the simulator (lockstep): no agent's watchdog sees it
+    assert all(w['tripped_sim_s'] is None for w in fault['watchdogs']), fault
+
+
 def test_a_frozen_node_and_a_frozen_simulator(ros_env, tmp_path):
+    budget_s = _world_state_budget_s()
+    frozen_s = budget_s + 2.0
     code, data = _mission(ros_env, tmp_path, '--inject', 'stop:robot2/perception@40',
                           '--inject', 'cont:robot2/perception@43',
-                          '--inject', 'stop:simulator@60', '--inject', 'cont:simulator@60+3w')
+                          '--inject', 'stop:simulator@60',
+                          '--inject', f'cont:simulator@60+{frozen_s:g}w')
     stop, cont, sim_stop, sim_cont = data['faults']
     assert (stop['action'], cont['action'], cont['result']) == ('stop', 'cont', 'resumed')
     _detected(stop, _budget_s())
     assert stop['result'] == 'recovered' and stop['exit'] is None
-    # simulated time stops with the simulator: nothing moves, nothing goes stale
-    assert sim_stop['node'] == 'simulator' and sim_stop['result'] == 'not detected'
-    assert sim_cont['injected_wall_s'] >= sim_stop['injected_wall_s'] + 3.0
+    assert sim_stop['node'] == 'simulator' and sim_stop['result'] == 'resumed', sim_stop
+    _runner_detected(sim_stop, budget_s)
+    assert sim_cont['injected_wall_s'] >= sim_stop['injected_wall_s'] + frozen_s
+    assert sim_stop['runner']['resumed_wall_s'] >= sim_cont['injected_wall_s'], sim_stop
     assert code == 0 and data['success'], data['reason']
     _force_ok(data)
+
+
+def test_a_simulator_frozen_for_good_ends_the_mission_cleanly(ros_env, tmp_path):
+    config = tmp_path / 'mission.yaml'
+    # the stall ends the mission sooner than the default 30 s (not too soon: a start-up on a
+    # busy host holds the simulated time a few seconds too)
+    config.write_text('mission:\n  ros__parameters:\n    stall_timeout_s: 15.0\n')
+    code, data = _mission(ros_env, tmp_path, '--config', str(config),
+                          '--inject', 'stop:simulator@10', timeout_s=300.0)
+    assert code == 1 and data['outcome'] == 'stalled', data['reason']
+    [fault] = data['faults']
+    _runner_detected(fault, _world_state_budget_s())
+    assert fault['result'] == 'mission ended' and fault['runner']['resumed_wall_s'] is None
+    assert all(n['exit_code'] is not None for n in data['nodes']), data['nodes']
+
+
+def test_a_dead_simulator_ends_the_mission(ros_env, tmp_path):
+    code, data = _mission(ros_env, tmp_path, '--inject', 'kill:simulator@5', timeout_s=300.0)
+    assert code == 1 and data['outcome'] == 'node_exited', data['reason']
+    [fault] = data['faults']
+    assert fault['runner']['kind'] == 'exited' and fault['result'] == 'mission ended', fault
+    # seen at the runner's next poll of its children, before any stall would be
+    assert fault['runner']['detection_latency_wall_s'] < _world_state_budget_s(), fault
 
 
 def test_on_node_exit_fail_ends_the_mission(ros_env, tmp_path):

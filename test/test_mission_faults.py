@@ -123,6 +123,106 @@ def test_timeline_without_a_trip_says_not_detected():
     assert entry['result'] == 'not detected' and entry['detection_latency_s'] is None
 
 
+def test_timeline_a_lost_watchdog_is_detected_by_what_its_robot_tells_the_team():
+    from types import SimpleNamespace as Body
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.partners('robot1', ['robot2'])
+    for robot in ('robot1', 'robot2'):
+        timeline.watchdog_state(robot, {'stamp_s': 50.0, 'tripped': False, 'faults': []})
+        timeline.team_message(robot, 'heartbeat', Body(fault=False), 59.9)
+    timeline.injected(Injection('kill', 'robot1/watchdog', 60.0), 77, 30.0, 60.0, 'respawn')
+    timeline.exited('robot1/watchdog', 77, -9, 30.05, 60.0, 'respawn')
+    # its robot's negotiation: no e_stop for 0.25 s, a fault (a blocked first, then heartbeats)
+    timeline.team_message('robot1', 'blocked', Body(reason='no_progress', blocked=True), 60.1)
+    timeline.team_message('robot1', 'heartbeat', Body(fault=False), 60.2)
+    timeline.team_message('robot1', 'blocked', Body(reason='fault', blocked=True), 60.31)
+    timeline.team_message('robot1', 'heartbeat', Body(fault=True), 60.35)
+    timeline.watchdog_state('robot2', {'stamp_s': 60.4, 'tripped': True, 'faults': [
+        {'name': 'partner/robot1', 'reason': 'partner reports a fault'}]})
+    [entry] = timeline.report()
+    assert (entry['detected_sim_s'], entry['detection_latency_s']) == (60.31, pytest.approx(0.31))
+    own, partner = entry['watchdogs']
+    assert own['tripped_sim_s'] is None and own['told_sim_s'] == 60.31
+    assert partner['tripped_sim_s'] == 60.4 and partner['told_sim_s'] is None
+    assert entry['result'] == 'stopped, node stays down'
+    # a frozen watchdog that resumes trips on its first check: the detection stays the first
+    timeline.watchdog_state('robot1', {'stamp_s': 63.05, 'tripped': True, 'faults': [
+        {'name': 'stream/odom', 'reason': 'silent for 3.100 s (limit 0.200 s)'}]})
+    timeline.watchdog_state('robot1', {'stamp_s': 63.6, 'tripped': False, 'faults': []})
+    assert timeline.report()[0]['detected_sim_s'] == 60.31
+    # the partner clears, but robot1 still tells a fault: not recovered yet
+    timeline.watchdog_state('robot2', {'stamp_s': 63.0, 'tripped': False, 'faults': []})
+    assert timeline.report()[0]['recovered_sim_s'] is None
+    timeline.team_message('robot1', 'heartbeat', Body(fault=False), 63.5)
+    [entry] = timeline.report()
+    assert entry['watchdogs'][0]['told_cleared_sim_s'] == 63.5
+    assert (entry['result'], entry['recovered_sim_s']) == ('recovered', 63.6)
+
+
+def test_timeline_a_frozen_simulator_is_detected_by_the_runner_and_resumes():
+    timeline = FaultTimeline(['robot1', 'robot2'])
+    timeline.injected(Injection('stop', 'simulator', 60.0), 11, 30.0, 60.0, 'respawn')
+    timeline.simulator_stalled(33.02, 60.05, 3.02)
+    [entry] = timeline.report()
+    runner = entry['runner']
+    assert (runner['kind'], runner['detected_wall_s'], runner['silent_wall_s']) == (
+        'no world state', 33.02, 3.02)
+    assert runner['detection_latency_wall_s'] == pytest.approx(3.02)
+    assert entry['detected_sim_s'] == 60.05 and entry['result'] == 'mission ended'
+    assert entry['detection_latency_s'] is None    # simulated time stopped: wall only
+    timeline.injected(Injection('cont', 'simulator', 60.05), 11, 35.0, 60.05, 'respawn')
+    timeline.simulator_resumed(35.1, 60.1)
+    timeline.watchdog_state('robot1', {'stamp_s': 60.3, 'tripped': True, 'faults': []})
+    timeline.watchdog_state('robot1', {'stamp_s': 61.0, 'tripped': False, 'faults': []})
+    timeline.watchdog_state('robot2', {'stamp_s': 85.0, 'tripped': True, 'faults': []})
+    stop, cont = timeline.report()
+    assert (stop['result'], stop['runner']['resumed_wall_s']) == ('resumed', 35.1)
+    assert cont['runner'] is None and cont['result'] == 'resumed'
+    # a trip just after the simulated time moves again is the stall's; a much later one not
+    views = {v['robot']: v['tripped_sim_s'] for v in stop['watchdogs']}
+    assert views == {'robot1': 60.3, 'robot2': None}
+
+
+def test_timeline_a_stall_nobody_injected_and_a_dead_simulator():
+    timeline = FaultTimeline(['robot1'])
+    timeline.simulator_stalled(12.0, 7.5, 3.1)
+    [entry] = timeline.report()
+    assert (entry['node'], entry['action'], entry['result']) == ('simulator', 'stall',
+                                                                 'mission ended')
+    assert entry['runner']['detection_latency_wall_s'] is None
+    timeline.simulator_resumed(13.0, 7.6)
+    timeline.injected(Injection('kill', 'simulator', 9.0), 12, 14.0, 9.0, 'respawn')
+    timeline.exited('simulator', 12, -9, 14.05, 9.0, 'respawn')
+    stall, kill = timeline.report()
+    assert stall['result'] == 'resumed'
+    assert (kill['runner']['kind'], kill['runner']['detection_latency_wall_s']) == (
+        'exited', pytest.approx(0.05))
+    assert kill['result'] == 'mission ended'
+    # an agent node's fault has no runner view
+    timeline.injected(Injection('kill', 'robot1/perception', 10.0), 5, 15.0, 10.0, 'respawn')
+    assert timeline.report()[-1]['runner'] is None
+
+
+def test_the_world_state_budget_is_validated():
+    from omni_mm.mission.config import load, MissionParams
+    from omni_mm.params import ConfigError
+    params = load()
+    assert 0.0 < params.world_state_timeout_s < params.stall_timeout_s
+    with pytest.raises(ConfigError, match='world_state_timeout_s'):
+        MissionParams(world_state_timeout_s=30.0, stall_timeout_s=30.0)
+    for bad in (0.0, -1.0, float('nan')):
+        with pytest.raises(ConfigError, match='world_state_timeout_s'):
+            MissionParams(world_state_timeout_s=bad)
+
+
+def test_mission_rejects_a_world_state_budget_over_the_stall(tmp_path, capsys):
+    config = tmp_path / 'mission.yaml'
+    config.write_text('mission:\n  ros__parameters:\n    world_state_timeout_s: 40.0\n')
+    assert main(['--scenario', 'carry_bar_2robots', '--config', str(config)]) == EXIT_USAGE
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert 'world_state_timeout_s' in line and 'stall_timeout_s' in line
+
+
 SLEEPER = textwrap.dedent("""
     import sys, time
     if sys.argv[1] == 'crash':

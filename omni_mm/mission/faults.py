@@ -14,8 +14,12 @@ with the same command line, at most :attr:`RespawnPolicy.max_respawns` times per
 back-off doubling each time), ``continue`` (only record it) or ``fail`` (end the mission).
 
 :class:`FaultTimeline` gathers, for every fault, what the runner observes: the signal and the
-exit, each robot's watchdog trips and clears (``watchdog_state`` stamps, simulated time), the
-simulator's e-stop of each robot (``world_state``), the respawn. Pure Python: no ROS import.
+exit, each robot's watchdog trips and clears (``watchdog_state`` stamps, simulated time), what
+each robot tells the team of a fault of its own (team messages: how a robot whose watchdog is
+lost says so), the simulator's e-stop of each robot (``world_state``), the respawn, and the
+runner's own wall-clock detection of a simulator that publishes no world state
+(:meth:`FaultTimeline.simulator_stalled`: in lockstep the simulated time stops with the
+simulator, so no agent can see it). Pure Python: no ROS import.
 """
 
 import dataclasses
@@ -29,6 +33,8 @@ ACTIONS = {'kill': signal.SIGKILL, 'term': signal.SIGTERM, 'stop': signal.SIGSTO
            'cont': signal.SIGCONT}
 #: the ``--on-node-exit`` policies
 ON_NODE_EXIT = ('respawn', 'continue', 'fail')
+#: simulated time after a stalled simulator resumed within which the robots' trips are its own
+STALL_AFTERMATH_S = 1.0
 
 #: the silence a watchdog fault reports: 'silent for 0.213 s', 'no heartbeat for 0.240 s'
 _SILENCE = re.compile(r'for ([0-9.]+) s')
@@ -168,6 +174,12 @@ class Fault:
     respawns: int = 0
     gave_up: bool = False
     policy: str = ''
+    #: the runner's own detection of a simulator fault (wall clock: no new world state)
+    stall_wall_s: Optional[float] = None
+    stall_sim_s: Optional[float] = None
+    stall_silent_s: Optional[float] = None
+    resumed_wall_s: Optional[float] = None
+    resumed_sim_s: Optional[float] = None
 
 
 class FaultTimeline:
@@ -186,6 +198,9 @@ class FaultTimeline:
             r: [] for r in robots}
         #: per robot: (simulated s, stopped) at each change of the simulator's e-stop
         self.stopped: Dict[str, List[Tuple[float, bool]]] = {r: [] for r in robots}
+        #: per robot: (simulated s, fault) at each change of what its team messages tell of a
+        #: fault of its own (heartbeats; a robot whose watchdog is lost tells it so too)
+        self.told: Dict[str, List[Tuple[float, bool]]] = {r: [] for r in robots}
         self._partners: Dict[str, Tuple[str, ...]] = {}
 
     # --- observations ---
@@ -208,6 +223,23 @@ class FaultTimeline:
         series = self.stopped.setdefault(robot, [])
         if (not series and stopped) or (series and series[-1][1] != stopped):
             series.append((sim_s, bool(stopped)))
+
+    def team_message(self, robot: str, kind: str, body: Any, stamp_s: float) -> None:
+        """
+        Take one admitted team message of ``robot``: keep the changes of its own fault.
+
+        A heartbeat says it (``fault``); a ``blocked`` for a fault says it at once.
+        """
+        if kind == 'heartbeat':
+            fault = bool(getattr(body, 'fault', False))
+        elif kind == 'blocked' and getattr(body, 'reason', None) == 'fault' and \
+                getattr(body, 'blocked', False):
+            fault = True
+        else:
+            return
+        series = self.told.setdefault(robot, [])
+        if (not series and fault) or (series and series[-1][1] != fault):
+            series.append((float(stamp_s), fault))
 
     def partners(self, robot: str, partners: Sequence[str]) -> None:
         """Set the carrying partners of ``robot`` (from its assignment)."""
@@ -238,6 +270,30 @@ class FaultTimeline:
         fault.exited_wall_s, fault.exited_sim_s = wall_s, sim_s
         return fault
 
+    def simulator_stalled(self, wall_s: float, sim_s: float, silent_s: float) -> Fault:
+        """
+        Record that no world state came for ``silent_s`` of wall time (the runner's budget).
+
+        It is the outcome of a ``stop``/``kill``/``term`` sent to the simulator and not yet
+        answered by a stall; otherwise a new fault (``action`` ``stall``) that nobody injected.
+        """
+        for fault in reversed(self.faults):
+            if fault.node == 'simulator' and fault.action in ('stop', 'kill', 'term') and \
+                    fault.stall_wall_s is None and fault.exit_kind is None:
+                break
+        else:
+            fault = Fault('simulator', 'stall', None, None, sim_s)
+            self.faults.append(fault)
+        fault.stall_wall_s, fault.stall_sim_s, fault.stall_silent_s = wall_s, sim_s, silent_s
+        return fault
+
+    def simulator_resumed(self, wall_s: float, sim_s: float) -> None:
+        """Record that world states come again after a stall."""
+        for fault in reversed(self.faults):
+            if fault.stall_wall_s is not None and fault.resumed_wall_s is None:
+                fault.resumed_wall_s, fault.resumed_sim_s = wall_s, sim_s
+                return
+
     def respawned(self, fault: Fault, pid: int, wall_s: float, sim_s: float,
                   respawns: int) -> None:
         """Record that the node of ``fault`` was started again as ``pid``."""
@@ -253,6 +309,12 @@ class FaultTimeline:
                 return t, causes, silence
         return None
 
+    def _first_told(self, robot: str, fault: bool, after_s: float) -> Optional[float]:
+        for t, value in self.told.get(robot, ()):
+            if value == fault and t >= after_s - 1e-9:
+                return t
+        return None
+
     def _first_stop(self, robot: str, after_s: float) -> Optional[float]:
         for t, value in self.stopped.get(robot, ()):
             if value and t >= after_s - 1e-9:
@@ -266,13 +328,18 @@ class FaultTimeline:
             trip = None
         clear = self._first(robot, False, trip[0]) if trip is not None else None
         stop = self._first_stop(robot, since_s)
+        told = self._first_told(robot, True, since_s)
+        if told is not None and until_s is not None and told > until_s:
+            told = None
+        told_clear = self._first_told(robot, False, told) if told is not None else None
         return {'robot': robot,
                 'tripped_sim_s': _r(trip[0]) if trip else None,
                 'detection_latency_s': _r(trip[0] - since_s) if trip else None,
                 'causes': list(trip[1]) if trip else [],
                 'silent_s': _r(trip[2]) if trip else None,
                 'stopped_sim_s': _r(stop),
-                'cleared_sim_s': _r(clear[0]) if clear else None}
+                'cleared_sim_s': _r(clear[0]) if clear else None,
+                'told_sim_s': _r(told), 'told_cleared_sim_s': _r(told_clear)}
 
     def report(self) -> List[Dict[str, Any]]:
         """Return the report's ``faults`` list (msg_schemas/mission_report.schema.json)."""
@@ -298,21 +365,30 @@ class FaultTimeline:
             if fault.action == 'cont':
                 entry.update({'watchdogs': [], 'detected_sim_s': None,
                               'detection_latency_s': None, 'recovered_sim_s': None,
-                              'result': 'resumed'})
+                              'runner': None, 'result': 'resumed'})
                 out.append(entry)
                 continue
+            if fault.resumed_sim_s is not None:
+                # a stalled simulator: the robots' reaction shows within a watchdog budget of
+                # the simulated time moving again; a later trip is not this fault's
+                end = fault.resumed_sim_s + STALL_AFTERMATH_S
+                nxt = end if nxt is None else min(nxt, end)
             views = [self._robot_view(r, since, nxt) for r in affected]
             partners = sorted({p for r in affected for p in self._partners.get(
                 r, [x for x in self.robots if x != r]) if p not in affected})
             views += [self._robot_view(p, since, nxt) for p in partners]
-            trips = [v['tripped_sim_s'] for v in views[:len(affected)]
-                     if v['tripped_sim_s'] is not None]
+            # the faulty robot's watchdog trip, or what it told the team first (a lost
+            # watchdog: its negotiation's dead man's switch; a frozen one trips on resuming)
+            trips = [t for v in views[:len(affected)] for t in (v['tripped_sim_s'],
+                                                                v['told_sim_s'])
+                     if t is not None]
             detected = min(trips) if trips else None
-            cleared = [v['cleared_sim_s'] for v in views]
-            tripped_any = [v for v in views if v['tripped_sim_s'] is not None]
+            ends = [(v['tripped_sim_s'], v['cleared_sim_s']) for v in views] + [
+                (v['told_sim_s'], v['told_cleared_sim_s']) for v in views]
+            ends = [end for start, end in ends if start is not None]
             recovered = None
-            if tripped_any and all(v['cleared_sim_s'] is not None for v in tripped_any):
-                recovered = max(c for c in cleared if c is not None)
+            if ends and all(end is not None for end in ends):
+                recovered = max(ends)
             entry.update({
                 'watchdogs': views, 'detected_sim_s': detected,
                 'detection_latency_s': _r(detected - since) if detected is not None else None,
@@ -325,9 +401,33 @@ class FaultTimeline:
                 result = 'stopped, node stays down'
             else:
                 result = 'stopped'
+            entry['runner'] = self._runner_view(fault)
+            if entry['runner'] is not None:
+                # the runner's wall clock detects it (agents: the simulated time stopped too)
+                entry['detected_sim_s'] = entry['runner']['detected_sim_s']
+                entry['detection_latency_s'] = None
+                result = 'resumed' if fault.resumed_wall_s is not None else 'mission ended'
             entry['result'] = result
             out.append(entry)
         return out
+
+    @staticmethod
+    def _runner_view(fault: Fault) -> Optional[Dict[str, Any]]:
+        """Return what the runner saw of a simulator fault (wall clock), else ``None``."""
+        if fault.node != 'simulator':
+            return None
+        if fault.stall_wall_s is not None:
+            kind, wall, sim = 'no world state', fault.stall_wall_s, fault.stall_sim_s
+        elif fault.exit_kind is not None:
+            kind, wall, sim = 'exited', fault.exited_wall_s, fault.exited_sim_s
+        else:
+            return None
+        since = fault.injected_wall_s
+        return {'kind': kind, 'detected_wall_s': _r(wall), 'detected_sim_s': _r(sim),
+                'detection_latency_wall_s': _r(wall - since) if since is not None else None,
+                'silent_wall_s': _r(fault.stall_silent_s),
+                'resumed_wall_s': _r(fault.resumed_wall_s),
+                'resumed_sim_s': _r(fault.resumed_sim_s)}
 
 
 class FaultDriver:
