@@ -59,8 +59,8 @@ from omni_mm.world.scenario import ScenarioError
 from omni_mm.world.world import load_checked_scenario
 import yaml
 
-FAMILIES = ('carry_bar_2robots', 'three_robots_one_object', 'two_objects',
-            'carry_through_obstacles', 'leader_blocked', 'three_carrier_object')
+#: every shipped scenario is a family (a scenario file added is swept the day it is added)
+FAMILIES = tuple(sorted(p.stem for p in config_path('scenarios').glob('*.yaml')))
 ROBOT_JITTER_M = 1.0
 OBJECT_JITTER_M = 1.0
 OBJECT_YAW_JITTER_RAD = 0.6
