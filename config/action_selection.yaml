@@ -75,6 +75,7 @@
     formation_tau_s: 1.0        # carriers turn with the object's yaw low-passed this much, s
     dock_radius_m: 2.0          # object this close to the goal: the leader steers it like a trailer, m
     dock_shift_max_m: 0.5       # the team does not fit around the goal: the object docks at most this far off it, m (0: never; a scenario caps it at 0.8 x its tolerance)
+    dock_place_keep_deg: 22.5   # on the way, a place about the goal that must turn to fit stays where the leader chose it (a fitting turn this near it) rather than the smallest turn, deg (0: off)
     lead_out_m: 3.0             # a new leader first leads this far away from its partners, m
     lead_out_turn_deg: 45.0     # turned by up to this (15 deg steps) to stay in free space, deg
     share_way_m: 0.0            # a holding leader hands this much of its way to the new leader, m (0: off)

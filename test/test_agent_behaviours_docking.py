@@ -9,6 +9,7 @@ from pathlib import Path
 from behaviour_helpers import (
     at, carrying_leader, HELD_BAR, lead_of, LEADER, machine, REACH, snap, taking_the_lead)
 import numpy as np
+from omni_mm.agent.perception import ObjectView
 import pytest
 
 
@@ -35,6 +36,49 @@ def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area
 
 def _inside(place, margin):
     return bool(margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin)
+
+
+def _towing_leader_at(m, t, pos, heading_deg, goal):
+    """Step ``m``, the leader at ``pos`` ahead of bar1 (right end), the bar trailing."""
+    u = np.array([math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))])
+    centre = np.array(pos) - 1.4 * u            # the end effector 0.6 m back, the end 0.8 m on
+    ends = (tuple(centre - 0.8 * u), tuple(centre + 0.8 * u))
+    view = ObjectView(object_id='bar1', pose=(centre[0], centre[1], math.radians(heading_deg)),
+                      carriers=2, grasp_points=ends, taken=(True, True), age_s=0.0,
+                      distance_m=1.4, nearest_free=None)
+    leader = dataclasses.replace(LEADER, goal=goal, grasp_index=1, grasp_point=ends[1])
+    yaw = math.atan2(-u[1], -u[0])               # facing its end effector
+    return m.step(t, snap(t=t, pose=(pos[0], pos[1], yaw), objects=[view]), leader)
+
+
+@pytest.mark.parametrize('keep_deg', [22.5, 0.0])
+def test_on_its_way_the_leader_keeps_the_side_of_the_goal_it_chose_to_fit(keep_deg):
+    # the goal 1 m from the wall x = 10: the leader's place straight on (offset 1.4 m) is
+    # outside, and turns about the goal fit only 70 degrees and more off the x axis, to
+    # the north or the south. Its offset 25 degrees up: the smallest turn that fits is +60,
+    # north. Then the formation turns as the leader goes (the offset renewed at 2 degrees):
+    # the smallest turns that fit are +-75, and the one nearer to the leader, south, would
+    # be taken, the next turn back flipping it north again with its planned way (the leader
+    # going back and forth). It keeps the north place: the fitting turn nearest it in
+    # direction, +90 (7 degrees off it; +75, 8 degrees)
+    goal = (9.0, 5.0)
+    m = machine(carry_plan=False, dock_place_keep_deg=keep_deg)
+    at(m, 'carry', object_id='bar1', grasp_index=1, grasp_point=(5.5, 2.6),
+       object_centre=(4.7, 2.4), grasped=True)
+    first = _towing_leader_at(m, 1.0, (6.0, 3.0), 25.0, goal)
+    second = _towing_leader_at(m, 1.1, (6.3, 2.6), 2.0, goal)
+    places = [np.array(out.reference.base_target) - np.array(goal) for out in (first, second)]
+    margin = m.params.map_inflate_m
+    for place in places:
+        assert float(np.linalg.norm(place)) == pytest.approx(1.4, abs=1e-6)
+        assert _inside(np.array(goal) + place, margin) and \
+            _inside(np.array(goal) - place, margin)
+    assert math.degrees(math.atan2(places[0][1], places[0][0])) == pytest.approx(85.0, abs=1e-6)
+    second_deg = math.degrees(math.atan2(places[1][1], places[1][0]))
+    if keep_deg > 0.0:
+        assert second_deg == pytest.approx(92.0, abs=1e-6)      # north still: +90 of 2
+    else:
+        assert second_deg == pytest.approx(-73.0, abs=1e-6)     # flipped south: -75 of 2
 
 
 def _widest_band_deg(centre, reach, margin):

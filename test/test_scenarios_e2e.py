@@ -28,8 +28,9 @@ WALL_BOUND_S = {name: bound for name, _, bound in SCENARIOS}
 #: failure seen (narrow_passage, weak as well, delivered: 98.7 s simulated, 12.2 N)
 KNOWN_WEAK = {
     'cluttered_four_robots.yaml': 'time limit of 500 s simulated reached with 1/2 objects '
-                                  'delivered (2 of 2 runs; 4 and 36 role switches, no '
-                                  'collision, internal force under 11 N)',
+                                  'delivered: the first bar delivered lies across the goal '
+                                  'and closes, in the echo memory, the places and ways the '
+                                  'second team needs (16-23 role switches in the runs seen)',
 }
 
 
@@ -93,7 +94,8 @@ def test_scenario_delivers_through_the_installed_mission(ros_env, tmp_path, name
     criterion = _criterion(path)
     timeout_s = _wall_bound(name, load_scenario(str(path)).time_limit_s)
     failures = []
-    for attempt in range(2):
+    # one retry, reported, as the team tests; a known-weak scenario runs once
+    for attempt in range(1 if name in KNOWN_WEAK else 2):
         folder = tmp_path / f'attempt{attempt}'
         folder.mkdir()
         try:

@@ -64,8 +64,9 @@ class Docking:
             if float(np.linalg.norm(line)) > 1e-6:
                 place = float(np.linalg.norm(offset)) * geo.unit(line)
                 target = goal + self._fitting_offset(goal, place, pos)
+                lead.dock_place = None
                 return self._guard_push(target, pos, centre, far_end, self._standoff_m())
-        return goal + self._fitting_offset(goal, lead.carry_offset, pos)
+        return goal + self._fitting_offset(goal, lead.carry_offset, pos, keep=True)
 
     def _guard_push(self, target: np.ndarray, pos: np.ndarray, centre: np.ndarray,
                     far_end: np.ndarray, standoff_m: float) -> np.ndarray:
@@ -110,7 +111,7 @@ class Docking:
         return out
 
     def _fitting_offset(self, goal: np.ndarray, offset: np.ndarray,
-                        pos: np.ndarray) -> np.ndarray:
+                        pos: np.ndarray, keep: bool = False) -> np.ndarray:
         """
         Return the leader's place relative to the goal, turned about it until the team fits.
 
@@ -121,17 +122,40 @@ class Docking:
         partners comply, so the object swings into the place that fits. Unchanged if nothing
         fits (:meth:`_dock_centre` moves the goal to where a band of headings wider than the
         steps does).
+
+        With ``keep`` (the leader on its way, not docking) and the place straight on not
+        fitting, the place chosen last is kept: the fitting turn nearest it in direction,
+        within ``dock_place_keep_deg``, before the smallest turn. The offset is renewed as the
+        formation turns on the way, and the smallest fitting turn of the new one can lie on
+        the other side of the goal: a leader east of its object, the goal 4 m north beside a
+        wall and a delivered bar, was sent to the place north of the goal (turn +60 degrees,
+        a planned way round the room), and once it had gone 0.4 m that way, the formation
+        turned back, to the place south of it (-75 degrees, straight north) and back again.
         """
+        m, p = self.m, self.params
+        lead = self.states['carry'].lead
         blocked = self._blocked()
         # every turn checked at once (this runs every tick of a transport), the smallest first
         turns = geo.turns(offset)
         fits = self._places_free(goal + turns, blocked)
-        if not self.m.grasp_interior:
+        if not m.grasp_interior:
             fits &= self._places_free(goal - turns, blocked)
+        if keep and lead.dock_place is not None and p.dock_place_keep_deg > 0.0 and \
+                not fits[0] and fits.any():
+            norms = np.linalg.norm(turns, axis=1)
+            cos = (turns @ np.array(lead.dock_place)) / np.maximum(norms, 1e-9)
+            cos[~fits] = -np.inf
+            k = int(np.argmax(cos))
+            if cos[k] >= math.cos(math.radians(p.dock_place_keep_deg)) - 1e-9:
+                return turns[k]
         for start, end in zip(geo.TURN_GROUPS[:-1], geo.TURN_GROUPS[1:]):
             candidates = [turns[k] for k in range(start, end) if fits[k]]
             if candidates:
-                return min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
+                best = min(candidates, key=lambda o: float(np.linalg.norm(goal + o - pos)))
+                if keep:
+                    u = geo.unit(best)
+                    lead.dock_place = (float(u[0]), float(u[1])) if u.any() else None
+                return best
         return offset
 
     def _blocked(self) -> Optional[np.ndarray]:

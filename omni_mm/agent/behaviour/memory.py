@@ -73,6 +73,7 @@ class LeadMemory:
     shared_progress: Progress = field(default_factory=Progress)   # length left on it
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     dock_progress: Progress = field(default_factory=Progress)   # object to goal, docking
+    dock_place: Optional[Tuple[float, float]] = None   # unit: its place about the goal
 
     @property
     def sub_state(self) -> str:

@@ -211,6 +211,14 @@ class ActionSelectionParams:
                                     "under the negotiation's goal_tolerance_m; a scenario "
                                     'caps it at 0.8 times its goal tolerance; 0: never)',
                                     unit='m', low=0.0, dynamic=True)
+    dock_place_keep_deg: float = param(22.5, 'a leading end carrier whose place about the '
+                                       'goal must turn to fit keeps the place it chose '
+                                       'last while one of the turns of its renewed offset '
+                                       'within this angle of it fits, instead of the '
+                                       'smallest turn (which, the formation turning as the '
+                                       'leader goes, can flip to the other side of the goal '
+                                       'and back); not while docking (0: never)',
+                                       unit='deg', low=0.0, high=180.0, dynamic=True)
     lead_out_m: float = param(3.0, "the first robot taking over a transport's lead first leads "
                               'the team this far straight away from its partners (out of what '
                               'blocked the old leader), then plans to the goal; not when '
