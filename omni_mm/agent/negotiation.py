@@ -48,6 +48,11 @@ Anything else is dropped and counted (``counters['out_of_role']``, by reason in
 :attr:`Negotiation.out_of_role_drops`). A heartbeat refreshes its sender from its stamp, not its
 arrival: a partner's old heartbeats delivered late do not make it look alive.
 
+Why one file past 600 lines: the protocol is one state machine per robot whose handlers share
+its tables (objects, peers, auctions, bids, the task); the pure rules it applies (the
+assignment, the leader, the call ids) come first as functions, the handlers after them in the
+order of the steps above.
+
 Pure Python: no ROS import here.
 """
 

@@ -13,6 +13,11 @@ way ``ros2 run`` starts them (``<prefix>/lib/omni_mm/<exe> --ros-args ...``), wa
 passes, a node exits, or the user presses Ctrl-C; then it stops every child (SIGINT, SIGTERM,
 SIGKILL, bounded waits), writes the report, the recording and the picture, and exits 0 (success)
 or 1 (mission failure). See docs/mission.md.
+
+Why one file past 600 lines: it is the command line (every option, checked before anything
+starts) and the wiring of one run; the work is in pure modules (:mod:`omni_mm.mission`: the
+children's supervision, the faults, the trace and report, the agents' facts) and in the
+monitor node (:mod:`omni_mm.nodes.mission_monitor`).
 """
 
 import argparse

@@ -16,6 +16,12 @@ contacts are resolved, and after the sub-steps both robots' and lifted bars' tou
 counted. Time is the world's own
 simulated time; nothing here reads a clock, logs, or imports ROS, so two worlds built from one
 scenario and fed the same commands produce the same trajectory.
+
+Why one file past 600 lines: :class:`World` is the ground truth every sensor, contact and
+carrying rule reads and writes within a step; the physics of a batch (:mod:`.batch`), the
+contacts (:mod:`.contacts`), the sensors (:mod:`.sensors`) and the carried bars
+(:mod:`.carrying`) live in modules of their own, what stays here is their order in a step and
+the commands, grasps, events and state that tie them together.
 """
 
 import dataclasses
