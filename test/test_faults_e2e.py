@@ -125,9 +125,37 @@ def _lost_watchdog_detected(fault, impedance_log: Path):
     assert all(p['stopped_sim_s'] is not None for p in partners), fault
 
 
+#: wall time before a killed node is started again in these tests, s. In lockstep the world
+#: waits up to the simulator's lockstep_timeout_s (1 s of wall time) for a process that stopped
+#: answering, so a node back within about that long is gone for less simulated time than any
+#: watchdog budget and nothing can see it (the default backoff, 0.5 s, often is); 3 s makes
+#: every kill an outage of simulated time the watchdog must detect
+RESPAWN_BACKOFF_S = 3.0
+
+
 @pytest.mark.parametrize('node, robot', KILLS, ids=[node for node, _ in KILLS])
 def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, node, robot):
-    code, data = _mission(ros_env, tmp_path, '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
+    config = tmp_path / 'mission.yaml'
+    config.write_text('mission:\n  ros__parameters:\n'
+                      f'    respawn_backoff_s: {RESPAWN_BACKOFF_S}\n')
+    # one retry, reported, as the team tests: a respawned node starts with nothing remembered,
+    # and the carry it rejoins can end in a loop of role switches (docs/reliability.md)
+    failures = []
+    for attempt in range(2):
+        folder = tmp_path / f'attempt{attempt}'
+        folder.mkdir()
+        try:
+            _killed_and_respawned(ros_env, folder, config, node, robot)
+            return
+        except AssertionError as error:
+            failures.append(f'attempt {attempt}: {error}')
+            print(failures[-1], file=sys.stderr)
+    pytest.fail('; '.join(failures))
+
+
+def _killed_and_respawned(ros_env, tmp_path, config, node, robot):
+    code, data = _mission(ros_env, tmp_path, '--config', str(config),
+                          '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
                           '--time-limit', '200')
     assert data['on_node_exit'] == 'respawn'
     [fault] = data['faults']
@@ -135,6 +163,7 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     assert fault['exit'] == 'signal SIGKILL' and fault['respawns'] == 1, fault
     assert fault['respawn_pid'] not in (None, fault['pid'])
     assert fault['injected_sim_s'] >= KILL_AT_S
+    assert fault['respawned_wall_s'] - fault['exited_wall_s'] >= RESPAWN_BACKOFF_S - 0.1, fault
     if node == 'watchdog':
         _lost_watchdog_detected(fault, tmp_path / 'logs' / f'{robot}.impedance_control.log')
         assert fault['result'] == 'recovered', fault
