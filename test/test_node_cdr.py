@@ -12,7 +12,7 @@ from omni_mm.nodes.simulator_node import ODOM_FIELDS, STAMP
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, LaserScan
 
 
 def test_odometry_template_matches_rclpy_on_random_values():
@@ -54,7 +54,16 @@ def test_laser_scan_template_carries_float32_ranges_and_inf():
     stamp = cv.to_time(12.34)
     expected = serialize_message(cv.laser_scan_msg(stamp, 'robot1/base_link', ranges, 0.1,
                                                    4.0, 0.1))
-    assert tpl.serialize(stamp.sec, stamp.nanosec, ranges) == expected
+    got = tpl.serialize(stamp.sec, stamp.nanosec, ranges)
+    # the bytes may differ only in the alignment padding after frame_id (rclpy leaves it
+    # uninitialised): same length, same message
+    assert len(got) == len(expected)
+    a, b = deserialize_message(got, LaserScan), deserialize_message(expected, LaserScan)
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id) == \
+        (stamp.sec, stamp.nanosec, 'robot1/base_link')
+    assert list(a.ranges) == list(b.ranges) == [0.5, math.inf, 2.25, 3.0]
+    assert (a.angle_min, a.angle_max, a.angle_increment, a.range_min, a.range_max) == \
+        (b.angle_min, b.angle_max, b.angle_increment, b.range_min, b.range_max)
 
 
 def test_clock_template():
