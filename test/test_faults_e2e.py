@@ -33,6 +33,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 MAX_INTERNAL_FORCE_N = 100.0
 #: the simulator step of these runs (as test_team_e2e): the time a message takes to arrive
 STEP_S = 0.05
+#: the simulator's world-state period (world_state_rate_hz 10), s
+WORLD_STATE_PERIOD_S = 0.1
 SIM_PARAMS = (f'step_s:={STEP_S}', 'physics_dt_s:=0.005', 'markers_rate_hz:=0.0')
 #: each agent node type and the robot it is killed on, at KILL_AT_S (during the transport:
 #: lift at ~31 s, delivery at ~96 s without faults)
@@ -90,8 +92,10 @@ def _detected(fault, budget_s):
     assert own['tripped_sim_s'] is not None, fault
     # the watchdog's own latency (from the last message it heard): the stated budget
     assert own['silent_s'] is not None and own['silent_s'] <= budget_s + 1e-6, fault
-    # from the signal: the last message may arrive one step after it
-    assert fault['detection_latency_s'] <= budget_s + STEP_S + 1e-6, fault
+    # from the signal: the last message may arrive one step after it, and the signal's
+    # simulated time is the runner's, that of the last world state it heard (10 Hz)
+    assert fault['detection_latency_s'] <= budget_s + STEP_S + WORLD_STATE_PERIOD_S + 1e-6, \
+        fault
     assert own['stopped_sim_s'] is not None, fault
     assert partners and all(p['tripped_sim_s'] is not None for p in partners), fault
     assert all(p['stopped_sim_s'] is not None for p in partners), fault
