@@ -36,20 +36,28 @@ Run (the target is >= 95 % success, >= 20 seeds per family)::
 
     .venv/bin/python bench/bench_missions.py --seeds 20 [--families a,b] [--processes]
     .venv/bin/python bench/bench_missions.py --dry-run   # only draw and validate the layouts
+    .venv/bin/python bench/bench_missions.py --jobs 4    # the load test: four missions at once
+
+``--jobs N`` runs N missions at once, each on its own ROS domain; on a 2-core host four at once
+is the load test (in lockstep a mission's outcome must not depend on how busy the host is; the
+summary counts the lockstep rounds that timed out).
 
 It needs the ``mission`` executable (``.venv/bin/mission``); each run takes minutes of wall time
 on a loaded 2-core host, so a full sweep is an overnight job.
 """
 
 import argparse
+from concurrent.futures import ThreadPoolExecutor
 import json
 import os
 from pathlib import Path
+import queue
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
@@ -239,14 +247,22 @@ def role_switches(report: Optional[Mapping[str, Any]]) -> Optional[int]:
     return int(((report.get('messages') or {}).get('by_kind') or {}).get('role_switch', 0))
 
 
+def lockstep_timeouts(report: Optional[Mapping[str, Any]]) -> Optional[int]:
+    """Return how many lockstep rounds of a run timed out waiting for a robot (None: unknown)."""
+    counts = [r.get('lockstep_timeouts') for r in ((report or {}).get('robots') or {}).values()]
+    counts = [int(c) for c in counts if c is not None]
+    return sum(counts) if counts else None
+
+
 def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
     """Return per-family success rate, mission times, force peaks, switches, failure classes."""
     families: Dict[str, Any] = {}
     for row in rows:
         fam = families.setdefault(row['family'], {'runs': 0, 'success': 0, 'sim_times_s': [],
                                                   'forces_n': [], 'switches': [],
-                                                  'failures': {}})
+                                                  'failures': {}, 'lockstep_timeouts': 0})
         fam['runs'] += 1
+        fam['lockstep_timeouts'] += row.get('lockstep_timeouts') or 0
         if row['family'] in SWITCH_FORCED:
             fam.setdefault('no_switch', [])
             if row['class'] == 'success' and row.get('role_switches') == 0:
@@ -301,6 +317,9 @@ def main(argv=None) -> int:
     parser.add_argument('--time-limit', type=float, default=None, help='simulated s per run')
     parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID',
                                                                             '0') or 0))
+    parser.add_argument('--jobs', type=int, default=1,
+                        help='missions run at once, each on its own ROS domain (--domain-id, '
+                        '--domain-id + 1, ...); 4 on a 2-core host is the load test')
     parser.add_argument('--force-bound', type=float, default=100.0,
                         help='internal force bound, N (see docs/team.md)')
     parser.add_argument('--target', type=float, default=0.95)
@@ -311,6 +330,9 @@ def main(argv=None) -> int:
                         help='simulator parameter passed to mission (repeatable; default: the '
                         "end-to-end tests' " + ' '.join(E2E_SIM_PARAMS) + ')')
     opts = parser.parse_args(argv)
+    if opts.jobs < 1 or opts.domain_id + opts.jobs - 1 > 232:
+        parser.error(f'--jobs {opts.jobs}: needs 1 or more ROS domains from --domain-id '
+                     f'{opts.domain_id} up to 232')
     sim_params = tuple(opts.sim_param) if opts.sim_param is not None else E2E_SIM_PARAMS
     mode = opts.mode or 'composed'
     families = [f.strip() for f in opts.families.split(',') if f.strip()]
@@ -326,8 +348,9 @@ def main(argv=None) -> int:
     if not opts.dry_run and not Path(mission).exists():
         print(f'error: no mission executable ({mission})', file=sys.stderr)
         return 2
-    rows = []
+    rows: List[Dict[str, Any]] = []
     seeds = range(opts.first_seed, opts.first_seed + opts.seeds)
+    runs = []
     for family in families:
         for seed in seeds:
             try:
@@ -340,24 +363,44 @@ def main(argv=None) -> int:
                 rows.append({'family': family, 'seed': seed, 'class': 'layout_ok',
                              'sim_time_s': None, 'wall_s': 0.0, 'reason': 'layout only'})
                 continue
-            record = out / f'{scenario.stem}.mcap' if opts.record != 'none' else None
+            runs.append((family, seed, scenario))
+    # one ROS domain per concurrent run, so that runs at once never hear each other
+    free_domains: 'queue.Queue[int]' = queue.Queue()
+    for slot in range(opts.jobs):
+        free_domains.put(opts.domain_id + slot)
+    lock = threading.Lock()
+
+    def sweep_one(family: str, seed: int, scenario: Path) -> None:
+        record = out / f'{scenario.stem}.mcap' if opts.record != 'none' else None
+        domain = free_domains.get()
+        try:
             report, code, wall = run_one(mission, scenario, seed, out, mode, opts.wall_timeout,
-                                         opts.domain_id, opts.time_limit, sim_params, record)
-            label = classify(report, code, opts.force_bound)
-            if record is not None and label == 'success' and opts.record == 'failures':
-                record.unlink(missing_ok=True)
-            detail = failure_detail(report, opts.force_bound)
-            rows.append({'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
-                         'sim_time_s': report.get('sim_time_s') if report else None,
-                         'max_internal_force_n': peak_force(report),
-                         'role_switches': role_switches(report),
-                         'reason': report.get('reason') if report else None,
-                         'detail': detail})
+                                         domain, opts.time_limit, sim_params, record)
+        finally:
+            free_domains.put(domain)
+        label = classify(report, code, opts.force_bound)
+        if record is not None and label == 'success' and opts.record == 'failures':
+            record.unlink(missing_ok=True)
+        detail = failure_detail(report, opts.force_bound)
+        row = {'family': family, 'seed': seed, 'class': label, 'wall_s': round(wall, 1),
+               'sim_time_s': report.get('sim_time_s') if report else None,
+               'max_internal_force_n': peak_force(report),
+               'role_switches': role_switches(report),
+               'lockstep_timeouts': lockstep_timeouts(report),
+               'reason': report.get('reason') if report else None,
+               'detail': detail}
+        with lock:
+            rows.append(row)
             print(f'{family:28s} seed {seed:3d}: {label:24s} {wall:7.1f} s wall'
-                  + (f'  ({rows[-1]["reason"]}{"; " if detail else ""}{detail})'
+                  + (f'  ({row["reason"]}{"; " if detail else ""}{detail})'
                      if label != 'success' else ''), flush=True)
             # after every run, so that an interrupted sweep keeps what it measured
             write_summary(out / 'summary.json', mode, sim_params, rows, complete=False)
+
+    with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
+        for future in [pool.submit(sweep_one, *run) for run in runs]:
+            future.result()
+    rows.sort(key=lambda r: (families.index(r['family']), r['seed']))
     summary = write_summary(out / 'summary.json', mode, sim_params, rows, complete=True)
     if opts.dry_run:
         # nothing ran: layouts drawn and valid, or not (not successes)
@@ -379,7 +422,9 @@ def main(argv=None) -> int:
               f'{(t["median"] if t else float("nan")):10.1f} {force:>13s} {switched:>9s}  '
               + ', '.join(f'{k}: seeds {v}' for k, v in sorted(fam['failures'].items()))
               + (f'{"; " if fam["failures"] else ""}clean without a role switch: seeds '
-                 f'{fam["no_switch"]}' if fam.get('no_switch') else ''))
+                 f'{fam["no_switch"]}' if fam.get('no_switch') else '')
+              + (f'; {fam["lockstep_timeouts"]} lockstep rounds timed out'
+                 if fam['lockstep_timeouts'] else ''))
         ok = ok and fam['success_rate'] >= opts.target
     print(f'\nsummary: {out / "summary.json"}')
     return 0 if ok else 1

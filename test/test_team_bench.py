@@ -164,6 +164,50 @@ def test_record_failures_keeps_the_recordings_of_the_failed_runs_only(tmp_path, 
     assert asked == [None]                         # the default: no recording
 
 
+def test_runs_at_once_each_get_their_own_domain_and_the_rows_keep_seed_order(
+        tmp_path, monkeypatch):
+    # --jobs 3: three missions run at once (the load test), never two on one ROS domain
+    import threading
+    mission = tmp_path / 'mission'
+    mission.write_text('#!/bin/sh\nexit 0\n')
+    mission.chmod(0o755)
+    lock = threading.Lock()
+    running, peak, domains_seen = set(), [0], []
+    barrier = threading.Barrier(3, timeout=10.0)
+
+    def fake_run(mission_path, scenario, seed, out, mode, wall_timeout, domain, *args):
+        with lock:
+            assert domain not in running, f'domain {domain} used by two runs at once'
+            running.add(domain)
+            domains_seen.append(domain)
+            peak[0] = max(peak[0], len(running))
+        if seed <= 3:
+            barrier.wait()                          # the first three are really concurrent
+        with lock:
+            running.discard(domain)
+        return {'success': True, 'sim_time_s': 10.0 * seed,
+                'robots': {'robot1': {'lockstep_timeouts': 1 if seed == 4 else 0},
+                           'robot2': {'lockstep_timeouts': 0}}}, 0, 0.1
+
+    monkeypatch.setattr(bench, 'run_one', fake_run)
+    monkeypatch.setattr(bench.shutil, 'which', lambda name: str(mission))
+    code = bench.main(['--families', 'carry_bar_2robots', '--seeds', '6', '--jobs', '3',
+                       '--domain-id', '170', '--out', str(tmp_path / 'out')])
+    assert code == 0
+    assert peak[0] == 3 and set(domains_seen) == {170, 171, 172}
+    data = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert [r['seed'] for r in data['runs']] == [1, 2, 3, 4, 5, 6]
+    assert data['families']['carry_bar_2robots']['lockstep_timeouts'] == 1
+    assert [r['lockstep_timeouts'] for r in data['runs']] == [0, 0, 0, 1, 0, 0]
+
+
+def test_more_jobs_than_ros_domains_is_an_error(tmp_path):
+    with pytest.raises(SystemExit) as error:
+        bench.main(['--families', 'carry_bar_2robots', '--jobs', '4', '--domain-id', '231',
+                    '--out', str(tmp_path)])
+    assert error.value.code == 2
+
+
 def test_a_failure_says_what_was_touched_and_when_the_force_peaked():
     report = {'success': True, 'events': [
         {'t_s': 10.9, 'kind': 'collision', 'text': 'robot2 collided with robot:robot3'},
