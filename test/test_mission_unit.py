@@ -248,6 +248,23 @@ def test_trace_follows_a_mission_to_success_and_the_report_validates(tmp_path):
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
 
 
+def test_the_report_says_when_a_lockstep_round_timed_out_and_for_whom():
+    trace = MissionTrace(_facts(), trace_period_s=0.1)
+    for t, timeouts in ((0.1, 0), (0.2, 0), (0.3, 1), (0.4, 1), (0.5, 3)):
+        ws = _world_state(t)
+        ws['robots'][0].update(lockstep_timeouts=timeouts, commands_rejected=0)
+        trace.world_state(ws)
+    report = build_report(trace, outcome='time_limit', reason='time limit', wall_time_s=1.0,
+                          time_limit_s=0.5)
+    jsonschema.validate(report, _schema())
+    assert report['robots']['robot1']['lockstep_timeouts'] == 3
+    assert report['robots']['robot1']['commands_rejected'] == 0
+    assert 'lockstep_timeouts' not in report['robots']['robot2']    # not told: not guessed
+    events = [e for e in report['events'] if e['kind'] == 'lockstep_timeout']
+    assert [(e['t_s'], e['robot']) for e in events] == [(0.3, 'robot1'), (0.5, 'robot1')]
+    assert '3 in all' in events[-1]['text']
+
+
 def test_a_role_switch_sent_several_times_is_one_switch_in_the_report():
     # the negotiation repeats each role_switch (3 copies by default): one event and one switch;
     # the lead handed back is a second switch, and its copies count once too

@@ -268,7 +268,12 @@ class MissionTrace:
         for key in ('lockstep_timeouts', 'commands_rejected'):
             value = _number(r.get(key))
             if value is not None:
+                before = getattr(track, key)
                 setattr(track, key, int(value))
+                if key == 'lockstep_timeouts' and int(value) > (before or 0):
+                    # a round went on without this robot's answer: load or a lost agent
+                    self._event('lockstep_timeout', f'a lockstep round timed out waiting for '
+                                f'{rid} ({int(value)} in all)', robot=rid)
         grasping = r.get('grasping', r.get('grasped'))
         held = None
         if isinstance(grasping, str) and grasping:
@@ -540,6 +545,9 @@ def build_report(trace: MissionTrace, *, outcome: str, reason: str, wall_time_s:
             'role': r.role, 'behaviour': r.behaviour,
             'watchdog_trips': max(r.watchdog_trips, r.estop_topic_trips),
         }
+        for key in ('lockstep_timeouts', 'commands_rejected'):
+            if getattr(r, key) is not None:
+                robots[rid][key] = getattr(r, key)
     objects = {}
     for oid, o in trace.objects.items():
         objects[oid] = {
