@@ -1,4 +1,4 @@
-# Negotiation (team protocol) parameters: mirrors omni_mm.agent.negotiation.NegotiationParams.
+# Team protocol parameters: mirrors omni_mm.agent.negotiation_params.NegotiationParams.
 /**/negotiation:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     robot_id: ""                # empty: the node namespace (/robot1 -> robot1)

@@ -362,7 +362,7 @@ def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
 
 
 def test_the_assignment_payload_carries_the_way_handed_over():
-    from omni_mm.agent.negotiation import Assignment as TeamAssignment
+    from omni_mm.agent.negotiation_types import Assignment as TeamAssignment
     sent = TeamAssignment(robot='robot1', object_id='bar1', grasp_index=0,
                           grasp_point=(3.6, 1.0), role='leader', leader='robot1',
                           partners=('robot2',), goal=(9.0, 5.0), phase='transport',

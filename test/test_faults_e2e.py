@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 
-from omni_mm.agent.negotiation import NegotiationParams
+from omni_mm.agent.negotiation_params import NegotiationParams
 from omni_mm.agent.reference import ImpedanceControlParams
 from omni_mm.agent.watchdog import WatchdogParams
 from omni_mm.params import load_node_params

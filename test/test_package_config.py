@@ -15,7 +15,7 @@ MIRRORS = {
     'impedance_control.yaml': ('impedance_control',
                                'omni_mm.agent.reference:ImpedanceControlParams'),
     'perception.yaml': ('perception', 'omni_mm.agent.perception:PerceptionParams'),
-    'negotiation.yaml': ('negotiation', 'omni_mm.agent.negotiation:NegotiationParams'),
+    'negotiation.yaml': ('negotiation', 'omni_mm.agent.negotiation_params:NegotiationParams'),
     'watchdog.yaml': ('watchdog', 'omni_mm.agent.watchdog:WatchdogParams'),
     'simulator.yaml': ('simulator', 'omni_mm.world.params:SimulatorParams'),
     'mission.yaml': ('mission', 'omni_mm.mission.config:MissionParams'),

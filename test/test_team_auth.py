@@ -14,7 +14,9 @@ import os
 from omni_mm import msgs
 from omni_mm.agent import team_auth as ta
 from omni_mm.agent import team_messages as tm
-from omni_mm.agent.negotiation import cfp_names, Negotiation, NegotiationParams
+from omni_mm.agent.negotiation import Negotiation
+from omni_mm.agent.negotiation_params import NegotiationParams
+from omni_mm.agent.negotiation_rules import cfp_names
 from omni_mm.agent.team_view import TeamView
 from omni_mm.agent.watchdog import Watchdog, WatchdogParams
 import pytest
@@ -225,7 +227,7 @@ def test_call_ids_carry_the_run_id_so_a_recorded_done_of_another_run_is_refused(
     a = Negotiation(NegotiationParams(robot_id='robot1', goal_xy=GOAL, goal_set=True),
                     run_id='5eed0001')
     a.set_pose((0.0, 0.0, 0.0))
-    from omni_mm.agent.negotiation import Sighting
+    from omni_mm.agent.negotiation_types import Sighting
     a.observe([Sighting('bar1', (1.0, 0.0, 0.0), ((0.2, 0.0), (1.8, 0.0)), 2)], 0.0)
     cfp = next(m.body.cfp_id for m in a.take_outbox() if m.kind == 'call_for_proposals')
     assert cfp == 'robot1/bar1/5eed0001/1' and cfp_names(cfp, 'bar1')

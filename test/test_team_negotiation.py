@@ -14,10 +14,12 @@ from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
 from omni_mm import msgs
-from omni_mm.agent import negotiation as ng
 from omni_mm.agent import team_messages as tm
-from omni_mm.agent.negotiation import (Assignment, BehaviourInput, Negotiation,
-                                       NegotiationParams, Sighting)
+from omni_mm.agent.negotiation import Negotiation
+from omni_mm.agent.negotiation_params import NegotiationParams
+from omni_mm.agent.negotiation_rules import best_assignment, choose_leader, choose_new_leader
+from omni_mm.agent.negotiation_types import (Assignment, behaviour_from_payload, BehaviourInput,
+                                             PHASES, ROLES, Sighting, sightings_from_perception)
 from omni_mm.params import ConfigError, from_mapping, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -175,7 +177,7 @@ class TeamSim:
         holders: Dict[Tuple[str, int], str] = {}
         for robot in self.live():
             a = self.cores[robot].assignment
-            assert a.phase in ng.PHASES and a.role in ng.ROLES
+            assert a.phase in PHASES and a.role in ROLES
             if a.phase == 'idle':
                 assert a.role == 'none' and a.object_id is None
                 continue
@@ -223,7 +225,7 @@ def _roles_during_transport(sim: TeamSim, object_id: str) -> Set[Tuple[str, str]
     ({'r1': (4.0, 1.0, 9.0)}, 1, (('r1', 1),)),                           # best point of three
 ])
 def test_best_assignment_table(bids, carriers, expected):
-    team = ng.best_assignment(bids, carriers)
+    team = best_assignment(bids, carriers)
     if expected is None:
         assert team is None
     else:
@@ -233,11 +235,11 @@ def test_best_assignment_table(bids, carriers, expected):
 def test_leader_choice_is_the_end_nearest_the_goal_then_cost_then_id():
     carriers = (tm.Carrier('r2', 0, 1.0), tm.Carrier('r1', 1, 3.0))
     points = ((0.0, 0.0), (1.0, 0.0))
-    assert ng.choose_leader(carriers, points, (5.0, 0.0)) == 'r1'
-    assert ng.choose_leader(carriers, points, (-5.0, 0.0)) == 'r2'
-    assert ng.choose_leader(carriers, points, None) == 'r2'
-    assert ng.choose_new_leader(carriers, 'r1', set()) == 'r2'
-    assert ng.choose_new_leader(carriers, 'r1', {'r2'}) is None
+    assert choose_leader(carriers, points, (5.0, 0.0)) == 'r1'
+    assert choose_leader(carriers, points, (-5.0, 0.0)) == 'r2'
+    assert choose_leader(carriers, points, None) == 'r2'
+    assert choose_new_leader(carriers, 'r1', set()) == 'r2'
+    assert choose_new_leader(carriers, 'r1', {'r2'}) is None
 
 
 def test_parameters_validate_and_yaml_matches():
@@ -420,10 +422,10 @@ def test_the_blocked_leaders_way_goes_with_the_lead_to_the_new_leader_only():
 
 def test_a_way_in_a_behaviour_state_is_read_defensively():
     state = {'state': 'carry', 'progress_ok': False, 'way': [[1.0, 2.0], [3.0, 4.5]]}
-    assert ng.behaviour_from_payload(state).way == ((1.0, 2.0), (3.0, 4.5))
+    assert behaviour_from_payload(state).way == ((1.0, 2.0), (3.0, 4.5))
     for bad in ([[1.0]], [[1.0, float('nan')]], 'x', [[None, 1.0]]):
-        assert ng.behaviour_from_payload(dict(state, way=bad)).way == ()
-    assert ng.behaviour_from_payload({'state': 'carry'}).way == ()
+        assert behaviour_from_payload(dict(state, way=bad)).way == ()
+    assert behaviour_from_payload({'state': 'carry'}).way == ()
 
 
 def test_a_short_block_does_not_switch_roles():
@@ -593,16 +595,16 @@ def test_perception_and_behaviour_payloads_are_read_defensively():
          'grasp_points': [[2.0, 4.0], [3.0, 4.0], [4.0, 4.0]]},
         {'id': 'bad', 'pose': [0.0, 0.0, 0.0], 'grasp_points': 'nope'},
         {'id': 'empty', 'grasp_points': []}]}
-    sightings, pose = ng.sightings_from_perception(data, default_carriers=2)
+    sightings, pose = sightings_from_perception(data, default_carriers=2)
     assert pose == (1.0, 2.0, 0.5)
     assert [(s.object_id, s.carriers, len(s.grasp_points)) for s in sightings] == [
         ('bar1', 3, 3)]
-    assert ng.sightings_from_perception({}, 2) == ([], None)
-    b = ng.behaviour_from_payload({'state': 'at_end', 'object_id': 'bar1', 'grasped': False,
-                                   'progress_ok': True})
+    assert sightings_from_perception({}, 2) == ([], None)
+    b = behaviour_from_payload({'state': 'at_end', 'object_id': 'bar1', 'grasped': False,
+                                'progress_ok': True})
     assert b.at_end and not b.grasped and not b.blocked and b.object_id == 'bar1'
-    assert ng.behaviour_from_payload({'state': 'avoid', 'progress_ok': False}).blocked
-    assert ng.behaviour_from_payload({'state': 'carry', 'delivered': True}).delivered
+    assert behaviour_from_payload({'state': 'avoid', 'progress_ok': False}).blocked
+    assert behaviour_from_payload({'state': 'carry', 'delivered': True}).delivered
 
 
 def test_a_parallel_team_under_a_higher_manager_id_gives_way():

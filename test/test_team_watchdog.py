@@ -233,7 +233,7 @@ def test_the_dead_mans_budget_is_a_few_watchdog_checks():
     wd = load_node_params(WatchdogParams, config_path('watchdog.yaml'), 'watchdog')
     ic = load_node_params(ImpedanceControlParams, config_path('impedance_control.yaml'),
                           'impedance_control')
-    from omni_mm.agent.negotiation import NegotiationParams
+    from omni_mm.agent.negotiation_params import NegotiationParams
     ng = load_node_params(NegotiationParams, config_path('negotiation.yaml'), 'negotiation')
     assert ic.watchdog_timeout_s >= 3 * wd.check_period_s
     assert ng.watchdog_timeout_s == ic.watchdog_timeout_s

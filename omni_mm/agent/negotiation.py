@@ -48,365 +48,41 @@ Anything else is dropped and counted (``counters['out_of_role']``, by reason in
 :attr:`Negotiation.out_of_role_drops`). A heartbeat refreshes its sender from its stamp, not its
 arrival: a partner's old heartbeats delivered late do not make it look alive.
 
-Why one file past 600 lines: the protocol is one state machine per robot whose handlers share
-its tables (objects, peers, auctions, bids, the task); the pure rules it applies (the
-assignment, the leader, the call ids) come first as functions, the handlers after them in the
-order of the steps above.
+This module is the state machine; its parameters are :mod:`.negotiation_params`, the values it
+reads, writes and keeps :mod:`.negotiation_types`, and the pure rules it applies (the carriers,
+the leader, the call ids) :mod:`.negotiation_rules`.
 
 Pure Python: no ROS import here.
 """
 
-from dataclasses import dataclass, field
-import itertools
 import math
-from typing import Dict, List, Mapping, Optional, Sequence, Set, Tuple
+from typing import Dict, List, Optional, Sequence, Set, Tuple
 
-from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
+from omni_mm.agent.negotiation_params import NegotiationParams
+from omni_mm.agent.negotiation_rules import (best_assignment, cfp_manager, cfp_names, cfp_rank,
+                                             choose_leader, choose_new_leader)
+from omni_mm.agent.negotiation_types import (Assignment, Auction, BehaviourInput, KnownObject,
+                                             OpenBid, Peer, Repeat, Sighting, Task, XY)
 from omni_mm.agent.team_messages import (Accept, Award, Bid, Blocked, CallForProposals, Carrier,
                                          Done, Heartbeat, ObjectFound, Ready, Reject, RoleSwitch,
                                          StartTransport, TeamMessage)
 from omni_mm.msgs.team import MAX_TEAM
-from omni_mm.params import ConfigError, param, validate
+from omni_mm.params import ConfigError
 
-XY = Tuple[float, float]
-PHASES = ('idle', 'approach', 'grasp', 'transport', 'release', 'done')
-ROLES = ('none', 'leader', 'follower')
-MAX_CANDIDATES = 8
 #: a message stamped further ahead of this robot's clock than this (s) is dropped (``future``)
 MAX_AHEAD_S = 1.0
-
-
-@dataclass(frozen=True)
-class NegotiationParams:
-    """Parameters of the negotiation protocol (``config/negotiation.yaml``)."""
-
-    robot_id: str = param('', 'id of this robot (sender of its team messages); empty = the '
-                          'node namespace')
-    goal_xy: Tuple[float, ...] = param((0.0, 0.0), 'delivery goal in map (used when goal_set)',
-                                       unit='m', length=2)
-    goal_set: bool = param(False, 'whether goal_xy is known to this robot')
-    tick_period_s: float = param(0.05, 'period of the protocol time-outs (node timer)',
-                                 unit='s', low=0.001, high=10.0)
-    heartbeat_period_s: float = param(0.08, 'period of team heartbeats (partner watchdogs '
-                                      'expect one within their partner_timeout_s)',
-                                      unit='s', low=0.01, high=10.0)
-    peer_timeout_s: float = param(1.0, 'a robot silent this long is considered gone', unit='s',
-                                  low=0.05, high=60.0)
-    watchdog_timeout_s: float = param(
-        0.25, "dead man's switch: no e_stop from this robot's watchdog (renewed at every check) "
-        'for this long, once heard, is a fault of this robot, told to the team (0 = off)',
-        unit='s', low=0.0, high=60.0)
-    bid_window_s: float = param(0.5, 'time bidders have to answer a call for proposals',
-                                unit='s', low=0.01, high=60.0)
-    cfp_retry_s: float = param(1.0, 'wait before a new round when too few robots bid', unit='s',
-                               low=0.01, high=600.0)
-    cfp_max_rounds: int = param(5, 'rounds before an auction is abandoned', low=1, high=1000)
-    abandon_cooldown_s: float = param(5.0, 'no new auction for an abandoned object this long',
-                                      unit='s', low=0.0, high=3600.0)
-    award_timeout_s: float = param(0.4, 'wait for an accept before resending the award',
-                                   unit='s', low=0.01, high=60.0)
-    award_retries: int = param(3, 'award resends before the robot is excluded', low=0,
-                               high=100)
-    bid_hold_s: float = param(2.0, 'a bidder waits this long past the deadline for an answer',
-                              unit='s', low=0.01, high=600.0)
-    claim_timeout_s: float = param(2.0, 'an object others handle is left alone this long after '
-                                   'the last message about it', unit='s', low=0.01, high=600.0)
-    ready_repeat_s: float = param(0.5, 'period of repeated ready, done and role_switch messages',
-                                  unit='s', low=0.01, high=60.0)
-    repeats: int = param(3, 'copies sent of start_transport, done and role_switch', low=1,
-                         high=100)
-    blocked_switch_s: float = param(2.0, 'a leader blocked this long hands over the lead',
-                                    unit='s', low=0.0, high=600.0)
-    switch_hold_s: float = param(10.0, 'after a role switch, the new leader keeps the lead at '
-                                 'least this long (time to go around what blocked the team)',
-                                 unit='s', low=0.0, high=600.0)
-    release_s: float = param(1.0, 'minimal time in phase release', unit='s', low=0.0,
-                             high=600.0)
-    release_timeout_s: float = param(5.0, 'phase release ends after this even if still grasped',
-                                     unit='s', low=0.0, high=600.0)
-    max_message_age_s: float = param(5.0, 'messages with an older stamp are dropped as late',
-                                     unit='s', low=0.01, high=3600.0)
-    dedup_window: int = param(256, 'sequence numbers remembered per sender', low=1,
-                              high=100000)
-    cost_detour_factor: float = param(1.0, 'path length estimate = factor x straight distance',
-                                      low=1.0, high=10.0)
-    default_carriers: int = param(2, 'carriers assumed when a sighting does not say', low=1,
-                                  high=16)
-    goal_tolerance_m: float = param(0.5, 'an object whose centre is this close to the goal is '
-                                    'delivered', unit='m', low=0.01, high=100.0)
-
-    def __post_init__(self) -> None:
-        """Validate every field."""
-        validate(self)
-        if self.robot_id == tm.BROADCAST or '/' in self.robot_id:
-            raise ConfigError(f'robot_id: {self.robot_id!r} is not a valid robot id')
-
-    @property
-    def goal(self) -> Optional[XY]:
-        """Return the goal, or ``None`` when this robot does not know it."""
-        return (float(self.goal_xy[0]), float(self.goal_xy[1])) if self.goal_set else None
-
-
-@dataclass(frozen=True)
-class Sighting:
-    """An object seen by this robot's perception (world frame ``map``)."""
-
-    object_id: str
-    pose: Tuple[float, float, float]
-    grasp_points: Tuple[XY, ...]
-    carriers: int
-
-
-@dataclass(frozen=True)
-class BehaviourInput:
-    """What negotiation needs from ``behaviour_state``."""
-
-    state: str = 'idle'
-    object_id: Optional[str] = None
-    at_end: bool = False
-    grasped: bool = False
-    blocked: bool = False
-    delivered: bool = False
-    way: Tuple[XY, ...] = ()    # holding leader: the way it would take (handed over)
-
-
-@dataclass(frozen=True)
-class Assignment:
-    """What action_selection must do (payload ``assignment``)."""
-
-    robot: str
-    object_id: Optional[str] = None
-    grasp_index: Optional[int] = None
-    grasp_point: Optional[XY] = None
-    role: str = 'none'
-    leader: Optional[str] = None
-    partners: Tuple[str, ...] = ()
-    goal: Optional[XY] = None
-    phase: str = 'idle'
-    way: Tuple[XY, ...] = ()    # new leader: the way the old leader handed over with the lead
-
-    def to_payload(self, stamp_s: float) -> msgs.team.Assignment:
-        """Return the ``assignment`` payload (:class:`omni_mm.agent.behaviour.Assignment`)."""
-        return msgs.team.Assignment(
-            version=1, stamp_s=float(max(stamp_s, 0.0)), robot=self.robot,
-            object_id=self.object_id, grasp_index=self.grasp_index,
-            grasp_point=tuple(self.grasp_point) if self.grasp_point else None,
-            role=self.role, leader=self.leader, partners=tuple(self.partners),
-            goal=tuple(self.goal) if self.goal else None, phase=self.phase,
-            way=tuple(tuple(w) for w in self.way))
-
-
-def sightings_from_perception(data: Mapping[str, object], default_carriers: int = 2
-                              ) -> Tuple[List[Sighting], Optional[Tuple[float, float, float]]]:
-    """
-    Return the objects seen and the robot pose from a decoded ``perception`` payload.
-
-    Read defensively: an object without an id or grasp points is skipped.
-    """
-    pose = data.get('pose')
-    pose_t = (float(pose[0]), float(pose[1]), float(pose[2])) if (
-        isinstance(pose, (list, tuple)) and len(pose) >= 3) else None
-    out = []
-    for obj in data.get('objects') or ():
-        try:
-            points = tuple((float(p[0]), float(p[1])) for p in obj['grasp_points'])
-            opose = obj.get('pose') or (0.0, 0.0, 0.0)
-            if not points or not obj['id']:
-                continue
-            out.append(Sighting(str(obj['id']), (float(opose[0]), float(opose[1]),
-                                                 float(opose[2])), points,
-                                int(obj.get('carriers') or default_carriers)))
-        except (KeyError, TypeError, ValueError, IndexError):
-            continue
-    return out, pose_t
-
-
-def behaviour_from_payload(data: Mapping[str, object]) -> BehaviourInput:
-    """
-    Return what negotiation needs from a decoded ``behaviour_state`` payload.
-
-    ``at_end``: the state is ``at_end`` or ``grasp``; ``blocked``: ``progress_ok`` is false (or
-    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present;
-    ``way``: the way a holding leader would take (read defensively: a point that is not two
-    finite numbers drops the way).
-    """
-    state = str(data.get('state', 'idle'))
-    object_id = data.get('object_id')
-    blocked = bool(data.get('blocked', False)) or data.get('progress_ok', True) is False
-    try:
-        way = tuple((float(w[0]), float(w[1])) for w in data.get('way') or ())
-        if not all(math.isfinite(v) for w in way for v in w):
-            way = ()
-    except (TypeError, ValueError, IndexError, KeyError):
-        way = ()
-    return BehaviourInput(state=state, object_id=str(object_id) if object_id else None,
-                          at_end=state in ('at_end', 'grasp'),
-                          grasped=bool(data.get('grasped', False)), blocked=blocked,
-                          delivered=bool(data.get('delivered', False)), way=way)
-
-
-def best_assignment(bids: Mapping[str, Sequence[Optional[float]]], carriers: int
-                    ) -> Optional[Tuple[Carrier, ...]]:
-    """
-    Choose ``carriers`` robots and grasp points minimising the total bid cost.
-
-    Ties are broken by the robot ids in grasp-point order, so the choice is deterministic.
-    Only the :data:`MAX_CANDIDATES` cheapest bidders are considered.
-
-    :param bids: robot -> cost to each grasp point (m), ``None`` = unreachable
-    :param carriers: number of robots needed
-    :returns: the carriers sorted by grasp index, or ``None`` when the bids cannot cover them
-    """
-    usable = {r: tuple(c) for r, c in bids.items() if any(x is not None for x in c)}
-    if len(usable) < carriers or carriers < 1:
-        return None
-    n_points = min(len(c) for c in usable.values())
-    if n_points < carriers:
-        return None
-    ranked = sorted(usable, key=lambda r: (min(x for x in usable[r] if x is not None), r))
-    robots = sorted(ranked[:MAX_CANDIDATES])
-    best_key = None
-    best = None
-    for points in itertools.combinations(range(n_points), carriers):
-        for team in itertools.permutations(robots, carriers):
-            costs = [usable[r][g] for r, g in zip(team, points)]
-            if any(c is None for c in costs):
-                continue
-            key = (round(sum(costs), 6), points, team)
-            if best_key is None or key < best_key:
-                best_key = key
-                best = tuple(Carrier(r, g, float(c)) for r, g, c in zip(team, points, costs))
-    return best
-
-
-def choose_leader(carriers: Sequence[Carrier], grasp_points: Sequence[XY],
-                  goal: Optional[XY]) -> str:
-    """Return the leader: grasp point nearest the goal, then lowest cost, then lowest id."""
-    def rank(c: Carrier) -> Tuple[float, float, str]:
-        if goal is not None and c.grasp_index < len(grasp_points):
-            g = grasp_points[c.grasp_index]
-            return (round(math.hypot(g[0] - goal[0], g[1] - goal[1]), 6), c.cost, c.robot)
-        return (0.0, c.cost, c.robot)
-    return min(carriers, key=rank).robot
-
-
-def choose_new_leader(carriers: Sequence[Carrier], old_leader: str,
-                      unavailable: Set[str]) -> Optional[str]:
-    """Return the follower taking over the lead: lowest (cost, id) among the available ones."""
-    options = [c for c in carriers if c.robot != old_leader and c.robot not in unavailable]
-    if not options:
-        return None
-    return min(options, key=lambda c: (c.cost, c.robot)).robot
-
-
-def cfp_manager(cfp_id: str) -> str:
-    """Return the manager a call id names (``manager/object/...``)."""
-    return cfp_id.partition('/')[0]
-
-
-def cfp_names(cfp_id: str, object_id: str) -> bool:
-    """Return whether call id ``cfp_id`` is about ``object_id`` (``manager/object/...``)."""
-    manager, _, rest = cfp_id.partition('/')
-    head, sep, _ = rest.rpartition('/')
-    if not (manager and sep):
-        return False
-    return head == object_id or head.rpartition('/')[0] == object_id
-
-
-def _cfp_rank(cfp_id: str) -> Tuple[str, int]:
-    """Order call ids ``manager/object/counter``: lower manager id first, then newer first."""
-    manager, _, rest = cfp_id.partition('/')
-    counter = rest.rpartition('/')[2]
-    return (manager, -int(counter) if counter.isdigit() else 0)
-
-
-@dataclass
-class _Object:
-    pose: Tuple[float, float, float]
-    grasp_points: Tuple[XY, ...]
-    carriers: int
-
-
-@dataclass
-class _Peer:
-    last_s: float
-    state: str = 'idle'
-    object_id: Optional[str] = None
-    blocked: bool = False
-    fault: bool = False
-
-
-@dataclass
-class _Auction:
-    object_id: str
-    cfp_id: str
-    attempt: int
-    state: str  # 'collecting' | 'waiting' | 'awarding'
-    deadline_s: float
-    retry_at_s: float = 0.0
-    bids: Dict[str, Tuple[Optional[float], ...]] = field(default_factory=dict)
-    responded: Set[str] = field(default_factory=set)
-    busy_with: Set[str] = field(default_factory=set)
-    excluded: Set[str] = field(default_factory=set)
-    carriers: Tuple[Carrier, ...] = ()
-    leader: str = ''
-    revision: int = 0
-    accepted: Set[str] = field(default_factory=set)
-    sent_s: Dict[str, float] = field(default_factory=dict)
-    tries: Dict[str, int] = field(default_factory=dict)
-
-    @property
-    def awards(self) -> Dict[str, int]:
-        return {c.robot: c.grasp_index for c in self.carriers}
-
-
-@dataclass
-class _Bid:
-    cfp_id: str
-    object_id: str
-    manager: str
-    attempt: int
-    expires_s: float
-
-
-@dataclass
-class _Task:
-    cfp_id: str
-    object_id: str
-    manager: str
-    revision: int
-    grasp_index: int
-    grasp_point: XY
-    role: str
-    leader: str
-    carriers: Tuple[Carrier, ...]
-    goal: Optional[XY]
-    phase: str
-    since_s: float
-    started_s: float
-    ready: Set[str] = field(default_factory=set)
-    partner_seen_s: Dict[str, float] = field(default_factory=dict)
-    last_ready_s: float = -math.inf
-    blocked_since_s: Optional[float] = None
-    switched_s: float = -math.inf
-    way: Tuple[XY, ...] = ()    # handed over with the lead to this robot
-
-
-@dataclass
-class _Repeat:
-    receiver: str
-    body: object
-    left: int
-    next_s: float
-
-
 #: calls remembered per robot (bids sent, calls heard worked under): a bound on the memory
 MAX_CALLS = 256
 
 
 class Negotiation:
-    """One robot's negotiation state machine (see the module documentation)."""
+    """
+    One robot's negotiation state machine (see the module documentation).
+
+    One class past 600 lines: every handler reads and writes the same tables (objects, peers,
+    the auction, the bid, the task), so they stay together, in the order of the protocol steps.
+    """
 
     def __init__(self, params: NegotiationParams, now_s: float = 0.0, run_id: str = '') -> None:
         """
@@ -432,18 +108,18 @@ class Negotiation:
         self._outbox: List[TeamMessage] = []
         self._loopback: List[TeamMessage] = []
         self._events: List[str] = []
-        self._objects: Dict[str, _Object] = {}
-        self._peers: Dict[str, _Peer] = {}
+        self._objects: Dict[str, KnownObject] = {}
+        self._peers: Dict[str, Peer] = {}
         self._claims: Dict[str, float] = {}
         self._cooldown: Dict[str, float] = {}
         self._delivered: Set[str] = set()
         self._dead_cfps: Set[str] = set()
         self._closed_cfps: Dict[str, str] = {}
         self._teams: Dict[str, Tuple[str, ...]] = {}
-        self._auction: Optional[_Auction] = None
-        self._bid: Optional[_Bid] = None
-        self._task: Optional[_Task] = None
-        self._repeats: List[_Repeat] = []
+        self._auction: Optional[Auction] = None
+        self._bid: Optional[OpenBid] = None
+        self._task: Optional[Task] = None
+        self._repeats: List[Repeat] = []
         self._cfp_counter = 0
         self._pose: Optional[Tuple[float, float, float]] = None
         self._behaviour = BehaviourInput()
@@ -611,8 +287,8 @@ class Negotiation:
             self.set_pose(pose)
         for s in sightings:
             if s.grasp_points:
-                self._objects[s.object_id] = _Object(tuple(s.pose), tuple(s.grasp_points),
-                                                     int(s.carriers))
+                self._objects[s.object_id] = KnownObject(tuple(s.pose), tuple(s.grasp_points),
+                                                         int(s.carriers))
         self._maybe_start_auction(now_s, seen={s.object_id for s in sightings})
         self._drain(now_s)
 
@@ -684,8 +360,8 @@ class Negotiation:
     def _repeat(self, receiver: str, body: object, now_s: float) -> None:
         self._send(receiver, body, now_s)
         if self.params.repeats > 1:
-            self._repeats.append(_Repeat(receiver, body, self.params.repeats - 1,
-                                         now_s + self.params.ready_repeat_s))
+            self._repeats.append(Repeat(receiver, body, self.params.repeats - 1,
+                                        now_s + self.params.ready_repeat_s))
 
     def _drain(self, now_s: float) -> None:
         while self._loopback:
@@ -696,7 +372,7 @@ class Negotiation:
     def _heard(self, robot: str, now_s: float) -> None:
         peer = self._peers.get(robot)
         if peer is None:
-            self._peers[robot] = _Peer(last_s=now_s)
+            self._peers[robot] = Peer(last_s=now_s)
         else:
             peer.last_s = max(peer.last_s, now_s)
 
@@ -765,8 +441,8 @@ class Negotiation:
         self._cfp_counter += 1
         run = f'{self.run_id}/' if self.run_id else ''
         cfp_id = f'{self.robot}/{object_id}/{run}{self._cfp_counter}'
-        a = _Auction(object_id=object_id, cfp_id=cfp_id, attempt=round_, state='collecting',
-                     deadline_s=now_s + self.params.bid_window_s)
+        a = Auction(object_id=object_id, cfp_id=cfp_id, attempt=round_, state='collecting',
+                    deadline_s=now_s + self.params.bid_window_s)
         if self._auction is not None and self._auction.object_id == object_id:
             a.excluded = set(self._auction.excluded)
         self._auction = a
@@ -782,13 +458,13 @@ class Negotiation:
             grasp_points=obj.grasp_points, carriers=obj.carriers, goal=self.params.goal,
             deadline_s=a.deadline_s), now_s)
 
-    def _release_bidders(self, a: _Auction, reason: str, now_s: float,
+    def _release_bidders(self, a: Auction, reason: str, now_s: float,
                          keep: Set[str] = frozenset()) -> None:
         for robot in sorted(set(a.bids) | set(a.awards) | a.excluded):
             if robot != self.robot and robot not in keep:
                 self._send(robot, Reject(a.cfp_id, a.object_id, reason, None), now_s)
 
-    def _end_auction(self, a: _Auction, now_s: float, abandon: bool, why: str) -> None:
+    def _end_auction(self, a: Auction, now_s: float, abandon: bool, why: str) -> None:
         """Cancel the current round: retry later, or abandon the object for a while."""
         self._release_bidders(a, 'cancelled', now_s)
         self._closed_cfps[a.cfp_id] = 'cancelled'
@@ -829,7 +505,7 @@ class Negotiation:
                     return
         self._maybe_conclude(a, now_s)
 
-    def _close_round(self, a: _Auction, now_s: float) -> None:
+    def _close_round(self, a: Auction, now_s: float) -> None:
         obj = self._objects[a.object_id]
         bids = {r: c for r, c in a.bids.items()
                 if r not in a.excluded and len(c) == len(obj.grasp_points)}
@@ -853,7 +529,7 @@ class Negotiation:
         self._events.append(f'{a.object_id}: awarded ' + ', '.join(
             f'{c.robot}@{c.grasp_index}' for c in team) + f', leader {a.leader}')
 
-    def _send_award(self, a: _Auction, robot: str, now_s: float) -> None:
+    def _send_award(self, a: Auction, robot: str, now_s: float) -> None:
         obj = self._objects[a.object_id]
         gi = a.awards[robot]
         a.sent_s[robot] = now_s
@@ -863,7 +539,7 @@ class Negotiation:
             else 'follower', leader=a.leader, carriers=a.carriers, goal=self.params.goal),
             now_s)
 
-    def _reassign(self, a: _Auction, robot: str, now_s: float) -> None:
+    def _reassign(self, a: Auction, robot: str, now_s: float) -> None:
         """Exclude ``robot`` from the team and give its grasp point to the best spare bidder."""
         obj = self._objects[a.object_id]
         gi = a.awards.get(robot)
@@ -892,7 +568,7 @@ class Negotiation:
             a.tries[r] = 0
             self._send_award(a, r, now_s)
 
-    def _maybe_conclude(self, a: _Auction, now_s: float) -> None:
+    def _maybe_conclude(self, a: Auction, now_s: float) -> None:
         if a.state == 'awarding' and a.carriers and set(a.awards) <= a.accepted:
             self._closed_cfps[a.cfp_id] = 'concluded'
             self._teams[a.cfp_id] = tuple(sorted(a.awards))
@@ -929,7 +605,7 @@ class Negotiation:
 
     # ------------------------------------------------------------------ bidder side
     def _on_object_found(self, sender: str, o: ObjectFound, now_s: float) -> bool:
-        self._objects[o.object_id] = _Object(tuple(o.pose), tuple(o.grasp_points), o.carriers)
+        self._objects[o.object_id] = KnownObject(tuple(o.pose), tuple(o.grasp_points), o.carriers)
         if sender == self.robot:
             self._maybe_start_auction(now_s, seen={o.object_id})
         else:
@@ -939,7 +615,7 @@ class Negotiation:
     def _on_call_for_proposals(self, sender: str, c: CallForProposals, now_s: float) -> bool:
         if c.carriers > len(c.grasp_points):
             return False
-        self._objects[c.object_id] = _Object(tuple(c.pose), tuple(c.grasp_points), c.carriers)
+        self._objects[c.object_id] = KnownObject(tuple(c.pose), tuple(c.grasp_points), c.carriers)
         self._claims[c.object_id] = now_s
 
         def refuse(reason: str, busy_with: Optional[str] = None) -> bool:
@@ -976,8 +652,8 @@ class Negotiation:
             else:
                 return refuse('busy', b.object_id)
         costs = self._costs(c.grasp_points)
-        self._bid = _Bid(c.cfp_id, c.object_id, sender, c.attempt,
-                         max(c.deadline_s, now_s) + self.params.bid_hold_s)
+        self._bid = OpenBid(c.cfp_id, c.object_id, sender, c.attempt,
+                            max(c.deadline_s, now_s) + self.params.bid_hold_s)
         self._bids_sent[c.cfp_id] = (sender, tuple(c.goal) if c.goal is not None else None)
         while len(self._bids_sent) > MAX_CALLS:
             del self._bids_sent[next(iter(self._bids_sent))]
@@ -1015,11 +691,11 @@ class Negotiation:
                        now_s)
             return True
         self._bid = None
-        self._task = _Task(cfp_id=aw.cfp_id, object_id=aw.object_id, manager=sender,
-                           revision=aw.revision, grasp_index=aw.grasp_index,
-                           grasp_point=tuple(aw.grasp_point), role=aw.role, leader=aw.leader,
-                           carriers=tuple(aw.carriers), goal=aw.goal, phase='approach',
-                           since_s=now_s, started_s=now_s)
+        self._task = Task(cfp_id=aw.cfp_id, object_id=aw.object_id, manager=sender,
+                          revision=aw.revision, grasp_index=aw.grasp_index,
+                          grasp_point=tuple(aw.grasp_point), role=aw.role, leader=aw.leader,
+                          carriers=tuple(aw.carriers), goal=aw.goal, phase='approach',
+                          since_s=now_s, started_s=now_s)
         self._events.append(f'assigned {aw.object_id} grasp point {aw.grasp_index} as {aw.role}')
         self._send(sender, Accept(aw.cfp_id, aw.object_id, aw.revision, aw.grasp_index), now_s)
         return True
@@ -1076,7 +752,7 @@ class Negotiation:
         self._update_task(now_s)
         return True
 
-    def _start_body(self, t: _Task) -> StartTransport:
+    def _start_body(self, t: Task) -> StartTransport:
         return StartTransport(t.cfp_id, t.object_id, self.robot,
                               tuple(c.robot for c in t.carriers), t.goal)
 
@@ -1176,7 +852,7 @@ class Negotiation:
             mine = a.cfp_id
         elif t is not None and t.object_id == h.object_id and t.phase != 'release':
             mine = t.cfp_id
-        if mine is None or mine == h.cfp_id or _cfp_rank(mine) < _cfp_rank(h.cfp_id):
+        if mine is None or mine == h.cfp_id or cfp_rank(mine) < cfp_rank(h.cfp_id):
             return
         self._events.append(f'{h.object_id}: {sender} works under {h.cfp_id}, which wins '
                             f'over {mine}')
@@ -1231,19 +907,19 @@ class Negotiation:
                 self._task = None
                 self._events.append(f'released {t.object_id}: idle')
 
-    def _at_goal(self, t: _Task) -> bool:
+    def _at_goal(self, t: Task) -> bool:
         obj = self._objects.get(t.object_id)
         if t.goal is None or obj is None:
             return False
         distance = math.hypot(obj.pose[0] - t.goal[0], obj.pose[1] - t.goal[1])
         return distance <= self.params.goal_tolerance_m
 
-    def _send_ready(self, t: _Task, now_s: float) -> None:
+    def _send_ready(self, t: Task, now_s: float) -> None:
         t.ready.add(self.robot)
         t.last_ready_s = now_s
         self._send(tm.BROADCAST, Ready(t.cfp_id, t.object_id, t.grasp_index), now_s)
 
-    def _switch_roles(self, t: _Task, now_s: float) -> None:
+    def _switch_roles(self, t: Task, now_s: float) -> None:
         unavailable = {r for r, p in self._peers.items()
                        if p.blocked or p.fault or not self._alive(r, now_s)}
         new = choose_new_leader(t.carriers, self.robot, unavailable)

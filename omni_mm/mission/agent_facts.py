@@ -24,7 +24,7 @@ import sys
 from typing import Any, Dict, Optional, Sequence
 
 from omni_mm.agent.behaviour import ActionSelectionParams
-from omni_mm.agent.negotiation import NegotiationParams
+from omni_mm.agent.negotiation_params import NegotiationParams
 from omni_mm.params import ConfigError, load_node_params, to_mapping
 from omni_mm.resources import config_path
 from omni_mm.world.scenario import load_scenario, Scenario, ScenarioError

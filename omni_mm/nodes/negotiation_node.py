@@ -11,7 +11,7 @@ the watchdog is back); publishes ``/team/messages`` and the
 ``assignment`` (JSON, reliable, transient local, depth 1: a restarted action_selection gets the
 last one). The protocol is :class:`omni_mm.agent.negotiation.Negotiation`; this shell converts
 messages, owns the timer, the parameters (one per field of
-:class:`~omni_mm.agent.negotiation.NegotiationParams`) and the logs. Invalid or unknown
+:class:`~omni_mm.agent.negotiation_params.NegotiationParams`) and the logs. Invalid or unknown
 messages are dropped, counted and logged (throttled): never fatal. Team messages are signed and
 checked by :class:`omni_mm.agent.team_auth.TeamGate` (key and team from the environment,
 ``OMNI_MM_TEAM_KEY_FILE``, ``OMNI_MM_TEAM_ROBOTS``); its call ids carry a random run id.
@@ -23,8 +23,10 @@ import sys
 from typing import Dict, Optional
 
 from omni_mm import msgs
-from omni_mm.agent import negotiation as ng
-from omni_mm.agent.negotiation import Assignment, Negotiation, NegotiationParams
+from omni_mm.agent.negotiation import Negotiation
+from omni_mm.agent.negotiation_params import NegotiationParams
+from omni_mm.agent.negotiation_types import (Assignment, behaviour_from_payload,
+                                             sightings_from_perception)
 from omni_mm.agent.watchdog import DeadMansSwitch
 from omni_mm.msgs import PayloadError
 from omni_mm.nodes.agent_params import declare_params
@@ -104,7 +106,7 @@ class NegotiationNode(AgentNodeTools, Node):
         data = self._decode('perception', msg.data)
         if data is None:
             return
-        sightings, pose = ng.sightings_from_perception(data, self.params.default_carriers)
+        sightings, pose = sightings_from_perception(data, self.params.default_carriers)
         self.core.observe(sightings, self._now(), pose=pose)
         self._flush()
 
@@ -112,7 +114,7 @@ class NegotiationNode(AgentNodeTools, Node):
         data = self._decode('behaviour_state', msg.data, decode_behaviour)
         if data is None:
             return
-        self.core.behaviour(ng.behaviour_from_payload(data), self._now())
+        self.core.behaviour(behaviour_from_payload(data), self._now())
         self._flush()
 
     def _on_watchdog(self, msg: String) -> None:
