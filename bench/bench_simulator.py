@@ -32,7 +32,6 @@ import numpy as np
 from omni_mm.control import experiments
 from omni_mm.models import integrator
 from omni_mm.world import contacts, geometry, sensors
-from omni_mm.world import world as world_module
 from omni_mm.world.params import WorldParams
 from omni_mm.world.scenario import parse_scenario
 from omni_mm.world.world import World
@@ -121,7 +120,7 @@ class ScalarWorld(World):
             robot.axle_rates = robot.model.base.wheel_speeds(robot.q[2], robot.qd[:3])
             robot.axles = robot.axles + dt * robot.axle_rates
         pos = np.array([r.q[:2] for r in self.robots])
-        if self._budget is not None and world_module._contact_free(self._budget, pos):
+        if self._budget is not None and contacts.contact_free(self._budget, pos):
             return
         vel = np.array([r.qd[:2] for r in self.robots])
         radii = np.array([r.radius for r in self.robots])

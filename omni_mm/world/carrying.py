@@ -20,7 +20,7 @@ holders pull apart or squeeze).
 """
 
 import math
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -123,3 +123,22 @@ def internal_force(forces: List[np.ndarray]) -> float:
         return 0.0
     f = np.asarray(forces, dtype=float)
     return float(np.linalg.norm(f - f.mean(axis=0), axis=1).max())
+
+
+def nearest_grasp_point(bars: Sequence[Bar], point: np.ndarray
+                        ) -> Tuple[Optional[Tuple[Bar, int]], float, float]:
+    """
+    Return the free grasp point nearest ``point`` and how far the nearest taken one is.
+
+    :returns: ``((bar, index) or None, its distance, the nearest taken point's distance)``;
+        distances in m, ``inf`` when there is no such point
+    """
+    best, best_d, nearest_taken = None, math.inf, math.inf
+    for bar in bars:
+        for k, p in enumerate(bar.grasp_points()):
+            d = float(np.linalg.norm(p - point))
+            if bar.holders[k] is not None:
+                nearest_taken = min(nearest_taken, d)
+            elif d < best_d:
+                best, best_d = (bar, k), d
+    return best, best_d, nearest_taken

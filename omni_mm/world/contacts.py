@@ -14,6 +14,7 @@ Its contacts are counted per object (:meth:`ContactTracker.update_objects`). It 
 bars lying on the floor.
 """
 
+import math
 from typing import Collection, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
@@ -177,6 +178,38 @@ def resolve(pos: np.ndarray, vel: np.ndarray, radii: np.ndarray, circles, boxes,
                 moved = True
         if not moved:
             break
+
+
+def contact_budget(start: np.ndarray, radii: np.ndarray, distances: np.ndarray
+                   ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return how far each body may move this step before it could touch something.
+
+    Signed distances are 1-Lipschitz in the point, so a body that moved less than its gap
+    to every static shape (and less than a pair's gap minus the other's displacement)
+    cannot penetrate: :func:`resolve` would change nothing and is skipped. The shapes must not
+    change inside the step (in the world, events fire and grasps change the floor bars between
+    steps; lifted bars are resolved on their own, and robots do not meet them).
+
+    :param start: body centres at the start of the step, shape (R, 2)
+    :param radii: body radii, shape (R,)
+    :param distances: signed distances of ``start`` to the static shapes (:func:`static_distances`)
+    :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
+    """
+    margin = 1e-9
+    static = (distances - radii[:, None]).min(axis=1) - margin if distances.size else \
+        np.full(len(start), math.inf)
+    dist = np.linalg.norm(start[:, None, :] - start[None, :, :], axis=2)
+    pair = dist - radii[:, None] - radii[None, :] - margin
+    np.fill_diagonal(pair, math.inf)
+    return start, static, pair
+
+
+def contact_free(budget: Tuple[np.ndarray, np.ndarray, np.ndarray], pos: np.ndarray) -> bool:
+    """Return whether no body at ``pos`` can touch a shape or another body (see contact_budget)."""
+    start, static, pair = budget
+    moved = np.sqrt(((pos - start) ** 2).sum(axis=1))
+    return bool(np.all(moved < static)) and bool(np.all(moved[:, None] + moved[None, :] < pair))
 
 
 class ContactTracker:

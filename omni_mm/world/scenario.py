@@ -72,6 +72,14 @@ class Obstacle:
     size: Tuple[float, float] = (0.0, 0.0)
     yaw: float = 0.0
 
+    def to_dict(self) -> dict:
+        """Return the obstacle's part of ``world_state``."""
+        if self.kind == 'circle':
+            return {'id': self.id, 'kind': 'circle', 'center': list(self.center),
+                    'radius': self.radius}
+        return {'id': self.id, 'kind': 'box', 'center': list(self.center), 'size': list(self.size),
+                'yaw': self.yaw}
+
 
 @dataclasses.dataclass(frozen=True)
 class RobotSpec:

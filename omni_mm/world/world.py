@@ -17,40 +17,27 @@ counted. Time is the world's own
 simulated time; nothing here reads a clock, logs, or imports ROS, so two worlds built from one
 scenario and fed the same commands produce the same trajectory.
 
-Why one file past 600 lines: :class:`World` is the ground truth every sensor, contact and
-carrying rule reads and writes within a step; the physics of a batch (:mod:`.batch`), the
-contacts (:mod:`.contacts`), the sensors (:mod:`.sensors`) and the carried bars
-(:mod:`.carrying`) live in modules of their own, what stays here is their order in a step and
-the commands, grasps, events and state that tie them together.
+The parts live in modules of their own: the robots (:mod:`.robot`), the physics of a batch
+(:mod:`.batch`), the contacts and their broad phase (:mod:`.contacts`), the sensors
+(:mod:`.sensors`), the bars and their grasp points (:mod:`.carrying`) and the scripted events
+(:mod:`.events`); :class:`World` steps them in order and holds the commands, grasps and state
+that tie them together.
 """
 
-import dataclasses
 import math
 from typing import Collection, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.world import contacts, geometry, sensors
+from omni_mm.world import contacts, events, geometry, sensors
 from omni_mm.world.batch import ramp_reference, RobotBatch, ROWWISE_BELOW
-from omni_mm.world.carrying import Bar
+from omni_mm.world.carrying import Bar, nearest_grasp_point
 from omni_mm.world.params import WorldParams
-from omni_mm.world.scenario import Event, load_scenario, Obstacle, obstacle_distance, Scenario, \
-    ScenarioError
+from omni_mm.world.robot import Robot
+from omni_mm.world.scenario import Event, load_scenario, Obstacle, Scenario, ScenarioError
 
 WORLD_STATE_VERSION = 1
 DETECTIONS_VERSION = 1
-MODES = ('kinematic', 'effort')
-
-
-@dataclasses.dataclass(frozen=True)
-class Limits:
-    """Actuator and command limits of one robot (from ``RobotParams.limits``)."""
-
-    max_platform_speed_mps: float
-    max_yaw_rate_radps: float
-    max_joint_speed_radps: float
-    max_axle_torque_nm: float
-    max_joint_torque_nm: float
 
 
 def load_default_robot_params(arm: str):
@@ -79,66 +66,6 @@ def load_checked_scenario(path) -> Scenario:
     :raises ScenarioError: naming the file, the field and the problem
     """
     return load_scenario(path, body_radius_m=load_default_robot_params('two_link').body_radius_m)
-
-
-class Robot:
-    """One mobile manipulator: model, state, active command and counters."""
-
-    def __init__(self, rid: str, model, rp, pose: Sequence[float],
-                 q_arm: Optional[Sequence[float]]) -> None:
-        """Place the robot at rest at ``pose`` with its arm at ``q_arm`` (default: bent)."""
-        self.id = rid
-        self.model = model
-        self.params = rp
-        lim = rp.limits
-        self.limits = Limits(lim.max_platform_speed_mps, lim.max_yaw_rate_radps,
-                             lim.max_joint_speed_radps, lim.max_axle_torque_nm,
-                             lim.max_joint_torque_nm)
-        self.n_arm = model.n_arm
-        self.n_dof = model.n_dof
-        self.radius = float(rp.body_radius_m)
-        if q_arm is None:
-            q_arm = (0.0, math.pi / 2.0, -math.pi / 2.0)[:self.n_arm] if self.n_arm == 3 \
-                else (-math.pi / 4.0, math.pi / 2.0)
-        self.q = np.concatenate([np.asarray(pose, dtype=float), np.asarray(q_arm, dtype=float)])
-        self.qd = np.zeros(self.n_dof)
-        self.axles = np.zeros(3)
-        self.axle_rates = np.zeros(3)
-        self.tau = np.zeros(self.n_dof)
-        self.f_ee = np.zeros(2)
-        # commands (receipt times in simulated seconds; None = never received)
-        self.mode = 'kinematic'
-        self.twist_cmd = np.zeros(3)
-        self.twist_time: Optional[float] = None
-        self.arm_cmd = np.zeros(self.n_arm)
-        self.effort_cmd = np.zeros(self.n_dof)
-        self.joint_time: Optional[float] = None
-        self.ref = np.zeros(self.n_dof)
-        self.estop = False
-        self.timed_out = False
-        self.stopping = False
-        # counters
-        self.commands_rejected = 0
-        self.last_rejection = ''
-        self.command_timeouts = 0
-        self.lockstep_timeouts = 0
-        self.distance_m = 0.0
-        self.grasp: Optional[Tuple[str, int]] = None
-        self.grasps_lost = 0
-
-    def twist_body(self) -> np.ndarray:
-        """Return the platform twist (vx, vy, wz) in ``base_link``."""
-        c, s = math.cos(self.q[2]), math.sin(self.q[2])
-        return np.array([c * self.qd[0] + s * self.qd[1], -s * self.qd[0] + c * self.qd[1],
-                         self.qd[2]])
-
-    def ee(self) -> np.ndarray:
-        """Return the end-effector position in ``map``, shape (2,)."""
-        return self.model.end_effector(self.q)[:2]
-
-    def ee_velocity(self) -> np.ndarray:
-        """Return the end-effector velocity in ``map``, shape (2,)."""
-        return self.model.jacobian(self.q)[:2] @ self.qd
 
 
 class World:
@@ -398,15 +325,7 @@ class World:
             return True, f'{rid} already grasps {robot.grasp[0]} point {robot.grasp[1]}'
         if robot.estop:
             return False, f'{rid} is e-stopped'
-        ee = robot.ee()
-        best, best_d, nearest_taken = None, math.inf, math.inf
-        for bar in self.bars:
-            for k, p in enumerate(bar.grasp_points()):
-                d = float(np.linalg.norm(p - ee))
-                if bar.holders[k] is not None:
-                    nearest_taken = min(nearest_taken, d)
-                elif d < best_d:
-                    best, best_d = (bar, k), d
+        best, best_d, nearest_taken = nearest_grasp_point(self.bars, robot.ee())
         tol = self.params.grasp_tolerance_m
         if best is None or best_d > tol:
             why = (f'nearest free grasp point is {best_d:.3f} m from the end effector '
@@ -554,7 +473,7 @@ class World:
             pos = np.empty((len(self.robots), 2))
             for batch in batches:
                 pos[batch.rows] = batch.q[:, :2]
-        if self._budget is not None and _contact_free(self._budget, pos):
+        if self._budget is not None and contacts.contact_free(self._budget, pos):
             return
         pos = pos.copy()
         vel = np.empty((len(self.robots), 2))
@@ -577,26 +496,9 @@ class World:
         return moved < gap
 
     def _contact_budget(self, start: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """
-        Return how far each body may move this step before it could touch something.
-
-        Signed distances are 1-Lipschitz in the point, so a body that moved less than its gap
-        to every static shape (and less than a pair's gap minus the other's displacement)
-        cannot penetrate: :func:`contacts.resolve` would change nothing and is skipped. The
-        shapes do not change inside a step (events fire and grasps change the floor bars
-        between steps; lifted bars are resolved on their own, and robots do not meet them).
-
-        :returns: ``(start (R, 2), static gap (R,), pair gap (R, R))``, gaps minus a margin
-        """
+        """Return :func:`contacts.contact_budget` of the robots at ``start`` (R, 2)."""
         radii = np.array([r.radius for r in self.robots])
-        d = self._static_distances(start)
-        margin = 1e-9
-        static = (d - radii[:, None]).min(axis=1) - margin if d.size else \
-            np.full(len(start), math.inf)
-        dist = np.linalg.norm(start[:, None, :] - start[None, :, :], axis=2)
-        pair = dist - radii[:, None] - radii[None, :] - margin
-        np.fill_diagonal(pair, math.inf)
-        return start, static, pair
+        return contacts.contact_budget(start, radii, self._static_distances(start))
 
     def _contacts_update(self, extra: Collection[Tuple[str, str]] = ()) -> None:
         # a robot's contact with the bar it holds is handling, not a collision
@@ -646,55 +548,22 @@ class World:
     # ------------------------------------------------------------------------------- events
     def _fire_events(self) -> None:
         for ev in self.scenario.events:
-            if ev.id in self.events_fired:
-                continue
-            if ev.time_s is not None:
-                due = self.time_s >= ev.time_s - 1e-9
-            else:
-                lifted = self._lift_times.get(ev.object_lifted)
-                due = lifted is not None and self.time_s >= lifted + ev.delay_s - 1e-9
-            if due and self._apply_event(ev):
+            if ev.id not in self.events_fired and events.due(ev, self.time_s, self._lift_times) \
+                    and self._apply_event(ev):
                 self.events_fired.append(ev.id)
 
-    def _placed(self, ev: Event) -> Obstacle:
-        """Return the obstacle an ``add_obstacle`` event adds, placed in the world now."""
-        ob = ev.obstacle
-        center = np.asarray(ob.center, dtype=float)
-        if ev.relative_to_object is not None:
-            bar = self.bars[self.bar_index[ev.relative_to_object]]
-            to_goal = np.asarray(self.scenario.goal.position) - bar.pose[:2]
-            norm = float(np.linalg.norm(to_goal))
-            u = to_goal / norm if norm > 1e-9 else np.array([1.0, 0.0])
-            v = np.array([-u[1], u[0]])
-            # the offset and the box's own centre and yaw are in the object->goal frame
-            center = bar.pose[:2] + (ev.ahead_m + center[0]) * u \
-                + (ev.lateral_m + center[1]) * v
-            ob = dataclasses.replace(ob, yaw=float(ob.yaw + math.atan2(u[1], u[0])))
-        return dataclasses.replace(ob, id=ev.id, center=(float(center[0]), float(center[1])))
-
     def _apply_event(self, ev: Event) -> bool:
-        """
-        Apply a due event; return whether it happened.
-
-        An obstacle does not appear on a robot: while it would come closer than
-        ``event_clearance_m`` to a robot's body or a carried bar, the event waits (it is tried
-        again every step, placed anew), as a door does not close on someone standing in it. A
-        randomised layout drew the ``leader_blocked`` pen across the follower, which counted as
-        that robot's collision; and with an overlap test only the pen's side
-        appeared one step after the robot had moved just off it, and the robot, still moving
-        that way, touched it in the same step.
-        """
+        """Apply a due event; return whether it happened (see :func:`events.in_the_way`)."""
         if ev.action == 'remove_obstacle':
             self.obstacles = [o for o in self.obstacles if o.id != ev.target]
         else:
-            ob = self._placed(ev)
-            clear = self.params.event_clearance_m
-            if any(obstacle_distance(r.q[:2], ob) < r.radius + clear for r in self.robots):
+            rel = ev.relative_to_object
+            ob = events.placed(ev, None if rel is None else self.bars[self.bar_index[rel]].pose,
+                               self.scenario.goal.position)
+            if events.in_the_way(ob, [(r.q[:2], r.radius) for r in self.robots],
+                                 self._lifted_axes().values(), self.params.event_clearance_m,
+                                 0.5 * self.params.bar_thickness_m):
                 return False
-            half = 0.5 * self.params.bar_thickness_m + clear
-            for a, b in self._lifted_axes().values():
-                if any(obstacle_distance(q, ob) < half for q in contacts.axis_points(a, b)):
-                    return False
             self.obstacles.append(ob)
         self._rebuild_static()
         return True
@@ -775,7 +644,7 @@ class World:
             'objects': [dict(b.to_dict(), collisions=self.tracker.object_collisions.get(b.id, 0),
                              touching=self.tracker.object_touching(b.id)) for b in self.bars],
             'all_delivered': bool(self.bars) and all(b.delivered for b in self.bars),
-            'obstacles': [_obstacle_dict(o) for o in self.obstacles],
+            'obstacles': [o.to_dict() for o in self.obstacles],
             'events_fired': list(self.events_fired),
             'sonar': {'count': sm.count, 'fov_rad': sm.fov_rad, 'min_range_m': sm.min_range_m,
                       'max_range_m': sm.max_range_m, 'noise_std_m': sm.noise_std_m,
@@ -785,19 +654,5 @@ class World:
         }
 
 
-def _contact_free(budget: Tuple[np.ndarray, np.ndarray, np.ndarray], pos: np.ndarray) -> bool:
-    """Return whether no body can touch a shape or another body (see _contact_budget)."""
-    start, static, pair = budget
-    moved = np.sqrt(((pos - start) ** 2).sum(axis=1))
-    return bool(np.all(moved < static)) and bool(np.all(moved[:, None] + moved[None, :] < pair))
-
-
 def _finite_or_none(v: float) -> Optional[float]:
     return float(v) if math.isfinite(v) else None
-
-
-def _obstacle_dict(o: Obstacle) -> dict:
-    if o.kind == 'circle':
-        return {'id': o.id, 'kind': 'circle', 'center': list(o.center), 'radius': o.radius}
-    return {'id': o.id, 'kind': 'box', 'center': list(o.center), 'size': list(o.size),
-            'yaw': o.yaw}
