@@ -56,6 +56,35 @@ class Collect:
         node.create_subscription(cls, topic, self.msgs.append, qos)
 
 
+class FakeSimulator:
+    """
+    The peer of one impedance_control node: the simulator's and the watchdog's topics.
+
+    Publishes ``odom``, ``joint_states``, ``reference`` and the latched ``e_stop``; keeps the
+    node's ``cmd_vel`` and ``joint_commands``. Both nodes are on ``executor``, and the topics
+    are matched both ways before the constructor returns.
+    """
+
+    def __init__(self, ros_context, executor, node, name='fake_sim'):
+        self.node = Node(name, context=ros_context)
+        executor.add_node(node)
+        executor.add_node(self.node)
+        self.twists = Collect(self.node, Twist, f'{NS}/cmd_vel')
+        self.cmds = Collect(self.node, JointState, f'{NS}/joint_commands')
+        self.pub_odom = self.node.create_publisher(Odometry, f'{NS}/odom', 10)
+        self.pub_js = self.node.create_publisher(JointState, f'{NS}/joint_states', 10)
+        self.pub_ref = self.node.create_publisher(String, f'{NS}/reference', 10)
+        self.pub_stop = self.node.create_publisher(Bool, f'{NS}/e_stop', LATCHED)
+        assert spin_until(executor, lambda: self.pub_js.get_subscription_count() > 0
+                          and self.node.count_publishers(f'{NS}/cmd_vel') > 0
+                          and self.node.count_publishers(f'{NS}/joint_commands') > 0, 10.0)
+
+    def publish_state(self, t: float) -> None:
+        """Publish odometry and joint states stamped ``t`` (the node answers each pair once)."""
+        self.pub_odom.publish(_odom(t))
+        self.pub_js.publish(_joints(t))
+
+
 def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context, executor):
     # the dead man's switch: e_stop is renewed at every watchdog check; once heard, no renewal
     # for watchdog_timeout_s holds the robot still until the renewals come back
@@ -64,34 +93,25 @@ def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context
     budget_s = 1.0
     node = ImpedanceControlNode(context=ros_context, namespace=NS, parameter_overrides=[
         Parameter('watchdog_timeout_s', value=budget_s)])
-    peer = Node('fake_watchdog', context=ros_context)
-    executor.add_node(node)
-    executor.add_node(peer)
-    twists = Collect(peer, Twist, f'{NS}/cmd_vel')
-    pub_odom = peer.create_publisher(Odometry, f'{NS}/odom', 10)
-    pub_js = peer.create_publisher(JointState, f'{NS}/joint_states', 10)
-    pub_ref = peer.create_publisher(String, f'{NS}/reference', 10)
-    pub_stop = peer.create_publisher(Bool, f'{NS}/e_stop', LATCHED)
-    assert spin_until(executor, lambda: pub_js.get_subscription_count() > 0
-                      and peer.count_publishers(f'{NS}/cmd_vel') > 0, 10.0)
+    sim = FakeSimulator(ros_context, executor, node, 'fake_watchdog')
+    twists = sim.twists
     ee = node.model.end_effector([1.0, 1.0, 0.0, -0.5, 1.2])
     steps = iter(10.0 + 0.02 * k for k in range(100))
 
     def step(renew: bool):
         if renew:
-            pub_stop.publish(Bool(data=False))
+            sim.pub_stop.publish(Bool(data=False))
             assert spin_until(executor, lambda: node.dead_man.armed, 5.0)
             spin_until(executor, lambda: False, 0.05)
         now = node.get_clock().now().nanoseconds * 1e-9
-        pub_ref.publish(String(data=msgs.encode('reference', {
+        sim.pub_ref.publish(String(data=msgs.encode('reference', {
             'version': 1, 'stamp_s': now, 'mode': 'kinematic',
             'x_d': [float(ee[0]) + 0.2, float(ee[1])], 'xd_d': [0.2, 0.0],
             'xdd_d': [0.0, 0.0]})))
         assert spin_until(executor, lambda: node.reference is not None
                           and node.reference.stamp_s == now, 5.0)
-        t, n = next(steps), len(twists.msgs)
-        pub_odom.publish(_odom(t))
-        pub_js.publish(_joints(t))
+        n = len(twists.msgs)
+        sim.publish_state(next(steps))
         assert spin_until(executor, lambda: len(twists.msgs) == n + 1, 5.0)
         return twists.msgs[-1].linear.x, node.mode
 
@@ -106,27 +126,16 @@ def test_impedance_control_holds_still_when_its_watchdog_goes_silent(ros_context
 def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, executor):
     from omni_mm.nodes.impedance_control_node import ImpedanceControlNode
     node = ImpedanceControlNode(context=ros_context, namespace=NS)
-    peer = Node('fake_sim', context=ros_context)
-    executor.add_node(node)
-    executor.add_node(peer)
-    cmds = Collect(peer, JointState, f'{NS}/joint_commands')
-    twists = Collect(peer, Twist, f'{NS}/cmd_vel')
-    pub_odom = peer.create_publisher(Odometry, f'{NS}/odom', 10)
-    pub_js = peer.create_publisher(JointState, f'{NS}/joint_states', 10)
-    pub_ref = peer.create_publisher(String, f'{NS}/reference', 10)
-    pub_stop = peer.create_publisher(Bool, f'{NS}/e_stop', LATCHED)
-    assert spin_until(executor, lambda: pub_js.get_subscription_count() > 0
-                      and cmds.msgs is not None and peer.count_publishers(
-                          f'{NS}/joint_commands') > 0, 10.0)
+    sim = FakeSimulator(ros_context, executor, node)
+    cmds, twists = sim.cmds, sim.twists
     now = node.get_clock().now().nanoseconds * 1e-9
     ee = node.model.end_effector([1.0, 1.0, 0.0, -0.5, 1.2])
     ref = {'version': 1, 'stamp_s': now, 'mode': 'kinematic',
            'x_d': [float(ee[0]) + 0.2, float(ee[1])], 'xd_d': [0.2, 0.0], 'xdd_d': [0.0, 0.0]}
-    pub_ref.publish(String(data=msgs.encode('reference', ref)))
+    sim.pub_ref.publish(String(data=msgs.encode('reference', ref)))
     assert spin_until(executor, lambda: node.reference is not None, 5.0)
     for k, t in enumerate((10.0, 10.02, 10.04)):
-        pub_odom.publish(_odom(t))
-        pub_js.publish(_joints(t))
+        sim.publish_state(t)
         assert spin_until(executor, lambda: len(cmds.msgs) == k + 1
                           and len(twists.msgs) == k + 1, 5.0)
     spin_until(executor, lambda: False, 0.2)
@@ -135,25 +144,23 @@ def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, 
     assert twists.msgs[-1].linear.x > 0.0     # moving toward the reference ahead
     assert list(cmds.msgs[-1].name) == ['joint_1', 'joint_2']
     # e-stop (latched): zero commands while it is set
-    pub_stop.publish(Bool(data=True))
+    sim.pub_stop.publish(Bool(data=True))
     assert spin_until(executor, lambda: node.e_stop, 5.0)
-    pub_odom.publish(_odom(10.06))
-    pub_js.publish(_joints(10.06))
+    sim.publish_state(10.06)
     assert spin_until(executor, lambda: len(cmds.msgs) == 4 and len(twists.msgs) == 4, 5.0)
     assert twists.msgs[-1].linear.x == 0.0 and list(cmds.msgs[-1].velocity) == [0.0, 0.0]
     # a malformed echo damper (not a 2x2 matrix, NaN, feeding energy in) is dropped, counted
     # and named; the node keeps answering with the last good one
-    pub_stop.publish(Bool(data=False))
+    sim.pub_stop.publish(Bool(data=False))
     assert spin_until(executor, lambda: not node.e_stop, 5.0)
-    pub_damping = peer.create_publisher(Float64MultiArray, f'{NS}/obstacle_damping', 10)
+    pub_damping = sim.node.create_publisher(Float64MultiArray, f'{NS}/obstacle_damping', 10)
     assert spin_until(executor, lambda: pub_damping.get_subscription_count() > 0, 5.0)
     for data in ([1.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 1.0], [-5.0, 0.0, 0.0, 1.0],
                  [25.0, 0.0, 0.0, 0.0]):
         pub_damping.publish(Float64MultiArray(data=data))
     assert spin_until(executor, lambda: node.dropped.get('obstacle_damping', 0) == 3
                       and node.echo_damping[0][0, 0] == 25.0, 5.0)
-    pub_odom.publish(_odom(10.08))
-    pub_js.publish(_joints(10.08))
+    sim.publish_state(10.08)
     assert spin_until(executor, lambda: len(cmds.msgs) == 5, 5.0)
     # run-time parameters are validated
     bad = node.set_parameters([Parameter('impedance_mass_kg', value=-1.0)])[0]
