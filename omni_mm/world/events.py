@@ -61,10 +61,9 @@ def in_the_way(ob: Obstacle, robots: Iterable[Tuple[np.ndarray, float]],
 
     An obstacle does not appear on a robot: while it would come closer than ``clearance_m`` to a
     robot's body or a carried bar, the event waits (it is tried again every step, placed anew),
-    as a door does not close on someone standing in it. A randomised layout drew the
-    ``leader_blocked`` pen across the follower, which counted as that robot's collision; and
-    with an overlap test only the pen's side appeared one step after the robot had moved just
-    off it, and the robot, still moving that way, touched it in the same step.
+    as a door does not close on someone standing in it. The margin is a clearance, not an
+    overlap test: an obstacle placed the step after a robot moved just off it would otherwise
+    be touched by that robot, still moving that way, in the same step.
 
     :param robots: each robot's centre (x, y) and body radius
     :param lifted_axes: the two ends of each lifted bar's axis
