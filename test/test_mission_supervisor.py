@@ -272,3 +272,35 @@ def test_the_watcher_exits_after_a_normal_stop_and_never_signals_a_stranger(tmp_
     finally:
         stranger.kill()
         stranger.wait()
+
+
+def test_the_watcher_scans_a_child_less_often_while_its_files_stay_the_same(monkeypatch):
+    # reading a process's memory map is the costly part: a settled child is scanned every few
+    # seconds, a child whose files change again every scan period
+    from omni_mm.mission import watcher as watcher_module
+    files = {'now': []}
+    scans = []
+
+    def owned(pid, shm_dir):
+        scans.append(clock['t'])
+        return list(files['now'])
+
+    clock = {'t': 0.0}
+    monkeypatch.setattr(watcher_module, 'owned_shm_files', owned)
+    monkeypatch.setattr(watcher_module, 'start_time', lambda pid: 'started')
+    watch = watcher_module.Watch(Path('/nonexistent'))
+    watch.line('child 4242')
+    scans.clear()
+    while clock['t'] < 20.0:
+        clock['t'] = round(clock['t'] + 0.25, 2)
+        if clock['t'] == 10.0:
+            files['now'] = ['fastdds_port7000_el']      # a late participant
+        watch.scan_due(clock['t'], 0.25, 4.0)
+    assert scans[:5] == [0.25, 0.5, 1.0, 2.0, 4.0]      # doubling while nothing changes
+    assert all(b - a <= 4.0 for a, b in zip(scans, scans[1:]))
+    noticed = next(t for t in scans if t >= 10.0)
+    assert watch.shm[4242] == ['fastdds_port7000_el'] and noticed <= 12.0
+    assert scans[scans.index(noticed) + 1] == noticed + 0.25   # changed: back to the period
+    assert len(scans) < 20                              # against 80 at a fixed 0.25 s
+    watch.line('gone 4242')
+    assert watch.scan_due(30.0, 0.25, 4.0) == []

@@ -125,27 +125,34 @@ def owned_shm_files(pid: int, shm_dir: Path = SHM_DIR) -> List[str]:
     :returns: base names in ``shm_dir`` (empty when the process is gone or not readable)
     """
     names = set()
-    fd_dir = Path(f'/proc/{pid}/fd')
+    prefix = f'{shm_dir}/'
+    fd_dir = f'/proc/{pid}/fd'
     try:
-        entries = list(fd_dir.iterdir())
+        entries = os.listdir(fd_dir)
     except OSError:
         entries = []
     for entry in entries:
         try:
-            target = Path(os.readlink(entry))
+            target = os.readlink(f'{fd_dir}/{entry}')
         except OSError:
             continue
-        if target.parent == shm_dir and target.name.startswith(('fastdds_', 'fast_datasharing_')):
-            names.add(target.name)
+        if target.startswith(prefix) and \
+                target[len(prefix):].startswith(('fastdds_', 'fast_datasharing_')):
+            names.add(target[len(prefix):])
     try:
-        maps = Path(f'/proc/{pid}/maps').read_text()
+        with open(f'/proc/{pid}/maps', encoding='utf-8', errors='replace') as handle:
+            maps = handle.read()
     except OSError:
         maps = ''
-    for line in maps.splitlines():
-        path = line.split(maxsplit=5)[-1] if line.count(' ') >= 5 else ''
-        target = Path(path.strip())
-        if target.parent == shm_dir and target.name.startswith('fast_datasharing_'):
-            names.add(target.name)
+    # a process maps a thousand files: look only at the lines naming a data-sharing segment
+    needle = prefix + 'fast_datasharing_'
+    start = maps.find(needle)
+    while start >= 0:
+        end = maps.find('\n', start)
+        name = maps[start + len(prefix):end if end >= 0 else len(maps)].strip()
+        if name and '/' not in name and ' ' not in name:
+            names.add(name)
+        start = maps.find(needle, start + len(needle))
     return sorted(names)
 
 

@@ -16,8 +16,11 @@ session of its own, with a pipe on its stdin, and tells it one line at a time:
 ``done``
     the runner stopped every child itself: exit
 
-While it waits it notes every ``--scan-period`` the Fast DDS shared-memory files each live child
-holds (:func:`~omni_mm.mission.supervisor.owned_shm_files`). End of file without ``done`` means
+While it waits it notes the Fast DDS shared-memory files each live child holds
+(:func:`~omni_mm.mission.supervisor.owned_shm_files`): a new child every ``--scan-period``, then
+less and less often while its files stay the same (they are made at start-up; reading a
+process's memory map is the costly part), at most ``--scan-max`` apart; and every live child
+once more before the clean-up. End of file without ``done`` means
 the runner died: each child's process group gets SIGTERM, then after ``--term-wait`` seconds
 SIGKILL; then the shared-memory files of those children are removed where no live process holds
 their lock (:func:`~omni_mm.mission.supervisor.remove_shm_files`), and the temporary files too.
@@ -31,7 +34,7 @@ import select
 import signal
 import sys
 import time
-from typing import Dict, List, Optional, Sequence, Set
+from typing import Dict, List, Optional, Sequence, Set, Tuple
 
 from omni_mm.mission.supervisor import owned_shm_files, remove_shm_files, SHM_DIR
 
@@ -57,6 +60,8 @@ class Watch:
         self.shm: Dict[int, List[str]] = {}
         self.tmp: Set[str] = set()
         self.done = False
+        #: per child: (when it is scanned next, the interval that led there), monotonic s
+        self._schedule: Dict[int, Tuple[float, float]] = {}
 
     def line(self, text: str) -> None:
         """Apply one line of the protocol (unknown lines are ignored)."""
@@ -67,6 +72,7 @@ class Watch:
             self.scan([pid])
         elif word == 'gone' and rest.isdigit():
             self.children.pop(int(rest), None)
+            self._schedule.pop(int(rest), None)
         elif word == 'tmp' and rest:
             self.tmp.add(rest)
         elif word == 'kept' and rest:
@@ -81,6 +87,27 @@ class Watch:
                 names = owned_shm_files(pid, self.shm_dir)
                 if names:
                     self.shm[pid] = names
+
+    def scan_due(self, now_s: float, period_s: float, max_period_s: float) -> List[int]:
+        """
+        Scan the children due at ``now_s``; return their pids.
+
+        A child is scanned ``period_s`` after it was registered, then each interval doubles
+        while its files stay the same (up to ``max_period_s``) and falls back to ``period_s``
+        when they change.
+        """
+        due = []
+        for pid in list(self.children):
+            when, interval = self._schedule.get(pid, (now_s, period_s / 2.0))
+            if when > now_s:
+                continue
+            before = self.shm.get(pid)
+            self.scan([pid])
+            interval = min(max_period_s, interval * 2.0) \
+                if self.shm.get(pid) == before else period_s
+            self._schedule[pid] = (now_s + interval, interval)
+            due.append(pid)
+        return due
 
     def _same(self, pid: int) -> bool:
         """Return whether ``pid`` is still the child that was registered (not a reused pid)."""
@@ -134,7 +161,8 @@ class Watch:
         return pending
 
 
-def watch(stream, watch_state: Watch, *, scan_period_s: float, term_wait_s: float) -> int:
+def watch(stream, watch_state: Watch, *, scan_period_s: float, term_wait_s: float,
+          scan_max_s: float = 4.0) -> int:
     """Follow the runner's lines until ``done`` or end of file; clean up on the latter."""
     fd = stream.fileno()
     buffer = b''
@@ -152,7 +180,7 @@ def watch(stream, watch_state: Watch, *, scan_period_s: float, term_wait_s: floa
             if watch_state.done:
                 return 0
         if time.monotonic() >= next_scan:
-            watch_state.scan()
+            watch_state.scan_due(time.monotonic(), scan_period_s, scan_max_s)
             next_scan = time.monotonic() + scan_period_s
     if buffer:
         watch_state.line(buffer.decode('utf-8', 'replace'))
@@ -169,13 +197,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the watcher on stdin (see the module's text)."""
     parser = argparse.ArgumentParser(prog='python -m omni_mm.mission.watcher')
     parser.add_argument('--scan-period', type=float, default=0.25, metavar='S')
+    parser.add_argument('--scan-max', type=float, default=4.0, metavar='S')
     parser.add_argument('--term-wait', type=float, default=2.0, metavar='S')
     parser.add_argument('--shm-dir', type=Path, default=SHM_DIR)
     opts = parser.parse_args(argv)
     for signum in (signal.SIGINT, signal.SIGHUP, signal.SIGPIPE):
         signal.signal(signum, signal.SIG_IGN)   # only the end of its pipe stops it
     return watch(sys.stdin.buffer, Watch(opts.shm_dir), scan_period_s=opts.scan_period,
-                 term_wait_s=opts.term_wait)
+                 term_wait_s=opts.term_wait, scan_max_s=opts.scan_max)
 
 
 if __name__ == '__main__':
