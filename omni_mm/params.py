@@ -189,6 +189,54 @@ def describe(cls: Type[Any]) -> Dict[str, Dict[str, Any]]:
     return {f.name: dict(f.metadata) for f, _ in fields(cls)}
 
 
+def leaves(cls: Type[Any], prefix: str = '') -> Iterator[Tuple[str, dataclasses.Field, Any]]:
+    """
+    Yield (dotted name, field, type hint) for every value field, groups walked into.
+
+    A field whose type is a dataclass is a group: its fields are ``<group>.<field>``.
+    """
+    for f, hint in fields(cls):
+        if dataclasses.is_dataclass(hint):
+            yield from leaves(hint, f'{prefix}{f.name}.')
+        else:
+            yield prefix + f.name, f, hint
+
+
+def nest(values: Mapping[str, Any]) -> Dict[str, Any]:
+    """Return the nested mapping of dotted names (``{'a.b': 1}`` -> ``{'a': {'b': 1}}``)."""
+    out: Dict[str, Any] = {}
+    for name, value in values.items():
+        *groups, key = name.split('.')
+        where = out
+        for group in groups:
+            where = where.setdefault(group, {})
+        where[key] = value
+    return out
+
+
+def replace_values(obj: T, values: Mapping[str, Any]) -> T:
+    """
+    Return a validated copy of ``obj`` with the values of dotted names replaced.
+
+    ``replace_values(params, {'search.lane_spacing_m': 2.0, 'seed': 3})``; lists become tuples.
+    :raises ConfigError: naming the dotted parameter for an unknown name or an invalid value
+    """
+    data = to_mapping(obj)
+    for name, value in values.items():
+        *groups, key = name.split('.')
+        where = data
+        for group in groups:
+            where = where.get(group) if isinstance(where, dict) else None
+            if not isinstance(where, dict):
+                raise ConfigError(f'{name}: unknown parameter (no group {group!r})')
+        if key not in where:
+            raise ConfigError(f'{name}: unknown parameter')
+        if isinstance(where[key], dict):
+            raise ConfigError(f'{name}: a group of parameters, not a value ({name}.<field>)')
+        where[key] = value
+    return from_mapping(type(obj), data)
+
+
 def parse_assignments(items: Sequence[str], flag: str) -> Dict[str, Any]:
     """
     Return ``{name: value}`` from ``NAME:=VALUE`` command-line items (values read as YAML).

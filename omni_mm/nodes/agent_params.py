@@ -7,13 +7,14 @@ One ROS parameter per dataclass field, with the field's description and range in
 A ``ros2 param set`` is accepted only when the whole dataclass still validates; the reason of a
 refusal names the parameter, the value and the range. A dataclass of dataclasses (the robot
 model, the control laws) is declared as nested parameters: ``robot.arm.lengths_m``,
-``control.obstacle.influence_m`` (:func:`declare_nested`).
+``control.obstacle.influence_m`` (:func:`declare_nested`); a node's own dataclass may group
+its fields likewise (``search.lane_spacing_m`` of action_selection, :func:`declare_dataclass`).
 """
 
 import dataclasses
 from typing import Any, Callable, Collection, Dict, List, Type, TypeVar
 
-from omni_mm.params import ConfigError, fields, from_mapping, to_mapping
+from omni_mm.params import ConfigError, fields, from_mapping, leaves, replace_values, to_mapping
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -77,13 +78,13 @@ def declare_dataclass(node: Node, cls: Type[T]) -> T:
     """
     Declare one parameter per field of ``cls`` on ``node`` and return the validated values.
 
+    A field whose default is a dataclass is a group: its fields are declared as
+    ``<group>.<field>`` (``search.lane_spacing_m``), groups within groups likewise.
+
     :raises ConfigError: naming the parameter when a given value is invalid (wrong type, out of
         the descriptor's range, or rejected by the dataclass' validation)
     """
-    defaults = cls()
-    values = {f.name: _declare_field(node, f.name, f, hint, getattr(defaults, f.name))
-              for f, hint in fields(cls)}
-    return cls(**values)
+    return from_mapping(cls, _declare_values(node, cls(), '', ()))
 
 
 def _declare_values(node: Node, defaults: Any, prefix: str,
@@ -137,20 +138,16 @@ def on_change(node: Node, cls: Type[T], current: Callable[[], T],
     """
     Validate run-time parameter changes against ``cls`` and hand the new values to ``apply``.
 
+    The parameters are the dotted names of :func:`declare_dataclass` (``search.lane_spacing_m``).
     :param current: returns the values in force
     :param apply: receives the new, validated values
     """
-    names = {f.name for f, _ in fields(cls)}
+    names = {name for name, _, _ in leaves(cls)}
 
     def callback(params: List[Parameter]) -> SetParametersResult:
-        data = to_mapping(current())
-        for p in params:
-            if p.name not in names:
-                continue
-            value = p.value
-            data[p.name] = tuple(value) if isinstance(value, (list, tuple)) else value
+        changes = {p.name: p.value for p in params if p.name in names}
         try:
-            new = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+            new = replace_values(current(), changes)
         except (ConfigError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         apply(new)
