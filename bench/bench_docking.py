@@ -27,7 +27,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, ApproachParams, Assignment, BehaviourMachine, CarryParams)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 
 HALF_M = 1.2        #: half the bar (three_carrier_object's 2.4 m bar)
@@ -72,8 +73,9 @@ def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
     The leader holds end 0, ``HALF_M`` from ``centre`` against ``yaw``; the bar's far end is
     ``HALF_M`` along it.
     """
-    params = ActionSelectionParams(search_area_m=(0.0, 0.0, size_m, size_m), carry_plan=False,
-                                   standoff_m=STANDOFF_M)
+    params = ActionSelectionParams(search_area_m=(0.0, 0.0, size_m, size_m),
+                                   carry=CarryParams(plan=False),
+                                   approach=ApproachParams(standoff_m=STANDOFF_M))
     m = BehaviourMachine(params, 'robot1')
     u = np.array((math.cos(yaw), math.sin(yaw)))
     near, far = np.array(centre) - HALF_M * u, np.array(centre) + HALF_M * u
@@ -96,7 +98,7 @@ def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
         if m.state != 'carry' or target is None:
             break
         move = np.array(target) - platform
-        move *= min(1.0, params.carry_speed_mps * dt / max(1e-9, float(np.linalg.norm(move))))
+        move *= min(1.0, params.carry.speed_mps * dt / max(1e-9, float(np.linalg.norm(move))))
         axis = (near - far) / np.linalg.norm(near - far)
         near, far = near + move, far + float(move @ axis) * axis     # the far end slides
         axis = (near - far) / np.linalg.norm(near - far)

@@ -4,7 +4,8 @@
 import dataclasses
 import math
 
-from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, Assignment, BehaviourMachine, CarryParams, LeadOutParams)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 
 
@@ -97,7 +98,7 @@ HELD_BAR = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
 
 def carrying_leader(goal, share_way_m=0.0, **memory):
     # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
-    m = machine(carry_plan=False, share_way_m=share_way_m)
+    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(share_way_m=share_way_m))
     fields = {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': (3.6, 1.0),
               'object_centre': (4.4, 1.0), 'grasped': True}
     fields.update(memory)
@@ -137,7 +138,6 @@ def taking_the_lead(m, goal):
 
 def below(**params):
     # the area reaching below the bar too: both sides of its axis have room to swing; the
-    # echoes shared
-    params.setdefault('share_echoes_s', 1.0)
+    # echoes shared (carry.share_echoes_s, on by default)
     return BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, -5.0, 10.0, 10.0),
                                                   **params), 'robot1')

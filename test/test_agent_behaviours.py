@@ -9,7 +9,8 @@ from behaviour_helpers import (
     snap, TAKEN_END)
 import numpy as np
 from omni_mm import msgs
-from omni_mm.agent.behaviour import ActionSelectionParams, STATES, TRANSITIONS
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, GraspParams, MotionParams, STATES, TRANSITIONS)
 from omni_mm.params import ConfigError, load_node_params
 from omni_mm.resources import config_path
 import pytest
@@ -88,7 +89,7 @@ def test_announces_once_at_the_end():
 
 
 def test_grasp_request_retried_then_result_recorded():
-    m = at(machine(grasp_retry_s=1.0), 'grasp', **TAKEN_END)
+    m = at(machine(grasp=GraspParams(retry_s=1.0)), 'grasp', **TAKEN_END)
     view = {'pose': (3.6, 1.0, 0.0), 'objects': [bar()]}
     assert m.step(0.1, snap(t=0.1, **view), GRASP).grasp_request is True
     assert m.step(0.5, snap(t=0.5, **view), GRASP).grasp_request is None
@@ -99,7 +100,7 @@ def test_grasp_request_retried_then_result_recorded():
 
 
 def test_reference_moves_toward_target_and_stays_near_the_end_effector():
-    m = machine(goal_xy=(9.0, 1.0), cruise_speed_mps=0.5, lead_max_m=0.3)
+    m = machine(goal_xy=(9.0, 1.0), motion=MotionParams(cruise_speed_mps=0.5, lead_max_m=0.3))
     m.step(0.0, snap())
     ref = m.step(1.0, snap(t=1.0)).reference
     ee = np.array(snap().ee)
@@ -138,13 +139,13 @@ def test_platform_led_reference_keeps_the_platform_on_its_way_when_the_heading_t
     d = m.step(0.05, snap(t=0.05, pose=(1.0, 1.0, 0.0)))
     x_d, offset = np.array(d.reference.x_d), np.array(d.reference.base_offset)
     base_ref = x_d + offset
-    assert np.linalg.norm(base_ref - np.array([1.0, 1.0])) <= m.params.lead_max_m + 1e-9
+    assert np.linalg.norm(base_ref - np.array([1.0, 1.0])) <= m.params.motion.lead_max_m + 1e-9
     assert d.reference.theta_d == pytest.approx(math.pi / 2.0)
     assert x_d[1] - 1.0 == pytest.approx(REACH, abs=0.05)    # the arm points to the new way
 
 
 def test_speed_drops_near_echoes_but_not_to_zero():
-    m = machine(goal_xy=(9.0, 1.0), slow_range_m=0.8, min_speed_ratio=0.4)
+    m = machine(goal_xy=(9.0, 1.0), motion=MotionParams(slow_range_m=0.8, min_speed_ratio=0.4))
     assert m._speed_ratio(snap(closest=None)) == 1.0
     assert m._speed_ratio(snap(closest=0.4)) == pytest.approx(0.5)
     assert m._speed_ratio(snap(closest=0.05)) == pytest.approx(0.4)

@@ -58,7 +58,7 @@ def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     via = approach_memory(m).approach_via or ()
     way = [np.array(start)] + [np.array(v) for v in via] + [standoff]
     ends = (np.array((4.2, 1.0)), np.array((5.8, 1.0)))
-    clearance = m.params.approach_clearance_m
+    clearance = m.params.approach.clearance_m
     for a, b in zip(way[:-2], way[1:-1]):
         assert _segment_gap(a, b, *ends) >= clearance - 1e-9, (start, way)
     assert _segment_gap(way[-2], way[-1], *ends) >= REACH - 1e-6, (start, way)
@@ -79,7 +79,7 @@ def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(
     route = approach_memory(m).approach_via
     assert route is not None and len(route) == 2
     first = np.array(route[0])
-    window = m.params.progress_window_s
+    window = m.params.motion.progress_window_s
     since = m.m.since_s
     pose = (float(first[0] + offset), float(first[1]), 0.0)
     # held 0.6 of the window: past the half, before the avoidance would take over (a new

@@ -10,8 +10,9 @@ from behaviour_helpers import (
     taking_the_lead, wall_points)
 import numpy as np
 from omni_mm import msgs
-from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
-from omni_mm.params import ConfigError
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, Assignment, BehaviourMachine, CarryParams, LeadOutParams)
+from omni_mm.params import ConfigError, replace_values
 import pytest
 
 
@@ -28,7 +29,7 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
     # the goal 34 degrees off the way back through the partner (cosine 0.83): the leader moves
     # across the object's axis toward the way's side (+y), turning the object about its far
     # end; it does not hold, nor report blocked, nor push its partner (no motion along +x)
-    m = machine(carry_plan=False)
+    m = machine(carry=CarryParams(plan=False))
     out = leading(m, goal=(9.0, 5.0))[-1]
     assert m.state == 'carry' and out.state['progress_ok'] is True
     assert 'swinging' in out.state['reason'] and lead_of(m).swinging
@@ -38,13 +39,13 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
     assert heading[0] == pytest.approx(0.0, abs=1e-12) and heading[1] > 0.0   # across only
     # the goal on the other side: down (the area reaching below, else the arc leaves it)
     for area, swings in (((0.0, -5.0, 10.0, 10.0), True), ((0.0, 0.0, 10.0, 10.0), False)):
-        m = BehaviourMachine(ActionSelectionParams(search_area_m=area, carry_plan=False),
-                             'robot1')
+        m = BehaviourMachine(ActionSelectionParams(search_area_m=area,
+                                                   carry=CarryParams(plan=False)), 'robot1')
         below = leading(m, goal=(9.0, -3.0))[-1]
         assert lead_of(m).swinging is swings and (below.reference.xd_d[1] < -0.05) is swings
     # swing_cos at carry_back_cos: never; straight back: holds (the way through the partner)
-    for m, goal in ((machine(carry_plan=False, swing_cos=0.7), (9.0, 5.0)),
-                    (machine(carry_plan=False), (9.0, 1.5))):
+    for m, goal in ((machine(carry=CarryParams(plan=False, swing_cos=0.7)), (9.0, 5.0)),
+                    (machine(carry=CarryParams(plan=False)), (9.0, 1.5))):
         out = leading(m, goal=goal)[-1]
         assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
         assert 'back through the partners' in out.state['reason']
@@ -54,9 +55,9 @@ def test_a_leader_whose_way_goes_straight_back_holds_before_and_after_a_switch()
     # the goal straight behind the partner (the way through it, cosine 1): the leader holds
     # and reports blocked (the lead changes hands), with room to swing on both sides, before
     # and after a change of leader, with or without shared echoes
-    for m, took_over in ((below(carry_plan=False), False),
-                         (below(carry_plan=False), True),
-                         (below(carry_plan=False, share_echoes_s=0.0), True)):
+    for m, took_over in ((below(carry=CarryParams(plan=False)), False),
+                         (below(carry=CarryParams(plan=False)), True),
+                         (below(carry=CarryParams(plan=False, share_echoes_s=0.0)), True)):
         out = leading(m, goal=(9.0, 1.0), took_over=took_over)[-1]
         assert out.state['progress_ok'] is False and out.reference.xd_d == (0.0, 0.0)
         assert 'back through the partners' in out.state['reason'] and not lead_of(m).swinging
@@ -83,7 +84,7 @@ def test_after_a_switch_a_leader_that_cannot_swing_plans_around_its_own_team_bef
     # nor in the lead that began with its lead-out: the old leader, still at the pen's
     # mouth, would be pushed back into the pen as the new leader went round it (a stalled
     # lead-out); it holds and the lead goes back to the old leader
-    for m, out in (lead(False), lead(True, team_keep_off_m=0.0),
+    for m, out in (lead(False), lead(True, carry=CarryParams(team_keep_off_m=0.0)),
                    lead(True, partners=('robot2', 'robot3')),    # (a pair only)
                    lead(True, led_out=True)):
         assert not lead_of(m).around_team and out.state['progress_ok'] is False
@@ -117,15 +118,15 @@ def test_a_path_keeper_plans_around_extra_cells_taken_as_echoes():
 
 def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
     # a wall 0.8 m above the leader, on the side it would swing to: it holds
-    m = machine(carry_plan=False)
+    m = machine(carry=CarryParams(plan=False))
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.echo_map.add(0.9, [(x, 1.8) for x in np.arange(2.0, 4.01, 0.1)])
     out = leading(m, goal=(9.0, 5.0))[-1]
     assert out.state['progress_ok'] is False and not lead_of(m).swinging
     # free, but the robot does not move (something the sonar missed): the way does not turn,
     # and after progress_window_s the swing stops and the leader holds (the lead changes hands)
-    m = machine(carry_plan=False)
-    window = m.params.progress_window_s
+    m = machine(carry=CarryParams(plan=False))
+    window = m.params.motion.progress_window_s
     outs = leading(m, goal=(9.0, 5.0), steps=int((window + 1.0) / 0.1))
     assert 'swinging' in outs[0].state['reason']
     assert outs[-1].state['progress_ok'] is False and not lead_of(m).swinging
@@ -137,8 +138,8 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     # (3, 9). A wall at x = 4.6 from y = 1.9 up stands beside the object (0.9 m off its axis):
     # leading up now would put the wall between the leader and its partner (the object and
     # the partner's platform, straddle_half_width_m each side, dragged across its end)
-    def lead(*walls, partners=('robot2',), **params):
-        m = machine(carry_plan=False, **params)
+    def lead(*walls, partners=('robot2',), **carry):
+        m = machine(carry=CarryParams(plan=False, **carry))
         m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
         for wall in walls:
             m.m.echo_map.add(0.9, wall)
@@ -165,7 +166,7 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
     # the wall seen by the partner only (kept apart from the leader's echo memory, not
     # planned over): the check reads it too, and the leader pulls out first
-    m = machine(carry_plan=False)
+    m = machine(carry=CarryParams(plan=False))
     leading(m, goal=(3.0, 9.0), steps=1)
     m.m.team_grasps = HELD_BAR.grasp_points
     assert m.add_shared_echoes(0.9, 'bar1', beside) == len(beside)
@@ -186,7 +187,7 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     lead_of(m).straddling = False
     assert m.states['carry']._straddle(2.0, here, way, back) is None and not lead_of(m).straddling
     with pytest.raises(ConfigError):
-        ActionSelectionParams(straddle_check_m=-1.0)
+        ActionSelectionParams(carry=CarryParams(straddle_check_m=-1.0))
 
 
 def test_echo_cells_grown_by_one_cell_close_a_diagonal_wall():
@@ -206,7 +207,7 @@ def test_echo_cells_grown_by_one_cell_close_a_diagonal_wall():
 
 
 def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partners():
-    m = machine(carry_plan=False, lead_out_m=2.0)
+    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(distance_m=2.0))
     out, leader = taking_the_lead(m, goal=(9.0, 5.0))
     view = HELD_BAR
     assert m.state == 'carry' and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
@@ -225,7 +226,7 @@ def test_a_robot_taking_over_the_lead_first_leads_the_team_away_from_its_partner
 def test_a_new_leader_hands_the_lead_back_once_it_has_led_the_team_out():
     # the lead-out toward (1, 1) reached: the new leader holds and reports blocked (the lead
     # goes back to the old leader)
-    m = machine(carry_plan=False, lead_out_m=2.0)
+    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(distance_m=2.0))
     _, leader = taking_the_lead(m, goal=(9.0, 9.0))
     assert lead_of(m).lead_out == pytest.approx((1.0, 1.0))
     out = m.step(1.2, snap(t=1.2, pose=(1.1, 1.0, 0.0), ee=(1.1 + REACH, 1.0),
@@ -248,20 +249,21 @@ def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expec
     # whose way stays free for 3 m: 45 degrees, away from the bottom edge (y = 1 is 0.45 m
     # inside the margin: turned toward it the way leaves the area at once); not turned, the
     # way as far as it is free (0.2 m samples: x = 0.6)
-    m = machine(carry_plan=False, lead_out_m=3.0, lead_out_turn_deg=turn_deg)
+    m = machine(carry=CarryParams(plan=False),
+                lead_out=LeadOutParams(distance_m=3.0, turn_deg=turn_deg))
     out, _ = taking_the_lead(m, goal=(9.0, 5.0))
     assert m.state == 'carry' and 'away from the partners' in m.m.reason
     assert lead_of(m).lead_out == pytest.approx(expected)
     assert out.reference.xd_d[0] < -0.05
     assert m._place_free(np.array(lead_of(m).lead_out), m._blocked())
-    with pytest.raises(ConfigError, match='lead_out_turn_deg'):
-        ActionSelectionParams(lead_out_turn_deg=120.0)
+    with pytest.raises(ConfigError, match='lead_out.turn_deg'):
+        ActionSelectionParams(lead_out=LeadOutParams(turn_deg=120.0))
 
 
 def test_the_state_tells_the_point_the_platform_heads_for():
     # the lead-out point, then the swing point; a holding leader aims where it stands; a
     # machine without data aims nowhere
-    m = machine(carry_plan=False, lead_out_m=2.0)
+    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(distance_m=2.0))
     out, leader = taking_the_lead(m, goal=(9.0, 5.0))
     assert out.state['aim'] == pytest.approx([1.0, 1.0])
     msgs.encode('behaviour_state', out.state)   # valid against its schema
@@ -283,19 +285,19 @@ def test_a_holding_leader_tells_the_way_it_would_take():
     way = np.array(out.state['way'])
     assert way[0] == pytest.approx((3.0, 1.0)) and way[-1][0] > 3.0
     assert float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1))) <= \
-        m.params.share_way_m + 1e-6
+        m.params.lead_out.share_way_m + 1e-6
     msgs.encode('behaviour_state', out.state)   # valid against its schema
     m, out = carrying_leader(goal=(-5.0, 1.0), share_way_m=10.0)   # leads: nothing to tell
     assert out.state['way'] == []
     m, out = carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)
-    m.set_params(dataclasses.replace(m.params, share_way_m=0.0))
+    m.set_params(replace_values(m.params, {'lead_out.share_way_m': 0.0}))
     out = m.step(1.5, snap(t=1.5, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
                  dataclasses.replace(LEADER, goal=(9.0, 1.0), grasp_point=(3.6, 1.0)))
     assert out.state['progress_ok'] is False and out.state['way'] == []
 
 
 def test_the_way_told_is_the_kept_path_to_that_target_only():
-    m = machine(share_way_m=10.0)
+    m = machine(lead_out=LeadOutParams(share_way_m=10.0))
     m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
     m.m.keeper.path = [(3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 1.0)]
     m.m.keeper.target = (9.0, 1.0)
@@ -312,7 +314,8 @@ HANDED_WAY = ((5.8, 1.0), (3.8, 1.0), (3.8, 3.0), (7.0, 3.0))
 
 
 def _taking_over(way, echoes=(), share_way_m=10.0):
-    m = machine(carry_plan=False, lead_out_m=2.0, share_way_m=share_way_m)
+    m = machine(carry=CarryParams(plan=False),
+                lead_out=LeadOutParams(distance_m=2.0, share_way_m=share_way_m))
     at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
     leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0), way=way)
@@ -403,10 +406,11 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
     # ends the lead-out after progress_window_s and hands the lead back; moving out it keeps
     # it (no swing: the goal lies 34 degrees off the way back)
-    m = machine(carry_plan=False, lead_out_m=2.0, swing_cos=0.7)
+    m = machine(carry=CarryParams(plan=False, swing_cos=0.7),
+                lead_out=LeadOutParams(distance_m=2.0))
     _, leader = taking_the_lead(m, goal=(9.0, 5.0))
     assert lead_of(m).lead_out == pytest.approx((1.0, 1.0))
-    window = m.params.progress_window_s
+    window = m.params.motion.progress_window_s
     reasons = []
     for t in np.arange(1.2, 1.2 + window + 0.5, 0.1):
         x = 3.0 - (0.1 * (t - 1.1) if moving else 0.0)        # 0.1 m/s out, or held
@@ -423,10 +427,10 @@ def test_a_lead_out_that_makes_no_progress_ends(moving):
     assert 'the lead goes back' in reasons[-1]
 
 
-def _carrier(name, state, grasp_index, pose, **params):
-    params.setdefault('share_echoes_s', 1.0)
+def _carrier(name, state, grasp_index, pose, **carry):
+    carry.setdefault('share_echoes_s', 1.0)
     m = BehaviourMachine(ActionSelectionParams(search_area_m=(0.0, 0.0, 10.0, 10.0),
-                                               carry_plan=False, **params), name)
+                                               carry=CarryParams(plan=False, **carry)), name)
     gp = HELD_BAR.grasp_points[grasp_index]
     at(m, state, object_id='bar1', grasp_index=grasp_index, grasp_point=gp,
        object_centre=(4.4, 1.0), grasped=True)
@@ -483,7 +487,7 @@ def test_shared_echoes_are_kept_apart_and_forgotten_sooner():
     assert not pm.seen[pm.cell((5.0, 1.3))] > 0.0     # 0.33 m from its own grasp point (5.2, 1)
     assert pm.occupied(11.0)[pm.cell((7.1, 1.5))] and not pm.occupied(11.2).any()
     with pytest.raises(ConfigError):
-        ActionSelectionParams(partner_echo_memory_s=0.0)
+        ActionSelectionParams(carry=CarryParams(partner_echo_memory_s=0.0))
 
 
 def test_shared_echoes_are_ignored_for_another_object_outside_a_transport_or_when_off():

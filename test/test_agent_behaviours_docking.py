@@ -9,6 +9,7 @@ from pathlib import Path
 from behaviour_helpers import (
     at, carrying_leader, HELD_BAR, lead_of, LEADER, machine, REACH, snap, taking_the_lead)
 import numpy as np
+from omni_mm.agent.behaviour import CarryParams, DockParams, LeadOutParams
 from omni_mm.agent.perception import ObjectView
 import pytest
 
@@ -26,7 +27,7 @@ def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area
     if fits:
         assert offset == pytest.approx((-1.4, 0.0), abs=1e-6)
         return
-    margin = m.params.map_inflate_m
+    margin = m.params.map.inflate_m
     for place in (target, np.array(goal) - offset):
         assert margin <= place[0] <= 10.0 - margin and margin <= place[1] <= 10.0 - margin
     turn = math.degrees(math.acos(float(offset @ np.array([-1.0, 0.0])) / 1.4))
@@ -62,13 +63,13 @@ def test_on_its_way_the_leader_keeps_the_side_of_the_goal_it_chose_to_fit(keep_d
     # going back and forth). It keeps the north place: the fitting turn nearest it in
     # direction, +90 (7 degrees off it; +75, 8 degrees)
     goal = (9.0, 5.0)
-    m = machine(carry_plan=False, dock_place_keep_deg=keep_deg)
+    m = machine(carry=CarryParams(plan=False), dock=DockParams(place_keep_deg=keep_deg))
     at(m, 'carry', object_id='bar1', grasp_index=1, grasp_point=(5.5, 2.6),
        object_centre=(4.7, 2.4), grasped=True)
     first = _towing_leader_at(m, 1.0, (6.0, 3.0), 25.0, goal)
     second = _towing_leader_at(m, 1.1, (6.3, 2.6), 2.0, goal)
     places = [np.array(out.reference.base_target) - np.array(goal) for out in (first, second)]
-    margin = m.params.map_inflate_m
+    margin = m.params.map.inflate_m
     for place in places:
         assert float(np.linalg.norm(place)) == pytest.approx(1.4, abs=1e-6)
         assert _inside(np.array(goal) + place, margin) and \
@@ -108,7 +109,7 @@ def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_be
     # place turns to fit there; with no shift allowed the place is the old one, outside
     from omni_mm.agent.behaviour import DOCK_BAND_DEG
     goal = np.array(goal)
-    m = machine(carry_plan=False, dock_shift_max_m=shift_m)
+    m = machine(carry=CarryParams(plan=False), dock=DockParams(shift_max_m=shift_m))
     at(m, 'carry', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
     leader = dataclasses.replace(LEADER, goal=tuple(goal), grasp_point=(3.6, 1.0))
@@ -116,7 +117,7 @@ def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_be
         out = m.step(1.0 + 0.1 * k, snap(t=1.0 + 0.1 * k, pose=(3.0, 1.0, 0.0),
                                          objects=[HELD_BAR]), leader)
     target = np.array(out.reference.base_target)
-    margin = m.params.map_inflate_m
+    margin = m.params.map.inflate_m
     assert _widest_band_deg(goal, 1.4, margin) < DOCK_BAND_DEG
     if shift_m == 0.0:
         assert target == pytest.approx(goal + (-1.4, 0.0), abs=1e-6)
@@ -137,7 +138,7 @@ def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_be
 
 def _pulling_leader(goal, steps=4, pose=(5.8, 1.0, 0.0)):
     # this robot holds the right end (5.2, 1) of a bar centred at (4.4, 1): it pulls toward +x
-    m = machine(carry_plan=False)
+    m = machine(carry=CarryParams(plan=False))
     at(m, 'carry', object_id='bar1', grasp_index=1, grasp_point=(5.2, 1.0),
        object_centre=(4.4, 1.0), grasped=True)
     view = HELD_BAR
@@ -176,7 +177,7 @@ def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier
     spec.loader.exec_module(bench)
     run = bench.towed_docking(goal=(9.95, 10.36), centre=(9.57, 8.37), yaw=0.72)
     assert run.delivered
-    assert run.nearest_m >= machine().params.map_inflate_m, run.nearest_m
+    assert run.nearest_m >= machine().params.map.inflate_m, run.nearest_m
 
 
 def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_blocked():
@@ -186,7 +187,7 @@ def test_a_leader_parked_at_its_place_with_the_object_short_of_the_goal_reports_
     assert out.state['progress_ok'] is True
     view = HELD_BAR
     leader = dataclasses.replace(LEADER, goal=(4.4, 1.0), grasp_index=1, grasp_point=(5.2, 1.0))
-    window = m.params.progress_window_s
+    window = m.params.motion.progress_window_s
     for t in np.arange(1.5, 1.5 + 2.0 * window + 1.0, 0.5):
         out = m.step(float(t), snap(t=float(t), pose=(5.8, 1.0, 0.0), ee=(5.2, 1.0),
                                     objects=[view]), leader)
@@ -209,7 +210,7 @@ def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_bloc
     # object that does come closer (here 0.05 m/s) keeps it leading
     m, out = _pulling_leader(goal=(5.4, 1.0))
     leader = dataclasses.replace(LEADER, goal=(5.4, 1.0), grasp_index=1, grasp_point=(5.2, 1.0))
-    window = 2.0 * m.params.progress_window_s
+    window = 2.0 * m.params.motion.progress_window_s
     seen = []
     for t in np.arange(1.5, 1.5 + window + 1.5, 0.25):
         shift = 0.05 * (t - 1.5) if moving else 0.0
@@ -229,6 +230,6 @@ def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_bloc
 
 def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
     # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
-    m = machine(carry_plan=False, lead_out_m=3.0)
+    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(distance_m=3.0))
     taking_the_lead(m, goal=(4.4, 3.0))
     assert m.state == 'carry' and lead_of(m).lead_out is None and not lead_of(m).lead_out_pending

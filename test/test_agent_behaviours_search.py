@@ -6,10 +6,12 @@ import math
 
 from behaviour_helpers import bar, INF, machine, SECTORS, snap, wall_points
 import numpy as np
-from omni_mm.agent.behaviour import ActionSelectionParams, BehaviourMachine, PeerSighting
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, AvoidParams, BehaviourMachine, KeepOffParams, MapParams, MotionParams,
+    PeerSighting, SearchParams)
 from omni_mm.agent.perception import PerceptionParams
 from omni_mm.agent.search import coverage_waypoints, robot_seed, shrink
-from omni_mm.params import load_node_params
+from omni_mm.params import load_node_params, replace_values
 from omni_mm.resources import config_path
 import pytest
 
@@ -23,7 +25,7 @@ def _stuck(m, t_end, view, assignment=None, dt=0.5):
 
 
 def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
-    p = {'goal_xy': (8.0, 1.0), 'progress_window_s': 2.0}
+    p = {'goal_xy': (8.0, 1.0), 'motion': MotionParams(progress_window_s=2.0)}
     wall_ahead = {'closest': 0.6, 'bearing': 0.0,
                   'sectors': [0.6 if k in (17, 18, 19) else INF for k in range(SECTORS)]}
     m = _stuck(machine(**p), 3.0, wall_ahead)
@@ -38,15 +40,16 @@ def test_no_progress_goes_around_then_leaves_when_the_way_is_free():
 
 def test_too_close_repositions_first():
     wall = {'closest': 0.2, 'bearing': 0.0}
-    m = _stuck(machine(goal_xy=(8.0, 1.0), progress_window_s=2.0), 3.0, wall)
+    m = _stuck(machine(goal_xy=(8.0, 1.0), motion=MotionParams(progress_window_s=2.0)), 3.0, wall)
     assert m.state == 'avoid' and m.m.avoid.level == 'reposition'
     target = np.array(m.m.avoid.target)
-    np.testing.assert_allclose(target, (1.0 - m.params.reposition_m, 1.0), atol=1e-9)
+    np.testing.assert_allclose(target, (1.0 - m.params.avoid.reposition_m, 1.0), atol=1e-9)
 
 
 def test_local_minimum_ends_at_a_safe_point():
     """Inside a U: going around stalls, so the robot heads to a clear point of its track."""
-    m = machine(goal_xy=(8.0, 1.0), progress_window_s=2.0, safe_point_min_m=1.0)
+    m = machine(goal_xy=(8.0, 1.0), motion=MotionParams(progress_window_s=2.0),
+                avoid=AvoidParams(safe_point_min_m=1.0))
     # the track: open space at x = -2 .. 0 (clearance 3 m), then into the trap at x = 1
     for i, x in enumerate(np.linspace(-2.0, 1.0, 11)):
         m.step(0.1 * i, snap(t=0.1 * i, pose=(float(x), 1.0, 0.0), closest=3.0, bearing=0.0))
@@ -64,8 +67,9 @@ def test_local_minimum_ends_at_a_safe_point():
 
 
 def test_unreachable_search_waypoint_is_skipped():
-    m = machine(progress_window_s=1.0, max_avoid_cycles=1, around_timeout_s=1.0,
-                safe_point_timeout_s=1.0)
+    m = machine(motion=MotionParams(progress_window_s=1.0),
+                search=SearchParams(max_avoid_cycles=1),
+                avoid=AvoidParams(around_timeout_s=1.0, safe_point_timeout_s=1.0))
     m.step(0.0, snap())
     first = m.m.waypoint
     t = 0.0
@@ -87,7 +91,7 @@ def test_a_search_waypoint_another_robot_stands_on_is_skipped():
     m.step(0.2, dataclasses.replace(snap(t=0.2, pose=(5.0, 5.0, 0.0)),
                                     echoes=(tuple(w + (0.0, 0.3)),)))
     assert m.m.waypoint != first and 'taken' in m.m.reason
-    off = machine(waypoint_taken_m=0.0)
+    off = machine(search=SearchParams(waypoint_taken_m=0.0))
     off.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
     first = off.m.waypoint
     off.step(0.1, dataclasses.replace(snap(t=0.1, pose=(5.0, 5.0, 0.0)),
@@ -206,7 +210,7 @@ def test_the_echo_memory_forgets_what_a_sonar_axis_has_since_seen_free():
     assert seen.sum() == 15    # the wall's 16 cells less the one on the free axis
     # the machine forgets first, then remembers the present echoes (negative: never forgets)
     for keep, remembered in ((0.3, False), (-1.0, True)):
-        m = machine(goal_xy=(8.0, 1.0), map_forget_keep_m=keep)
+        m = machine(goal_xy=(8.0, 1.0), map=MapParams(forget_keep_m=keep))
         m.step(0.0, dataclasses.replace(snap(), echoes=tuple(wall_points(4.0, 0.0, 3.0))))
         m.step(0.5, dataclasses.replace(snap(t=0.5), free_rays=((1.3, 1.0, 7.0, 1.0),)))
         emap = m.m.echo_map
@@ -289,10 +293,11 @@ def test_the_way_goes_around_an_object_others_carry():
     assert path, 'no path around the zone'
     pts = np.array(path)
     gap = np.hypot(pts[:, 0] - np.clip(pts[:, 0], 3.7, 5.3), pts[:, 1] - 1.0)
-    assert gap.min() >= m.params.keep_off_m - m.params.map_resolution_m, gap.min()
+    assert gap.min() >= m.params.keep_off.radius_m - m.params.map.resolution_m, gap.min()
     # keep_off_m 0, or the robot's own object: straight through, no path
-    for m in (machine(goal_xy=(8.0, 1.0), keep_off_m=0.0), machine(goal_xy=(8.0, 1.0))):
-        if m.params.keep_off_m > 0.0:
+    for m in (machine(goal_xy=(8.0, 1.0), keep_off=KeepOffParams(radius_m=0.0)),
+              machine(goal_xy=(8.0, 1.0))):
+        if m.params.keep_off.radius_m > 0.0:
             m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
             m.m.object_id = 'bar2'
         m.step(0.05, snap(t=0.05, pose=(1.0, 1.0, 0.0), objects=[held()]))
@@ -342,7 +347,7 @@ def test_a_team_heard_but_not_seen_is_kept_off_with_the_way_it_goes():
     m.step(0.0, snap(pose=(1.0, 1.0, 0.0)))
     heard(m, 0.0, (4.0, 4.0), (6.0, 4.0))
     zones = m._keep_off_zones(snap(pose=(1.0, 1.0, 0.0)))
-    r = m.params.keep_off_m
+    r = m.params.keep_off.radius_m
     assert zones[0] == ((4.0, 4.0), (6.0, 4.0), r)
     # the first keep_off_ahead_m of the way from the team's centre toward the goal
     (a, b, radius), = zones[1:]
@@ -368,9 +373,9 @@ def test_a_team_heard_but_not_seen_is_kept_off_with_the_way_it_goes():
     ('three carriers: every pair, and the way',
      lambda m: heard(m, 0.0, (4.0, 4.0), (6.0, 4.0), (5.0, 5.0)), 4),
     ('keep_off_ahead_m 0: the team only',
-     lambda m: setattr(m, 'params', dataclasses.replace(m.params, keep_off_ahead_m=0.0)), 1),
+     lambda m: setattr(m, 'params', replace_values(m.params, {'keep_off.ahead_m': 0.0})), 1),
     ('keep_off_m 0: nothing',
-     lambda m: setattr(m, 'params', dataclasses.replace(m.params, keep_off_m=0.0)), 0),
+     lambda m: setattr(m, 'params', replace_values(m.params, {'keep_off.radius_m': 0.0})), 0),
 ])
 def test_which_teams_heard_are_kept_off(case, setup, zones):
     m = machine(delivery_goal_xy=(8.0, 8.0))
@@ -390,7 +395,7 @@ def test_the_way_goes_around_a_team_heard_but_not_seen():
     assert path, 'no path around the team'
     pts = np.array(path)
     gap = np.hypot(pts[:, 0] - 4.5, pts[:, 1] - np.clip(pts[:, 1], 0.2, 1.8))
-    assert gap.min() >= m.params.keep_off_m - m.params.map_resolution_m, gap.min()
+    assert gap.min() >= m.params.keep_off.radius_m - m.params.map.resolution_m, gap.min()
 
 
 def test_echo_damper_opposes_only_the_velocity_across_the_echoes():

@@ -246,8 +246,23 @@ def test_action_selection_fixes_a_target_and_validates_parameters(ros_context, e
     assert not bad.successful and 'goal_xy' in bad.reason
     fixed = node.set_parameters([Parameter('seed', value=3)])[0]
     assert not fixed.successful      # not a run-time parameter
-    good = node.set_parameters([Parameter('cruise_speed_mps', value=0.3)])[0]
-    assert good.successful and node.machine.params.cruise_speed_mps == 0.3
+    good = node.set_parameters([Parameter('motion.cruise_speed_mps', value=0.3)])[0]
+    assert good.successful and node.machine.params.motion.cruise_speed_mps == 0.3
+    # every field is a parameter, a group's by its dotted name (ros2 param list)
+    from omni_mm.agent.behaviour import ActionSelectionParams
+    from omni_mm.params import leaves
+    names = [name for name, _, _ in leaves(ActionSelectionParams)]
+    assert 'search.lane_spacing_m' in names and 'carry.speed_mps' in names
+    assert all(node.has_parameter(name) for name in names)
+    desc = node.describe_parameter('search.lane_spacing_m')
+    assert '[m]' in desc.description and desc.floating_point_range[0].from_value == 0.1
+    lanes = node.set_parameters([Parameter('search.lane_spacing_m', value=2.0)])[0]
+    assert lanes.successful and node.machine.params.search.lane_spacing_m == 2.0
+    # within the descriptor's range but not the field's (0 excluded): refused, named
+    age = node.set_parameters([Parameter('keep_off.age_s', value=0.0)])[0]
+    assert not age.successful and 'keep_off.age_s' in age.reason
+    assert node.machine.params.keep_off.age_s == ActionSelectionParams().keep_off.age_s
+    assert not node.set_parameters([Parameter('map.resolution_m', value=0.1)])[0].successful
 
 
 def test_action_selection_keeps_the_heartbeat_positions_of_the_others(ros_context, executor):
@@ -353,13 +368,14 @@ def test_every_agent_node_names_its_robot_alike():
 def test_a_scenario_with_objects_gives_the_delivery_goal_and_caps_the_dock_shift():
     # the object centre may dock at most 0.8 of the scenario's goal tolerance (0.6 m) off the
     # goal, so a docked object still counts as delivered; a smaller setting is kept
-    from omni_mm.agent.behaviour import ActionSelectionParams
+    from omni_mm.agent.behaviour import ActionSelectionParams, DockParams
     from omni_mm.mission.agent_facts import scenario_params
     out = scenario_params(ActionSelectionParams(), 'three_carrier_object')
     assert out.delivery_goal_xy == (10.0, 10.0) and not out.goal_xy
-    assert out.dock_shift_max_m == pytest.approx(0.48)
-    kept = scenario_params(ActionSelectionParams(dock_shift_max_m=0.2), 'three_carrier_object')
-    assert kept.dock_shift_max_m == pytest.approx(0.2)
+    assert out.dock.shift_max_m == pytest.approx(0.48)
+    kept = scenario_params(ActionSelectionParams(dock=DockParams(shift_max_m=0.2)),
+                           'three_carrier_object')
+    assert kept.dock.shift_max_m == pytest.approx(0.2)
 
 
 def test_action_selection_drops_bad_shared_echoes_and_ignores_strangers(ros_context, executor):

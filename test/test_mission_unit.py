@@ -470,6 +470,12 @@ def test_a_recorded_robot_replays_to_its_own_decisions_and_a_change_shows_where_
     assert first.recorded[0] == 'fix_target' and first.replayed == ('done', 'target reached')
     assert 6.0 < wider.first_difference_s < 7.35
     assert all(d.t_s < 7.35 for d in wider.differences)
+    # a grouped parameter by its dotted name; an unknown one named
+    from omni_mm.params import ConfigError
+    lanes = replay.replay_params('single_avoid_one_obstacle', ['search.lane_spacing_m:=2.0'])
+    assert lanes.search.lane_spacing_m == 2.0 and lanes.goal_xy == params.goal_xy
+    with pytest.raises(ConfigError, match='action_selection.search.lanes_m'):
+        replay.replay_params('single_avoid_one_obstacle', ['search.lanes_m:=2.0'])
     # payloads the nodes drop are skipped: 100 kB of nesting, a NaN, an unknown field
     _recorded_run(tmp_path / 'garbage.mcap', params, poses, garbage=(
         '[' * 100_000, '{"version": 1, "stamp_s": NaN}', json.dumps({'version': 1, 'x': 1})))
@@ -590,7 +596,7 @@ def test_each_agent_is_told_its_robot_model_goal_and_search_area(tmp_path):
     assert 'joint_min_rad' not in arms['robot1']     # empty lists: the node's default
     selection = mixed['robot1']['/**/action_selection']['ros__parameters']
     assert selection == {'search_area_m': [0.0, 0.0, 10.0, 10.0],
-                         'delivery_goal_xy': [8.5, 8.5], 'dock_shift_max_m': 0.4}
+                         'delivery_goal_xy': [8.5, 8.5], 'dock': {'shift_max_m': 0.4}}
     assert mixed['robot1']['/**/negotiation']['ros__parameters'] == {
         'goal_xy': [8.5, 8.5], 'goal_set': True, 'goal_tolerance_m': 0.5}
     alone = agent_parameters('single_u_trap', 'robot1')['/**/action_selection']

@@ -25,7 +25,7 @@ from typing import Any, Dict, Optional, Sequence
 
 from omni_mm.agent.behaviour import ActionSelectionParams
 from omni_mm.agent.negotiation import NegotiationParams
-from omni_mm.params import ConfigError, load_node_params, to_mapping
+from omni_mm.params import ConfigError, load_node_params, nest, replace_values, to_mapping
 from omni_mm.resources import config_path
 from omni_mm.world.scenario import load_scenario, Scenario, ScenarioError
 import yaml
@@ -49,7 +49,7 @@ def _selection_changes(params: ActionSelectionParams, sc: Scenario) -> Dict[str,
             changes['goal_tolerance_m'] = min(params.goal_tolerance_m,
                                               0.5 * float(sc.goal.tolerance_m))
         else:
-            changes['dock_shift_max_m'] = min(params.dock_shift_max_m,
+            changes['dock.shift_max_m'] = min(params.dock.shift_max_m,
                                               0.8 * float(sc.goal.tolerance_m))
     return changes
 
@@ -67,10 +67,10 @@ def scenario_params(params: ActionSelectionParams, scenario: Any) -> ActionSelec
 
     The search area becomes the world; when neither goal is set, the scenario goal becomes the
     target (a scenario without objects) or the delivery goal (with objects; the object centre
-    then docks at most 0.8 goal tolerances off it, ``dock_shift_max_m``).
+    then docks at most 0.8 goal tolerances off it, ``dock.shift_max_m``).
     :raises ConfigError: when the scenario cannot be loaded
     """
-    return dataclasses.replace(params, **_selection_changes(params, _scenario(scenario)))
+    return replace_values(params, _selection_changes(params, _scenario(scenario)))
 
 
 def negotiation_goal(params: NegotiationParams, scenario: Any) -> NegotiationParams:
@@ -136,7 +136,7 @@ def agent_parameters(scenario: Any, robot_id: str,
         '/**': {'ros__parameters': _ros_values(
             {'robot': to_mapping(robot_model(sc, robot_id))})},
         '/**/action_selection': {'ros__parameters': _ros_values(
-            _selection_changes(selection, sc))},
+            nest(_selection_changes(selection, sc)))},
         '/**/negotiation': {'ros__parameters': _ros_values(
             _negotiation_changes(negotiation, sc))},
     }

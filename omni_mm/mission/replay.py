@@ -32,8 +32,7 @@ from omni_mm.agent.perception import snapshot_from_payload
 from omni_mm.agent.team_view import TeamView
 from omni_mm.mission.agent_facts import scenario_params
 from omni_mm.mission.recorder import recorded_messages
-from omni_mm.params import ConfigError, from_mapping, load_node_params, parse_assignments, \
-    to_mapping
+from omni_mm.params import ConfigError, load_node_params, parse_assignments, replace_values
 from omni_mm.resources import config_path
 from omni_mm.world.scenario import load_scenario
 
@@ -120,7 +119,8 @@ def replay_params(scenario: str, overrides: Sequence[str] = ()) -> ActionSelecti
     The scenario gives the search area, the goal and the seed (a mission run with another
     ``--seed`` than its scenario's: ``-p seed:=N``).
 
-    ``overrides``: ``NAME:=VALUE`` items (YAML values) applied last.
+    ``overrides``: ``NAME:=VALUE`` items (YAML values) applied last; a grouped parameter by
+    its dotted ROS name (``-p carry.team_keep_off_m:=0.0``).
     :raises ConfigError: on an unknown name, a bad value or an unreadable scenario
     """
     params = load_node_params(ActionSelectionParams, config_path('action_selection.yaml'),
@@ -131,9 +131,11 @@ def replay_params(scenario: str, overrides: Sequence[str] = ()) -> ActionSelecti
     params = dataclasses.replace(params, seed=load_scenario(scenario).seed)
     if not overrides:
         return params
-    values = to_mapping(params)
-    values.update(parse_assignments(overrides, '-p'))
-    return from_mapping(ActionSelectionParams, values, where='action_selection')
+    values = parse_assignments(overrides, '-p')
+    try:
+        return replace_values(params, values)
+    except ConfigError as error:
+        raise ConfigError(f'action_selection.{error}') from None
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

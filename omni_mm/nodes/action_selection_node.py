@@ -121,7 +121,7 @@ class ActionSelectionNode(AgentNodeTools, Node):
         self.machine.add_shared_echoes(self._now(), data['object_id'], data['points'])
 
     def _share_echoes(self, now: float) -> None:
-        period = self.params.share_echoes_s
+        period = self.params.carry.share_echoes_s
         if period <= 0.0 or 0.0 <= now - self.echoes_sent_s < period:
             return   # (a clock that went back, a new simulation: sent at once)
         shared = self.machine.take_shared_echoes()

@@ -19,7 +19,7 @@ module             what it holds
 ``sharing``        the carriers' shared echoes
 ``keep_off``       the zones around the other teams
 ``geometry``       plane geometry helpers
-``params``         :class:`ActionSelectionParams`
+``params``         :class:`ActionSelectionParams` and its groups (:class:`SearchParams` ...)
 ``interface``      :class:`Assignment`, :class:`ReferenceOut`, :class:`Decision`
 ``memory``         the machine's mutable memory
 =================  ==========================================================================
@@ -28,9 +28,13 @@ module             what it holds
 from omni_mm.agent.behaviour.docking import DOCK_BAND_DEG, HEADINGS
 from omni_mm.agent.behaviour.interface import Assignment, Decision, PeerSighting, ReferenceOut
 from omni_mm.agent.behaviour.machine import BehaviourMachine, TRANSITIONS
-from omni_mm.agent.behaviour.params import ActionSelectionParams
+from omni_mm.agent.behaviour.params import (
+    ActionSelectionParams, ApproachParams, AvoidParams, CarryParams, DockParams, GraspParams,
+    KeepOffParams, LeadOutParams, MapParams, MotionParams, SearchParams)
 from omni_mm.agent.behaviour.state import MOVING, STATES
 
-__all__ = ['ActionSelectionParams', 'Assignment', 'BehaviourMachine', 'Decision',
-           'DOCK_BAND_DEG', 'HEADINGS', 'MOVING', 'PeerSighting', 'ReferenceOut', 'STATES',
+__all__ = ['ActionSelectionParams', 'ApproachParams', 'Assignment', 'AvoidParams',
+           'BehaviourMachine', 'CarryParams', 'Decision', 'DOCK_BAND_DEG', 'DockParams',
+           'GraspParams', 'HEADINGS', 'KeepOffParams', 'LeadOutParams', 'MapParams',
+           'MotionParams', 'MOVING', 'PeerSighting', 'ReferenceOut', 'SearchParams', 'STATES',
            'TRANSITIONS']

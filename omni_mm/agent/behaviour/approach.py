@@ -71,10 +71,10 @@ class ApproachState(State):
         ee_target = np.array(m.grasp_point)
         standoff = self._standoff(pos)
         dist = float(np.linalg.norm(ee_target - ee))
-        speed = p.approach_speed_mps if dist < p.approach_radius_m else p.cruise_speed_mps
+        speed = p.approach.speed_mps if dist < p.approach.radius_m else p.motion.cruise_speed_mps
         heading = math.atan2(ee_target[1] - standoff[1], ee_target[0] - standoff[0])
         if not self.mem.approach_final and \
-                float(np.linalg.norm(standoff - pos)) <= p.standoff_reached_m:
+                float(np.linalg.norm(standoff - pos)) <= p.approach.standoff_reached_m:
             self.mem.approach_final = True
         m.theta_d = heading
         if self.mem.approach_via is not None or not self.mem.approach_final:
@@ -123,7 +123,7 @@ class ApproachState(State):
         if self.mem.approach_via:
             head = np.array(self.mem.approach_via[0])
             left = float(np.linalg.norm(head - pos))
-            self.mem.via_progress.update(t, left, p.min_progress_m)
+            self.mem.via_progress.update(t, left, p.motion.min_progress_m)
             # reached within half the standoff tolerance: the margins here are tenths of a
             # metre (the platform 0.3 m off the point beside the end touched the bar). Or
             # within the tolerance and no nearer for half progress_window_s (before the
@@ -131,9 +131,9 @@ class ApproachState(State):
             # platform there (0.26 m off the point beside its standoff, a crate's echoes
             # 0.9 m away bending the soft reference 0.4 m: without this test it stands there
             # until the time limit)
-            held_off = left <= p.standoff_reached_m and \
-                self.mem.via_progress.stalled(t, 0.5 * p.progress_window_s)
-            if left > 0.5 * p.standoff_reached_m and not held_off:
+            held_off = left <= p.approach.standoff_reached_m and \
+                self.mem.via_progress.stalled(t, 0.5 * p.motion.progress_window_s)
+            if left > 0.5 * p.approach.standoff_reached_m and not held_off:
                 return head
             self.mem.approach_via = self.mem.approach_via[1:]
             self.mem.via_progress.reset(t)
@@ -152,19 +152,19 @@ class ApproachState(State):
         # of the object's pose moving between ticks; with 10 % a way passed the end 0.54 m
         # off, 0.19 m between the platform's edge and the bar's: close enough to touch a
         # bar on the floor while approaching its end
-        if geo.segment_gap(pos, standoff, gp, far) >= min(p.approach_clearance_m, 0.98 * gap):
+        if geo.segment_gap(pos, standoff, gp, far) >= min(p.approach.clearance_m, 0.98 * gap):
             return standoff
         out = geo.unit(gp - centre)
         if not out.any():
             return standoff
         normal = np.array([-out[1], out[0]])
         side = 1.0 if float(normal @ (pos - centre)) >= 0.0 else -1.0
-        lateral = side * (p.approach_clearance_m + 0.1) * normal
+        lateral = side * (p.approach.clearance_m + 0.1) * normal
         # beside the standoff (as far beyond the end as it): the last leg is square to the
         # axis, beyond the end all along
         via = gp + gap * out + lateral
         route = [via]
-        if geo.segment_gap(pos, via, gp, far) < p.approach_clearance_m:
+        if geo.segment_gap(pos, via, gp, far) < p.approach.clearance_m:
             route.insert(0, far - gap * out + lateral)
         self.mem.approach_via = tuple((float(v[0]), float(v[1])) for v in route)
         self.mem.via_progress.reset(t)

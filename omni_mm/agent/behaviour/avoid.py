@@ -54,7 +54,7 @@ class AvoidState(State):
         dist = self._target_distance(percept)
         if dist is None:
             return
-        m.progress.update(t, dist, p.min_progress_m)
+        m.progress.update(t, dist, p.motion.min_progress_m)
         near = dist < 2.0 * p.goal_tolerance_m
         if m.state == 'carry':
             # a carrying leader does not manoeuvre alone with the object (no avoidance
@@ -63,24 +63,24 @@ class AvoidState(State):
             # switches roles
             m.at_target = near
             return
-        if near or not m.progress.stalled(t, p.progress_window_s):
+        if near or not m.progress.stalled(t, p.motion.progress_window_s):
             return
         a = m.avoid
         a.resume = m.state
         a.hit_xy = tuple(percept.pose[:2])
         a.hit_dist_m = dist
         a.cycles += 1
-        if m.state == 'search' and a.cycles > p.max_avoid_cycles:
+        if m.state == 'search' and a.cycles > p.search.max_avoid_cycles:
             self.bm.states['search']._next_waypoint(t, 'unreachable')
             return
         target = self.bm._base_target(percept, None)
         pos = np.array(percept.pose[:2])
         a.side = self._choose_side(percept, target - pos) if a.cycles % 2 == 1 else -a.side
         close = percept.closest_range_m is not None and \
-            percept.closest_range_m < p.reposition_range_m
+            percept.closest_range_m < p.avoid.reposition_range_m
         level = 'reposition' if close else 'around'
-        self.bm._go(t, 'avoid', f'no progress toward the target for {p.progress_window_s} s: '
-                    + level)
+        self.bm._go(t, 'avoid', 'no progress toward the target for '
+                    f'{p.motion.progress_window_s} s: ' + level)
         self._set_level(t, level, percept)
 
     def _target_distance(self, percept: PerceptionSnapshot) -> Optional[float]:
@@ -99,8 +99,8 @@ class AvoidState(State):
             way = [pos] + [np.array(v) for v in via] + [target]
             return float(sum(np.linalg.norm(b - a) for a, b in zip(way[:-1], way[1:]))) + \
                 float(np.linalg.norm(target - np.array(self.m.grasp_point)))
-        planned = (state in PLANNED and self.params.plan_paths) or (
-            state == 'carry' and self.params.carry_plan)
+        planned = (state in PLANNED and self.params.map.plan_paths) or (
+            state == 'carry' and self.params.carry.plan)
         if planned and self.m.keeper is not None:
             rest = self.m.keeper.remaining_length(pos)
             if rest is not None:
@@ -125,7 +125,7 @@ class AvoidState(State):
         pos = np.array(percept.pose[:2])
         if level == 'reposition':
             b = percept.closest_bearing_rad or 0.0
-            a.target = tuple(pos - p.reposition_m * np.array([math.cos(b), math.sin(b)]))
+            a.target = tuple(pos - p.avoid.reposition_m * np.array([math.cos(b), math.sin(b)]))
         elif level == 'safe_point':
             a.target = self._safe_point(pos)
         else:
@@ -138,10 +138,10 @@ class AvoidState(State):
         hit = np.array(m.avoid.hit_xy)
         best, best_d = None, -1.0
         for _, x, y, clearance in m.track:
-            if clearance < p.safe_clearance_m:
+            if clearance < p.avoid.safe_clearance_m:
                 continue
             d = math.hypot(x - hit[0], y - hit[1])
-            if d >= p.safe_point_min_m and (best is None or d < best_d or best_d < 0):
+            if d >= p.avoid.safe_point_min_m and (best is None or d < best_d or best_d < 0):
                 # the nearest safe point beyond the minimal distance: short detour
                 if best is None or d < best_d:
                     best, best_d = (x, y), d
@@ -160,7 +160,8 @@ class AvoidState(State):
         elapsed = t - a.since_s
         if a.level in ('reposition', 'safe_point'):
             reached = np.linalg.norm(pos - np.array(a.target)) <= p.goal_tolerance_m
-            limit = p.reposition_timeout_s if a.level == 'reposition' else p.safe_point_timeout_s
+            limit = p.avoid.reposition_timeout_s if a.level == 'reposition' \
+                else p.avoid.safe_point_timeout_s
             if reached or elapsed > limit:
                 if a.level == 'reposition':
                     self._set_level(t, 'around', percept)
@@ -176,26 +177,26 @@ class AvoidState(State):
         dist = float(np.linalg.norm(target - pos))
         mapped_free = m.echo_map is None or m.echo_map.line_free(t, pos, target)
         if self._way_free(percept, target) and mapped_free and (
-                dist < a.hit_dist_m - p.leave_margin_m or m.path is not None):
+                dist < a.hit_dist_m - p.avoid.leave_margin_m or m.path is not None):
             self._resume(t, 'way to the target is free')
             return
         if m.echo_map is not None and m.keeper is not None:
             m.path = m.keeper.update(t, m.echo_map, pos, target)
             m.path_t = m.keeper.t
-        if elapsed > p.around_timeout_s or self._around_stalled(t, pos):
+        if elapsed > p.avoid.around_timeout_s or self._around_stalled(t, pos):
             self._set_level(t, 'safe_point', percept)
 
     def _around_stalled(self, t: float, pos: np.ndarray) -> bool:
         """Return whether the robot has not moved for a progress window while going around."""
         p = self.params
-        recent = [(s, x, y) for s, x, y, _ in self.m.track if t - s <= p.progress_window_s]
-        if t - self.m.avoid.since_s < p.progress_window_s:
+        recent = [(s, x, y) for s, x, y, _ in self.m.track if t - s <= p.motion.progress_window_s]
+        if t - self.m.avoid.since_s < p.motion.progress_window_s:
             return False
         if not recent:
             return True   # no track point added: moved less than the spacing
         xs = np.array([[x, y] for _, x, y in recent])
         span = float(np.max(np.linalg.norm(xs - pos, axis=1)))
-        return span < p.min_progress_m
+        return span < p.motion.min_progress_m
 
     def _way_free(self, percept: PerceptionSnapshot, target: np.ndarray) -> bool:
         pos = np.array(percept.pose[:2])
@@ -228,14 +229,14 @@ class AvoidState(State):
                     m.theta_d = percept.pose[2]
             else:
                 self.bm._heading(percept, d)
-            return np.array(a.target), p.cruise_speed_mps
+            return np.array(a.target), p.motion.cruise_speed_mps
         if m.path:
-            direction = geo.unit(np.array(lookahead(m.path, pos, p.path_lookahead_m)) - pos)
+            direction = geo.unit(np.array(lookahead(m.path, pos, p.motion.path_lookahead_m)) - pos)
         else:
             direction = self._follow_direction(percept)
         self.bm._heading(percept, direction)
-        base_goal = pos + direction * (p.slow_down_m + p.lead_max_m)
-        return base_goal, p.cruise_speed_mps * self.bm._speed_ratio(percept)
+        base_goal = pos + direction * (p.motion.slow_down_m + p.motion.lead_max_m)
+        return base_goal, p.motion.cruise_speed_mps * self.bm._speed_ratio(percept)
 
     def _follow_direction(self, percept: PerceptionSnapshot) -> np.ndarray:
         """Return the unit boundary-following direction (world) on side ``avoid.side``."""
@@ -250,5 +251,5 @@ class AvoidState(State):
         self.m.last_bearing = b
         toward = np.array([math.cos(b), math.sin(b)])
         tangent = a.side * np.array([-toward[1], toward[0]])
-        correction = np.clip(p.follow_gain * (r - p.follow_range_m), -1.5, 1.5)
+        correction = np.clip(p.avoid.follow_gain * (r - p.avoid.follow_range_m), -1.5, 1.5)
         return geo.unit(tangent + correction * toward)

@@ -82,7 +82,7 @@ class CarryState(SharedWay, State):
         m, p = self.m, self.params
         lead = self.lead
         pos = np.array(percept.pose[:2])
-        speed = p.carry_speed_mps
+        speed = p.carry.speed_mps
         # the leader: a planned way to the goal for its platform, the arm placement
         # turning with the object (formation), slow near echoes
         m.theta_d = self.bm._formation_theta(percept)
@@ -91,7 +91,7 @@ class CarryState(SharedWay, State):
         # the team arrived askew) for twice the progress window: blocked, the lead
         # changes hands (the team's progress is the negotiation's: it releases at
         # the goal)
-        window = 2.0 * p.progress_window_s
+        window = 2.0 * p.motion.progress_window_s
         if float(np.linalg.norm(base_target - pos)) > 2.0 * p.goal_tolerance_m:
             lead.parked_since_s = None
         elif lead.parked_since_s is None:
@@ -109,15 +109,15 @@ class CarryState(SharedWay, State):
         # trailer is not backed into place, the partner at the other end leads
         # instead (the "parked" test above misses this: the turned place jumps by
         # 15-degree steps, and a pressed leader never reaches it)
-        if to_goal_m <= p.dock_radius_m:
-            lead.dock_progress.update(t, to_goal_m, p.min_progress_m)
+        if to_goal_m <= p.dock.radius_m:
+            lead.dock_progress.update(t, to_goal_m, p.motion.min_progress_m)
             if lead.dock_progress.stalled(t, window):
                 lead.carry_stalled = True
                 m.reason = (f'steering: the object came no closer to the goal for '
                             f'{window:g} s: blocked')
         else:
             lead.dock_progress.reset(t)
-        if lead.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out_m):
+        if lead.lead_out_pending and (math.isinf(to_goal_m) or to_goal_m <= p.lead_out.distance_m):
             # close to the goal, leading away would undo the transport: the new
             # leader goes for the goal at once
             lead.lead_out_pending = False
@@ -136,15 +136,15 @@ class CarryState(SharedWay, State):
             lead.led_out = True
             lead.lead_out_progress.reset(t)
             note = f' ({refused})' if refused else ''
-            m.reason = f'new leader: out {p.lead_out_m} m away from the partners ' \
+            m.reason = f'new leader: out {p.lead_out.distance_m} m away from the partners ' \
                 f'first{note}'
         if lead.lead_out is not None:
             left = float(np.linalg.norm(np.array(lead.lead_out) - pos))
-            lead.lead_out_progress.update(t, left, p.min_progress_m)
-            if left <= p.standoff_reached_m:
+            lead.lead_out_progress.update(t, left, p.motion.min_progress_m)
+            if left <= p.approach.standoff_reached_m:
                 lead.lead_out = None
                 lead.handing_back = True
-            elif lead.lead_out_progress.stalled(t, p.progress_window_s):
+            elif lead.lead_out_progress.stalled(t, p.motion.progress_window_s):
                 # the way out is blocked (a wall, the world's edge: the point 3 m out
                 # may lie beyond it): the lead-out ends and the leader plans to the
                 # goal. Before, nothing ended it and no blocked was reported: the team
@@ -153,7 +153,7 @@ class CarryState(SharedWay, State):
                 lead.handing_back = True
                 m.reason = 'the way out is blocked: leading to the goal'
         if lead.lead_out is not None:
-            goal = self.bm._via(t, pos, np.array(lead.lead_out)) if p.carry_plan \
+            goal = self.bm._via(t, pos, np.array(lead.lead_out)) if p.carry.plan \
                 else np.array(lead.lead_out)
             return self.bm._track_base(t, percept, goal, speed * self.bm._speed_ratio(percept),
                                        mode, base_target)
@@ -164,17 +164,17 @@ class CarryState(SharedWay, State):
             return self.bm._track_base(t, percept, pos, 0.0, mode, base_target)
         # close to the goal the way is the short straight steer (a grid path's first
         # step, 45-degree quantised, read as going back through the partners)
-        docking = to_goal_m <= p.dock_radius_m
+        docking = to_goal_m <= p.dock.radius_m
         # (built when the keeper replans, once a second: it is a grid mask)
         band = (lambda: self._team_band(percept, back)) \
             if lead.around_team and back is not None else None
-        goal = self.bm._via(t, pos, base_target, band) if p.carry_plan and not docking \
+        goal = self.bm._via(t, pos, base_target, band) if p.carry.plan and not docking \
             else base_target
         way = goal - pos
-        far = float(np.linalg.norm(base_target - pos)) > p.slow_down_m
+        far = float(np.linalg.norm(base_target - pos)) > p.motion.slow_down_m
         # with hysteresis (0.3 in cosine): a way grazing the threshold must not make
         # the leader stop and go tick by tick
-        limit = p.carry_back_cos - (0.3 if lead.carry_backward else 0.0)
+        limit = p.carry.back_cos - (0.3 if lead.carry_backward else 0.0)
         lead.carry_backward = bool(
             far and back is not None
             and float(np.linalg.norm(way)) > 1e-6 and float(geo.unit(way) @ back) > limit)
@@ -197,7 +197,7 @@ class CarryState(SharedWay, State):
             goal = self.bm._via(t, pos, base_target, self._team_band(percept, back))
             way = goal - pos
             lead.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
-                geo.unit(way) @ back) > p.carry_back_cos)
+                geo.unit(way) @ back) > p.carry.back_cos)
             lead.way_out = self._way_to_share(pos, base_target) if lead.carry_backward \
                 else ()
         if lead.carry_backward:
@@ -241,11 +241,11 @@ class CarryState(SharedWay, State):
         """
         p = self.params
         away = -np.asarray(back, dtype=float)
-        straight = pos + p.lead_out_m * away
-        step = p.map_resolution_m
-        count = max(1, int(math.ceil(p.lead_out_m / step)))
-        lengths = np.minimum(np.arange(1, count + 1) * step, p.lead_out_m)
-        turns = geo.turns(away)[:1 + 2 * int(p.lead_out_turn_deg // 15.0 + 1e-9)]
+        straight = pos + p.lead_out.distance_m * away
+        step = p.map.resolution_m
+        count = max(1, int(math.ceil(p.lead_out.distance_m / step)))
+        lengths = np.minimum(np.arange(1, count + 1) * step, p.lead_out.distance_m)
+        turns = geo.turns(away)[:1 + 2 * int(p.lead_out.turn_deg // 15.0 + 1e-9)]
         free = self.bm._places_free(pos + lengths[None, :, None] * turns[:, None, :],
                                     self.bm._blocked())
         best, best_length = None, 0.0
@@ -254,8 +254,8 @@ class CarryState(SharedWay, State):
             stop = start + (int(np.argmin(row[start:])) if not row[start:].all()
                             else len(row) - start)
             length = float(lengths[stop - 1]) if stop > start else 0.0
-            if length >= p.lead_out_m - 1e-9:
-                return pos + p.lead_out_m * turns[k]
+            if length >= p.lead_out.distance_m - 1e-9:
+                return pos + p.lead_out.distance_m * turns[k]
             if length > best_length + 1e-9:
                 best, best_length = k, length
         return straight if best is None else pos + best_length * turns[best]
@@ -285,8 +285,8 @@ class CarryState(SharedWay, State):
         m, p = self.m, self.params
         lead = self.lead
         c = float(geo.unit(way) @ back)
-        if c >= p.swing_cos or p.swing_cos <= p.carry_back_cos or \
-                t - m.swing_refused_s < p.progress_window_s:
+        if c >= p.carry.swing_cos or p.carry.swing_cos <= p.carry.back_cos or \
+                t - m.swing_refused_s < p.motion.progress_window_s:
             return None
         across = way - (way @ back) * back
         if float(np.linalg.norm(across)) <= 1e-9:
@@ -295,7 +295,7 @@ class CarryState(SharedWay, State):
         if not lead.swinging:
             lead.swing_progress.reset(t)
         lead.swing_progress.update(t, c, SWING_MIN_PROGRESS)
-        if lead.swinging and lead.swing_progress.stalled(t, p.progress_window_s):
+        if lead.swinging and lead.swing_progress.stalled(t, p.motion.progress_window_s):
             m.swing_refused_s = t
             return None
         pos = np.array(percept.pose[:2], dtype=float)
@@ -307,13 +307,13 @@ class CarryState(SharedWay, State):
         r = pos - far
         turn = 1.0 if r[0] * across[1] - r[1] * across[0] >= 0.0 else -1.0
         arc = [pos]
-        for a in np.arange(0.1, p.swing_check_m + 1e-9, 0.1) / reach:
+        for a in np.arange(0.1, p.carry.swing_check_m + 1e-9, 0.1) / reach:
             ca, sa = math.cos(turn * a), math.sin(turn * a)
             arc.append(far + np.array([ca * r[0] - sa * r[1], sa * r[0] + ca * r[1]]))
         if all(self.bm._place_free(q, blocked) for q in arc[1:]) and (
                 m.echo_map is None or all(m.echo_map.line_free(t, a, b, blocked)
                                           for a, b in zip(arc[:-1], arc[1:]))):
-            return pos + across * (p.slow_down_m + p.lead_max_m)
+            return pos + across * (p.motion.slow_down_m + p.motion.lead_max_m)
         return None
 
     def _around_team(self, way: np.ndarray, back: Optional[np.ndarray]) -> bool:
@@ -345,9 +345,10 @@ class CarryState(SharedWay, State):
         lead = self.lead
         if lead.led_out:
             return False
-        if p.team_keep_off_m <= 0.0 or not p.carry_plan or back is None or \
-                not m.took_over or m.keeper is None or not p.plan_paths or \
-                float(np.linalg.norm(way)) < 1e-6 or float(geo.unit(way) @ back) >= p.swing_cos:
+        if p.carry.team_keep_off_m <= 0.0 or not p.carry.plan or back is None or \
+                not m.took_over or m.keeper is None or not p.map.plan_paths or \
+                float(np.linalg.norm(way)) < 1e-6 or \
+                float(geo.unit(way) @ back) >= p.carry.swing_cos:
             return False
         lead.around_team = True
         m.keeper.clear()
@@ -357,7 +358,7 @@ class CarryState(SharedWay, State):
         """Return the cells within ``team_keep_off_m`` of the object (to the far carrier)."""
         far, _ = self._far_carrier(percept, back)
         ee = np.array(percept.ee, dtype=float)
-        return self.m.echo_map.zone_mask([(ee, far, self.params.team_keep_off_m)])
+        return self.m.echo_map.zone_mask([(ee, far, self.params.carry.team_keep_off_m)])
 
     def _straddle(self, t: float, percept: PerceptionSnapshot, goal: np.ndarray,
                   back: np.ndarray) -> Optional[np.ndarray]:
@@ -393,7 +394,7 @@ class CarryState(SharedWay, State):
         m, p = self.m, self.params
         lead = self.lead
         was, lead.straddling = lead.straddling, False
-        if p.straddle_check_m <= 0.0 or m.echo_map is None:
+        if p.carry.straddle_check_m <= 0.0 or m.echo_map is None:
             return None
         pos = np.array(percept.pose[:2], dtype=float)
         step = goal - pos
@@ -402,18 +403,18 @@ class CarryState(SharedWay, State):
             return None
         far, _ = self._far_carrier(percept, back)
         occ = m.echo_map.occupied(t)
-        if m.partner_map is not None and p.share_echoes_s > 0.0:
+        if m.partner_map is not None and p.carry.share_echoes_s > 0.0:
             occ = occ | self.bm._partner_map().occupied(t)    # what the far carrier sees too
         if not self._band_free(t, pos, far, occ):
             return None
         # with hysteresis: once it has pulled out, the way must be clear half as far again
         # before it leads along it (else it pulled and led by turns, tick by tick)
-        reach = p.straddle_check_m * (STRADDLE_HYSTERESIS if was else 1.0)
+        reach = p.carry.straddle_check_m * (STRADDLE_HYSTERESIS if was else 1.0)
         ahead = pos + step / length * min(length, reach)
         if self._band_free(t, ahead, far, occ):
             return None
         lead.straddling = True
-        out = pos - back * p.straddle_check_m
+        out = pos - back * p.carry.straddle_check_m
         blocked = m.echo_map.blocked(t)
         if self.bm._place_free(out, blocked) and m.echo_map.line_free(t, pos, out, blocked) and \
                 self._band_free(t, out, far, occ):
@@ -427,7 +428,7 @@ class CarryState(SharedWay, State):
         d = b - a
         if not d.any():
             return self.m.echo_map.line_free(t, a, b, occ)
-        n = geo.unit(np.array([-d[1], d[0]])) * self.params.straddle_half_width_m
+        n = geo.unit(np.array([-d[1], d[0]])) * self.params.carry.straddle_half_width_m
         return all(self.m.echo_map.line_free(t, a + k * n, b + k * n, occ)
                    for k in (0.0, -1.0, 1.0))
 
@@ -477,8 +478,8 @@ def transport(bm, t: float, tick: Tick) -> None:
             bm._go(t, want, f'role switched to {assignment.role}')
             if want == 'carry':
                 lead = bm.states['carry'].lead
-                lead.lead_out_pending = bm.params.lead_out_m > 0.0 and not m.took_over
-                if bm.params.share_way_m > 0.0:
+                lead.lead_out_pending = bm.params.lead_out.distance_m > 0.0 and not m.took_over
+                if bm.params.lead_out.share_way_m > 0.0:
                     lead.shared_pending = assignment.way
             m.took_over = True
     release = (team and assignment.phase == 'release') or (

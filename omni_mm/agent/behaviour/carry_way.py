@@ -29,16 +29,16 @@ class SharedWay:
         ``SHARED_WAY_STEP_M`` apart, at most ``MAX_WAY_POINTS`` (role_switch).
         """
         m, p = self.m, self.params
-        if p.share_way_m <= 0.0:
+        if p.lead_out.share_way_m <= 0.0:
             return ()
-        kept = m.keeper is not None and p.carry_plan and m.keeper.target is not None and \
+        kept = m.keeper is not None and p.carry.plan and m.keeper.target is not None and \
             math.hypot(m.keeper.target[0] - target[0], m.keeper.target[1] - target[1]) <= \
-            p.map_resolution_m
+            p.map.resolution_m
         path = m.keeper.remaining(pos) if kept else None   # (a path to another target: no)
         pts = [tuple(map(float, w)) for w in path] if path else \
             [tuple(map(float, pos)), tuple(map(float, target))]
         out = [pts[0]]
-        left = p.share_way_m
+        left = p.lead_out.share_way_m
         for a, b in zip(pts[:-1], pts[1:]):
             seg = math.hypot(b[0] - a[0], b[1] - a[1])
             if seg >= left:
@@ -116,11 +116,11 @@ class SharedWay:
         far, reach = self._far_carrier(percept, back)
         arc = geo.arc_lengths(way)
         s = geo.project(way, arc, far)
-        lead.shared_progress.update(t, arc[-1] - s, p.min_progress_m)
+        lead.shared_progress.update(t, arc[-1] - s, p.motion.min_progress_m)
         why = None
-        if arc[-1] - s <= p.standoff_reached_m:
+        if arc[-1] - s <= p.approach.standoff_reached_m:
             why = 'the old leader is at the end of its way'
-        elif lead.shared_progress.stalled(t, p.progress_window_s):
+        elif lead.shared_progress.stalled(t, p.motion.progress_window_s):
             why = 'no progress along the way handed over'
         elif float(geo.direction(way, arc, s) @ -back) < SHARED_WAY_COS:
             why = 'the way handed over turns away from the team'
@@ -128,10 +128,11 @@ class SharedWay:
             lead.shared_way = None
             m.reason = why + ': own way'
             return None
-        ahead = min(s + p.path_lookahead_m, arc[-1])
+        ahead = min(s + p.motion.path_lookahead_m, arc[-1])
         target = np.array(geo.along(way, arc, ahead)) + reach * geo.direction(way, arc, ahead)
         step = target - pos
-        via = pos + geo.unit(step) * min(float(np.linalg.norm(step)), p.slow_down_m + p.lead_max_m)
+        via = pos + geo.unit(step) * min(float(np.linalg.norm(step)),
+                                         p.motion.slow_down_m + p.motion.lead_max_m)
         if m.echo_map is not None and not m.echo_map.line_free(t, pos, via):
             lead.shared_way = None
             m.reason = 'the way handed over is blocked ahead: own way'

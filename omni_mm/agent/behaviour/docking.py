@@ -39,8 +39,8 @@ class Docking:
         # offset follows the formation's turns in steps, each a new target to plan for)
         offset = pos - centre
         to_goal_m = float(np.linalg.norm(centre - goal))
-        if lead.carry_offset is None or to_goal_m < p.slow_down_m or \
-                float(np.linalg.norm(offset - lead.carry_offset)) > p.carry_offset_step_m:
+        if lead.carry_offset is None or to_goal_m < p.motion.slow_down_m or \
+                float(np.linalg.norm(offset - lead.carry_offset)) > p.carry.offset_step_m:
             lead.carry_offset = offset
         # where the team does not fit around the goal, the object docks beside it. An end
         # carrier uses the formation's nominal reach (half the object and the standoff),
@@ -52,7 +52,7 @@ class Docking:
                 not m.grasp_interior:
             reach = 0.5 * m.object_length_m + self._standoff_m()
         goal = self._dock_centre(goal, reach)
-        if to_goal_m <= p.dock_radius_m and not m.grasp_interior and \
+        if to_goal_m <= p.dock.radius_m and not m.grasp_interior and \
                 percept.ee is not None:
             # close to the goal, an end carrier steers the object like a trailer: the far
             # end F only slides along the object, so a sideways move turns the object
@@ -102,7 +102,7 @@ class Docking:
     def _places_free(self, xy: np.ndarray, blocked: Optional[np.ndarray]) -> np.ndarray:
         """Return :meth:`_place_free` for each point of an array of shape (..., 2)."""
         p = self.params
-        margin = p.map_inflate_m
+        margin = p.map.inflate_m
         x0, y0, x1, y1 = p.search_area_m
         x, y = xy[..., 0], xy[..., 1]
         out = (x0 + margin <= x) & (x <= x1 - margin) & (y0 + margin <= y) & (y <= y1 - margin)
@@ -140,13 +140,13 @@ class Docking:
         fits = self._places_free(goal + turns, blocked)
         if not m.grasp_interior:
             fits &= self._places_free(goal - turns, blocked)
-        if keep and lead.dock_place is not None and p.dock_place_keep_deg > 0.0 and \
+        if keep and lead.dock_place is not None and p.dock.place_keep_deg > 0.0 and \
                 not fits[0] and fits.any():
             norms = np.linalg.norm(turns, axis=1)
             cos = (turns @ np.array(lead.dock_place)) / np.maximum(norms, 1e-9)
             cos[~fits] = -np.inf
             k = int(np.argmax(cos))
-            if cos[k] >= math.cos(math.radians(p.dock_place_keep_deg)) - 1e-9:
+            if cos[k] >= math.cos(math.radians(p.dock.place_keep_deg)) - 1e-9:
                 return turns[k]
         for start, end in zip(geo.TURN_GROUPS[:-1], geo.TURN_GROUPS[1:]):
             candidates = [turns[k] for k in range(start, end) if fits[k]]
@@ -185,10 +185,10 @@ class Docking:
                 0.0 <= self._now_s - m.dock_fit[0] < 1.0:
             return np.array(m.dock_fit[2])
         centres = [goal]
-        if p.dock_shift_max_m > 0.0:
-            radii = list(np.arange(1, int(p.dock_shift_max_m / 0.1 + 1e-9) + 1) * 0.1)
-            if not radii or radii[-1] < p.dock_shift_max_m - 1e-9:
-                radii.append(p.dock_shift_max_m)
+        if p.dock.shift_max_m > 0.0:
+            radii = list(np.arange(1, int(p.dock.shift_max_m / 0.1 + 1e-9) + 1) * 0.1)
+            if not radii or radii[-1] < p.dock.shift_max_m - 1e-9:
+                radii.append(p.dock.shift_max_m)
             angles = np.arange(16) * math.pi / 8.0
             ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
             centres += [goal + r * u for r in radii for u in ring]
@@ -218,6 +218,7 @@ class Docking:
         return free
 
     def _standoff_m(self) -> float:
-        """Return how far beyond its end a platform stands: ``standoff_m`` or the arm's reach."""
+        """Return how far beyond its end a platform stands (``approach.standoff_m`` or reach)."""
         o = self.m.ee_offset_base
-        return self.params.standoff_m or (float(np.linalg.norm(o)) if o is not None else 0.0)
+        standoff = self.params.approach.standoff_m
+        return standoff or (float(np.linalg.norm(o)) if o is not None else 0.0)

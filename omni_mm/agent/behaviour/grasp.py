@@ -53,7 +53,7 @@ class ReleaseState(State):
         m, p = self.m, self.params
         if m.release_back is not None:
             return self.bm._track_base(t, tick.percept, np.array(m.release_back[1]),
-                                       p.approach_speed_mps, p.control_mode, None)
+                                       p.approach.speed_mps, p.control_mode, None)
         return self.bm._hold_at(tick.percept)
 
 
@@ -85,9 +85,9 @@ def grasping(bm, t: float, tick: Tick) -> None:
                    f'transport as {assignment.role}')
         elif not team:
             bm._go(t, 'carry', 'carrying alone')
-    elif t - m.last_grasp_request_s >= p.grasp_retry_s and (
-            bm._ee_close(tick.percept, p.grasp_close_m)
-            or t - m.since_s >= p.grasp_retry_s):
+    elif t - m.last_grasp_request_s >= p.grasp.retry_s and (
+            bm._ee_close(tick.percept, p.grasp.close_m)
+            or t - m.since_s >= p.grasp.retry_s):
         # closed once the end effector has settled on the point: the grasp spring
         # pulls it the rest of the way (1500 N/m: 84 N from 5.6 cm off, seen as a
         # spike on the bar at the grasp), or after grasp_retry_s whatever the gap
@@ -100,19 +100,19 @@ def releasing(bm, t: float, tick: Tick) -> None:
     m, p = bm.m, bm.params
     team, assignment, percept, pos = tick.team, tick.assignment, tick.percept, tick.pos
     if m.grasped:
-        if t - m.last_grasp_request_s >= p.grasp_retry_s:
+        if t - m.last_grasp_request_s >= p.grasp.retry_s:
             tick.grasp_request = False
             m.last_grasp_request_s = t
     elif not team or assignment.phase in ('release', 'done'):
         if m.release_back is None:
             # step back from the object now lying on the floor before going on
             away = geo.unit(pos - np.array(percept.ee))
-            m.release_back = (t, tuple(pos + p.release_back_m * away))
+            m.release_back = (t, tuple(pos + p.grasp.release_back_m * away))
             m.ref_xy = None
         back_t, back_xy = m.release_back
         # while the team is still releasing (the partners let go too); then go on
         if not team or assignment.phase != 'release' or t - back_t >= \
-                p.release_back_s or float(np.linalg.norm(
+                p.grasp.release_back_s or float(np.linalg.norm(
                     np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
             if m.object_id:
                 m.finished.add(m.object_id)

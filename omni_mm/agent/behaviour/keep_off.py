@@ -42,37 +42,37 @@ class KeepOff:
         plans its way out (entering a cell costs, leaving it does not).
         """
         p, m = self.params, self.m
-        if p.keep_off_m <= 0.0:
+        if p.keep_off.radius_m <= 0.0:
             return []
         zones = []
         for obj in percept.objects:
             if obj.object_id == m.object_id or not any(obj.taken) or \
-                    obj.age_s > p.keep_off_age_s or not obj.grasp_points:
+                    obj.age_s > p.keep_off.age_s or not obj.grasp_points:
                 continue
             pts = [tuple(float(v) for v in g) for g in obj.grasp_points]
             if len(pts) == 1:
                 pts = pts * 2
-            zones += [(a, b, p.keep_off_m) for a, b in zip(pts[:-1], pts[1:])]
+            zones += [(a, b, p.keep_off.radius_m) for a, b in zip(pts[:-1], pts[1:])]
         teams: Dict[str, List[PeerSighting]] = {}
         for rid, s in sorted(self.peers.items()):
             if rid != self.robot and s.object_id is not None and \
                     s.object_id != m.object_id and s.state in WORKING_STATES and \
-                    self._now_s - s.t_s <= p.keep_off_age_s:
+                    self._now_s - s.t_s <= p.keep_off.age_s:
                 teams.setdefault(s.object_id, []).append(s)
         goal = self._delivery_goal(None)
         for members in teams.values():
             pts = [s.xy for s in members]
             # every pair: two carriers are one segment, three a triangle about the object
-            zones += [(pts[i], pts[j], p.keep_off_m) for i in range(len(pts))
-                      for j in range(i + 1, len(pts))] or [(pts[0], pts[0], p.keep_off_m)]
+            zones += [(pts[i], pts[j], p.keep_off.radius_m) for i in range(len(pts))
+                      for j in range(i + 1, len(pts))] or [(pts[0], pts[0], p.keep_off.radius_m)]
             carrying = any(s.state == 'transport' for s in members)
             if carrying and m.object_id is None and goal is not None and \
-                    p.keep_off_ahead_m > 0.0:
+                    p.keep_off.ahead_m > 0.0:
                 centre = np.mean(np.array(pts), axis=0)
                 way = goal - centre
                 length = float(np.linalg.norm(way))
                 if length > 1e-6:
-                    end = centre + min(length, p.keep_off_ahead_m) * way / length
+                    end = centre + min(length, p.keep_off.ahead_m) * way / length
                     zones.append(((float(centre[0]), float(centre[1])),
-                                  (float(end[0]), float(end[1])), p.keep_off_m))
+                                  (float(end[0]), float(end[1])), p.keep_off.radius_m))
         return zones

@@ -146,8 +146,9 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
         """Replace the parameters (run-time change); a new goal restarts the task."""
         old = self.params
         self.params = params
-        if (old.goal_xy != params.goal_xy or old.lane_spacing_m != params.lane_spacing_m) \
-                and self.m.state not in ('wait_data',):
+        restart = old.goal_xy != params.goal_xy or \
+            old.search.lane_spacing_m != params.search.lane_spacing_m
+        if restart and self.m.state not in ('wait_data',):
             self.m.waypoints = []
             self._go(self.m.since_s, 'wait_data', 'parameters changed')
 
@@ -209,17 +210,17 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
         self._now_s = t
         self._remember(t, percept)
         if m.echo_map is None:
-            m.echo_map = EchoMap(p.search_area_m, p.map_resolution_m, p.map_inflate_m,
-                                 p.map_memory_s, clearance_m=p.map_clearance_m,
-                                 clearance_cost=p.map_clearance_cost)
+            m.echo_map = EchoMap(p.search_area_m, p.map.resolution_m, p.map.inflate_m,
+                                 p.map.memory_s, clearance_m=p.map.clearance_m,
+                                 clearance_cost=p.map.clearance_cost)
         if m.keeper is None:
-            m.keeper = PathKeeper(p.replan_period_s, p.path_switch_ratio)
-        m.keeper.period_s, m.keeper.switch_ratio = p.replan_period_s, p.path_switch_ratio
-        if p.map_forget_keep_m >= 0.0:
+            m.keeper = PathKeeper(p.map.replan_period_s, p.map.path_switch_ratio)
+        m.keeper.period_s, m.keeper.switch_ratio = p.map.replan_period_s, p.map.path_switch_ratio
+        if p.map.forget_keep_m >= 0.0:
             # what was seen free is forgotten first (another robot passed), then the echoes
-            m.echo_map.forget(percept.free_rays, p.map_forget_keep_m)
+            m.echo_map.forget(percept.free_rays, p.map.forget_keep_m)
             if m.partner_map is not None:
-                m.partner_map.forget(percept.free_rays, p.map_forget_keep_m)
+                m.partner_map.forget(percept.free_rays, p.map.forget_keep_m)
         mapped = self._map_echoes(percept)
         m.echo_map.add(t, mapped)
         self._collect_shared(percept, mapped)
@@ -271,8 +272,9 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
             self._go(t, 'fix_target', reason + ': fix the target')
             return
         if not m.waypoints:
-            m.waypoints = coverage_waypoints(shrink(p.search_area_m, p.search_margin_m),
-                                             p.lane_spacing_m, robot_seed(p.seed, self.robot))
+            m.waypoints = coverage_waypoints(shrink(p.search_area_m, p.search.margin_m),
+                                             p.search.lane_spacing_m,
+                                             robot_seed(p.seed, self.robot))
             m.waypoint = self._nearest_waypoint()
         m.waypoint_since_s = t
         self._go(t, 'search', reason + ': search')
@@ -346,7 +348,7 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
                 and not self.m.grasped and self.m.state == 'approach')
 
     def _ee_at_end(self, percept: PerceptionSnapshot, slack: float = 1.0) -> bool:
-        return self._ee_close(percept, self.params.grasp_tolerance_m * slack)
+        return self._ee_close(percept, self.params.grasp.tolerance_m * slack)
 
     def _ee_close(self, percept: PerceptionSnapshot, distance_m: float) -> bool:
         gp = self.m.grasp_point
@@ -381,9 +383,9 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
         x, y = percept.pose[:2]
         clearance = percept.closest_range_m if percept.closest_range_m is not None else math.inf
         if not m.track or math.hypot(x - m.track[-1][1], y - m.track[-1][2]) >= \
-                p.history_spacing_m:
+                p.avoid.history_spacing_m:
             m.track.append((t, x, y, clearance))
-        while m.track and t - m.track[0][0] > p.history_s:
+        while m.track and t - m.track[0][0] > p.avoid.history_s:
             m.track.popleft()
 
     # ------------------------------------------------------------------ output

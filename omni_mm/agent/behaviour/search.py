@@ -45,8 +45,8 @@ class SearchState(State):
         if not m.waypoints:
             return
         w = m.waypoints[m.waypoint]
-        reached = math.hypot(w[0] - pos[0], w[1] - pos[1]) <= p.waypoint_tolerance_m
-        timed_out = t - m.waypoint_since_s > p.waypoint_timeout_s
+        reached = math.hypot(w[0] - pos[0], w[1] - pos[1]) <= p.search.waypoint_tolerance_m
+        timed_out = t - m.waypoint_since_s > p.search.waypoint_timeout_s
         if reached or timed_out:
             self._next_waypoint(t, 'reached' if reached else 'timed out')
         elif self._waypoint_taken(w, percept):
@@ -65,7 +65,7 @@ class SearchState(State):
         """
         if self.m.echo_map is not None and self.m.echo_map.in_zone(w):
             return True
-        reach = self.params.waypoint_taken_m
+        reach = self.params.search.waypoint_taken_m
         if reach <= 0.0 or not percept.echoes:
             return False
         pts = np.asarray(percept.echoes, dtype=float).reshape(-1, 2)

@@ -33,7 +33,7 @@ class EchoSharing:
         m = self.m
         out, m.echoes_out = m.echoes_out, {}
         if not out or m.state not in SHARING or not m.object_id or \
-                self.params.share_echoes_s <= 0.0:
+                self.params.carry.share_echoes_s <= 0.0:
             return None
         return m.object_id, tuple(out.values())
 
@@ -53,15 +53,15 @@ class EchoSharing:
         Return how many were added.
         """
         m, p = self.m, self.params
-        if p.share_echoes_s <= 0.0 or m.echo_map is None or m.state not in SHARING or \
+        if p.carry.share_echoes_s <= 0.0 or m.echo_map is None or m.state not in SHARING or \
                 object_id != m.object_id or not points:
             return 0
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
         own = m.grasp_index is not None and 0 <= m.grasp_index < len(m.team_grasps)
         mask, into = (m.team_grasps[m.grasp_index],) if own else (), self._partner_map()
-        if mask and p.carry_mask_m > 0.0 and len(pts):
-            pts = pts[geo.beyond(pts, mask, p.carry_mask_m)]
+        if mask and p.carry.mask_m > 0.0 and len(pts):
+            pts = pts[geo.beyond(pts, mask, p.carry.mask_m)]
         into.add(t, pts)
         return int(len(pts))
 
@@ -69,15 +69,15 @@ class EchoSharing:
         """Return the memory of the partners' echoes kept apart (made on first use)."""
         m, p = self.m, self.params
         if m.partner_map is None:
-            m.partner_map = EchoMap(p.search_area_m, p.map_resolution_m, 0.0,
-                                    p.partner_echo_memory_s)
-        m.partner_map.memory_s = p.partner_echo_memory_s
+            m.partner_map = EchoMap(p.search_area_m, p.map.resolution_m, 0.0,
+                                    p.carry.partner_echo_memory_s)
+        m.partner_map.memory_s = p.carry.partner_echo_memory_s
         return m.partner_map
 
     def _collect_shared(self, percept: PerceptionSnapshot,
                         mapped: Sequence[Sequence[float]]) -> None:
         m = self.m
-        if self.params.share_echoes_s <= 0.0 or m.state not in SHARING or not m.object_id:
+        if self.params.carry.share_echoes_s <= 0.0 or m.state not in SHARING or not m.object_id:
             m.echoes_out, m.team_grasps = {}, ()
             return
         obj = self._object(percept, m.object_id)
@@ -91,7 +91,7 @@ class EchoSharing:
     def _map_echoes(self, percept: PerceptionSnapshot) -> Tuple[Tuple[float, float], ...]:
         """Return the echoes for the echo memory: while carrying, without the partners."""
         m, p = self.m, self.params
-        if m.state not in ('grasp', 'carry', 'comply') or p.carry_mask_m <= 0.0 or \
+        if m.state not in ('grasp', 'carry', 'comply') or p.carry.mask_m <= 0.0 or \
                 not percept.echoes:
             return percept.echoes
         obj = self._object(percept, m.object_id)
@@ -100,5 +100,5 @@ class EchoSharing:
         others = [g for k, g in enumerate(obj.grasp_points) if k != m.grasp_index]
         if not others:
             return percept.echoes
-        keep = geo.beyond(np.asarray(percept.echoes, dtype=float), others, p.carry_mask_m)
+        keep = geo.beyond(np.asarray(percept.echoes, dtype=float), others, p.carry.mask_m)
         return tuple(e for e, kept in zip(percept.echoes, keep) if kept)

@@ -43,7 +43,7 @@ class Tracking:
         base_target = self._base_target(percept, assignment)
         if base_target is None:
             return ReferenceOut(mode=mode, x_d=(float(ee[0]), float(ee[1])), theta_d=m.theta_d)
-        speed = p.cruise_speed_mps
+        speed = p.motion.cruise_speed_mps
         goal = self._via(t, pos, base_target)
         self._heading(percept, goal - pos)
         speed *= self._speed_ratio(percept)
@@ -61,7 +61,7 @@ class Tracking:
         callable returning them (:meth:`PathKeeper.update`).
         """
         m, p = self.m, self.params
-        if not p.plan_paths or m.keeper is None or m.echo_map is None:
+        if not p.map.plan_paths or m.keeper is None or m.echo_map is None:
             return target
         path = m.keeper.update(t, m.echo_map, pos, target, extra)
         if m.keeper.version != m.path_version:
@@ -71,19 +71,19 @@ class Tracking:
         if not path:
             return target
         rest = m.keeper.remaining_length(pos) or 0.0
-        via = np.array(lookahead(path, pos, p.path_lookahead_m))
-        return pos + geo.unit(via - pos) * min(rest, p.slow_down_m + p.lead_max_m)
+        via = np.array(lookahead(path, pos, p.motion.path_lookahead_m))
+        return pos + geo.unit(via - pos) * min(rest, p.motion.slow_down_m + p.motion.lead_max_m)
 
     def _speed_ratio(self, percept: PerceptionSnapshot) -> float:
         """Return the speed fraction near echoes: slow down in a gap rather than stall."""
         p, r = self.params, percept.closest_range_m
-        if r is None or p.slow_range_m <= 0.0:
+        if r is None or p.motion.slow_range_m <= 0.0:
             return 1.0
-        return float(min(1.0, max(p.min_speed_ratio, r / p.slow_range_m)))
+        return float(min(1.0, max(p.motion.min_speed_ratio, r / p.motion.slow_range_m)))
 
     def _heading(self, percept: PerceptionSnapshot, direction: np.ndarray) -> float:
         m, p = self.m, self.params
-        if p.face_motion and float(np.linalg.norm(direction)) > 0.5:
+        if p.motion.face_motion and float(np.linalg.norm(direction)) > 0.5:
             m.theta_d = math.atan2(direction[1], direction[0])
         elif m.theta_d is None:
             m.theta_d = percept.pose[2]
@@ -119,12 +119,12 @@ class Tracking:
         m.ref_t = t
         to_go = ee_target - m.ref_xy
         dist = float(np.linalg.norm(to_go))
-        v = speed * min(1.0, dist / p.slow_down_m)
+        v = speed * min(1.0, dist / p.motion.slow_down_m)
         step = min(dist, v * dt)
         new = m.ref_xy + geo.unit(to_go) * step
         lead = new - ee
-        if float(np.linalg.norm(lead)) > p.lead_max_m:
-            new = ee + geo.unit(lead) * p.lead_max_m
+        if float(np.linalg.norm(lead)) > p.motion.lead_max_m:
+            new = ee + geo.unit(lead) * p.motion.lead_max_m
         vel = geo.unit(to_go) * v if dist > 1e-6 else np.zeros(2)
         m.ref_xy = new
         theta = self._theta(percept)
@@ -155,11 +155,11 @@ class Tracking:
         m.ref_t = t
         to_go = np.asarray(base_goal, dtype=float) - m.base_ref
         dist = float(np.linalg.norm(to_go))
-        v = speed * min(1.0, dist / p.slow_down_m)
+        v = speed * min(1.0, dist / p.motion.slow_down_m)
         new = m.base_ref + geo.unit(to_go) * min(dist, v * dt)
         lead = new - pos
-        if float(np.linalg.norm(lead)) > p.lead_max_m:
-            new = pos + geo.unit(lead) * p.lead_max_m
+        if float(np.linalg.norm(lead)) > p.motion.lead_max_m:
+            new = pos + geo.unit(lead) * p.motion.lead_max_m
         m.base_ref = new
         theta = self._theta(percept)
         offset = self._base_offset(percept)
@@ -186,7 +186,7 @@ class Tracking:
         # effector, which turns the object again (the formation oscillated, 0-30 N, ~1.5 s)
         dt = max(0.0, self._now_s - m.formation_t)
         m.formation_t = self._now_s
-        tau = self.params.formation_tau_s
+        tau = self.params.carry.formation_tau_s
         gain = 1.0 if tau <= 0.0 else min(1.0, dt / tau)
         m.formation_yaw = m.formation_yaw + gain * wrap(yaw - m.formation_yaw)
         return m.carry_yaw[1] + wrap(m.formation_yaw - m.carry_yaw[0])
