@@ -53,6 +53,40 @@ def test_config_file_validates_against_its_dataclass(name):
     assert params is not None
 
 
+def _dotted(data, prefix=''):
+    """Yield the dotted names of a parameter mapping (a nested mapping is a group)."""
+    for key, value in data.items():
+        if isinstance(value, dict):
+            yield from _dotted(value, f'{prefix}{key}.')
+        else:
+            yield prefix + key
+
+
+@pytest.mark.parametrize('name', sorted(n for n, (section, _) in MIRRORS.items() if section))
+def test_every_key_of_a_node_file_is_a_declared_parameter(name):
+    """Each key, a grouped one by its dotted name, is a parameter the node declares."""
+    from omni_mm.params import leaves
+    section, target = MIRRORS[name]
+    data = load_yaml(CONFIG / name)
+    params = data[f'/**/{section}' if f'/**/{section}' in data else section]['ros__parameters']
+    declared = {dotted for dotted, _, _ in leaves(_class(target))}
+    unknown = sorted(set(_dotted(params)) - declared)
+    assert not unknown, f'{name}: not parameters of {target}: {unknown}'
+
+
+def test_action_selection_file_lists_the_groups_of_its_dataclass():
+    """The comment of config/action_selection.yaml names every group, and only those."""
+    import dataclasses
+    import re
+    from omni_mm.agent.behaviour import ActionSelectionParams
+    from omni_mm.params import fields
+    text = (CONFIG / 'action_selection.yaml').read_text(encoding='utf-8')
+    listed = re.findall(r'^#\s+(\w+)\.\*\s', text, flags=re.M)
+    groups = [f.name for f, hint in fields(ActionSelectionParams)
+              if dataclasses.is_dataclass(hint)]
+    assert listed == groups and len(groups) == 10
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize('module, cls, name, field, value', [
     ('omni_mm.nodes.perception_node', 'PerceptionNode', 'perception', 'period_s', 0.123),
