@@ -8,7 +8,7 @@ platform moves toward its target at the carry speed and its end with it; the far
 slides along the bar (the complying partner moves with the force it feels, which runs along
 the bar); the far carrier stands its standoff beyond that end. Layouts are random: a goal
 1.4–2.4 m from one wall of a 12 m area, the bar's centre 1–2 m from it (inside
-``dock_radius_m``), its heading anywhere (the leader ahead of the bar or behind it, as after a
+``dock.radius_m``), its heading anywhere (the leader ahead of the bar or behind it, as after a
 role switch), both carriers' places at least 0.6 m inside the area. A layout is delivered when
 the centre comes within the goal tolerance (0.6 m) in 90 s; the far carrier's least distance
 to a wall (platform centre, m) is what the leader's push guard (``Docking._guard_push``) is

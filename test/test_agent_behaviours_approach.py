@@ -41,7 +41,7 @@ def test_a_middle_grasp_point_is_approached_across_the_axis_from_the_robots_side
                                    (3.0, 2.5), (7.0, -0.5), (5.68, 2.87), (5.75, -0.85)])
 def test_the_way_to_a_far_end_keeps_clear_of_the_object_on_the_floor(start):
     # a bar on the floor from (4.2, 1) to (5.8, 1), the robot going to its +x end from all
-    # around (beyond the other end too): every leg before the last keeps approach_clearance_m
+    # around (beyond the other end too): every leg before the last keeps approach.clearance_m
     # from the bar, the last (from beside the standoff to the standoff on the axis) stays as
     # far beyond the end as the standoff. (5.68, 2.87) and (5.75, -0.85): the straight way
     # passes the end 0.56 and 0.57 m off, closer than the standoff (0.6 m): it went straight
@@ -69,8 +69,9 @@ def test_a_way_point_the_platform_is_held_off_is_passed_once_it_comes_no_nearer(
                                                                                 passed):
     # going round the bar on the floor, an obstacle's repulsion holds the platform 0.25 m off
     # the way point (a crate beside the point beside the standoff; without this rule the
-    # robot stands there to the time limit): within standoff_reached_m and no nearer
-    # for half progress_window_s, the next point is taken. Farther off, it keeps heading there
+    # robot stands there to the time limit): within approach.standoff_reached_m and no nearer
+    # for half motion.progress_window_s, the next point is taken. Farther off, it keeps heading
+    # there
     m = machine()
     task = dataclasses.replace(LEADER, phase='approach', grasp_index=1, grasp_point=(5.8, 1.0))
     start = (2.0, 1.2, 0.0)
@@ -127,8 +128,8 @@ def test_a_follower_releasing_holds_its_end_effector_where_it_is_not_at_its_comp
 
 def test_the_gripper_closes_once_the_end_effector_has_settled_on_its_point():
     # in the grasp phase the end effector 6 cm from its point: no request yet (the grasp
-    # spring would pull it in with 90 N); within grasp_close_m: requested; and after
-    # grasp_retry_s whatever the gap
+    # spring would pull it in with 90 N); within grasp.close_m: requested; and after
+    # grasp.retry_s whatever the gap
     def run(ee_gap, t_end):
         m = machine()
         at(m, 'grasp', **TAKEN_END)

@@ -43,7 +43,7 @@ def test_a_leader_whose_way_goes_back_at_an_angle_swings_the_team_about_the_far_
                                                    carry=CarryParams(plan=False)), 'robot1')
         below = leading(m, goal=(9.0, -3.0))[-1]
         assert lead_of(m).swinging is swings and (below.reference.xd_d[1] < -0.05) is swings
-    # swing_cos at carry_back_cos: never; straight back: holds (the way through the partner)
+    # carry.swing_cos at carry.back_cos: never; straight back: holds (the way through the partner)
     for m, goal in ((machine(carry=CarryParams(plan=False, swing_cos=0.7)), (9.0, 5.0)),
                     (machine(carry=CarryParams(plan=False)), (9.0, 1.5))):
         out = leading(m, goal=goal)[-1]
@@ -124,7 +124,8 @@ def test_a_swing_needs_its_arc_free_and_stops_when_the_way_does_not_turn():
     out = leading(m, goal=(9.0, 5.0))[-1]
     assert out.state['progress_ok'] is False and not lead_of(m).swinging
     # free, but the robot does not move (something the sonar missed): the way does not turn,
-    # and after progress_window_s the swing stops and the leader holds (the lead changes hands)
+    # and after motion.progress_window_s the swing stops and the leader holds (the lead changes
+    # hands)
     m = machine(carry=CarryParams(plan=False))
     window = m.params.motion.progress_window_s
     outs = leading(m, goal=(9.0, 5.0), steps=int((window + 1.0) / 0.1))
@@ -137,7 +138,7 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     # the leader (3, 1) leads bar1 (partner at +x, its platform about (5.8, 1)) up toward
     # (3, 9). A wall at x = 4.6 from y = 1.9 up stands beside the object (0.9 m off its axis):
     # leading up now would put the wall between the leader and its partner (the object and
-    # the partner's platform, straddle_half_width_m each side, dragged across its end)
+    # the partner's platform, carry.straddle_half_width_m each side, dragged across its end)
     def lead(*walls, partners=('robot2',), **carry):
         m = machine(carry=CarryParams(plan=False, **carry))
         m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
@@ -174,7 +175,7 @@ def test_a_leader_does_not_drag_the_object_across_an_obstacle_it_turns_round():
     out = leading(m, goal=(3.0, 9.0))[-1]
     assert 'pulling the team straight out' in out.state['reason']
     assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 0.02
-    # ... for partner_echo_memory_s only: 10 s later the leader leads up
+    # ... for carry.partner_echo_memory_s only: 10 s later the leader leads up
     out = leading(m, goal=(3.0, 9.0), t0=11.0)[-1]
     assert out.reference.xd_d[1] > 0.05 and out.state['reason'] == 'leading to the goal'
     # with hysteresis: 0.9 m further out (wall 2.5 m ahead of the leader, object 1.6 m) the
@@ -244,7 +245,7 @@ def test_a_new_leader_hands_the_lead_back_once_it_has_led_the_team_out():
     (0.0, (0.6, 1.0))])
 def test_a_lead_out_toward_the_worlds_edge_turns_into_free_space(turn_deg, expected):
     # the new leader 3 m from the area's left edge, its partner to the east: 3 m straight out
-    # is x = 0, outside the area margin (map_inflate_m 0.55): a lead-out straight out would
+    # is x = 0, outside the area margin (map.inflate_m 0.55): a lead-out straight out would
     # stall against the wall with the old leader still in what blocked it. The smallest turn
     # whose way stays free for 3 m: 45 degrees, away from the bottom edge (y = 1 is 0.45 m
     # inside the margin: turned toward it the way leaves the area at once); not turned, the
@@ -404,7 +405,7 @@ def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_take
 @pytest.mark.parametrize('moving', [False, True])
 def test_a_lead_out_that_makes_no_progress_ends(moving):
     # the new leader leads out 2 m toward (1, 1); held where it is (a wall in the way) it
-    # ends the lead-out after progress_window_s and hands the lead back; moving out it keeps
+    # ends the lead-out after motion.progress_window_s and hands the lead back; moving out it keeps
     # it (no swing: the goal lies 34 degrees off the way back)
     m = machine(carry=CarryParams(plan=False, swing_cos=0.7),
                 lead_out=LeadOutParams(distance_m=2.0))
@@ -462,7 +463,7 @@ def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
     assert sorted(shared[1]) == sorted(wall)
     assert a.take_shared_echoes() is None            # taken: nothing new since
     assert b.m.partner_map is None
-    # a NaN point and one on this robot (within carry_mask_m of its grasp point) are dropped
+    # a NaN point and one on this robot (within carry.mask_m of its grasp point) are dropped
     added = b.add_shared_echoes(1.1, 'bar1', list(shared[1]) + [(math.nan, 1.0), (5.0, 1.2)])
     assert added == len(wall)
     pm = b.m.partner_map
@@ -473,7 +474,7 @@ def test_a_carrier_shares_the_echoes_it_saw_and_its_partner_remembers_them():
 
 def test_shared_echoes_are_kept_apart_and_forgotten_sooner():
     # the partner's echoes do not enter the echo memory paths are planned over;
-    # they are kept apart for partner_echo_memory_s. Only those near this robot's own grasp
+    # they are kept apart for carry.partner_echo_memory_s. Only those near this robot's own grasp
     # point are dropped: a wall beside the sender is kept (it is what the straddle check is
     # for), and the sender left its partners out itself
     b, pb = _carrier('robot2', 'comply', 1, (5.8, 1.0, math.pi))

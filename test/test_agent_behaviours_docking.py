@@ -18,7 +18,7 @@ import pytest
 def test_the_leaders_place_at_the_goal_turns_until_the_team_fits_inside_the_area(goal, fits):
     # the leader stands 1.4 m from the object centre, its partner as far on the other side;
     # with the goal 1 m from the wall x = 0 the leader's place (-0.4, 8) is outside (margin
-    # map_inflate_m), so the place turns about the goal (15 degree steps, nearer side first)
+    # map.inflate_m), so the place turns about the goal (15 degree steps, nearer side first)
     # until both fit
     m, out = carrying_leader(goal=goal)
     target = np.array(out.reference.base_target)
@@ -101,11 +101,11 @@ def _widest_band_deg(centre, reach, margin):
 def test_where_the_team_fits_around_the_goal_in_no_wide_band_the_object_docks_beside_it(
         goal, shift_m):
     # the leader 1.4 m from the object centre, its partner as far on the other side. With the
-    # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map_inflate_m 0.55) no heading fits
+    # goal (1.4, 1.5) 1.4 and 1.5 m from two walls (margin map.inflate_m 0.55) no heading fits
     # (a corner a three-carrier team presses into); at (1.6, 1.7) only a band 14 degrees
     # wide does, which 15-degree turns hit or miss as the reach wanders (the target jumps
     # 2.3 m by turns). The object centre docks at the
-    # nearest place within dock_shift_max_m where a DOCK_BAND_DEG band fits, and the leader's
+    # nearest place within dock.shift_max_m where a DOCK_BAND_DEG band fits, and the leader's
     # place turns to fit there; with no shift allowed the place is the old one, outside
     from omni_mm.agent.behaviour import DOCK_BAND_DEG
     goal = np.array(goal)
@@ -167,7 +167,7 @@ def test_a_steering_leader_pushes_its_object_back_only_as_far_as_the_far_carrier
     # 1.6 m from two walls beyond the far end. Its fitted place at the goal is turned 30
     # degrees, and the way there pushes the bar back along its axis: pushed all the way, the
     # far carrier would go out along the bar to 0.2 m from the wall. The push stops where that
-    # carrier reaches the area's margin (map_inflate_m), the leader turns the bar about the
+    # carrier reaches the area's margin (map.inflate_m), the leader turns the bar about the
     # far end and still delivers
     # (the closed loop is bench/bench_docking.py's: the leader's platform moves toward its
     # target at the carry speed, the far end slides along the bar)
@@ -204,7 +204,7 @@ def _steering(m, leader, t, centre, pose):
 
 @pytest.mark.parametrize('moving', [False, True])
 def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_blocked(moving):
-    # the object 1 m from the goal (inside dock_radius_m), the leader's steer place far from
+    # the object 1 m from the goal (inside dock.radius_m), the leader's steer place far from
     # where it stands (it presses toward it, a wall in the way): it never parks, but the object
     # makes no progress for twice the progress window, so the lead must change hands. An
     # object that does come closer (here 0.05 m/s) keeps it leading
@@ -229,7 +229,8 @@ def test_a_steering_leader_whose_object_comes_no_closer_to_the_goal_reports_bloc
 
 
 def test_no_lead_out_for_a_robot_taking_over_the_lead_close_to_the_goal():
-    # the object 2 m from the goal (under lead_out_m): leading away would undo the transport
+    # the object 2 m from the goal (under lead_out.distance_m): leading away would undo the
+    # transport
     m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(distance_m=3.0))
     taking_the_lead(m, goal=(4.4, 3.0))
     assert m.state == 'carry' and lead_of(m).lead_out is None and not lead_of(m).lead_out_pending

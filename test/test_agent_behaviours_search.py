@@ -294,7 +294,7 @@ def test_the_way_goes_around_an_object_others_carry():
     pts = np.array(path)
     gap = np.hypot(pts[:, 0] - np.clip(pts[:, 0], 3.7, 5.3), pts[:, 1] - 1.0)
     assert gap.min() >= m.params.keep_off.radius_m - m.params.map.resolution_m, gap.min()
-    # keep_off_m 0, or the robot's own object: straight through, no path
+    # keep_off.radius_m 0, or the robot's own object: straight through, no path
     for m in (machine(goal_xy=(8.0, 1.0), keep_off=KeepOffParams(radius_m=0.0)),
               machine(goal_xy=(8.0, 1.0))):
         if m.params.keep_off.radius_m > 0.0:
@@ -324,7 +324,7 @@ def test_a_search_waypoint_where_a_team_carries_is_skipped():
     m.step(0.1, snap(t=0.1, pose=(5.0, 5.0, 0.0), objects=[held(centre=(w[0] + 1.0, w[1]))]))
     assert m.state == 'search'
     assert m.m.waypoint != first and 'taken' in m.m.reason
-    # and not where the team no longer is (memory older than keep_off_age_s)
+    # and not where the team no longer is (memory older than keep_off.age_s)
     m = machine()
     m.step(0.0, snap(pose=(5.0, 5.0, 0.0)))
     first = m.m.waypoint
@@ -349,7 +349,7 @@ def test_a_team_heard_but_not_seen_is_kept_off_with_the_way_it_goes():
     zones = m._keep_off_zones(snap(pose=(1.0, 1.0, 0.0)))
     r = m.params.keep_off.radius_m
     assert zones[0] == ((4.0, 4.0), (6.0, 4.0), r)
-    # the first keep_off_ahead_m of the way from the team's centre toward the goal
+    # the first keep_off.ahead_m of the way from the team's centre toward the goal
     (a, b, radius), = zones[1:]
     assert a == pytest.approx((5.0, 4.0)) and radius == r
     assert b == pytest.approx((5.0 + 0.6 * 3.0, 4.0 + 0.8 * 3.0))
@@ -372,9 +372,9 @@ def test_a_team_heard_but_not_seen_is_kept_off_with_the_way_it_goes():
     ('one carrier heard: a disc about it', lambda m: m.peers.pop('robot3'), 2),
     ('three carriers: every pair, and the way',
      lambda m: heard(m, 0.0, (4.0, 4.0), (6.0, 4.0), (5.0, 5.0)), 4),
-    ('keep_off_ahead_m 0: the team only',
+    ('keep_off.ahead_m 0: the team only',
      lambda m: setattr(m, 'params', replace_values(m.params, {'keep_off.ahead_m': 0.0})), 1),
-    ('keep_off_m 0: nothing',
+    ('keep_off.radius_m 0: nothing',
      lambda m: setattr(m, 'params', replace_values(m.params, {'keep_off.radius_m': 0.0})), 0),
 ])
 def test_which_teams_heard_are_kept_off(case, setup, zones):

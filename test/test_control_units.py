@@ -396,8 +396,8 @@ def test_acceleration_ik_matches_the_task_acceleration(model3):
 
 def test_arm_joint_does_not_wind_up_over_a_long_run_of_heading_changes(model, params):
     # the end effector drives on, the heading reference jumps to a random new direction every
-    # 3 s (as the behaviours' face_motion does) with the matching placement; the tasks fix q1
-    # only modulo 2 pi: the chosen yaw error must keep it near joint_q1_rad (before: 32 rad)
+    # 3 s (as the behaviours' motion.face_motion does) with the matching placement; the tasks fix
+    # q1 only modulo 2 pi: the chosen yaw error must keep it near joint_q1_rad (before: 32 rad)
     ctl = WholeBodyController(model, params)
     q = np.array([0.0, 0.0, 0.0, -math.pi / 4.0, math.pi / 2.0])
     ctl.reset(q)
@@ -577,7 +577,7 @@ def test_a_complying_follower_pushed_toward_a_wall_pushes_back_only_through_its_
 def test_a_kinematic_platform_stands_off_a_wall_where_the_last_newtons_balance(
         model, params, corner):
     # docs/team.md, "Where a platform can stand": referenced 0.55 m from a wall (the docking
-    # fit's margin, map_inflate_m) the ring's sensors facing it sum to about 80 N, the fuzzy
+    # fit's margin, map.inflate_m) the ring's sensors facing it sum to about 80 N, the fuzzy
     # schedule softens the impedance under that force, and the platform stands about 1.04 m
     # out, as for any reference nearer than 1.1 m (body 0.3 m + influence 0.8 m); in a corner
     # the same from each wall. The simulator's cone model (5 rays per sensor), noiseless

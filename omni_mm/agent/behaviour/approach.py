@@ -115,7 +115,7 @@ class ApproachState(State):
         Return where the platform heads to reach ``standoff`` without touching the object.
 
         The object lies on the floor (an obstacle the perception masks): when the straight way
-        passes closer than ``approach_clearance_m`` to it, go first beside the end, on the
+        passes closer than ``approach.clearance_m`` to it, go first beside the end, on the
         robot's side of the object axis; when the way there passes too close as well (the
         robot starts beyond the other end), beside the other end before that.
         """
@@ -126,7 +126,7 @@ class ApproachState(State):
             self.mem.via_progress.update(t, left, p.motion.min_progress_m)
             # reached within half the standoff tolerance: the margins here are tenths of a
             # metre (the platform 0.3 m off the point beside the end touched the bar). Or
-            # within the tolerance and no nearer for half progress_window_s (before the
+            # within the tolerance and no nearer for half motion.progress_window_s (before the
             # avoidance gives up on the approach): an obstacle's repulsion holds the
             # platform there (0.26 m off the point beside its standoff, a crate's echoes
             # 0.9 m away bending the soft reference 0.4 m: without this test it stands there

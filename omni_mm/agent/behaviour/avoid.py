@@ -1,11 +1,13 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
 """
-Avoidance beyond the reflex, when progress toward the target stalls over ``progress_window_s``.
+Avoidance beyond the reflex, when progress toward the target stalls.
 
-1. *repositioning*: back away from the closest echo by ``reposition_m``;
-2. *going around*: follow the obstacle boundary on one side at ``follow_range_m`` until the way
-   to the target is free and the target is closer than where the robot got stuck (tangent-bug
-   leave condition);
+The stall: too little progress over ``motion.progress_window_s``.
+
+1. *repositioning*: back away from the closest echo by ``avoid.reposition_m``;
+2. *going around*: follow the obstacle boundary on one side at ``avoid.follow_range_m`` until
+   the way to the target is free and the target is closer than where the robot got stuck
+   (tangent-bug leave condition);
 3. *safe point*: when going around also stalls or times out, head to a remembered position of
    the robot's own track where the clearance was large and which is far from where it got
    stuck, then try again with the other boundary-following side.

@@ -34,10 +34,10 @@ from omni_mm.agent.behaviour.state import State, Tick
 from omni_mm.agent.perception import PerceptionSnapshot
 
 #: a swinging leader's way must turn by this much (cosine to the partners' side) per
-#: progress_window_s, or the swing stops (CarryState._swing)
+#: motion.progress_window_s, or the swing stops (CarryState._swing)
 SWING_MIN_PROGRESS = 0.02
 #: a leader that pulled the team out for the object's sake leads along its way again
-#: only when the way is clear this many times straddle_check_m ahead
+#: only when the way is clear this many times carry.straddle_check_m ahead
 STRADDLE_HYSTERESIS = 1.5
 
 
@@ -225,14 +225,14 @@ class CarryState(SharedWay, State):
 
     def _lead_out_point(self, pos: np.ndarray, back: np.ndarray) -> np.ndarray:
         """
-        Return where a new leader leads the team out to: ``lead_out_m`` away from the partners.
+        Return where a new leader leads the team out to: ``lead_out.distance_m`` from its partners.
 
         Straight away from them (``-back``) while that way stays in free space (inside the
-        area margin ``map_inflate_m``, off the remembered echoes, sampled every
-        ``map_resolution_m``; a start inside the margin is left first); else the smallest
-        turn (15 degree steps, up to ``lead_out_turn_deg`` either side) whose way stays free
-        for ``lead_out_m``; else the longest free way of those, to where it stops being free
-        (ties to the smaller turn). The old leader comes out of what blocked it only as far
+        area margin ``map.inflate_m``, off the remembered echoes, sampled every
+        ``map.resolution_m``; a start inside the margin is left first); else the smallest
+        turn (15 degree steps, up to ``lead_out.turn_deg`` either side) whose way stays free
+        for ``lead_out.distance_m``; else the longest free way of those, to where it stops being
+        free (ties to the smaller turn). The old leader comes out of what blocked it only as far
         as the team is led: when the point straight out lies outside the area margin (or
         beyond the world's edge), a lead-out that goes straight stalls against the wall after
         about 2 m, and the old leader, still in the pen's mouth, is swung into the pen's wall
@@ -270,14 +270,14 @@ class CarryState(SharedWay, State):
         The carriers are pins on the object and a complying partner moves only with the force
         along it (the team is a towed trailer): a leader moving across the object's axis turns
         the object about the far end and pushes nobody. So a leader whose way points back
-        along the object at an angle (cosine to the partners' side between ``carry_back_cos``
-        and ``swing_cos``) moves across the axis on its way's side until its way no longer
-        points back (``carry_back_cos`` less the hysteresis), then leads along it. Only where
-        the first ``swing_check_m`` of the arc about the far end is free in its echo memory
+        along the object at an angle (cosine to the partners' side between ``carry.back_cos``
+        and ``carry.swing_cos``) moves across the axis on its way's side until its way no longer
+        points back (``carry.back_cos`` less the hysteresis), then leads along it. Only where
+        the first ``carry.swing_check_m`` of the arc about the far end is free in its echo memory
         and inside the area, and while the way turns: a swing whose cosine has come down by
-        less than ``SWING_MIN_PROGRESS`` over ``progress_window_s`` stops, and the leader
+        less than ``SWING_MIN_PROGRESS`` over ``motion.progress_window_s`` stops, and the leader
         holds for another window (the lead changes hands). Straight back (cosine above
-        ``swing_cos``) it holds: that is the way through the partner, which a carrier that
+        ``carry.swing_cos``) it holds: that is the way through the partner, which a carrier that
         does not see what blocks its partner plans (leader_blocked: the carrier at the pen's
         mouth plans round the pen 39 degrees back along the object, the other straight
         through the pen; each held in turn).
@@ -327,10 +327,10 @@ class CarryState(SharedWay, State):
         swing toward that side finds the wall end on its arc, so it holds, the other
         carrier's way goes straight back through it, and the two hold in turn to the time
         limit). Once the lead has changed hands in the
-        transport, a leader whose way goes back at an angle (cosine below ``swing_cos``) and
-        that did not swing plans again with the cells within ``team_keep_off_m`` of the
+        transport, a leader whose way goes back at an angle (cosine below ``carry.swing_cos``) and
+        that did not swing plans again with the cells within ``carry.team_keep_off_m`` of the
         object (its end effector to the far carrier) taken as echo cells (inflated by
-        ``map_inflate_m`` like any), and keeps doing so for the rest of its lead (the keeper's
+        ``map.inflate_m`` like any), and keeps doing so for the rest of its lead (the keeper's
         old path is dropped). Before the first change of leader, and straight back, it holds
         as before: that is the way out through the partner, which a blocked leader hands over
         (the role switch; the leader closed in by the pen planned out of its mouth at an
@@ -355,7 +355,7 @@ class CarryState(SharedWay, State):
         return True
 
     def _team_band(self, percept: PerceptionSnapshot, back: np.ndarray) -> np.ndarray:
-        """Return the cells within ``team_keep_off_m`` of the object (to the far carrier)."""
+        """Return the cells within ``carry.team_keep_off_m`` of the object (to the far carrier)."""
         far, _ = self._far_carrier(percept, back)
         ee = np.array(percept.ee, dtype=float)
         return self.m.echo_map.zone_mask([(ee, far, self.params.carry.team_keep_off_m)])
@@ -370,8 +370,8 @@ class CarryState(SharedWay, State):
         object across the obstacle and its partner into it (leader_blocked: the carrier
         outside the pen's mouth led round the pen's side while its partner was still inside,
         the object ended across the side wall and the team pressed against the pen for the
-        rest of the run). So where the band (``straddle_half_width_m`` each side: the
-        partner's platform) from the leader's place ``straddle_check_m`` along its way to the
+        rest of the run). So where the band (``carry.straddle_half_width_m`` each side: the
+        partner's platform) from the leader's place ``carry.straddle_check_m`` along its way to the
         far carrier crosses a remembered echo (the echo cells, not inflated) while the band
         from where it stands does not, the leader first pulls the team straight away from its
         partners, along the object, where that place is free and the object stays clear; with
@@ -381,9 +381,9 @@ class CarryState(SharedWay, State):
         it leads along its way only when the band is clear ``STRADDLE_HYSTERESIS`` times as
         far ahead.
         The band is checked against this robot's echo memory and, with shared echoes kept
-        apart (``share_echoes_s`` above 0), the echoes the partner
-        saw in the last ``partner_echo_memory_s``: the wall the trailing carrier stands beside
-        may be out of the leader's sonar range (leader_blocked: after the lead-out the new
+        apart (``carry.share_echoes_s`` above 0), the echoes the partner
+        saw in the last ``carry.partner_echo_memory_s``: the wall the trailing carrier stands
+        beside may be out of the leader's sonar range (leader_blocked: after the lead-out the new
         leader turned round the end of the pen's side wall, almost 3 m away, while the old
         leader was still behind it, and the object was dragged across it).
         None: the way keeps the object clear, the check is off, or the object already
@@ -424,7 +424,7 @@ class CarryState(SharedWay, State):
         return None
 
     def _band_free(self, t: float, a: np.ndarray, b: np.ndarray, occ: np.ndarray) -> bool:
-        """Return whether the band ``straddle_half_width_m`` about a-b crosses no echo cell."""
+        """Return whether the band (``carry.straddle_half_width_m``) about a-b is echo-free."""
         d = b - a
         if not d.any():
             return self.m.echo_map.line_free(t, a, b, occ)

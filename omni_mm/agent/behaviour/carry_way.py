@@ -2,7 +2,7 @@
 """
 The way handed over: a holding leader's planned way, pulled along by the new leader.
 
-A mixin of :class:`~omni_mm.agent.behaviour.carry.CarryState` (``share_way_m``).
+A mixin of :class:`~omni_mm.agent.behaviour.carry.CarryState` (``lead_out.share_way_m``).
 """
 
 import math
@@ -23,7 +23,7 @@ class SharedWay:
     def _way_to_share(self, pos: np.ndarray, target: np.ndarray
                       ) -> Tuple[Tuple[float, float], ...]:
         """
-        Return the first ``share_way_m`` of this leader's way to ``target``, from ``pos``.
+        Return the first ``lead_out.share_way_m`` of this leader's way to ``target``, from ``pos``.
 
         The kept path when there is one (else the straight line), resampled at least
         ``SHARED_WAY_STEP_M`` apart, at most ``MAX_WAY_POINTS`` (role_switch).
@@ -102,7 +102,7 @@ class SharedWay:
         Return where the platform heads for on the handed-over way, or None when it ends.
 
         It ends when the old leader is at its end, when it makes no progress for
-        ``progress_window_s``, where this robot's own echo memory finds the next stretch
+        ``motion.progress_window_s``, where this robot's own echo memory finds the next stretch
         blocked, and where the way turns away from the team's axis (cosine
         below ``SHARED_WAY_COS``): the old leader's way then goes forward for it, and the lead
         goes back to it (this robot's own way there holds, or leads if it is free).

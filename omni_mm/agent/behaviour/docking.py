@@ -125,7 +125,7 @@ class Docking:
 
         With ``keep`` (the leader on its way, not docking) and the place straight on not
         fitting, the place chosen last is kept: the fitting turn nearest it in direction,
-        within ``dock_place_keep_deg``, before the smallest turn. The offset is renewed as the
+        within ``dock.place_keep_deg``, before the smallest turn. The offset is renewed as the
         formation turns on the way, and the smallest fitting turn of the new one can lie on
         the other side of the goal: a leader east of its object, the goal 4 m north beside a
         wall and a delivered bar, was sent to the place north of the goal (turn +60 degrees,
@@ -170,7 +170,7 @@ class Docking:
         The leader stands ``reach_m`` from the object centre (an end partner as far on the
         other side). Where the formation fits around the goal in no band of headings
         :data:`DOCK_BAND_DEG` wide (so that the 15-degree turns of :meth:`_fitting_offset`
-        land in it, with room to spare), the nearest centre at most ``dock_shift_max_m`` off
+        land in it, with room to spare), the nearest centre at most ``dock.shift_max_m`` off
         the goal where it does (rings 0.1 m apart, 16 directions) is the rest instead, within
         the goal's tolerance. A goal 1.5 m from two walls and a 3.6 m long team
         (a three-carrier team): no heading fits, the leader pressed toward

@@ -90,7 +90,7 @@ def grasping(bm, t: float, tick: Tick) -> None:
             or t - m.since_s >= p.grasp.retry_s):
         # closed once the end effector has settled on the point: the grasp spring
         # pulls it the rest of the way (1500 N/m: 84 N from 5.6 cm off, seen as a
-        # spike on the bar at the grasp), or after grasp_retry_s whatever the gap
+        # spike on the bar at the grasp), or after grasp.retry_s whatever the gap
         tick.grasp_request = True
         m.last_grasp_request_s = t
 

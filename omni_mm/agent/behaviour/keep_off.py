@@ -25,13 +25,13 @@ class KeepOff:
         Return the zones to keep off: around every team at work but this robot's own.
 
         - An object with a grasp point taken, other than this robot's own, seen within
-          ``keep_off_age_s``: the segments through its grasp points.
+          ``keep_off.age_s``: the segments through its grasp points.
         - The robots of another team that grasp or carry (their heartbeat positions, heard
-          within ``keep_off_age_s``): the segments between them. For a robot without a task
-          (searching, released), also the first ``keep_off_ahead_m`` of the way from a
+          within ``keep_off.age_s``): the segments between them. For a robot without a task
+          (searching, released), also the first ``keep_off.ahead_m`` of the way from a
           carrying team's centre toward the delivery goal: where the team goes next.
 
-        Every zone is ``keep_off_m`` wide on each side. The sonar does not see a lifted bar,
+        Every zone is ``keep_off.radius_m`` wide on each side. The sonar does not see a lifted bar,
         and a carrier is only an echo among others, so a robot that searches or is released
         would otherwise plan straight through a carrying team (three_robots_one_object, seeds
         11 and 17: the spare searcher touched the carrying follower). The detector alone

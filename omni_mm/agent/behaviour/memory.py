@@ -61,7 +61,7 @@ class LeadMemory:
     swing_progress: Progress = field(default_factory=Progress)   # way·back, swinging
     swinging: bool = False          # ... or swings the team about its far end toward the way
     straddling: bool = False        # ... or its way would drag the object across an echo
-    around_team: bool = False       # ... plans around its own team (team_keep_off_m)
+    around_team: bool = False       # ... plans around its own team (carry.team_keep_off_m)
     lead_out: Optional[Tuple[float, float]] = None   # new leader: straight out to here first
     lead_out_pending: bool = False
     lead_out_progress: Progress = field(default_factory=Progress)   # distance to lead_out

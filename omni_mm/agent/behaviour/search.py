@@ -5,7 +5,7 @@ Searching the area (lanes of waypoints) and going to a fixed target.
 ``search`` follows the coverage pattern (:mod:`omni_mm.agent.search`), skipping a waypoint
 that is reached, timed out, taken (an echo on it, a team at work there) or unreachable, until
 an object with a free end is seen (:func:`object_seen`). ``fix_target`` goes to
-``goal_xy``. Both follow a planned way around the remembered echoes (``plan_paths``), and
+``goal_xy``. Both follow a planned way around the remembered echoes (``map.plan_paths``), and
 start an avoidance when they stall.
 """
 
@@ -61,7 +61,7 @@ class SearchState(State):
         Return whether the waypoint ``w`` is taken.
 
         It is when it lies in a keep-off zone (:meth:`_keep_off_zones`), or a present sonar
-        echo lies within ``waypoint_taken_m`` of it.
+        echo lies within ``search.waypoint_taken_m`` of it.
         """
         if self.m.echo_map is not None and self.m.echo_map.in_zone(w):
             return True

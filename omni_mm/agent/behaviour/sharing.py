@@ -44,12 +44,12 @@ class EchoSharing:
 
         Ignored unless this robot carries ``object_id`` (the node checks that the sender is a
         partner, :meth:`Assignment.from_partner`). Non-finite points are dropped. They are
-        kept apart from the echo memory paths are planned over, for ``partner_echo_memory_s``,
-        and read by the straddle check only; the points near this robot's own grasp point
-        (within ``carry_mask_m``) are dropped: the sender
-        left out the echoes of its partners itself, and the wall beside the sender is what the
-        check is for (a wall end 1 m from the old leader, inside the pen, is within the mask of
-        its grasp point).
+        kept apart from the echo memory paths are planned over, for
+        ``carry.partner_echo_memory_s``, and read by the straddle check only; the points near
+        this robot's own grasp point (within ``carry.mask_m``) are dropped: the sender left out
+        the echoes of its partners itself, and the wall beside the sender is what the check is
+        for (a wall end 1 m from the old leader, inside the pen, is within the mask of its grasp
+        point).
         Return how many were added.
         """
         m, p = self.m, self.params

@@ -30,7 +30,7 @@ if TYPE_CHECKING:   # pragma: no cover
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
           'carry', 'comply', 'release', 'done', 'stopped')
 MOVING = ('fix_target', 'search', 'approach', 'carry')
-PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (plan_paths)
+PLANNED = ('fix_target', 'search')   # moving states that follow a kept path (map.plan_paths)
 AVOID_LEVELS = {'reflex': 0, 'reposition': 1, 'around': 2, 'safe_point': 3}
 
 

@@ -54,7 +54,7 @@ class Tracking:
         """
         Return where the platform heads for now on the way to ``target``.
 
-        The target itself when the way is straight (or ``plan_paths`` is off); else a point
+        The target itself when the way is straight (or ``map.plan_paths`` is off); else a point
         along the kept path (:class:`PathKeeper`: one way around the obstacles, kept until it
         is blocked or a clearly cheaper one appears), far enough ahead not to slow down.
         ``extra``: cells the plans made now take as echo cells (a leader's team), or a
@@ -181,7 +181,7 @@ class Tracking:
         if m.carry_yaw is None or m.theta_d is None:
             m.carry_yaw = (yaw, m.theta_d if m.theta_d is not None else percept.pose[2])
             m.formation_yaw, m.formation_t = yaw, self._now_s
-        # the object's yaw low-passed (formation_tau_s): the detections come in steps (5 Hz)
+        # the object's yaw low-passed (carry.formation_tau_s): the detections come in steps (5 Hz)
         # and late, and a carrier turning with every step swings its platform about its end
         # effector, which turns the object again (the formation oscillated, 0-30 N, ~1.5 s)
         dt = max(0.0, self._now_s - m.formation_t)
