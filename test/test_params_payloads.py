@@ -5,8 +5,8 @@ import dataclasses
 import re
 from typing import Tuple
 
-from omni_mm.params import ConfigError, from_mapping, load_node_params, load_yaml, param
-from omni_mm.params import to_mapping, validate
+from omni_mm.params import ConfigError, from_mapping, leaves, load_node_params, load_yaml, nest
+from omni_mm.params import param, replace_values, to_mapping, validate
 import pytest
 
 
@@ -56,6 +56,27 @@ def test_invalid_values_name_the_field(data, message):
     with pytest.raises(ConfigError) as error:
         from_mapping(Example, data)
     assert message in str(error.value)
+
+
+def test_a_group_is_walked_into_by_dotted_names():
+    names = [name for name, _, _ in leaves(Example)]
+    assert names == ['rate_hz', 'count', 'lengths_m', 'mode', 'enabled', 'inner.gain']
+    changed = replace_values(Example(), {'inner.gain': 2, 'lengths_m': [1.0, 2.0]})
+    assert changed.inner.gain == 2.0 and changed.lengths_m == (1.0, 2.0)
+    assert changed.rate_hz == Example().rate_hz and replace_values(changed, {}) == changed
+    assert nest({'inner.gain': 2.0, 'count': 4}) == {'inner': {'gain': 2.0}, 'count': 4}
+
+
+@pytest.mark.parametrize('values, message', [
+    ({'inner.gain': 0.0}, 'inner.gain: 0.0 is out of range (0.0, inf]'),
+    ({'inner.gains': 1.0}, 'inner.gains: unknown parameter'),
+    ({'outer.gain': 1.0}, "outer.gain: unknown parameter (no group 'outer')"),
+    ({'inner': 1.0}, 'inner: a group of parameters'),
+    ({'count': 0}, 'count: 0 is out of range'),
+])
+def test_a_dotted_change_is_validated_and_named(values, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        replace_values(Example(), values)
 
 
 def test_direct_construction_is_validated_too():
