@@ -8,7 +8,7 @@ platform moves toward its target at the carry speed and its end with it; the far
 slides along the bar (the complying partner moves with the force it feels, which runs along
 the bar); the far carrier stands its standoff beyond that end. Layouts are random: a goal
 1.4–2.4 m from one wall of a 12 m area, the bar's centre 1–2 m from it (inside
-``dock_radius_m``), its heading anywhere (the leader ahead of the bar or behind it, as after a
+``dock.radius_m``), its heading anywhere (the leader ahead of the bar or behind it, as after a
 role switch), both carriers' places at least 0.6 m inside the area. A layout is delivered when
 the centre comes within the goal tolerance (0.6 m) in 90 s; the far carrier's least distance
 to a wall (platform centre, m) is what the leader's push guard (``Docking._guard_push``) is
@@ -27,7 +27,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from omni_mm.agent.behaviour import ActionSelectionParams, Assignment, BehaviourMachine
+from omni_mm.agent.behaviour import (
+    ActionSelectionParams, ApproachParams, Assignment, BehaviourMachine, CarryParams)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 
 HALF_M = 1.2        #: half the bar (three_carrier_object's 2.4 m bar)
@@ -72,8 +73,9 @@ def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
     The leader holds end 0, ``HALF_M`` from ``centre`` against ``yaw``; the bar's far end is
     ``HALF_M`` along it.
     """
-    params = ActionSelectionParams(search_area_m=(0.0, 0.0, size_m, size_m), carry_plan=False,
-                                   standoff_m=STANDOFF_M)
+    params = ActionSelectionParams(search_area_m=(0.0, 0.0, size_m, size_m),
+                                   carry=CarryParams(plan=False),
+                                   approach=ApproachParams(standoff_m=STANDOFF_M))
     m = BehaviourMachine(params, 'robot1')
     u = np.array((math.cos(yaw), math.sin(yaw)))
     near, far = np.array(centre) - HALF_M * u, np.array(centre) + HALF_M * u
@@ -96,7 +98,7 @@ def towed_docking(goal: Sequence[float], centre: Sequence[float], yaw: float,
         if m.state != 'carry' or target is None:
             break
         move = np.array(target) - platform
-        move *= min(1.0, params.carry_speed_mps * dt / max(1e-9, float(np.linalg.norm(move))))
+        move *= min(1.0, params.carry.speed_mps * dt / max(1e-9, float(np.linalg.norm(move))))
         axis = (near - far) / np.linalg.norm(near - far)
         near, far = near + move, far + float(move @ axis) * axis     # the far end slides
         axis = (near - far) / np.linalg.norm(near - far)

@@ -5,7 +5,7 @@ Searching the area (lanes of waypoints) and going to a fixed target.
 ``search`` follows the coverage pattern (:mod:`omni_mm.agent.search`), skipping a waypoint
 that is reached, timed out, taken (an echo on it, a team at work there) or unreachable, until
 an object with a free end is seen (:func:`object_seen`). ``fix_target`` goes to
-``goal_xy``. Both follow a planned way around the remembered echoes (``plan_paths``), and
+``goal_xy``. Both follow a planned way around the remembered echoes (``map.plan_paths``), and
 start an avoidance when they stall.
 """
 
@@ -45,8 +45,8 @@ class SearchState(State):
         if not m.waypoints:
             return
         w = m.waypoints[m.waypoint]
-        reached = math.hypot(w[0] - pos[0], w[1] - pos[1]) <= p.waypoint_tolerance_m
-        timed_out = t - m.waypoint_since_s > p.waypoint_timeout_s
+        reached = math.hypot(w[0] - pos[0], w[1] - pos[1]) <= p.search.waypoint_tolerance_m
+        timed_out = t - m.waypoint_since_s > p.search.waypoint_timeout_s
         if reached or timed_out:
             self._next_waypoint(t, 'reached' if reached else 'timed out')
         elif self._waypoint_taken(w, percept):
@@ -61,11 +61,11 @@ class SearchState(State):
         Return whether the waypoint ``w`` is taken.
 
         It is when it lies in a keep-off zone (:meth:`_keep_off_zones`), or a present sonar
-        echo lies within ``waypoint_taken_m`` of it.
+        echo lies within ``search.waypoint_taken_m`` of it.
         """
         if self.m.echo_map is not None and self.m.echo_map.in_zone(w):
             return True
-        reach = self.params.waypoint_taken_m
+        reach = self.params.search.waypoint_taken_m
         if reach <= 0.0 or not percept.echoes:
             return False
         pts = np.asarray(percept.echoes, dtype=float).reshape(-1, 2)
