@@ -1,8 +1,9 @@
 # Parameters of the impedance_control node (omni_mm.agent.reference.ImpedanceControlParams).
-# The control laws' own parameters are the node's control.* parameters (defaults: the
-# dataclasses, mirrored by config/control.yaml); the impedance_* values here replace its
-# impedance group (used when fuzzy_enabled is false) and can change at run time. The robot
-# model is the node's robot.* parameters (default: the 2-link robot of config/robot.yaml).
+# The control laws are the node's control.* parameters (defaults: the dataclasses of
+# omni_mm.control.params, mirrored by config/control.yaml); control.fuzzy_enabled and the fixed
+# impedance control.impedance.{mass_kg, damping_ns_per_m, stiffness_n_per_m} (used when fuzzy
+# is off) can change at run time. The robot model is the node's robot.* parameters (default:
+# the 2-link robot of config/robot.yaml).
 /**/impedance_control:  # any namespace: --params-file with -r __ns:=/robotN
   ros__parameters:
     period_s: 0.02              # control period with trigger: timer, s
@@ -13,8 +14,4 @@
     wrench_timeout_s: 0.5       # an older wrist wrench counts as zero, s
     impedance_period_s: 0.1     # period of the impedance publication, s
     max_dt_s: 0.1               # largest step handed to the controller, s
-    fuzzy_enabled: true         # schedule (M_d, B_d, K_d) with the fuzzy system
-    impedance_mass_kg: 2.0      # M_d, kg
-    impedance_damping_ns_per_m: 17.9    # B_d, N s/m
-    impedance_stiffness_n_per_m: 40.0   # K_d, N/m
     wrist_max_error_rad: 0.05   # 3-link arm: wrist heading reference at most this off, rad

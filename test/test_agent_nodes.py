@@ -163,10 +163,15 @@ def test_impedance_control_answers_each_step_once_and_obeys_e_stop(ros_context, 
     sim.publish_state(10.08)
     assert spin_until(executor, lambda: len(cmds.msgs) == 5, 5.0)
     # run-time parameters are validated
-    bad = node.set_parameters([Parameter('impedance_mass_kg', value=-1.0)])[0]
-    assert not bad.successful and 'impedance_mass_kg' in bad.reason
-    good = node.set_parameters([Parameter('impedance_stiffness_n_per_m', value=60.0)])[0]
-    assert good.successful and node.params.impedance_stiffness_n_per_m == 60.0
+    bad = node.set_parameters([Parameter('control.impedance.mass_kg', value=-1.0)])[0]
+    assert not bad.successful and 'control.impedance.mass_kg' in bad.reason
+    good = node.set_parameters([Parameter('control.impedance.stiffness_n_per_m', value=60.0)])[0]
+    assert good.successful and node.params.control.impedance.stiffness_n_per_m == 60.0
+    assert node.controller.params.impedance.stiffness_n_per_m == 60.0    # rebuilt with it
+    fixed = node.set_parameters([Parameter('control.fuzzy_enabled', value=False)])[0]
+    assert fixed.successful and node.controller.params.fuzzy_enabled is False
+    # the control laws' other parameters are read-only
+    assert not node.set_parameters([Parameter('control.ik.kp_per_s2', value=1.0)])[0].successful
 
 
 def test_perception_publishes_force_away_from_the_echo(ros_context, executor):
@@ -429,7 +434,8 @@ def test_the_robot_model_comes_from_read_only_nested_parameters(ros_context, tmp
     node = ImpedanceControlNode(context=ros_context, namespace=NS, cli_args=args)
     assert node.joint_names == ('joint_1', 'joint_2', 'joint_3')
     assert node.describe_parameter('control.ik.method').read_only
-    assert not node.has_parameter('control.fuzzy_enabled')   # the node's own fuzzy_enabled
+    assert not node.describe_parameter('control.fuzzy_enabled').read_only   # one name, dynamic
+    assert not node.has_parameter('fuzzy_enabled') and not node.has_parameter('impedance_mass_kg')
     node.destroy_node()
 
 

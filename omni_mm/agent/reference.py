@@ -8,11 +8,12 @@ controller does this tick (hold still or track); :func:`with_wrist_heading` adds
 arm's wrist heading to the task reference. Pure Python.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Optional, Tuple
 
 from omni_mm import msgs
+from omni_mm.control.params import ControlParams
 from omni_mm.params import param, validate
 
 
@@ -38,19 +39,14 @@ class ImpedanceControlParams:
                                       low=0.0)
     max_dt_s: float = param(0.1, 'largest control step handed to the controller', unit='s',
                             low=0.001)
-    fuzzy_enabled: bool = param(True, 'schedule the impedance with the fuzzy system',
-                                dynamic=True)
-    impedance_mass_kg: float = param(2.0, 'M_d of the obstacle impedance (fuzzy disabled)',
-                                     unit='kg', low=0.0, low_open=True, high=1e4, dynamic=True)
-    impedance_damping_ns_per_m: float = param(17.9, 'B_d (fuzzy disabled)', unit='N s/m',
-                                              low=0.0, high=1e5, dynamic=True)
-    impedance_stiffness_n_per_m: float = param(40.0, 'K_d (fuzzy disabled)', unit='N/m',
-                                               low=0.0, high=1e6, dynamic=True)
     wrist_max_error_rad: float = param(
         0.05, '3-link arm: the wrist heading reference is at most this far from the heading '
         'now (a load turns the light wrist faster than its joint speed limit: it yields, and '
         'comes back to its heading to the platform at most position_gain x this)', unit='rad',
         low=0.0, low_open=True, high=math.pi, dynamic=True)
+    #: the control laws (``control.ik.*``, ``control.impedance.*``, ...); M_d, B_d, K_d and
+    #: ``control.fuzzy_enabled`` can change at run time
+    control: ControlParams = field(default_factory=ControlParams)
 
     def __post_init__(self) -> None:
         """Validate every field."""

@@ -78,11 +78,11 @@ class ImpedanceParams:
     """Fixed impedance M_d, B_d, K_d of the obstacle filter (used when fuzzy is disabled)."""
 
     mass_kg: float = param(2.0, 'desired inertia M_d', unit='kg', low=0.0, high=1e4,
-                           low_open=True)
+                           low_open=True, dynamic=True)
     damping_ns_per_m: float = param(17.9, 'desired damping B_d', unit='N s/m', low=0.0,
-                                    high=1e5)
+                                    high=1e5, dynamic=True)
     stiffness_n_per_m: float = param(40.0, 'desired stiffness K_d', unit='N/m', low=0.0,
-                                     high=1e6)
+                                     high=1e6, dynamic=True)
     discretisation: str = param('exact', 'exact (zero-order-hold matrix exponential) or '
                                 'implicit (backward Euler, unconditionally stable)',
                                 choices=('exact', 'implicit'))
@@ -314,7 +314,8 @@ class ControlParams:
         default_factory=PotentialFieldParams)
     vfh: VfhParams = dataclasses.field(default_factory=VfhParams)
     fuzzy_enabled: bool = param(True, 'schedule (M_d, B_d, K_d) with the fuzzy system of '
-                                'config/fuzzy.yaml instead of the fixed impedance')
+                                'config/fuzzy.yaml instead of the fixed impedance',
+                                dynamic=True)
 
     def __post_init__(self):
         """Validate every field."""

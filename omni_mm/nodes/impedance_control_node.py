@@ -16,7 +16,6 @@ Dead man's switch: the watchdog renews ``e_stop`` at every check; once one was h
 way until the renewals come back (:class:`omni_mm.agent.watchdog.DeadMansSwitch`).
 """
 
-import dataclasses
 import math
 import sys
 from typing import Dict, Optional
@@ -29,12 +28,11 @@ from omni_mm.agent.reference import (
     ImpedanceControlParams, reference_from_payload, select_mode, TrackedReference,
     with_wrist_heading)
 from omni_mm.agent.watchdog import DeadMansSwitch
-from omni_mm.control.params import ControlParams, ImpedanceParams
 from omni_mm.control.pipeline import Reference, WholeBodyController
 from omni_mm.models.mobile_manipulator import MobileManipulator
 from omni_mm.nodes import conversions as cv
 from omni_mm.nodes.agent_params import (
-    declare_dataclass, declare_nested, declare_robot_model, joint_mismatch, on_change)
+    declare_dataclass, declare_robot_model, joint_mismatch, on_change)
 from omni_mm.nodes.cdr import CdrReader
 from omni_mm.nodes.interfaces import latched_qos, reliable_qos
 from omni_mm.nodes.node_tools import AgentNodeTools
@@ -44,9 +42,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension, String
 
 AXLES = ('axle_1', 'axle_2', 'axle_3')
-#: ControlParams fields set by this node's own parameters (fuzzy_enabled, impedance_*)
-OWN_CONTROL = ('control.fuzzy_enabled', 'control.impedance.mass_kg',
-               'control.impedance.damping_ns_per_m', 'control.impedance.stiffness_n_per_m')
 
 
 class ImpedanceControlNode(AgentNodeTools, Node):
@@ -59,8 +54,6 @@ class ImpedanceControlNode(AgentNodeTools, Node):
         self.model = MobileManipulator.from_params(declare_robot_model(self))
         self.n_arm = self.model.n_dof - 3
         self.joint_names = tuple(f'joint_{i + 1}' for i in range(self.n_arm))
-        # the control laws' parameters but those this node's own (dynamic) ones set
-        self.base_control = declare_nested(self, ControlParams, 'control', exclude=OWN_CONTROL)
         self.controller = self._make_controller(self.params)
         on_change(self, ImpedanceControlParams, lambda: self.params, self._apply)
         qos = reliable_qos(10)
@@ -103,13 +96,7 @@ class ImpedanceControlNode(AgentNodeTools, Node):
 
     # ------------------------------------------------------------------ parameters
     def _make_controller(self, p: ImpedanceControlParams) -> WholeBodyController:
-        imp = dataclasses.replace(self.base_control.impedance, mass_kg=p.impedance_mass_kg,
-                                  damping_ns_per_m=p.impedance_damping_ns_per_m,
-                                  stiffness_n_per_m=p.impedance_stiffness_n_per_m)
-        control = self.base_control.replace(impedance=ImpedanceParams(**{
-            f.name: getattr(imp, f.name) for f in dataclasses.fields(imp)}))
-        control = dataclasses.replace(control, fuzzy_enabled=p.fuzzy_enabled)
-        return WholeBodyController(self.model, control)
+        return WholeBodyController(self.model, p.control)
 
     def _apply(self, params: ImpedanceControlParams) -> None:
         self.params = params
