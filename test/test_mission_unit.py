@@ -623,3 +623,36 @@ def test_each_agent_is_told_its_robot_model_goal_and_search_area(tmp_path):
     assert yaml.safe_load(path.read_text()) == mixed['robot1']
     with pytest.raises(ConfigError, match="no robot 'robot7'"):
         agent_parameters('mixed_arms', 'robot7')
+
+
+def test_a_hung_ros_shutdown_ends_the_runner_once_its_outputs_are_written(tmp_path):
+    # Fast DDS can deadlock destroying a writer: the runner's shut-down is bounded by a C-level
+    # timer (it needs no Python lock), so mission exits (1) instead of hanging forever
+    import subprocess
+    import sys
+    import textwrap
+    code = textwrap.dedent("""
+        import time
+        from omni_mm.nodes import mission
+        ros = mission._Ros()
+        ros._close = lambda: time.sleep(60.0)      # a shut-down that never returns
+        start = time.monotonic()
+        ros.close(timeout_s=0.5)
+        print('not reached', time.monotonic() - start)
+    """)
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=30.0)
+    assert done.returncode == 1, (done.returncode, done.stdout, done.stderr)
+    assert 'not reached' not in done.stdout
+    assert 'Timeout' in done.stderr and 'in close' in done.stderr    # the stacks say where
+    # a shut-down that returns cancels the timer: the process goes on
+    quick = subprocess.run([sys.executable, '-c', textwrap.dedent("""
+        import time
+        from omni_mm.nodes import mission
+        ros = mission._Ros()
+        ros._close = lambda: None
+        ros.close(timeout_s=0.5)
+        time.sleep(1.0)
+        print('went on')
+    """)], capture_output=True, text=True, timeout=30.0)
+    assert quick.returncode == 0 and 'went on' in quick.stdout, quick.stderr

@@ -21,13 +21,14 @@ monitor node (:mod:`omni_mm.nodes.mission_monitor`).
 """
 
 import argparse
+import faulthandler
 import os
 from pathlib import Path
 import signal
 import sys
 import tempfile
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 from omni_mm.mission import config as mission_config
 from omni_mm.mission.progress import Progress, status_text
@@ -39,6 +40,8 @@ from omni_mm.params import ConfigError
 PACKAGE = 'omni_mm'
 EXIT_SUCCESS, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 PLOT_FORMATS = ('.png', '.pdf', '.svg')
+#: wall time the runner's own ROS shut-down may take once the outputs are written, s
+SHUTDOWN_TIMEOUT_S = 10.0
 #: the parameter files (config/<name>.yaml) of the nodes that the composed `agent` runs
 AGENT_CONFIGS = ('perception', 'action_selection', 'impedance_control', 'watchdog',
                  'negotiation')
@@ -430,8 +433,8 @@ class _Ros:
         """Return the topics that could not be recorded."""
         return dict(self.node.unrecordable) if self.node is not None else {}
 
-    def close(self) -> Optional[Dict[str, int]]:
-        """Finish a recording still open, shut rclpy down; return the recording's counts."""
+    def finish_recording(self) -> Optional[Dict[str, int]]:
+        """Finish a recording still open; return its counts (``None``: none was open)."""
         counts = None
         if self.recorder is not None and (self.node is None or self.node.recording):
             try:
@@ -439,6 +442,24 @@ class _Ros:
             except Exception as error:  # noqa: B902 - keep the previous file, say why
                 self.recorder.discard()
                 print(f'error: --record {self.recorder.path}: {error}', file=sys.stderr)
+        return counts
+
+    def close(self, timeout_s: float = SHUTDOWN_TIMEOUT_S) -> None:
+        """
+        Destroy the node and shut rclpy down, within ``timeout_s`` of wall time.
+
+        Fast DDS can deadlock destroying a data writer (a timer's unregistration waits on its
+        event thread); the outputs are written before this, and a C-level timer that needs no
+        Python lock ends the process (exit 1, the threads' stacks on stderr) when the shut-down
+        hangs, so that ``mission`` always exits.
+        """
+        faulthandler.dump_traceback_later(timeout_s, exit=True)
+        try:
+            self._close()
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+
+    def _close(self) -> None:
         if self.executor is not None:
             self.executor.shutdown(timeout_sec=1.0)
         if self.node is not None:
@@ -446,7 +467,6 @@ class _Ros:
         if self.context is not None and self.context.ok():
             import rclpy
             rclpy.shutdown(context=self.context)
-        return counts
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -644,7 +664,20 @@ def run(plan: Plan, signals: Optional[_Signals] = None) -> int:
             supervisor.stop_all(fast=signals.count > 1)
     finally:
         progress.close()
-        record_counts = ros.close() or record_counts
+        record_counts = ros.finish_recording() or record_counts
+    try:
+        return _finish(plan, trace, supervisor, timeline, ros, outcome, reason, failure,
+                       record_counts, log_dir, wall0, wall_end, first_step)
+    finally:
+        ros.close()
+
+
+def _finish(plan: Plan, trace: MissionTrace, supervisor: Supervisor, timeline: Any, ros: _Ros,
+            outcome: str, reason: str, failure: Optional[dict], record_counts: Dict[str, int],
+            log_dir: Path, wall0: float, wall_end: Optional[float],
+            first_step: Sequence[float]) -> int:
+    """Write the report and the picture, print the summary; return the exit code."""
+    opts = plan.opts
     wall_time_s = (wall_end or time.monotonic()) - wall0
     extra = {'mode': plan.mode, 'realtime': bool(opts.realtime), 'executor': plan.executor,
              'domain_id': plan.domain_id,
