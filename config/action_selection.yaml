@@ -19,7 +19,7 @@
 #   grasp.*      grasping an end and releasing it
 #   carry.*      carrying with the team (swing, hold, straddle, shared echoes)
 #   dock.*       docking the object at the delivery goal
-#   lead_out.*   a new leader's lead-out, the way handed over
+#   lead_out.*   a new leader's lead-out (straight away from its partners)
 # A value changed here goes in its group, e.g.
 #     search:
 #       lane_spacing_m: 2.0

@@ -5,7 +5,7 @@ import dataclasses
 import math
 
 from omni_mm.agent.behaviour import (
-    ActionSelectionParams, Assignment, BehaviourMachine, CarryParams, LeadOutParams)
+    ActionSelectionParams, Assignment, BehaviourMachine, CarryParams)
 from omni_mm.agent.perception import ObjectView, PerceptionSnapshot
 
 
@@ -96,9 +96,9 @@ HELD_BAR = ObjectView(object_id='bar1', pose=(4.4, 1.0, 0.0), carriers=2,
                       distance_m=1.4, nearest_free=None)
 
 
-def carrying_leader(goal, share_way_m=0.0, **memory):
+def carrying_leader(goal, **memory):
     # this robot holds the left end (3.6, 1) of a bar centred at (4.4, 1): its partner is at +x
-    m = machine(carry=CarryParams(plan=False), lead_out=LeadOutParams(share_way_m=share_way_m))
+    m = machine(carry=CarryParams(plan=False))
     fields = {'object_id': 'bar1', 'grasp_index': 0, 'grasp_point': (3.6, 1.0),
               'object_centre': (4.4, 1.0), 'grasped': True}
     fields.update(memory)

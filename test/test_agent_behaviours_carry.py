@@ -1,8 +1,7 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""The carrying leader: hold, swing, around its team, lead-out, shared way and echoes."""
+"""The carrying leader: hold, swing, around its team, lead-out and echoes."""
 
 import dataclasses
-import json
 import math
 
 from behaviour_helpers import (
@@ -11,8 +10,8 @@ from behaviour_helpers import (
 import numpy as np
 from omni_mm import msgs
 from omni_mm.agent.behaviour import (
-    ActionSelectionParams, Assignment, BehaviourMachine, CarryParams, LeadOutParams)
-from omni_mm.params import ConfigError, replace_values
+    ActionSelectionParams, BehaviourMachine, CarryParams, LeadOutParams)
+from omni_mm.params import ConfigError
 import pytest
 
 
@@ -279,127 +278,6 @@ def test_the_state_tells_the_point_the_platform_heads_for():
     out = m.step(0.1, snap(t=0.1, ok=False), None)                    # no data: holds, no aim
     assert m.state == 'wait_data' and out.state['aim'] is None
     msgs.encode('behaviour_state', out.state)
-
-
-def test_a_holding_leader_tells_the_way_it_would_take():
-    m, out = carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)   # holds: way through partner
-    way = np.array(out.state['way'])
-    assert way[0] == pytest.approx((3.0, 1.0)) and way[-1][0] > 3.0
-    assert float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1))) <= \
-        m.params.lead_out.share_way_m + 1e-6
-    msgs.encode('behaviour_state', out.state)   # valid against its schema
-    m, out = carrying_leader(goal=(-5.0, 1.0), share_way_m=10.0)   # leads: nothing to tell
-    assert out.state['way'] == []
-    m, out = carrying_leader(goal=(9.0, 1.0), share_way_m=10.0)
-    m.set_params(replace_values(m.params, {'lead_out.share_way_m': 0.0}))
-    out = m.step(1.5, snap(t=1.5, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
-                 dataclasses.replace(LEADER, goal=(9.0, 1.0), grasp_point=(3.6, 1.0)))
-    assert out.state['progress_ok'] is False and out.state['way'] == []
-
-
-def test_the_way_told_is_the_kept_path_to_that_target_only():
-    m = machine(lead_out=LeadOutParams(share_way_m=10.0))
-    m.step(0.0, snap(pose=(3.0, 1.0, 0.0)))
-    m.m.keeper.path = [(3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 1.0)]
-    m.m.keeper.target = (9.0, 1.0)
-    way = m.states['carry']._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 1.0]))
-    assert way == ((3.0, 1.0), (3.0, 4.0), (9.0, 4.0), (9.0, 3.0))   # its first 10 m
-    # a kept path to another target (left over from the lead-out, say) is not told
-    way = m.states['carry']._way_to_share(np.array([3.0, 1.0]), np.array([9.0, 2.0]))
-    assert way == ((3.0, 1.0), pytest.approx((9.0, 2.0)))
-
-
-#: the way the partner at (5.8, 1) would take out of a pen open toward -x: back 2 m, 2 m to
-#: the side, then on toward +x round the pen
-HANDED_WAY = ((5.8, 1.0), (3.8, 1.0), (3.8, 3.0), (7.0, 3.0))
-
-
-def _taking_over(way, echoes=(), share_way_m=10.0):
-    m = machine(carry=CarryParams(plan=False),
-                lead_out=LeadOutParams(distance_m=2.0, share_way_m=share_way_m))
-    at(m, 'comply', object_id='bar1', grasp_index=0, grasp_point=(3.6, 1.0),
-       object_centre=(4.4, 1.0), grasped=True)
-    leader = dataclasses.replace(LEADER, goal=(9.0, 5.0), grasp_point=(3.6, 1.0), way=way)
-    for t in (1.0, 1.1):
-        out = m.step(t, dataclasses.replace(snap(t=t, pose=(3.0, 1.0, 0.0),
-                                                 objects=[HELD_BAR]), echoes=echoes), leader)
-    return m, out, leader
-
-
-def test_a_new_leader_pulls_the_old_leader_along_the_way_it_handed_over():
-    # this robot (3, 1) holds the left end; the old leader stands off the right end at
-    # (5.8, 1): the team is 2.8 m long
-    m, out, leader = _taking_over(HANDED_WAY)
-    assert m.state == 'carry' and lead_of(m).lead_out is None and not lead_of(m).lead_out_pending
-    assert lead_of(m).shared_way == list(HANDED_WAY)
-    assert 'pulling the old leader along its way' in m.m.reason
-    assert out.reference.xd_d[0] < -0.05 and abs(out.reference.xd_d[1]) < 1e-6
-    assert out.state['progress_ok'] is True
-    # the old leader at (3.8, 1.5), on the way's turn to +y: this robot, 2.8 m ahead along
-    # it at (3.8, 4.3) and facing back (-y), pulls toward +y (not round the corner: the
-    # trailer would cut it)
-    turned = m.step(1.2, snap(t=1.2, pose=(3.8, 4.3, -math.pi / 2), ee=(3.8, 4.3 - REACH),
-                              objects=[HELD_BAR]), leader)
-    assert turned.reference.xd_d[1] > 0.05 and turned.reference.xd_d[1] > 4 * abs(
-        turned.reference.xd_d[0])
-    assert lead_of(m).shared_way is not None
-    # the old leader at the turn to +x: its way turns away from the team's axis (+y) and
-    # the handed-over way ends; its own way to the goal (9, 5) is free: it leads
-    m.step(1.3, snap(t=1.3, pose=(3.8, 5.8, -math.pi / 2), ee=(3.8, 5.8 - REACH),
-                     objects=[HELD_BAR]), leader)
-    assert lead_of(m).shared_way is None
-
-
-def test_a_handed_over_way_ends_where_it_turns_away_from_the_team():
-    # pulled along +y, the old leader (2.8 m behind this robot) nears the way's turn to +x at
-    # (3.8, 3): the handed-over way ends there, not before
-    m, _, leader = _taking_over(HANDED_WAY)
-    ended = None
-    for k, y in enumerate(np.arange(4.3, 6.2, 0.1)):
-        t = 1.2 + 0.1 * k
-        m.step(t, snap(t=t, pose=(3.8, float(y), -math.pi / 2), ee=(3.8, float(y) - REACH),
-                       objects=[HELD_BAR]), leader)
-        if lead_of(m).shared_way is None:
-            ended = float(y)
-            break
-    assert ended is not None and 2.6 <= ended - 2.8 <= 3.1, ended   # the old leader: y
-
-
-def test_the_assignment_payload_carries_the_way_handed_over():
-    from omni_mm.agent.negotiation_types import Assignment as TeamAssignment
-    sent = TeamAssignment(robot='robot1', object_id='bar1', grasp_index=0,
-                          grasp_point=(3.6, 1.0), role='leader', leader='robot1',
-                          partners=('robot2',), goal=(9.0, 5.0), phase='transport',
-                          way=HANDED_WAY)
-    text = msgs.encode('assignment', sent.to_payload(1.0))
-    got = Assignment.from_payload(msgs.decode('assignment', text))
-    assert got.way == HANDED_WAY and got.role == 'leader'
-    older = json.loads(text)
-    del older['way']                                                  # an older payload
-    assert Assignment.from_payload(msgs.decode('assignment', json.dumps(older))).way == ()
-
-
-def test_a_handed_over_way_ends_where_the_new_leaders_memory_finds_it_blocked_ahead():
-    m, _, leader = _taking_over(HANDED_WAY)
-    assert lead_of(m).shared_way is not None
-    wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # seen now, 1 m ahead
-    m.step(1.2, dataclasses.replace(snap(t=1.2, pose=(3.0, 1.0, 0.0), objects=[HELD_BAR]),
-                                    echoes=wall), leader)
-    assert lead_of(m).shared_way is None
-
-
-def test_a_handed_over_way_that_the_new_leaders_memory_finds_blocked_is_not_taken():
-    wall = tuple((2.0, 0.4 + 0.1 * k) for k in range(13))      # across y 0.4 .. 1.6 at x = 2
-    m, out, _ = _taking_over(HANDED_WAY, echoes=wall)
-    assert lead_of(m).shared_way is None and lead_of(m).lead_out is not None   # the lead-out
-    assert 'the way handed over is blocked here' in m.m.reason
-    m, out, _ = _taking_over(())                                 # nothing handed over
-    assert lead_of(m).shared_way is None and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
-    m, out, _ = _taking_over(HANDED_WAY, share_way_m=0.0)        # off (the default)
-    assert lead_of(m).shared_way is None and lead_of(m).lead_out == pytest.approx((1.0, 1.0))
-    # a way that does not start away from this robot is not taken either
-    m, out, _ = _taking_over(((5.8, 1.0), (7.8, 1.0)))
-    assert lead_of(m).shared_way is None and 'does not start away from this robot' in m.m.reason
 
 
 @pytest.mark.parametrize('moving', [False, True])

@@ -12,7 +12,6 @@ module             what it holds
 ``approach``       ``approach`` (standoff, the way round the object on the floor)
 ``grasp``          ``at_end``, ``grasp``, ``release``
 ``carry``          ``carry``: the leader (lead-out, swing, hold, straddle pull-out)
-``carry_way``      the way a holding leader hands over
 ``comply``         ``comply``: the follower
 ``docking``        the leader's place at the goal, the docking centre, the push guard
 ``tracking``       the moving reference, heading, planned way

@@ -16,8 +16,7 @@ the partners complying. Its sub-states (flags of the memory, reported in ``reaso
 - *straddle pull-out* (``straddling``): its way would drag the object across an echo: it pulls
   straight out first (:meth:`CarryState._straddle`);
 - *parked* / *docking stalled*: at its place, or steering onto the goal, without the object
-  coming to the goal: blocked;
-- *on the way handed over* (``shared_way``, :mod:`.carry_way`).
+  coming to the goal: blocked.
 
 :func:`transport` holds the transitions of both carriers (role switch, release, object lost).
 """
@@ -27,7 +26,6 @@ from typing import Optional, Tuple
 
 import numpy as np
 from omni_mm.agent.behaviour import geometry as geo
-from omni_mm.agent.behaviour.carry_way import SharedWay
 from omni_mm.agent.behaviour.interface import Assignment, ReferenceOut
 from omni_mm.agent.behaviour.memory import LeadMemory
 from omni_mm.agent.behaviour.state import State, Tick
@@ -41,7 +39,7 @@ SWING_MIN_PROGRESS = 0.02
 STRADDLE_HYSTERESIS = 1.5
 
 
-class CarryState(SharedWay, State):
+class CarryState(State):
     """The carrying leader (or a lone carrier)."""
 
     name = 'carry'
@@ -121,23 +119,12 @@ class CarryState(SharedWay, State):
             # close to the goal, leading away would undo the transport: the new
             # leader goes for the goal at once
             lead.lead_out_pending = False
-        refused = None
-        if lead.shared_pending and back is not None:
-            refused = self._take_shared_way(t, percept, back)
-        if lead.shared_way is not None:
-            via = self._shared_via(t, percept, back)
-            if via is not None:
-                return self.bm._track_base(t, percept, via,
-                                           speed * self.bm._speed_ratio(percept), mode,
-                                           base_target)
         if lead.lead_out_pending and back is not None:
             out = self._lead_out_point(pos, back)
             lead.lead_out, lead.lead_out_pending = (float(out[0]), float(out[1])), False
             lead.led_out = True
             lead.lead_out_progress.reset(t)
-            note = f' ({refused})' if refused else ''
-            m.reason = f'new leader: out {p.lead_out.distance_m} m away from the partners ' \
-                f'first{note}'
+            m.reason = f'new leader: out {p.lead_out.distance_m} m away from the partners first'
         if lead.lead_out is not None:
             left = float(np.linalg.norm(np.array(lead.lead_out) - pos))
             lead.lead_out_progress.update(t, left, p.motion.min_progress_m)
@@ -178,13 +165,11 @@ class CarryState(SharedWay, State):
         lead.carry_backward = bool(
             far and back is not None
             and float(np.linalg.norm(way)) > 1e-6 and float(geo.unit(way) @ back) > limit)
-        lead.way_out = self._way_to_share(pos, base_target) if lead.carry_backward else ()
         # (not while docking: the steer line there is the trailer's own way in)
         swing = self._swing(t, percept, way, back) if lead.carry_backward and \
             not docking else None
         lead.swinging = swing is not None
         if swing is not None:
-            lead.way_out = ()
             m.reason = 'the way goes back along the object at an angle: swinging ' \
                 'the team about its far end toward it'
             return self.bm._track_base(t, percept, swing,
@@ -198,12 +183,9 @@ class CarryState(SharedWay, State):
             way = goal - pos
             lead.carry_backward = bool(float(np.linalg.norm(way)) > 1e-6 and float(
                 geo.unit(way) @ back) > p.carry.back_cos)
-            lead.way_out = self._way_to_share(pos, base_target) if lead.carry_backward \
-                else ()
         if lead.carry_backward:
             # the way goes back through the partners: hold (do not push them), report
-            # blocked; the partner on that side, whose way it is, takes the lead (and
-            # is told this way: way_out)
+            # blocked; the partner on that side, whose way it is, takes the lead
             lead.carry_stalled = True
             m.reason = 'the way to the goal goes back through the partners: holding'
             m.base_ref = pos.copy()
@@ -479,8 +461,6 @@ def transport(bm, t: float, tick: Tick) -> None:
             if want == 'carry':
                 lead = bm.states['carry'].lead
                 lead.lead_out_pending = bm.params.lead_out.distance_m > 0.0 and not m.took_over
-                if bm.params.lead_out.share_way_m > 0.0:
-                    lead.shared_pending = assignment.way
             m.took_over = True
     release = (team and assignment.phase == 'release') or (
         not team and bm._delivered(tick.percept))

@@ -1,8 +1,8 @@
 # Copyright 2026 The omni_mm authors. Licensed under the Apache License, Version 2.0.
-"""Plane geometry of the behaviour layer: unit vectors, turns, segments, polylines."""
+"""Plane geometry of the behaviour layer: unit vectors, turns, segments."""
 
 import math
-from typing import Sequence, Tuple
+from typing import Sequence
 
 import numpy as np
 from omni_mm.agent.local_map import closest_on_segment
@@ -49,34 +49,3 @@ def segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> f
         if 0.0 <= u <= 1.0 and 0.0 <= w <= 1.0:
             return 0.0
     return min(point(a, c, d), point(b, c, d), point(c, a, b), point(d, a, b))
-
-
-def arc_lengths(way: Sequence[Tuple[float, float]]) -> np.ndarray:
-    """Return the arc length at each point of a polyline, m (0 first)."""
-    pts = np.asarray(way, dtype=float).reshape(-1, 2)
-    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
-
-
-def along(way: Sequence[Tuple[float, float]], arc: np.ndarray, s: float) -> Tuple[float, float]:
-    """Return the point of a polyline at arc length ``s`` (clipped to its ends)."""
-    pts = np.asarray(way, dtype=float)
-    s = min(max(float(s), 0.0), float(arc[-1]))
-    return (float(np.interp(s, arc, pts[:, 0])), float(np.interp(s, arc, pts[:, 1])))
-
-
-def direction(way: Sequence[Tuple[float, float]], arc: np.ndarray, s: float,
-              span: float = 0.3) -> np.ndarray:
-    """Return the unit direction of a polyline at ``s`` (over the next ``span`` metres)."""
-    a = min(float(s), float(arc[-1]) - span) if arc[-1] > span else 0.0
-    d = np.array(along(way, arc, a + span)) - np.array(along(way, arc, a))
-    return unit(d)
-
-
-def project(way: Sequence[Tuple[float, float]], arc: np.ndarray, point: np.ndarray) -> float:
-    """Return the arc length of the polyline point closest to ``point``."""
-    best, best_s = math.inf, 0.0
-    for k in range(len(way) - 1):
-        u, d = closest_on_segment(point, way[k], way[k + 1])
-        if d < best:
-            best, best_s = d, float(arc[k] + u * (arc[k + 1] - arc[k]))
-    return best_s

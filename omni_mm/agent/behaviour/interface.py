@@ -19,7 +19,6 @@ class Assignment:
     goal: Optional[Tuple[float, float]] = None
     phase: str = 'idle'
     stamp_s: float = 0.0
-    way: Tuple[Tuple[float, float], ...] = ()   # the old leader's way, given with the lead
 
     @classmethod
     def from_payload(cls, data: msgs.team.Assignment) -> 'Assignment':
@@ -29,8 +28,7 @@ class Assignment:
                    grasp_point=None if gp is None else (float(gp[0]), float(gp[1])),
                    role=data.role, partners=tuple(data.partners),
                    goal=None if goal is None else (float(goal[0]), float(goal[1])),
-                   phase=data.phase, stamp_s=float(data.stamp_s),
-                   way=tuple((float(w[0]), float(w[1])) for w in data.way))
+                   phase=data.phase, stamp_s=float(data.stamp_s))
 
     def from_partner(self, sender: str, object_id: Optional[str]) -> bool:
         """Return whether ``sender``'s word on ``object_id`` is a partner's on this task."""

@@ -415,7 +415,6 @@ class BehaviourMachine(Tracking, Docking, EchoSharing, KeepOff):
             'avoid_level': AVOID_LEVELS[m.avoid.level] if m.state == 'avoid' else 0,
             'waypoint': m.waypoint if m.state == 'search' else None,
             'objects_found': list(m.found),
-            'way': [[x, y] for x, y in lead.way_out] if lead else [],
             'aim': None if m.aim is None else [m.aim[0], m.aim[1]],
         }
         return Decision(reference=ref, state=state, grasp_request=grasp_request,

@@ -51,8 +51,8 @@ class LeadMemory:
     What a carrying leader keeps of its lead: new each time the machine goes into ``carry``.
 
     Its sub-state is :attr:`sub_state`: the flags below (at most one of ``lead_out``,
-    ``handing_back``, ``shared_way``, ``swinging``, ``straddling``, ``carry_backward`` acts on
-    a tick's reference).
+    ``handing_back``, ``swinging``, ``straddling``, ``carry_backward`` acts on a tick's
+    reference).
     """
 
     carry_offset: Optional[np.ndarray] = None
@@ -67,10 +67,6 @@ class LeadMemory:
     lead_out_progress: Progress = field(default_factory=Progress)   # distance to lead_out
     led_out: bool = False           # this lead began with a lead-out (this robot led out)
     handing_back: bool = False      # ... which ended: it holds for the lead to go back
-    way_out: Tuple[Tuple[float, float], ...] = ()   # holding: the way it would take, shared
-    shared_pending: Tuple[Tuple[float, float], ...] = ()   # new leader: the way handed over
-    shared_way: Optional[List[Tuple[float, float]]] = None   # ... the old leader pulled along it
-    shared_progress: Progress = field(default_factory=Progress)   # length left on it
     parked_since_s: Optional[float] = None   # leader at its place, the object not at the goal
     dock_progress: Progress = field(default_factory=Progress)   # object to goal, docking
     dock_place: Optional[Tuple[float, float]] = None   # unit: its place about the goal
@@ -78,8 +74,6 @@ class LeadMemory:
     @property
     def sub_state(self) -> str:
         """Return what the leader did on its last tick, by name."""
-        if self.shared_way is not None:
-            return 'shared_way'
         if self.lead_out is not None:
             return 'lead_out'
         if self.handing_back:

@@ -312,12 +312,6 @@ class LeadOutParams:
                             '(15 degree steps) to a way that stays free, or goes the '
                             'longest free way (0: straight out, as far as it is free)',
                             unit='deg', low=0.0, high=90.0, dynamic=True)
-    share_way_m: float = param(0.0, 'a leader holding because its way goes back through its '
-                               'partners hands this much of that way to the partner taking '
-                               'the lead, which pulls it along that way where its own echo '
-                               'memory finds the places free (0: never; off by default: see '
-                               'docs/team.md, the way handed over)', unit='m', low=0.0,
-                               dynamic=True)
 
     def __post_init__(self) -> None:
         """Validate every field (errors name ``lead_out.<field>``)."""
