@@ -119,7 +119,7 @@ class Intruder:
         for bad_mac in (False, True):
             self._forge('role_switch', leader, {
                 'cfp_id': cfp, 'object_id': 'bar1', 'old_leader': leader,
-                'new_leader': follower, 'reason': 'blocked', 'way': []}, bad_mac=bad_mac)
+                'new_leader': follower, 'reason': 'blocked'}, bad_mac=bad_mac)
             self._forge('done', leader, {'cfp_id': cfp, 'object_id': 'bar1'}, bad_mac=bad_mac)
             self._forge('done', 'robot7', {'cfp_id': 'robot7/bar1/1', 'object_id': 'bar1'},
                         bad_mac=bad_mac)

@@ -26,8 +26,6 @@ BODIES = [
     tm.Blocked('robot1/bar1/1', 'bar1', 'no_progress', True),
     tm.Blocked(None, None, 'cleared', False),
     tm.RoleSwitch('robot1/bar1/1', 'bar1', 'robot1', 'robot2', 'blocked'),
-    tm.RoleSwitch('robot1/bar1/1', 'bar1', 'robot1', 'robot2', 'blocked',
-                  ((1.0, 2.0), (1.5, 2.25))),
     tm.Done('robot1/bar1/1', 'bar1'),
     tm.Heartbeat(None, 'idle', None, 'none', False, False),
     tm.Heartbeat('robot1/bar1/1', 'transport', 'bar1', 'leader', True, False),
@@ -104,10 +102,7 @@ def test_encode_refuses_nan_and_the_receiver_refuses_a_bad_body():
             tm.encode(_message(tm.Bid('c', 'bar1', (1.0, bad))))
     # encode trusts the typed body (no validation twice); the receiver's decode checks it
     for body in (tm.Reject('c', 'bar1', 'because', None),
-                 tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked', tuple(
-                     (0.1 * k, 0.0) for k in range(tm.MAX_WAY_POINTS + 1))),
-                 tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'blocked',
-                               ((0.0, 1.0, 2.0),))):
+                 tm.RoleSwitch('c', 'bar1', 'robot1', 'robot2', 'x' * 65)):
         text = tm.encode(_message(body))
         with pytest.raises(PayloadError):
             tm.decode(text)

@@ -13,7 +13,6 @@ import heapq
 from typing import Dict, List, Optional, Set, Tuple
 
 import numpy as np
-from omni_mm import msgs
 from omni_mm.agent import team_messages as tm
 from omni_mm.agent.negotiation import Negotiation
 from omni_mm.agent.negotiation_params import NegotiationParams
@@ -71,7 +70,6 @@ class TeamSim:
         self.dead: Set[str] = set()
         self.mute: Set[str] = set()
         self.blocked: Dict[str, Tuple[float, float]] = {}
-        self.ways: Dict[str, Tuple[Tuple[float, float], ...]] = {}   # told while blocked
         self.blind: Set[str] = set()
         self.queue: List[Tuple[float, int, str, str]] = []
         self.sent: List[tm.TeamMessage] = []
@@ -144,8 +142,7 @@ class TeamSim:
         held = self.holding[robot]
         blocked = commanded and self.is_blocked(robot)
         return BehaviourInput(state=a.phase, object_id=held or a.object_id, at_end=at_end,
-                              grasped=held is not None, blocked=blocked,
-                              way=self.ways.get(robot, ()) if blocked else ())
+                              grasped=held is not None, blocked=blocked)
 
     def sightings(self, robot: str) -> List[Sighting]:
         if robot in self.blind:
@@ -401,31 +398,6 @@ def test_role_switch_when_the_leader_is_blocked():
         ('robot2', 'leader'), ('robot1', 'follower'), ('robot2', 'follower'), ('robot1', 'leader')}
     assert sim.cores['robot1'].role_switches == 1 and sim.cores['robot2'].role_switches == 1
     assert sim.unheld_moves == 0
-
-
-def test_the_blocked_leaders_way_goes_with_the_lead_to_the_new_leader_only():
-    sim = two_robot_sim()
-    sim.run(40.0, stop=lambda s: any(h['robot2'].phase == 'transport' for h in s.history[-1:]))
-    way = ((2.0, 0.0), (1.0, 0.0), (1.0, 2.0))
-    sim.ways['robot2'] = way
-    sim.blocked['robot2'] = (sim.now, sim.now + 1000.0)
-    sim.run(30.0, stop=lambda s: s.cores['robot1'].assignment.role == 'leader')
-    switch = next(m for m in sim.sent if m.kind == 'role_switch')
-    assert switch.body.way == way
-    new, old = sim.cores['robot1'].assignment, sim.cores['robot2'].assignment
-    assert new.role == 'leader' and new.way == way
-    assert old.role == 'follower' and old.way == ()
-    payload = msgs.decode('assignment', msgs.encode('assignment', new.to_payload(sim.now)))
-    assert payload.way == way
-    assert not [m for m in sim.sent if m.kind == 'role_switch' and m.sender == 'robot1']
-
-
-def test_a_way_in_a_behaviour_state_is_read_defensively():
-    state = {'state': 'carry', 'progress_ok': False, 'way': [[1.0, 2.0], [3.0, 4.5]]}
-    assert behaviour_from_payload(state).way == ((1.0, 2.0), (3.0, 4.5))
-    for bad in ([[1.0]], [[1.0, float('nan')]], 'x', [[None, 1.0]]):
-        assert behaviour_from_payload(dict(state, way=bad)).way == ()
-    assert behaviour_from_payload({'state': 'carry'}).way == ()
 
 
 def test_a_short_block_does_not_switch_roles():

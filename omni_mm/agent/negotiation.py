@@ -153,8 +153,7 @@ class Negotiation:
         partners = tuple(sorted(c.robot for c in t.carriers if c.robot != self.robot))
         return Assignment(robot=self.robot, object_id=t.object_id, grasp_index=t.grasp_index,
                           grasp_point=t.grasp_point, role=t.role, leader=t.leader,
-                          partners=partners, goal=t.goal, phase=t.phase,
-                          way=t.way if t.role == 'leader' else ())
+                          partners=partners, goal=t.goal, phase=t.phase)
 
     @property
     def state(self) -> str:
@@ -785,7 +784,6 @@ class Negotiation:
             return False
         t.leader = s.new_leader
         t.role = 'leader' if s.new_leader == self.robot else 'follower'
-        t.way = tuple(s.way) if t.role == 'leader' else ()
         t.blocked_since_s = None
         t.switched_s = now_s
         self.role_switches += 1
@@ -927,14 +925,11 @@ class Negotiation:
         if new is None:
             self._events.append(f'leader blocked on {t.object_id}: no follower can take over')
             return
-        t.leader, t.role, t.way = new, 'follower', ()
+        t.leader, t.role = new, 'follower'
         t.switched_s = now_s
         self.role_switches += 1
-        # the way this leader would take (its behaviour holds because it goes back through
-        # the partners) goes with the lead: the new leader leads the team along it
-        way = () if self._wd_fault else self._behaviour.way[:tm.MAX_WAY_POINTS]
         self._repeat(tm.BROADCAST, RoleSwitch(t.cfp_id, t.object_id, self.robot, new,
-                                              'fault' if self._wd_fault else 'blocked', way),
+                                              'fault' if self._wd_fault else 'blocked'),
                      now_s)
         self._events.append(f'leader blocked on {t.object_id}: role switch to {new}')
 

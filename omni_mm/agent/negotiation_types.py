@@ -40,7 +40,6 @@ class BehaviourInput:
     grasped: bool = False
     blocked: bool = False
     delivered: bool = False
-    way: Tuple[XY, ...] = ()    # holding leader: the way it would take (handed over)
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,6 @@ class Assignment:
     partners: Tuple[str, ...] = ()
     goal: Optional[XY] = None
     phase: str = 'idle'
-    way: Tuple[XY, ...] = ()    # new leader: the way the old leader handed over with the lead
 
     def to_payload(self, stamp_s: float) -> msgs.team.Assignment:
         """Return the ``assignment`` payload (:class:`omni_mm.agent.behaviour.Assignment`)."""
@@ -65,8 +63,7 @@ class Assignment:
             object_id=self.object_id, grasp_index=self.grasp_index,
             grasp_point=tuple(self.grasp_point) if self.grasp_point else None,
             role=self.role, leader=self.leader, partners=tuple(self.partners),
-            goal=tuple(self.goal) if self.goal else None, phase=self.phase,
-            way=tuple(tuple(w) for w in self.way))
+            goal=tuple(self.goal) if self.goal else None, phase=self.phase)
 
 
 def sightings_from_perception(data: Mapping[str, object], default_carriers: int = 2
@@ -99,23 +96,15 @@ def behaviour_from_payload(data: Mapping[str, object]) -> BehaviourInput:
     Return what negotiation needs from a decoded ``behaviour_state`` payload.
 
     ``at_end``: the state is ``at_end`` or ``grasp``; ``blocked``: ``progress_ok`` is false (or
-    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present;
-    ``way``: the way a holding leader would take (read defensively: a point that is not two
-    finite numbers drops the way).
+    ``blocked`` true, if the payload has it); ``delivered``: ``delivered`` when present.
     """
     state = str(data.get('state', 'idle'))
     object_id = data.get('object_id')
     blocked = bool(data.get('blocked', False)) or data.get('progress_ok', True) is False
-    try:
-        way = tuple((float(w[0]), float(w[1])) for w in data.get('way') or ())
-        if not all(math.isfinite(v) for w in way for v in w):
-            way = ()
-    except (TypeError, ValueError, IndexError, KeyError):
-        way = ()
     return BehaviourInput(state=state, object_id=str(object_id) if object_id else None,
                           at_end=state in ('at_end', 'grasp'),
                           grasped=bool(data.get('grasped', False)), blocked=blocked,
-                          delivered=bool(data.get('delivered', False)), way=way)
+                          delivered=bool(data.get('delivered', False)))
 
 
 # ------------------------------------------------------------------ the protocol's records
@@ -199,7 +188,6 @@ class Task:
     last_ready_s: float = -math.inf
     blocked_since_s: Optional[float] = None
     switched_s: float = -math.inf
-    way: Tuple[XY, ...] = ()    # handed over with the lead to this robot
 
 
 @dataclass

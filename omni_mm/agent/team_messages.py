@@ -31,7 +31,6 @@ BROADCAST = '*'
 SCHEMA_KIND = 'team_message'
 
 XY = Tuple[float, float]
-MAX_WAY_POINTS = 32   # points of a way handed over with the lead (role_switch)
 
 __all__ = ['Accept', 'Award', 'Bid', 'Blocked', 'BODY_TYPES', 'CallForProposals', 'Carrier',
            'Done', 'Heartbeat', 'KIND_OF', 'KINDS', 'ObjectFound', 'PayloadError', 'Ready',

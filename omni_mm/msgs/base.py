@@ -51,8 +51,6 @@ Version = Literal[1]
 #: a payload's signature: hex HMAC-SHA256 of its text without this field (team_auth)
 Auth = Annotated[str, msgspec.Meta(min_length=64, max_length=64, description=(
     'hex HMAC-SHA256 of the payload text without this field, put last'))]
-#: a way handed over with the lead (role_switch, assignment, behaviour_state)
-Way = Annotated[Tuple[XY, ...], msgspec.Meta(max_length=32)]
 
 UNSET = msgspec.UNSET
 UnsetType = msgspec.UnsetType

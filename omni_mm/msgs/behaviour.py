@@ -13,7 +13,7 @@ from typing import Annotated, List, Literal, Optional, Union
 import msgspec
 
 from omni_mm.msgs.base import (Count, Float, Index, Name, Payload, register, Text, Unit,
-                               UNSET, UnsetType, Version, Way, XY)
+                               UNSET, UnsetType, Version, XY)
 
 Mode = Literal['idle', 'kinematic', 'dynamic', 'comply']
 STATES = ('idle', 'wait_data', 'fix_target', 'search', 'avoid', 'approach', 'at_end', 'grasp',
@@ -65,9 +65,6 @@ class BehaviourState(Payload):
                                                      'around, 3 safe point'))] = UNSET
     waypoint: Union[Optional[Count], UnsetType] = UNSET
     objects_found: Union[List[Name], UnsetType] = UNSET
-    way: Annotated[Union[Way, UnsetType], msgspec.Meta(description=(
-        'a carrying leader holding because its way goes back through its partners: that way, '
-        'map points from its position, m; empty otherwise'))] = UNSET
     aim: Annotated[Union[Optional[XY], UnsetType], msgspec.Meta(description=(
         'the point the platform reference heads for this tick, map, m; null when the end '
         'effector is tracked instead (or nothing is)'))] = UNSET

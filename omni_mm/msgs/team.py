@@ -16,7 +16,7 @@ from typing import Annotated, Literal, Optional, Tuple, Union
 import msgspec
 
 from omni_mm.msgs.base import (Auth, CfpId, Count, Float, Id, Index, NonNeg, Part, Payload, Pose,
-                               register, UNSET, UnsetType, Version, Way, XY)
+                               register, UNSET, UnsetType, Version, XY)
 
 MAX_TEAM = 16   # carriers of one object, grasp points, bids
 GraspPoints = Annotated[Tuple[XY, ...], msgspec.Meta(min_length=1, max_length=MAX_TEAM)]
@@ -137,8 +137,6 @@ class RoleSwitch(Body, frozen=True):
     old_leader: Id
     new_leader: Id
     reason: Annotated[str, msgspec.Meta(max_length=64)]
-    #: the old leader's way (world points, m), for the new leader; empty: none
-    way: Way = ()
 
 
 class Done(Body, frozen=True):
@@ -209,8 +207,6 @@ class Assignment(Payload):
     goal: Optional[XY]
     phase: Literal['idle', 'approach', 'grasp', 'transport', 'release', 'done']
     leader: Optional[Id] = None
-    #: for a new leader, the way the old leader handed over with the lead (world points, m)
-    way: Way = ()
 
 
 register('assignment', Assignment)
