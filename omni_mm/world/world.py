@@ -21,7 +21,8 @@ The parts live in modules of their own: the robots (:mod:`.robot`), the physics 
 (:mod:`.batch`), the contacts and their broad phase (:mod:`.contacts`), the sensors
 (:mod:`.sensors`), the bars and their grasp points (:mod:`.carrying`) and the scripted events
 (:mod:`.events`); :class:`World` steps them in order and holds the commands, grasps and state
-that tie them together.
+that tie them together, which is why this file stays past 600 lines: every method reads or
+writes that one shared state of a step.
 """
 
 import math
