@@ -203,3 +203,33 @@ def test_turning_to_the_grasp_heading_beside_a_bar_the_platform_keeps_off_it(hea
     assert abs(math.remainder(q[2] - 0.0, 2.0 * math.pi)) < 0.3      # turned to the heading
     # never nearer the bar's axis than it started (0.6 m), less the tracking lag
     assert nearest >= 0.55, nearest
+
+
+def test_a_released_carrier_steps_back_from_the_object_before_it_searches_again():
+    # the team's phase may go from release to done (and the team away) in the tick after the
+    # release: the carrier still finishes its step back first, or it could drive through the
+    # object it has just put down
+    m = machine()
+    at(m, 'release', object_id='bar1', grasp_index=0, grasp_point=END0,
+       object_centre=(5.0, 1.0), grasped=False)
+    pose = (END0[0] - REACH, 1.0, 0.0)                       # the end effector on its end
+    done = dataclasses.replace(LEADER, phase='done')
+    m.step(1.0, snap(t=1.0, pose=pose, objects=[bar()]), done)
+    assert m.state == 'release'
+    back = m.params.grasp.release_back_m
+    assert m.m.release_back[1] == pytest.approx((pose[0] - back, 1.0))   # away from the object
+    m.step(1.1, snap(t=1.1, pose=pose, objects=[bar()]), None)   # the team is gone
+    assert m.state == 'release'
+    stepped = (pose[0] - back, 1.0, 0.0)
+    m.step(1.2, snap(t=1.2, pose=stepped, objects=[bar()]), None)
+    assert m.state == 'search'
+    # and a step back that cannot finish ends after grasp.release_back_s
+    m = machine()
+    at(m, 'release', object_id='bar1', grasp_index=0, grasp_point=END0,
+       object_centre=(5.0, 1.0), grasped=False)
+    m.step(1.0, snap(t=1.0, pose=pose, objects=[bar()]), done)
+    limit = m.params.grasp.release_back_s
+    m.step(1.0 + limit - 0.1, snap(t=1.0 + limit - 0.1, pose=pose, objects=[bar()]), done)
+    assert m.state == 'release'
+    m.step(1.0 + limit + 0.1, snap(t=1.0 + limit + 0.1, pose=pose, objects=[bar()]), done)
+    assert m.state == 'search'

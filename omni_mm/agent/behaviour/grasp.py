@@ -96,24 +96,25 @@ def grasping(bm, t: float, tick: Tick) -> None:
 
 
 def releasing(bm, t: float, tick: Tick) -> None:
-    """Go from release to search once released and stepped back (or the team released)."""
+    """Go from release to search once released and stepped back from the object."""
     m, p = bm.m, bm.params
     team, assignment, percept, pos = tick.team, tick.assignment, tick.percept, tick.pos
     if m.grasped:
         if t - m.last_grasp_request_s >= p.grasp.retry_s:
             tick.grasp_request = False
             m.last_grasp_request_s = t
-    elif not team or assignment.phase in ('release', 'done'):
+    elif m.release_back is not None or not team or assignment.phase in ('release', 'done'):
         if m.release_back is None:
             # step back from the object now lying on the floor before going on
             away = geo.unit(pos - np.array(percept.ee))
             m.release_back = (t, tuple(pos + p.grasp.release_back_m * away))
             m.ref_xy = None
         back_t, back_xy = m.release_back
-        # while the team is still releasing (the partners let go too); then go on
-        if not team or assignment.phase != 'release' or t - back_t >= \
-                p.grasp.release_back_s or float(np.linalg.norm(
-                    np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
+        # the step back is finished before anything else, also when the team's phase has
+        # moved on (done, or the team gone): a carrier that went on at once could drive
+        # through the object it has just put down (the middle one of three stands beside it)
+        if t - back_t >= p.grasp.release_back_s or float(np.linalg.norm(
+                np.array(back_xy) - pos)) <= 0.5 * p.goal_tolerance_m:
             if m.object_id:
                 m.finished.add(m.object_id)
             bm._start_task(t, 'released: resume')
