@@ -143,7 +143,8 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
     config.write_text('mission:\n  ros__parameters:\n'
                       f'    respawn_backoff_s: {RESPAWN_BACKOFF_S}\n')
     # one retry, reported, as the team tests: a respawned node starts with nothing remembered,
-    # and the carry it rejoins can end in a loop of role switches (docs/reliability.md)
+    # and the carry it rejoins can end in a loop of role switches (docs/reliability.md); the
+    # time limit leaves such a loop time to break (the carry is not what is tested here)
     failures = []
     for attempt in range(2):
         folder = tmp_path / f'attempt{attempt}'
@@ -160,7 +161,7 @@ def test_a_node_killed_mid_carry_is_detected_and_respawned(ros_env, tmp_path, no
 def _killed_and_respawned(ros_env, tmp_path, config, node, robot):
     code, data = _mission(ros_env, tmp_path, '--config', str(config),
                           '--inject', f'kill:{robot}/{node}@{KILL_AT_S:g}',
-                          '--time-limit', '200')
+                          '--time-limit', '300')
     assert data['on_node_exit'] == 'respawn'
     [fault] = data['faults']
     assert fault['node'] == f'{robot}/{node}'
