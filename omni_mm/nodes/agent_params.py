@@ -14,7 +14,7 @@ its fields likewise (``search.lane_spacing_m`` of action_selection, :func:`decla
 import dataclasses
 from typing import Any, Callable, Collection, Dict, List, Type, TypeVar
 
-from omni_mm.params import ConfigError, fields, from_mapping, leaves, replace_values, to_mapping
+from omni_mm.params import ConfigError, fields, from_mapping, leaves, replace_values
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -84,20 +84,16 @@ def declare_dataclass(node: Node, cls: Type[T]) -> T:
     :raises ConfigError: naming the parameter when a given value is invalid (wrong type, out of
         the descriptor's range, or rejected by the dataclass' validation)
     """
-    return from_mapping(cls, _declare_values(node, cls(), '', ()))
+    return from_mapping(cls, _declare_values(node, cls(), ''))
 
 
-def _declare_values(node: Node, defaults: Any, prefix: str,
-                    exclude: Collection[str]) -> Dict[str, Any]:
+def _declare_values(node: Node, defaults: Any, prefix: str) -> Dict[str, Any]:
     values: Dict[str, Any] = {}
     for f, hint in fields(type(defaults)):
         name = prefix + f.name
         default = getattr(defaults, f.name)
-        if name in exclude:
-            values[f.name] = to_mapping(default) if dataclasses.is_dataclass(default) \
-                else default
-        elif dataclasses.is_dataclass(default):
-            values[f.name] = _declare_values(node, default, name + '.', exclude)
+        if dataclasses.is_dataclass(default):
+            values[f.name] = _declare_values(node, default, name + '.')
         else:
             values[f.name] = _declare_field(node, name, f, hint, default)
     return values
@@ -117,7 +113,7 @@ def declare_params(node: Node, cls: Type[T]) -> T:
         raise ConfigError(f'{error} (write 1.0, not 1, for a float)') from None
 
 
-def declare_nested(node: Node, cls: Type[T], prefix: str, exclude: Collection[str] = ()) -> T:
+def declare_nested(node: Node, cls: Type[T], prefix: str) -> T:
     """
     Declare a dataclass of dataclasses as nested parameters ``<prefix>.<group>.<field>``.
 
@@ -125,11 +121,9 @@ def declare_nested(node: Node, cls: Type[T], prefix: str, exclude: Collection[st
     needs three masses), and the error names the parameter (``robot.arm.masses_kg: ...``).
 
     :param prefix: the first part of every name (``robot``)
-    :param exclude: dotted names not declared (they keep the default), e.g. a group another
-        parameter of the node already sets
     :raises ConfigError: naming the parameter when a given value is invalid
     """
-    values = _declare_values(node, cls(), prefix + '.', exclude)
+    values = _declare_values(node, cls(), prefix + '.')
     return from_mapping(cls, values, where=prefix)
 
 
